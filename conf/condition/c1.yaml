@@ -1,0 +1,5 @@
+# Study 1, condition 1: V -> N
+description: "V -> N"
+inputs: [trigger, visual]
+outputs: [numbers]
+loop: false

@@ -1,0 +1,45 @@
+# countgrid's root config. Every key here is a documented default (see README.md, "Configuration").
+# A run without +study trains one cell: the selected condition with model.hidden and model.lr.
+defaults:
+  - condition: c1
+  - gesture_pad: stay
+  - robot: icub
+  - _self_
+
+seed: 0               # master seed: repetition k of cell c draws everything from (seed, c, k)
+repetitions: 15       # independent trainings per cell
+test_sets: 50         # test sub-epochs per repetition (their own seeded stream)
+n_jobs: 2             # joblib worker processes; each runs with one torch thread
+
+model:
+  hidden: 68          # hidden units (cells of a study may set their own)
+  lr: 0.005           # Adam learning rate (cells of a study may set their own)
+  hidden_activation: sigmoid   # sigmoid (SPEC) | tanh
+  loop_feed: output   # Jordan loop input at step t: the network's own gesture output at t-1 (output),
+                      # or the gesture target at t-1 (target: teacher forcing)
+
+train:
+  sub_epochs: 20000   # Adam steps; one fresh 22-sequence sub-epoch each
+  steps: 12           # time steps per sequence
+  max_objects: 10     # sequences for n = 0..max_objects objects
+  locations: 20       # visual locations (must match the gesture table)
+  adam_betas: [0.9, 0.999]
+  adam_eps: 1.0e-8
+  dtype: float32      # float32 | float64
+  chunk: 500          # sub-epochs of data drawn per vectorised draw (does not change the numbers)
+  max_population: 8   # repetitions trained together as one batched population per joblib task
+
+scoring:
+  word_threshold: 0.5 # a number unit must exceed this to count as a spoken word
+
+gestures:
+  table: null         # CSV of gesture prototypes; null = the shipped robot table countgrid/robot/postures.csv
+
+hydra:
+  job:
+    chdir: false
+  run:
+    dir: outputs/${now:%Y-%m-%d}/${now:%H-%M-%S}
+  sweep:
+    dir: outputs/multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}
+    subdir: ${hydra.job.num}

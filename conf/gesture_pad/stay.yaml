@@ -1,0 +1,3 @@
+# "Stay at the last one": after the last object the gesture repeats the last location;
+# trigger-off sequences (and n = 0) have zero gestures.
+name: stay

@@ -1,0 +1,75 @@
+# The iCub right arm (kinematic version 1, as in iCub_SIM) with torso, pointing at the 20 visual
+# locations. Sources for every number: ../shared/icub_kinematics.md (sections in brackets).
+# `python -m countgrid.robot` regenerates countgrid/robot/postures.csv from this config.
+name: icub_right_arm_v1
+
+# Standard DH rows, chain order [1a]: a, d [m], alpha [rad], offset [deg].
+dh:
+  torso_pitch:    [0.032,      0.0,      1.5707963267948966,   0.0]
+  torso_roll:     [0.0,       -0.0055,   1.5707963267948966, -90.0]
+  torso_yaw:      [-0.0233647, -0.1433,  1.5707963267948966, -105.0]
+  shoulder_pitch: [0.0,       -0.10774,  1.5707963267948966, -90.0]
+  shoulder_roll:  [0.0,        0.0,     -1.5707963267948966, -90.0]
+  shoulder_yaw:   [-0.015,    -0.15228, -1.5707963267948966, -105.0]
+  elbow:          [0.015,      0.0,      1.5707963267948966,   0.0]
+  wrist_prosup:   [0.0,       -0.1373,   1.5707963267948966, -90.0]
+  wrist_pitch:    [0.0,        0.0,      1.5707963267948966,  90.0]
+  wrist_yaw:      [0.0625,     0.016,    0.0,                 180.0]
+
+# Joints the Cartesian solver moves (the paper: torso pitch and yaw, shoulder, elbow) [5b].
+# The others stay fixed at `fixed` (degrees).
+controlled: [torso_pitch, torso_yaw, shoulder_pitch, shoulder_roll, shoulder_yaw, elbow]
+fixed: {torso_roll: 0.0, wrist_prosup: 0.0, wrist_pitch: 0.0, wrist_yaw: 0.0}
+
+# iCub_SIM control-board limits, degrees [1b].
+limits:
+  torso_pitch: [-10.0, 70.0]
+  torso_yaw: [-50.0, 50.0]
+  shoulder_pitch: [-95.0, 10.0]
+  shoulder_roll: [0.0, 160.8]
+  shoulder_yaw: [-37.0, 80.0]
+  elbow: [15.5, 106.0]
+
+# Base ("home") posture, degrees: iCub_SIM start-up home, torso 0, arm (-25, 20, 0, 50) [3].
+base:
+  torso_pitch: 0.0
+  torso_yaw: 0.0
+  shoulder_pitch: -25.0
+  shoulder_roll: 20.0
+  shoulder_yaw: 0.0
+  elbow: 50.0
+
+# The target line in the root frame (x backward, y to the robot's right, z up), metres [4].
+targets:
+  count: 20
+  x: -0.30
+  z: 0.15
+  y_from: -0.15     # loc00 is the leftmost location
+  y_to: 0.15
+
+# The iCub Cartesian solver's problem [5a, 5c]: position exact, elbow low, rest posture.
+solver:
+  elbow_weight: 0.01      # 2nd task: pull the elbow (DH frame 6 origin) down to z = elbow_target_z
+  elbow_target_z: -1.0
+  rest_weight: 0.01       # 3rd task weight
+  # rest posture term per controlled joint: torso pulled to rest_torso (deg) with weight 1; arm joints
+  # pulled to their current (starting) angle with weight 1, as iCub_SIM's rest_weights (1 1 1 0 ...).
+  rest_torso: {torso_pitch: 0.0, torso_yaw: 0.0}
+  shoulder_constraints: true
+  max_abduction: 100.0    # shoulder roll at most this, degrees
+  start: base             # each target solved from the base posture (independent solves)
+
+# PyBullet: the arm is moved to the solved posture under position control, then read back.
+simulation:
+  steps: 2400             # stepSimulation calls per target (240 Hz: 10 s)
+  max_force: 50.0         # N m per joint motor
+  position_gain: 0.1
+  gravity: -9.81
+
+pca_components: 3
+
+# The picture of the robot pointing (offscreen TinyRenderer), like the paper's Figure 1.
+picture:
+  target: 9               # which location the arm points at in the picture
+  width: 640
+  height: 480

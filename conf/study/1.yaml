@@ -1,0 +1,50 @@
+# @package _global_
+# Study 1 (the paper's Table I): 8 input/output conditions, 68 hidden, lr 0.005 (condition 2: 0.02),
+# 20000 sub-epochs, gesture_pad stay. Each cell takes its blocks from conf/condition/<name>.yaml;
+# hidden and lr interpolate the model defaults so that model.lr=... still reaches every cell but c2.
+defaults:
+  - /condition@study.cells.c1.condition: c1
+  - /condition@study.cells.c2.condition: c2
+  - /condition@study.cells.c3.condition: c3
+  - /condition@study.cells.c4.condition: c4
+  - /condition@study.cells.c5.condition: c5
+  - /condition@study.cells.c6.condition: c6
+  - /condition@study.cells.c7.condition: c7
+  - /condition@study.cells.c8.condition: c8
+
+study:
+  name: "1"
+  title: "Study 1: input/output combinations (Table I)"
+  cells:
+    c1:
+      hidden: ${model.hidden}
+      lr: ${model.lr}
+      paper: {counting: [90.3, 4.9], gestures: null}   # mean, SD
+    c2:
+      hidden: ${model.hidden}
+      lr: 0.02
+      paper: {counting: null, gestures: [60.4, 8.7]}   # mean, SD
+    c3:
+      hidden: ${model.hidden}
+      lr: ${model.lr}
+      paper: {counting: [86.8, 6.8], gestures: [34.2, 2.9]}   # mean, SD
+    c4:
+      hidden: ${model.hidden}
+      lr: ${model.lr}
+      paper: {counting: [84.9, 8.1], gestures: [32.5, 4.0]}   # mean, SD
+    c5:
+      hidden: ${model.hidden}
+      lr: ${model.lr}
+      paper: {counting: [97.5, 1.8], gestures: null}   # mean, SD
+    c6:
+      hidden: ${model.hidden}
+      lr: ${model.lr}
+      paper: {counting: [96.9, 1.6], gestures: [97.7, 1.9]}   # mean, SD
+    c7:
+      hidden: ${model.hidden}
+      lr: ${model.lr}
+      paper: {counting: [96.8, 3.8], gestures: null}   # mean, SD
+    c8:
+      hidden: ${model.hidden}
+      lr: ${model.lr}
+      paper: {counting: [98.6, 1.2], gestures: [92.0, 4.4]}   # mean, SD

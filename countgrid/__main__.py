@@ -1,0 +1,54 @@
+"""`python -m countgrid [+study=1] [overrides]`: train a grid of cells and report it."""
+
+from __future__ import annotations
+
+import logging
+import sys
+from pathlib import Path
+
+import hydra
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import DictConfig
+
+from countgrid import grid, reporting, runner
+from countgrid.config import CONF_DIR, ConfigError, quote_study_overrides, validate
+from countgrid.data import GestureTable
+
+log = logging.getLogger("countgrid")
+
+
+def run(cfg: DictConfig, out_dir: Path, choices: dict) -> None:
+    validate(cfg)
+    table = GestureTable.from_csv(cfg.gestures.table)
+    if table.locations != cfg.train.locations:
+        raise ConfigError("gestures.table", cfg.gestures.table,
+                          f"its {table.locations} locations must match train.locations = {cfg.train.locations}")
+    cells = grid.cells(cfg, choices)
+    results = runner.run_grid(cfg, cells, table)
+    study = cfg.get("study")
+    info = {
+        "title": study.title if study is not None else None,
+        "seed": cfg.seed, "repetitions": cfg.repetitions, "test_sets": cfg.test_sets,
+        "gesture_pad": cfg.gesture_pad.name,
+        "gesture_table": cfg.gestures.table or "robot table (countgrid/robot/postures.csv)",
+        "gesture_checksum": table.checksum,
+    }
+    reporting.write_run(out_dir, results, cells, info)
+    log.info("results: %s", out_dir / "results.csv")
+    log.info("report:  %s", out_dir / "report.md")
+
+
+@hydra.main(version_base=None, config_path=CONF_DIR, config_name="config")
+def main(cfg: DictConfig) -> None:
+    hc = HydraConfig.get()
+    try:
+        run(cfg, Path(hc.runtime.output_dir), dict(hc.runtime.choices))
+    except ConfigError as error:
+        # One clear line and a non-zero exit, not a traceback: the config is the user's interface.
+        print(error, file=sys.stderr)
+        sys.exit(2)
+
+
+if __name__ == "__main__":
+    sys.argv = quote_study_overrides(sys.argv)
+    main()

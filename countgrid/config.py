@@ -1,0 +1,110 @@
+"""Where the configs live, the command-line fix for `+study=1`, and validation before any training."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+from omegaconf import DictConfig, ListConfig, OmegaConf
+
+from countgrid.model import ACTIVATIONS, INPUT_BLOCKS, LOOP_FEEDS, OUTPUT_BLOCKS
+
+_PACKAGE = Path(__file__).resolve().parent
+# A wheel carries the configs inside the package; a source checkout (editable install) has them at ./conf.
+CONF_DIR = str(_PACKAGE / "conf") if (_PACKAGE / "conf").is_dir() else str(_PACKAGE.parent / "conf")
+
+GESTURE_PADS = ("stay", "base")
+DTYPES = ("float32", "float64")
+CONDITION_KEYS = ("description", "inputs", "outputs", "loop")
+
+
+class ConfigError(ValueError):
+    """A config value countgrid cannot run with; the message names the key, the value and what is allowed."""
+
+    def __init__(self, key: str, value, allowed: str):
+        super().__init__(f"config error: {key} = {value!r} is not allowed; {allowed}")
+        self.key = key
+
+
+_GROUP_OVERRIDE = re.compile(r"^(\+{0,2}study)=([0-9][0-9,]*)$")
+
+
+def quote_study_overrides(argv: list[str]) -> list[str]:
+    """Turn `+study=1` into `+study='1'`.
+
+    Hydra's override grammar reads a bare 1 as an int and refuses it as a config-group choice
+    ("Config group override must be a string or a list. Got int"); quoting keeps the documented
+    command working as typed. Comma lists (multirun) are quoted element by element.
+    """
+    fixed = []
+    for arg in argv:
+        m = _GROUP_OVERRIDE.match(arg)
+        if m:
+            values = ",".join(f"'{v}'" for v in m.group(2).split(",") if v)
+            arg = f"{m.group(1)}={values}"
+        fixed.append(arg)
+    return fixed
+
+
+def require_positive(cfg: DictConfig, key: str, integer: bool) -> None:
+    value = OmegaConf.select(cfg, key)
+    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and value > 0
+    if integer:
+        ok = ok and float(value).is_integer()
+    if not ok:
+        raise ConfigError(key, value, f"it must be a positive {'integer' if integer else 'number'}")
+
+
+def require_choice(key: str, value, allowed) -> None:
+    if value not in allowed:
+        raise ConfigError(key, value, f"allowed values: {', '.join(map(str, allowed))}")
+
+
+def validate_condition(key: str, condition) -> None:
+    """A condition names its input and output blocks and whether the gesture loop exists."""
+    if not isinstance(condition, DictConfig):
+        raise ConfigError(key, condition, f"a condition is a mapping with keys {', '.join(CONDITION_KEYS)}")
+    for name in condition:
+        require_choice(f"{key}.{name}", name, CONDITION_KEYS)
+    for part, allowed in (("inputs", INPUT_BLOCKS), ("outputs", OUTPUT_BLOCKS)):
+        blocks = condition.get(part)
+        if not isinstance(blocks, ListConfig) or len(blocks) == 0:
+            raise ConfigError(f"{key}.{part}", blocks, f"a non-empty list of: {', '.join(allowed)}")
+        for block in blocks:
+            require_choice(f"{key}.{part}", block, allowed)
+        if len(set(blocks)) != len(blocks):
+            raise ConfigError(f"{key}.{part}", list(blocks), "each block at most once")
+    loop = condition.get("loop", False)
+    if not isinstance(loop, bool):
+        raise ConfigError(f"{key}.loop", loop, "true or false")
+    if loop and "gestures" not in condition.outputs:
+        raise ConfigError(f"{key}.loop", loop, "the gesture loop needs the gestures output block")
+
+
+def validate(cfg: DictConfig) -> None:
+    """Check everything a run uses, before anything is trained or written."""
+    for key in ("repetitions", "test_sets", "n_jobs", "model.hidden", "train.sub_epochs", "train.steps",
+                "train.max_objects", "train.locations", "train.chunk", "train.max_population"):
+        require_positive(cfg, key, integer=True)
+    require_positive(cfg, "model.lr", integer=False)
+    if not isinstance(cfg.seed, int) or cfg.seed < 0:
+        raise ConfigError("seed", cfg.seed, "it must be a non-negative integer")
+    if cfg.train.steps <= cfg.train.max_objects:
+        raise ConfigError("train.steps", cfg.train.steps,
+                          f"it must exceed train.max_objects ({cfg.train.max_objects}): n words then silence")
+    if cfg.train.locations < cfg.train.max_objects:
+        raise ConfigError("train.locations", cfg.train.locations, "at least train.max_objects locations")
+    require_choice("gesture_pad.name", cfg.gesture_pad.name, GESTURE_PADS)
+    require_choice("model.hidden_activation", cfg.model.hidden_activation, tuple(ACTIVATIONS))
+    require_choice("model.loop_feed", cfg.model.loop_feed, LOOP_FEEDS)
+    require_choice("train.dtype", cfg.train.dtype, DTYPES)
+    if "study" in cfg and cfg.study is not None:
+        cells = cfg.study.get("cells")
+        if not isinstance(cells, DictConfig) or len(cells) == 0:
+            raise ConfigError("study.cells", cells, "a non-empty mapping of cell name -> cell")
+        for name, cell in cells.items():
+            validate_condition(f"study.cells.{name}.condition", cell.get("condition"))
+            require_positive(cfg, f"study.cells.{name}.hidden", integer=True)
+            require_positive(cfg, f"study.cells.{name}.lr", integer=False)
+    else:
+        validate_condition("condition", cfg.condition)

@@ -1,0 +1,179 @@
+"""Sub-epochs: the 22 sequences of one Adam step (SPEC sections 1-2), drawn vectorised.
+
+A sub-epoch holds, for every number of objects n = 0..max_objects, a trigger-off and a trigger-on
+sequence that share the same random locations. Only the locations are random, so a draw is one
+uniform array per sub-epoch; everything else (trigger, number targets) is fixed by n and the trigger.
+Gesture targets are kept as prototype indices into the gesture table (20 locations, base, zero),
+which is also what the scorer compares against.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import zlib
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+# Streams of one repetition; each is its own seeded generator so test and validation sets never
+# overlap the training stream, whatever the number of sub-epochs.
+STREAMS = {"init": 0, "train": 1, "test": 2, "validation": 3}
+GESTURE_DIMS = 3
+NUMBER_WORDS = 10
+
+
+def repetition_rng(seed: int, cell: str, repetition: int, stream: str) -> np.random.Generator:
+    """The generator of one stream of repetition k of a cell: depends only on (seed, cell, k, stream)."""
+    cell_key = zlib.crc32(cell.encode())
+    sequence = np.random.SeedSequence(entropy=seed, spawn_key=(cell_key, repetition, STREAMS[stream]))
+    return np.random.Generator(np.random.PCG64(sequence))
+
+
+@dataclass(frozen=True)
+class GestureTable:
+    """Gesture prototypes in PCA space: rows 0..L-1 the locations (left to right), L the base, L+1 zero."""
+
+    prototypes: np.ndarray  # [L + 2, 3]
+    checksum: str
+
+    @property
+    def locations(self) -> int:
+        return self.prototypes.shape[0] - 2
+
+    @property
+    def base_index(self) -> int:
+        return self.locations
+
+    @property
+    def zero_index(self) -> int:
+        return self.locations + 1
+
+    @classmethod
+    def from_csv(cls, path: str | Path | None = None) -> "GestureTable":
+        """Read a postures table (rows loc00.., base; columns pc1..pc3); None reads the shipped robot table."""
+        if path is None:
+            text = resources.files("countgrid.robot").joinpath("postures.csv").read_text()
+        else:
+            text = Path(path).read_text()
+        frame = pd.read_csv(pd.io.common.StringIO(text), comment="#", index_col=0)
+        pcs = [c for c in frame.columns if c.startswith("pc")][:GESTURE_DIMS]
+        if len(pcs) != GESTURE_DIMS or "base" not in frame.index:
+            raise ValueError(
+                f"gestures.table: {path or 'postures.csv'} needs a 'base' row and columns pc1..pc{GESTURE_DIMS}"
+            )
+        locations = frame.drop(index="base")[pcs].to_numpy(float)
+        base = frame.loc[["base"], pcs].to_numpy(float)
+        prototypes = np.vstack([locations, base, np.zeros((1, GESTURE_DIMS))])
+        return cls(prototypes, hashlib.sha256(text.encode()).hexdigest()[:16])
+
+    @classmethod
+    def from_array(cls, locations: np.ndarray, base: np.ndarray) -> "GestureTable":
+        prototypes = np.vstack([locations, np.reshape(base, (1, -1)), np.zeros((1, locations.shape[1]))])
+        return cls(prototypes, hashlib.sha256(prototypes.tobytes()).hexdigest()[:16])
+
+
+@dataclass(frozen=True)
+class Layout:
+    """The fixed part of every sub-epoch: which sequence has which n and trigger."""
+
+    steps: int
+    max_objects: int
+    locations: int
+    gesture_pad: str  # "stay" | "base"
+
+    @property
+    def sequences(self) -> int:
+        return 2 * (self.max_objects + 1)
+
+    @property
+    def objects(self) -> np.ndarray:
+        """n of each sequence: 0, 0, 1, 1, ..., max_objects, max_objects."""
+        return np.repeat(np.arange(self.max_objects + 1), 2)
+
+    @property
+    def trigger(self) -> np.ndarray:
+        """Trigger of each sequence: off, on, off, on, ..."""
+        return np.tile([0.0, 1.0], self.max_objects + 1)
+
+    def number_targets(self) -> np.ndarray:
+        """[S, T, 10]: word k (one-hot) at step k-1 for k = 1..n when the trigger is on; silence elsewhere."""
+        targets = np.zeros((self.sequences, self.steps, NUMBER_WORDS))
+        for s, (n, trig) in enumerate(zip(self.objects, self.trigger)):
+            if trig:
+                targets[s, np.arange(n), np.arange(n)] = 1.0
+        return targets
+
+
+@dataclass
+class SubEpochs:
+    """A stack of C sub-epochs of one repetition (or [C, P, ...] once stacked over a population)."""
+
+    visual: np.ndarray  # [..., S, L]
+    gesture_index: np.ndarray  # [..., S, T] prototype index of the gesture target at each step
+
+    def __getitem__(self, item) -> "SubEpochs":
+        return SubEpochs(self.visual[item], self.gesture_index[item])
+
+    @staticmethod
+    def stack(parts: list["SubEpochs"], axis: int = 1) -> "SubEpochs":
+        return SubEpochs(
+            np.stack([p.visual for p in parts], axis=axis),
+            np.stack([p.gesture_index for p in parts], axis=axis),
+        )
+
+
+def draw_sub_epochs(rng: np.random.Generator, layout: Layout, count: int) -> SubEpochs:
+    """Draw `count` sub-epochs at once: for every n, n distinct random locations, taken left to right."""
+    n_values = layout.max_objects + 1
+    L, T = layout.locations, layout.steps
+    # One uniform per (sub-epoch, n, location): the n smallest pick the locations. Consuming the stream
+    # in this fixed shape keeps chunked draws identical to one long draw.
+    uniforms = rng.random((count, n_values, L))
+    rank = np.argsort(np.argsort(uniforms, axis=-1), axis=-1)
+    n = np.arange(n_values)[None, :, None]
+    chosen = rank < n  # [C, N, L]
+    visual_on = chosen / np.maximum(n, 1)
+    index = np.arange(L)
+    left_to_right = np.sort(np.where(chosen, index, L + index), axis=-1)  # chosen first, ascending
+    step = np.arange(T)
+    located = left_to_right[..., np.minimum(step, L - 1)]  # [C, N, T]
+    base, zero = L, L + 1
+    if layout.gesture_pad == "stay":
+        last = np.take_along_axis(left_to_right, np.maximum(n - 1, 0), axis=-1)  # [C, N, 1]
+        pad_on = np.where(n == 0, zero, last)
+        pad_off = zero
+    else:
+        pad_on, pad_off = base, base
+    gesture_on = np.where(step[None, None, :] < n, located, pad_on)
+    gesture_off = np.full_like(gesture_on, pad_off)
+    # Interleave off/on per n: sequence 2n is trigger-off, 2n+1 trigger-on (same locations).
+    visual = np.stack([visual_on, visual_on], axis=2).reshape(count, 2 * n_values, L)
+    gesture_index = np.stack([gesture_off, gesture_on], axis=2).reshape(count, 2 * n_values, T)
+    return SubEpochs(visual, gesture_index)
+
+
+class SubEpochStream:
+    """The training stream of one repetition: a fresh sub-epoch every step, drawn `chunk` at a time."""
+
+    def __init__(self, rng: np.random.Generator, layout: Layout, chunk: int):
+        self.rng, self.layout, self.chunk = rng, layout, chunk
+        self._buffer: SubEpochs | None = None
+        self._next = 0
+
+    def take(self, count: int) -> SubEpochs:
+        parts = []
+        while count > 0:
+            if self._buffer is None or self._next == len(self._buffer.visual):
+                self._buffer, self._next = draw_sub_epochs(self.rng, self.layout, self.chunk), 0
+            k = min(count, len(self._buffer.visual) - self._next)
+            parts.append(self._buffer[self._next : self._next + k])
+            self._next += k
+            count -= k
+        if len(parts) == 1:
+            return parts[0]
+        return SubEpochs(
+            np.concatenate([p.visual for p in parts]), np.concatenate([p.gesture_index for p in parts])
+        )

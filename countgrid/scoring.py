@@ -1,0 +1,87 @@
+"""Scoring a network's responses (SPEC section 4).
+
+Counting: the word at a step is the most active number unit if it exceeds the threshold, else
+silence; a response is correct only if all steps match. Gestures: each output is read as its nearest
+prototype (20 locations, base, zero); a sequence scores the share of its first n+1 elements that
+match. (The paper's example, 3 of 10 = 30 %, divides by n; SPEC fixes n+1, which includes the first
+padding step: the network must also stop pointing, or stay, correctly.) Both accuracies are taken
+over trigger-on sequences with n = 1..max_objects.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+SILENCE = 0
+
+
+def decode_words(numbers: np.ndarray, threshold: float = 0.5) -> np.ndarray:
+    """[..., T, 10] activations -> [..., T] words (1..10), 0 for silence."""
+    best = numbers.argmax(axis=-1)
+    return np.where(numbers.max(axis=-1) > threshold, best + 1, SILENCE)
+
+
+def target_words(objects: np.ndarray, trigger: np.ndarray, steps: int) -> np.ndarray:
+    """[S] n and trigger -> [S, T] target words: 1..n then silence when the trigger is on."""
+    step = np.arange(steps)[None, :]
+    on = (trigger[:, None] > 0) & (step < objects[:, None])
+    return np.where(on, step + 1, SILENCE)
+
+
+def counted(objects: np.ndarray, trigger: np.ndarray) -> np.ndarray:
+    """Which sequences are scored: trigger on and at least one object."""
+    return (trigger > 0) & (objects >= 1)
+
+
+def counting_correct(words: np.ndarray, objects: np.ndarray, trigger: np.ndarray) -> np.ndarray:
+    """[..., S, T] decoded words -> [..., S] whether each whole response is right."""
+    return (words == target_words(objects, trigger, words.shape[-1])).all(axis=-1)
+
+
+def nearest_prototype(gestures: np.ndarray, prototypes: np.ndarray) -> np.ndarray:
+    """[..., 3] gesture outputs -> [...] index of the nearest prototype (Euclidean)."""
+    d = ((gestures[..., None, :] - prototypes) ** 2).sum(axis=-1)
+    return d.argmin(axis=-1)
+
+
+def gesture_share(read: np.ndarray, target_index: np.ndarray, objects: np.ndarray) -> np.ndarray:
+    """[..., S, T] read and target prototype indices -> [..., S] share correct of the first n+1 steps."""
+    steps = np.arange(read.shape[-1])
+    window = steps[None, :] <= objects[:, None]  # [S, T]
+    hits = (read == target_index) & window
+    return hits.sum(axis=-1) / window.sum(axis=-1)
+
+
+def by_objects(per_sequence: np.ndarray, objects: np.ndarray, mask: np.ndarray, max_objects: int) -> np.ndarray:
+    """[..., S] -> [..., max_objects] mean over the scored sequences with n = 1..max_objects."""
+    cols = [per_sequence[..., mask & (objects == n)].mean(axis=-1) for n in range(1, max_objects + 1)]
+    return np.stack(cols, axis=-1)
+
+
+def score(
+    outputs: dict[str, np.ndarray],
+    gesture_index: np.ndarray,
+    objects: np.ndarray,
+    trigger: np.ndarray,
+    prototypes: np.ndarray,
+    max_objects: int,
+    threshold: float = 0.5,
+) -> dict[str, np.ndarray]:
+    """Scores in percent, per network: counting, gestures [P] and their by-n profiles [P, max_objects].
+
+    outputs: block -> [P, S, T, units] over all test sequences; gesture_index [P, S, T]; objects and
+    trigger [S]. Blocks a network does not have are absent from the result.
+    """
+    mask = counted(objects, trigger)
+    result = {}
+    if "numbers" in outputs:
+        words = decode_words(outputs["numbers"], threshold)
+        correct = counting_correct(words, objects, trigger).astype(float)
+        result["counting"] = 100 * correct[..., mask].mean(axis=-1)
+        result["counting_by_n"] = 100 * by_objects(correct, objects, mask, max_objects)
+    if "gestures" in outputs:
+        read = nearest_prototype(outputs["gestures"], prototypes)
+        share = gesture_share(read, gesture_index, objects)
+        result["gestures"] = 100 * share[..., mask].mean(axis=-1)
+        result["gestures_by_n"] = 100 * by_objects(share, objects, mask, max_objects)
+    return result

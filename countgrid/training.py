@@ -1,0 +1,161 @@
+"""Training: a population of repetitions as one batched computation, and the plain reference trainer.
+
+Repetition k's initial weights and sub-epochs come from its own seeded streams (data.repetition_rng),
+so a population of any size, split in any way over workers, trains repetition k identically.
+Adam is elementwise, so one Adam over the stacked tensors is exactly P independent Adams.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+
+from countgrid import scoring
+from countgrid.data import GestureTable, Layout, SubEpochs, SubEpochStream, draw_sub_epochs, repetition_rng
+from countgrid.model import Architecture, Batch, ReferenceNetwork, forward, glorot_init, sse, stack_population
+
+DTYPES = {"float32": torch.float32, "float64": torch.float64}
+LOSS_PARTS = ("numbers", "gestures")
+
+
+@dataclass(frozen=True)
+class Optimiser:
+    lr: float
+    betas: tuple[float, float] = (0.9, 0.999)
+    eps: float = 1e-8
+
+
+@dataclass(frozen=True)
+class Job:
+    """Everything that determines the training of some repetitions of one cell."""
+
+    cell: str
+    arch: Architecture
+    layout: Layout
+    optimiser: Optimiser
+    sub_epochs: int
+    seed: int
+    repetitions: tuple[int, ...]
+    dtype: str = "float32"
+    chunk: int = 500
+
+
+@dataclass
+class Trained:
+    params: dict[str, torch.Tensor]
+    losses: np.ndarray  # [sub_epochs, P, 2]: SSE of the number and the gesture outputs per sub-epoch
+    diverged_at: np.ndarray  # [P]: first sub-epoch with a non-finite loss, -1 if none
+    extras: dict = field(default_factory=dict)
+
+
+def make_batch(
+    sub: SubEpochs, layout: Layout, table: GestureTable, dtype: torch.dtype, repeat: int = 1
+) -> Batch:
+    """Tensors for P networks from stacked sub-epochs [P, S', ...] (S' = repeat x the layout's S)."""
+    prototypes = torch.tensor(table.prototypes, dtype=dtype)
+    pad_index = table.zero_index if layout.gesture_pad == "stay" else table.base_index
+    return Batch(
+        trigger=torch.tensor(np.tile(layout.trigger, repeat), dtype=dtype),
+        visual=torch.as_tensor(sub.visual, dtype=dtype),
+        gesture=prototypes[torch.as_tensor(sub.gesture_index)],
+        numbers=torch.tensor(np.tile(layout.number_targets(), (repeat, 1, 1)), dtype=dtype),
+        loop_start=prototypes[pad_index],
+    )
+
+
+def initial_weights(job: Job) -> list[dict[str, np.ndarray]]:
+    return [glorot_init(job.arch, repetition_rng(job.seed, job.cell, k, "init")) for k in job.repetitions]
+
+
+def train_population(
+    job: Job, table: GestureTable, weights: list[dict[str, np.ndarray]] | None = None, progress=None
+) -> Trained:
+    """Train the job's repetitions together; `progress(n)` is called with sub-epochs done since last call."""
+    dtype = DTYPES[job.dtype]
+    params = stack_population(weights or initial_weights(job), dtype)
+    for p in params.values():
+        p.requires_grad_(True)
+    opt = torch.optim.Adam(
+        list(params.values()), lr=job.optimiser.lr, betas=job.optimiser.betas, eps=job.optimiser.eps,
+        foreach=True,
+    )
+    streams = [
+        SubEpochStream(repetition_rng(job.seed, job.cell, k, "train"), job.layout, job.chunk)
+        for k in job.repetitions
+    ]
+    P = len(job.repetitions)
+    losses = torch.zeros(job.sub_epochs, P, len(LOSS_PARTS), dtype=torch.float64)
+    done = 0
+    while done < job.sub_epochs:
+        count = min(job.chunk, job.sub_epochs - done)
+        chunk = SubEpochs.stack([s.take(count) for s in streams], axis=1)  # [C, P, ...]
+        batches = make_batch(chunk, job.layout, table, dtype)
+        for c in range(count):
+            batch = Batch(batches.trigger, batches.visual[c], batches.gesture[c], batches.numbers,
+                          batches.loop_start)
+            parts = sse(forward(params, job.arch, batch), batch)
+            total = sum(parts.values())
+            opt.zero_grad(set_to_none=True)
+            total.sum().backward()
+            opt.step()
+            with torch.no_grad():
+                for i, name in enumerate(LOSS_PARTS):
+                    if name in parts:
+                        losses[done + c, :, i] = parts[name].detach()
+        done += count
+        if progress is not None:
+            progress(count)
+    return Trained({k: v.detach() for k, v in params.items()}, losses.numpy(), first_divergence(losses.numpy()))
+
+
+def first_divergence(losses: np.ndarray) -> np.ndarray:
+    """[steps, P, parts] -> [P] index of the first step whose loss is NaN or infinite, -1 if none."""
+    bad = ~np.isfinite(losses).all(axis=-1)
+    return np.where(bad.any(axis=0), bad.argmax(axis=0), -1)
+
+
+def evaluate(
+    params: dict[str, torch.Tensor], job: Job, table: GestureTable, sets: int, stream: str = "test",
+    threshold: float = 0.5,
+) -> dict[str, np.ndarray]:
+    """Score every repetition on its own `sets` sub-epochs from `stream` (test or validation)."""
+    per_rep = [draw_sub_epochs(repetition_rng(job.seed, job.cell, k, stream), job.layout, sets)
+               for k in job.repetitions]
+    S = job.layout.sequences
+    flat = SubEpochs(
+        np.stack([d.visual.reshape(sets * S, -1) for d in per_rep]),
+        np.stack([d.gesture_index.reshape(sets * S, -1) for d in per_rep]),
+    )
+    batch = make_batch(flat, job.layout, table, params["input"].dtype, repeat=sets)
+    with torch.no_grad():
+        outputs = {k: v.numpy() for k, v in forward(params, job.arch, batch).items()}
+    return scoring.score(
+        outputs, flat.gesture_index, np.tile(job.layout.objects, sets), np.tile(job.layout.trigger, sets),
+        table.prototypes, job.layout.max_objects, threshold,
+    )
+
+
+def train_reference(
+    job: Job, table: GestureTable, weights: dict[str, np.ndarray], sub_epochs: SubEpochs
+) -> tuple[ReferenceNetwork, np.ndarray]:
+    """Train one network the plain way on the given sub-epochs [C, S, ...]; returns it and its losses [C]."""
+    dtype = DTYPES[job.dtype]
+    net = ReferenceNetwork(job.arch, weights, dtype)
+    opt = torch.optim.Adam(net.parameters(), lr=job.optimiser.lr, betas=job.optimiser.betas,
+                           eps=job.optimiser.eps)
+    losses = []
+    for c in range(len(sub_epochs.visual)):
+        b = make_batch(sub_epochs[c : c + 1], job.layout, table, dtype)
+        out = net(b.trigger, b.visual[0], b.gesture[0], b.loop_start)
+        loss = 0.0
+        if "numbers" in out:
+            loss = loss + ((out["numbers"] - b.numbers) ** 2).sum()
+        if "gestures" in out:
+            loss = loss + ((out["gestures"] - b.gesture[0]) ** 2).sum()
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        losses.append(loss.item())
+    return net, np.array(losses)
