@@ -52,7 +52,7 @@ class GestureTable:
         return self.locations + 1
 
     @classmethod
-    def from_csv(cls, path: str | Path | None = None) -> "GestureTable":
+    def from_csv(cls, path: str | Path | None = None) -> GestureTable:
         """Read a postures table (rows loc00.., base; columns pc1..pc3); None reads the shipped robot table."""
         if path is None:
             text = resources.files("countgrid.robot").joinpath("postures.csv").read_text()
@@ -70,7 +70,7 @@ class GestureTable:
         return cls(prototypes, hashlib.sha256(text.encode()).hexdigest()[:16])
 
     @classmethod
-    def from_array(cls, locations: np.ndarray, base: np.ndarray) -> "GestureTable":
+    def from_array(cls, locations: np.ndarray, base: np.ndarray) -> GestureTable:
         prototypes = np.vstack([locations, np.reshape(base, (1, -1)), np.zeros((1, locations.shape[1]))])
         return cls(prototypes, hashlib.sha256(prototypes.tobytes()).hexdigest()[:16])
 
@@ -114,11 +114,11 @@ class SubEpochs:
     visual: np.ndarray  # [..., S, L]
     gesture_index: np.ndarray  # [..., S, T] prototype index of the gesture target at each step
 
-    def __getitem__(self, item) -> "SubEpochs":
+    def __getitem__(self, item) -> SubEpochs:
         return SubEpochs(self.visual[item], self.gesture_index[item])
 
     @staticmethod
-    def stack(parts: list["SubEpochs"], axis: int = 1) -> "SubEpochs":
+    def stack(parts: list[SubEpochs], axis: int = 1) -> SubEpochs:
         return SubEpochs(
             np.stack([p.visual for p in parts], axis=axis),
             np.stack([p.gesture_index for p in parts], axis=axis),

@@ -79,8 +79,8 @@ def report_markdown(frame: pd.DataFrame, cells: list[Cell], run: dict) -> str:
     lines = [
         f"# countgrid report: {title}",
         "",
-        f"- seed {run['seed']}, {run['repetitions']} repetitions x {run['test_sets']} test sets, "
-        f"gesture_pad {run['gesture_pad']}",
+        (f"- seed {run['seed']}, {run['repetitions']} repetitions x {run['test_sets']} test sets, "
+         f"gesture_pad {run['gesture_pad']}"),
         f"- sub-epochs per cell: {', '.join(sorted({str(c.sub_epochs) for c in cells}))}",
         f"- gesture table: {run['gesture_table']} (sha256 {run['gesture_checksum']})",
         "- scores in percent over the test sets; mean (SD, ddof = 1) over non-diverged repetitions;",

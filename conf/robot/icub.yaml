@@ -61,10 +61,11 @@ solver:
 
 # PyBullet: the arm is moved to the solved posture under position control, then read back.
 simulation:
-  steps: 2400             # stepSimulation calls per target (240 Hz: 10 s)
+  trajectory_time: 2.0    # s, minimum-jerk path from the base posture (CARTCTRL_DEFAULT_TRAJTIME) [5d]
+  settle_time: 1.0        # s held at the goal before the joints are read back
   max_force: 50.0         # N m per joint motor
   position_gain: 0.1
-  gravity: -9.81
+  gravity: -9.81          # m/s^2 along the root z axis
 
 pca_components: 3
 

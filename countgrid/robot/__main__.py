@@ -1,0 +1,38 @@
+"""`python -m countgrid.robot [robot.<key>=...] [output=DIR]`: regenerate the gesture table and picture."""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+
+import hydra
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import DictConfig
+
+from countgrid.config import CONF_DIR
+from countgrid.robot.gestures import point, write_table
+
+log = logging.getLogger("countgrid.robot")
+
+
+@hydra.main(version_base=None, config_path=CONF_DIR, config_name="robot_gestures")
+def main(cfg: DictConfig) -> None:
+    out = Path(cfg.output) if cfg.output else Path(HydraConfig.get().runtime.output_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    pointing = point(cfg.robot)
+    write_table(out / "postures.csv", pointing)
+    pointing.reach.to_csv(out / "reach.csv", index=False, float_format="%.8f")
+    plt.imsave(out / "pointing.png", pointing.picture)
+    log.info("explained variance of %d components: %.4f (%s)", len(pointing.explained),
+             pointing.explained.sum(), ", ".join(f"{r:.4f}" for r in pointing.explained))
+    log.info("worst reach error after simulation: %.2f mm (solver: %.2g mm)",
+             1000 * pointing.reach.hand_error_m.max(), 1000 * pointing.reach.solver_error_m.max())
+    log.info("wrote %s, %s, %s", out / "postures.csv", out / "reach.csv", out / "pointing.png")
+
+
+if __name__ == "__main__":
+    main()

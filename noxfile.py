@@ -1,0 +1,29 @@
+"""nox sessions: tests (the default suite), slow (tests marked slow), lint."""
+
+import nox
+
+nox.options.sessions = ["tests", "lint"]
+nox.options.default_venv_backend = "venv"  # pip: the pinned torch wheel is only visible to pip
+
+
+def _install(session):
+    session.install("-e", ".[test]")
+
+
+@nox.session
+def tests(session):
+    _install(session)
+    session.run("python", "-m", "pytest", *session.posargs)
+
+
+@nox.session
+def slow(session):
+    """The slow tests (full-length trainings); not in the default suite."""
+    _install(session)
+    session.run("python", "-m", "pytest", "-m", "slow", *session.posargs)
+
+
+@nox.session
+def lint(session):
+    session.install("ruff>=0.5")
+    session.run("ruff", "check", "countgrid", "tests", "noxfile.py")

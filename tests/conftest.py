@@ -1,0 +1,34 @@
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from countgrid.data import GestureTable
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(autouse=True, scope="session")
+def one_thread():
+    torch.set_num_threads(1)
+
+
+@pytest.fixture
+def table() -> GestureTable:
+    """A small gesture table of the tests' own: 20 locations on a curve, a base apart from them."""
+    y = np.linspace(-1, 1, 20)
+    return GestureTable.from_array(np.column_stack([y, y**2, np.sin(3 * y)]), np.array([0.5, -1.0, 0.2]))
+
+
+def run_countgrid(*args: str, cwd: Path, module: str = "countgrid", check: bool = True):
+    """Run `python -m countgrid ...` in a fresh process, as a user would."""
+    env = {**os.environ, "HYDRA_FULL_ERROR": "0"}
+    proc = subprocess.run([sys.executable, "-m", module, *args], cwd=cwd, capture_output=True, text=True,
+                          env=env, timeout=600, check=False)
+    if check and proc.returncode != 0:
+        raise AssertionError(f"exit {proc.returncode}\nstdout:\n{proc.stdout}\nstderr:\n{proc.stderr}")
+    return proc

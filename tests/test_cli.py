@@ -1,0 +1,50 @@
+"""The commands of the README, run as a user runs them."""
+
+import textwrap
+
+import pandas as pd
+from conftest import run_countgrid
+
+SMOKE = ["repetitions=2", "test_sets=2", "train.sub_epochs=300"]
+
+
+def test_study_1_smoke_run_writes_results_and_report(tmp_path):
+    run = tmp_path / "run"
+    run_countgrid("+study=1", *SMOKE, f"hydra.run.dir={run}", cwd=tmp_path)
+    results = pd.read_csv(run / "results.csv")
+    assert len(results) == 16
+    for column in ("study", "cell", "condition", "repetition", "seed", "counting", "gestures", "diverged",
+                   "final_loss"):
+        assert column in results.columns
+    assert results.loc[results.cell == "c1", "gestures"].isna().all()
+    assert results.loc[results.cell == "c2", "counting"].isna().all()
+    assert results.loc[results.cell == "c8", ["counting", "gestures"]].notna().all().all()
+    report = (run / "report.md").read_text()
+    assert "90.3 (4.9)" in report and "| c8 |" in report
+    assert (run / ".hydra" / "config.yaml").exists()
+
+
+def test_a_new_condition_is_one_yaml_file_on_the_search_path(tmp_path):
+    extra = tmp_path / "myconf" / "condition"
+    extra.mkdir(parents=True)
+    (extra / "pointing_only.yaml").write_text(textwrap.dedent("""\
+        description: "G -> G (a condition of my own)"
+        inputs: [trigger, gesture]
+        outputs: [gestures]
+        loop: false
+        """))
+    run = tmp_path / "run"
+    run_countgrid("condition=pointing_only", f"hydra.searchpath=[file://{tmp_path / 'myconf'}]",
+                  "repetitions=2", "test_sets=2", "train.sub_epochs=200", f"hydra.run.dir={run}", cwd=tmp_path)
+    results = pd.read_csv(run / "results.csv")
+    assert list(results.cell) == ["pointing_only"] * 2
+    assert results.gestures.between(0, 100).all() and results.counting.isna().all()
+
+
+def test_a_bad_value_exits_non_zero_with_one_message_and_no_results(tmp_path):
+    run = tmp_path / "run"
+    proc = run_countgrid("model.hidden=-5", f"hydra.run.dir={run}", cwd=tmp_path, check=False)
+    assert proc.returncode != 0
+    assert "model.hidden" in proc.stderr and "positive integer" in proc.stderr
+    assert "Traceback" not in proc.stderr
+    assert not (run / "results.csv").exists()

@@ -1,0 +1,77 @@
+"""conf/ is the interface: every config composes, Study 1 is the paper's, bad values are refused."""
+
+import pytest
+from hydra import compose, initialize_config_dir
+from hydra.core.global_hydra import GlobalHydra
+
+from countgrid import grid
+from countgrid.config import CONF_DIR, ConfigError, quote_study_overrides, validate
+
+
+@pytest.fixture
+def hydra_conf():
+    with initialize_config_dir(config_dir=CONF_DIR, version_base=None):
+        yield
+
+
+def group_options(group):
+    return GlobalHydra.instance().config_loader().get_group_options(group)
+
+
+@pytest.mark.parametrize("group", ["condition", "gesture_pad", "robot", "study"])
+def test_every_option_of_every_group_composes_and_validates(hydra_conf, group):
+    options = group_options(group)
+    assert options, f"no options in conf/{group}"
+    for option in options:
+        prefix = "+" if group == "study" else ""
+        cfg = compose(config_name="config", overrides=[f"{prefix}{group}='{option}'"])
+        validate(cfg)
+        assert grid.cells(cfg)
+
+
+def test_every_root_config_composes(hydra_conf):
+    for name in ("config", "robot_gestures"):
+        assert compose(config_name=name)
+
+
+def test_study_1_is_table_one_of_the_paper(hydra_conf):
+    cfg = compose(config_name="config", overrides=["+study='1'"])
+    cells = {c.name: c for c in grid.cells(cfg)}
+    assert list(cells) == [f"c{k}" for k in range(1, 9)]
+    assert all(c.arch.hidden == 68 and c.sub_epochs == 20000 and c.gesture_pad == "stay" for c in cells.values())
+    assert {k: c.lr for k, c in cells.items()} == {f"c{k}": (0.02 if k == 2 else 0.005) for k in range(1, 9)}
+    assert cells["c4"].arch.loop and not any(c.arch.loop for k, c in cells.items() if k != "c4")
+    assert cells["c8"].arch.inputs == ("trigger", "visual", "gesture")
+    assert cells["c1"].paper == {"counting": (90.3, 4.9), "gestures": None}
+    assert cfg.repetitions == 15 and cfg.test_sets == 50
+
+
+def test_model_overrides_reach_the_study_cells(hydra_conf):
+    cfg = compose(config_name="config", overrides=["+study='1'", "model.lr=0.01", "model.hidden=30"])
+    cells = {c.name: c for c in grid.cells(cfg)}
+    assert cells["c1"].lr == 0.01 and cells["c2"].lr == 0.02 and cells["c5"].arch.hidden == 30
+
+
+def test_bare_study_numbers_are_quoted_for_hydra():
+    assert quote_study_overrides(["x", "+study=2", "gesture_pad=base"]) == ["x", "+study='2'", "gesture_pad=base"]
+    assert quote_study_overrides(["+study=1,2"]) == ["+study='1','2'"]
+    assert quote_study_overrides(["+study=mine"]) == ["+study=mine"]
+
+
+@pytest.mark.parametrize("override, key", [
+    ("condition.inputs=[visual,eyes]", "condition.inputs"),
+    ("condition.outputs=[]", "condition.outputs"),
+    ("condition.outputs=[numbers]", "condition.loop"),
+    ("model.hidden=-3", "model.hidden"),
+    ("model.lr=0", "model.lr"),
+    ("repetitions=0", "repetitions"),
+    ("test_sets=-1", "test_sets"),
+    ("train.sub_epochs=0", "train.sub_epochs"),
+    ("gesture_pad.name=middle", "gesture_pad.name"),
+])
+def test_bad_values_are_refused_naming_the_key(hydra_conf, override, key):
+    overrides = [override] + (["condition=c4"] if key == "condition.loop" else [])
+    cfg = compose(config_name="config", overrides=overrides)
+    with pytest.raises(ConfigError) as error:
+        validate(cfg)
+    assert error.value.key == key and key in str(error.value)

@@ -1,0 +1,93 @@
+"""SPEC section 5: the gesture signal from the simulated iCub arm."""
+
+import numpy as np
+import pandas as pd
+import pytest
+from conftest import ROOT
+from hydra import compose, initialize_config_dir
+
+from countgrid.config import CONF_DIR
+from countgrid.data import GestureTable
+from countgrid.robot import gestures
+from countgrid.robot.kinematics import Chain
+from countgrid.robot.solver import shoulder_margins
+
+SHIPPED = ROOT / "countgrid" / "robot" / "postures.csv"
+
+
+@pytest.fixture(scope="module")
+def robot_cfg():
+    with initialize_config_dir(config_dir=CONF_DIR, version_base=None):
+        return compose(config_name="robot_gestures").robot
+
+
+@pytest.fixture(scope="module")
+def pointing(robot_cfg):
+    return gestures.point(robot_cfg)
+
+
+def shipped():
+    return pd.read_csv(SHIPPED, comment="#", index_col=0)
+
+
+def test_forward_kinematics_matches_the_fact_sheet(robot_cfg):
+    chain = Chain.from_config({k: list(v) for k, v in robot_cfg.dh.items()})
+    np.testing.assert_allclose(chain.hand(np.zeros(10)), [-0.0108, 0.0941, -0.1768], atol=1e-4)
+    np.testing.assert_allclose(chain.elbow(np.zeros(10)), [-0.0258, 0.1101, 0.0230], atol=1e-4)
+
+
+def test_regeneration_reproduces_the_shipped_table(pointing):
+    np.testing.assert_allclose(pointing.postures.to_numpy(), shipped().to_numpy(), atol=1e-6)
+    assert list(shipped().index) == [f"loc{i:02d}" for i in range(20)] + ["base"]
+    assert list(shipped().columns) == list(gestures.RECORDED) + ["pc1", "pc2", "pc3"]
+
+
+def test_every_target_is_reached_within_one_centimetre(pointing):
+    assert (pointing.reach.hand_error_m < 0.01).all()  # the iCub controller's tolerance, after simulation
+    assert (pointing.reach.solver_error_m < 1e-6).all()  # the solver's hand position is exact
+
+
+def test_joint_limits_and_shoulder_constraints_hold(pointing, robot_cfg):
+    table = shipped()
+    for joint in gestures.RECORDED:
+        lo, hi = np.deg2rad(robot_cfg.limits[joint])
+        assert ((table[joint] >= lo - 1e-3) & (table[joint] <= hi + 1e-3)).all(), joint
+    for _, row in pointing.reach.iterrows():  # the solver's posture, which the controller tracks
+        deg = np.rad2deg([row.solver_shoulder_pitch, row.solver_shoulder_roll, row.solver_shoulder_yaw])
+        assert (shoulder_margins(*deg, robot_cfg.solver.max_abduction) >= -1e-6).all()
+
+
+def test_three_components_explain_more_than_97_percent(pointing):
+    assert pointing.explained.sum() > 0.97
+    header = SHIPPED.read_text().splitlines()[0]
+    assert f"total {pointing.explained.sum():.6f}" in header
+
+
+def test_neighbouring_locations_are_closer_in_gesture_space_than_far_ones():
+    g = GestureTable.from_csv().prototypes[:20]
+    step = np.linalg.norm(np.diff(g, axis=0), axis=1)
+    for i in range(18):
+        assert step[i] < np.linalg.norm(g[i + 2] - g[i])
+    assert step.max() < np.linalg.norm(g[19] - g[0]) / 4
+
+
+def test_the_picture_is_a_non_blank_png(pointing, tmp_path):
+    import matplotlib.pyplot as plt
+
+    path = tmp_path / "pointing.png"
+    plt.imsave(path, pointing.picture)
+    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    image = plt.imread(path)
+    assert image.shape[:2] == (480, 640)
+    assert image[..., :3].std() > 0.05  # not a single colour
+    assert (np.abs(image[..., 0] - image[..., 1]) > 0.3).sum() > 20  # red target spheres are drawn
+
+
+def test_the_command_writes_table_reach_and_picture(tmp_path):
+    from conftest import run_countgrid
+
+    run_countgrid(f"output={tmp_path}", "hydra.run.dir=" + str(tmp_path / "run"), cwd=tmp_path,
+                  module="countgrid.robot")
+    assert {"postures.csv", "reach.csv", "pointing.png"} <= {p.name for p in tmp_path.iterdir()}
+    regenerated = pd.read_csv(tmp_path / "postures.csv", comment="#", index_col=0)
+    np.testing.assert_allclose(regenerated.to_numpy(), shipped().to_numpy(), atol=1e-6)

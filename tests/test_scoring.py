@@ -1,0 +1,81 @@
+"""SPEC section 4: scoring counting responses and gestures, on hand-built outputs."""
+
+import numpy as np
+import pytest
+
+from countgrid import scoring
+
+T = 12
+
+
+def activations(words, threshold_margin=0.4):
+    """Number-unit activations that decode to `words` (0 = silence: all units low)."""
+    out = np.full((len(words), 10), 0.1)
+    for t, w in enumerate(words):
+        if w:
+            out[t, w - 1] = 0.5 + threshold_margin
+    return out
+
+
+def counting_result(words, n):
+    numbers = activations(words)[None, None]  # one network, one sequence
+    words_read = scoring.decode_words(numbers)
+    return bool(scoring.counting_correct(words_read, np.array([n]), np.array([1.0]))[0, 0])
+
+
+def test_correct_count_is_one_to_n_then_silence():
+    assert counting_result([1, 2, 3] + [0] * 9, 3)
+
+
+def test_counting_past_n_is_wrong():
+    assert not counting_result([1, 2, 3, 4] + [0] * 8, 3)
+
+
+def test_stopping_early_is_wrong():
+    assert not counting_result([1, 2] + [0] * 10, 3)
+
+
+def test_silence_is_wrong_for_n_objects_and_right_with_the_trigger_off():
+    assert not counting_result([0] * T, 3)
+    words = scoring.decode_words(activations([0] * T)[None, None])
+    assert scoring.counting_correct(words, np.array([3]), np.array([0.0]))[0, 0]
+
+
+def test_a_unit_below_threshold_is_silence():
+    numbers = np.full((T, 10), 0.1)
+    numbers[0, 0] = 0.49
+    assert scoring.decode_words(numbers)[0] == scoring.SILENCE
+    numbers[0, 0] = 0.51
+    assert scoring.decode_words(numbers)[0] == 1
+
+
+PROTOTYPES = np.vstack([np.column_stack([np.arange(1.0, 21.0), np.zeros(20), np.zeros(20)]),
+                        [[0.0, 5.0, 0.0]], [[0.0, 0.0, 0.0]]])  # 20 locations, base, zero
+
+
+def test_gesture_is_read_as_its_nearest_prototype():
+    outputs = np.array([[3.2, 0, 0], [0.3, 4.0, 0], [0.1, 0.1, 0.1]])
+    assert list(scoring.nearest_prototype(outputs, PROTOTYPES)) == [2, 20, 21]  # location 3, base, zero
+
+
+def test_gestures_score_the_first_n_plus_one_elements():
+    n = 3
+    target = np.array([2, 5, 9] + [9] * 9)  # stay at the last one
+    read = target.copy()
+    read[1] = 4  # one wrong of the first four
+    read[6] = 0  # wrong, but outside the first n+1: not scored
+    share = scoring.gesture_share(read[None, None], target[None, None], np.array([n]))
+    assert share[0, 0] == pytest.approx(3 / 4)
+
+
+def test_score_averages_trigger_on_sequences_with_one_to_ten_objects():
+    objects = np.repeat(np.arange(11), 2)
+    trigger = np.tile([0.0, 1.0], 11)
+    targets = scoring.target_words(objects, trigger, T)
+    numbers = np.stack([activations(w) for w in targets])
+    numbers[3] = activations([0] * T)  # n = 1, trigger on: silent, wrong
+    numbers[0] = activations([1] + [0] * 11)  # n = 0, trigger off: wrong, but not scored
+    gesture_index = np.zeros((22, T), dtype=int)
+    result = scoring.score({"numbers": numbers[None]}, gesture_index[None], objects, trigger, PROTOTYPES, 10)
+    assert result["counting"][0] == pytest.approx(90.0)
+    assert result["counting_by_n"][0, 0] == 0.0 and (result["counting_by_n"][0, 1:] == 100).all()
