@@ -27,7 +27,7 @@ train:
   adam_eps: 1.0e-8
   dtype: float32      # float32 | float64
   chunk: 500          # sub-epochs of data drawn per vectorised draw (does not change the numbers)
-  max_population: 8   # repetitions trained together as one batched population per joblib task
+  max_population: 15  # repetitions trained together as one batched population per joblib task
 
 scoring:
   word_threshold: 0.5 # a number unit must exceed this to count as a spoken word

@@ -38,6 +38,13 @@ def split(repetitions: int, max_population: int) -> list[tuple[int, ...]]:
     return [tuple(int(k) for k in chunk) for chunk in np.array_split(np.arange(repetitions), parts)]
 
 
+def populations(repetitions: int, max_population: int, n_jobs: int, cells: int) -> list[tuple[int, ...]]:
+    """How one cell's repetitions are split: populations of at most max_population, and enough of them
+    that a grid of `cells` cells keeps all n_jobs workers busy."""
+    parts = max(-(-repetitions // max_population), -(-n_jobs // cells))
+    return split(repetitions, -(-repetitions // min(parts, repetitions)))
+
+
 def run_job(cell: Cell, job: Job, table: GestureTable, test_sets: int, threshold: float,
             progress_queue=None) -> list[RepetitionResult]:
     """Train one population and score it on its test sets (runs inside a worker).
@@ -78,7 +85,8 @@ def run_job(cell: Cell, job: Job, table: GestureTable, test_sets: int, threshold
 def run_grid(cfg, cells: list[Cell], table: GestureTable) -> list[RepetitionResult]:
     """Train and score every repetition of every cell; returns the results in grid order."""
     tasks = [(cell, cell.job(cfg, reps)) for cell in cells
-             for reps in split(int(cfg.repetitions), int(cfg.train.max_population))]
+             for reps in populations(int(cfg.repetitions), int(cfg.train.max_population), int(cfg.n_jobs),
+                                     len(cells))]
     log.info("training %d cells x %d repetitions as %d populations on %d workers",
              len(cells), cfg.repetitions, len(tasks), cfg.n_jobs)
     results: list[RepetitionResult] = []

@@ -13,10 +13,13 @@ import numpy as np
 import torch
 
 from countgrid import scoring
+from countgrid.backprop import Pass
 from countgrid.data import GestureTable, Layout, SubEpochs, SubEpochStream, draw_sub_epochs, repetition_rng
 from countgrid.model import Architecture, Batch, ReferenceNetwork, forward, glorot_init, sse, stack_population
 
 DTYPES = {"float32": torch.float32, "float64": torch.float64}
+# backprop: the hand-written pass (fast); autograd: model.forward + torch.autograd (the check on it).
+ENGINES = ("backprop", "autograd")
 LOSS_PARTS = ("numbers", "gestures")
 
 
@@ -40,6 +43,7 @@ class Job:
     repetitions: tuple[int, ...]
     dtype: str = "float32"
     chunk: int = 500
+    engine: str = "backprop"
 
 
 @dataclass
@@ -75,11 +79,13 @@ def train_population(
     """Train the job's repetitions together; `progress(n)` is called with sub-epochs done since last call."""
     dtype = DTYPES[job.dtype]
     params = stack_population(weights or initial_weights(job), dtype)
+    manual = job.engine == "backprop"
     for p in params.values():
-        p.requires_grad_(True)
+        p.requires_grad_(not manual)
+    # fused: one kernel for the whole update (half the time of foreach here); the same Adam arithmetic.
     opt = torch.optim.Adam(
         list(params.values()), lr=job.optimiser.lr, betas=job.optimiser.betas, eps=job.optimiser.eps,
-        foreach=True,
+        fused=True,
     )
     streams = [
         SubEpochStream(repetition_rng(job.seed, job.cell, k, "train"), job.layout, job.chunk)
@@ -95,10 +101,15 @@ def train_population(
         for c in range(count):
             batch = Batch(batches.trigger, batches.visual[c], batches.gesture[c], batches.numbers,
                           batches.loop_start)
-            parts = sse(forward(params, job.arch, batch), batch)
-            total = sum(parts.values())
-            opt.zero_grad(set_to_none=True)
-            total.sum().backward()
+            if manual:
+                with torch.no_grad():
+                    parts, grads = Pass(params, job.arch, batch).backward()
+                for name, p in params.items():
+                    p.grad = grads[name]
+            else:
+                parts = sse(forward(params, job.arch, batch), batch)
+                opt.zero_grad(set_to_none=True)
+                sum(parts.values()).sum().backward()
             opt.step()
             with torch.no_grad():
                 for i, name in enumerate(LOSS_PARTS):
@@ -130,7 +141,7 @@ def evaluate(
     )
     batch = make_batch(flat, job.layout, table, params["input"].dtype, repeat=sets)
     with torch.no_grad():
-        outputs = {k: v.numpy() for k, v in forward(params, job.arch, batch).items()}
+        outputs = {k: v.numpy() for k, v in Pass(params, job.arch, batch).sequence_major().items()}
     return scoring.score(
         outputs, flat.gesture_index, np.tile(job.layout.objects, sets), np.tile(job.layout.trigger, sets),
         table.prototypes, job.layout.max_objects, threshold,

@@ -72,3 +72,34 @@ def test_input_rows_follow_the_declared_blocks():
     assert arch.input_rows() == {"trigger": slice(0, 1), "gesture": slice(1, 4)}
     looped = Architecture(("trigger", "visual"), ("gestures",), True, 10)
     assert looped.input_rows() == {"trigger": slice(0, 1), "visual": slice(1, 21), "loop": slice(21, 24)}
+
+
+@pytest.mark.parametrize("loop_feed", ["output", "target"])
+@pytest.mark.parametrize("condition", list(CONDITIONS))
+@pytest.mark.parametrize("activation", ["sigmoid", "tanh"])
+def test_hand_written_backward_equals_autograd(condition, loop_feed, activation, table):
+    import torch
+
+    from countgrid.backprop import Pass
+    from countgrid.data import draw_sub_epochs
+    from countgrid.model import forward, sse, stack_population
+    from countgrid.training import make_batch
+
+    inputs, outputs, loop = CONDITIONS[condition]
+    arch = Architecture(inputs, outputs, loop, 17, activation=activation, loop_feed=loop_feed)
+    layout = Layout(12, 10, 20, "base")
+    rngs = [np.random.default_rng(k) for k in range(3)]
+    params = stack_population([glorot_init(arch, r) for r in rngs], torch.float64)
+    sub = draw_sub_epochs(np.random.default_rng(9), layout, 3)
+    batch = make_batch(sub, layout, table, torch.float64)
+    for p in params.values():
+        p.requires_grad_(True)
+    expected = sse(forward(params, arch, batch), batch)
+    sum(expected.values()).sum().backward()
+    with torch.no_grad():
+        losses, grads = Pass(params, arch, batch).backward()
+    for block in expected:
+        torch.testing.assert_close(losses[block], expected[block].detach(), rtol=1e-5, atol=0)
+    assert set(grads) == set(params)
+    for name, p in params.items():
+        torch.testing.assert_close(grads[name], p.grad, rtol=1e-5, atol=1e-9, msg=name)
