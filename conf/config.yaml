@@ -10,6 +10,8 @@ seed: 0               # master seed: repetition k of cell c draws everything fro
 repetitions: 15       # independent trainings per cell
 test_sets: 50         # test sub-epochs per repetition (their own seeded stream)
 n_jobs: 2             # joblib worker processes; each runs with one torch thread
+store: outputs/store.sqlite   # results store (relative to where you run): finished repetitions are
+                              # reused by any later run with the same settings; null = keep nothing
 
 model:
   hidden: 68          # hidden units (cells of a study may set their own)

@@ -11,8 +11,9 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
 from countgrid import grid, reporting, runner
-from countgrid.config import CONF_DIR, ConfigError, quote_study_overrides, validate
+from countgrid.config import CONF_DIR, ConfigError, malformed_yaml, quote_study_overrides, validate
 from countgrid.data import GestureTable
+from countgrid.store import Store
 
 log = logging.getLogger("countgrid")
 
@@ -24,7 +25,12 @@ def run(cfg: DictConfig, out_dir: Path, choices: dict) -> None:
         raise ConfigError("gestures.table", cfg.gestures.table,
                           f"its {table.locations} locations must match train.locations = {cfg.train.locations}")
     cells = grid.cells(cfg, choices)
-    results = runner.run_grid(cfg, cells, table)
+    store = Store(cfg.store) if cfg.store else None
+    try:
+        results = runner.run_units(cfg, runner.plan(cfg, cells), table, store)
+    finally:
+        if store is not None:
+            store.close()
     study = cfg.get("study")
     info = {
         "title": study.title if study is not None else None,
@@ -32,6 +38,7 @@ def run(cfg: DictConfig, out_dir: Path, choices: dict) -> None:
         "gesture_pad": cfg.gesture_pad.name,
         "gesture_table": cfg.gestures.table or "robot table (countgrid/robot/postures.csv)",
         "gesture_checksum": table.checksum,
+        "versions": reporting.versions(),
     }
     reporting.write_run(out_dir, results, cells, info)
     log.info("results: %s", out_dir / "results.csv")
@@ -47,8 +54,14 @@ def main(cfg: DictConfig) -> None:
         # One clear line and a non-zero exit, not a traceback: the config is the user's interface.
         print(error, file=sys.stderr)
         sys.exit(2)
+    except runner.Interrupted as stop:
+        print(stop, file=sys.stderr)
+        sys.exit(130)
 
 
 if __name__ == "__main__":
     sys.argv = quote_study_overrides(sys.argv)
+    if (problem := malformed_yaml(sys.argv[1:])) is not None:
+        print(problem, file=sys.stderr)
+        sys.exit(2)
     main()

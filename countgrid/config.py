@@ -46,6 +46,31 @@ def quote_study_overrides(argv: list[str]) -> list[str]:
     return fixed
 
 
+def malformed_yaml(argv: list[str]) -> str | None:
+    """The first YAML file on the config search path (conf/ and any hydra.searchpath=[file://...])
+    that does not parse, as one message; None if all parse.
+
+    Hydra would report it as a long traceback of its own internals; this names the file and line.
+    """
+    import yaml
+
+    roots = [Path(CONF_DIR)]
+    for arg in argv:
+        if arg.startswith("hydra.searchpath="):
+            roots += [Path(p.strip().strip("'\"")[len("file://"):]) for p in arg.split("=", 1)[1].strip("[]").split(",")
+                      if p.strip().strip("'\"").startswith("file://")]
+    for root in roots:
+        for path in sorted(root.rglob("*.yaml")):
+            try:
+                yaml.safe_load(path.read_text())
+            except yaml.YAMLError as error:
+                where = getattr(error, "problem_mark", None)
+                line = f", line {where.line + 1}" if where is not None else ""
+                problem = getattr(error, "problem", None) or str(error)
+                return f"config error: {path}{line}: malformed YAML ({problem})"
+    return None
+
+
 def require_positive(cfg: DictConfig, key: str, integer: bool) -> None:
     value = OmegaConf.select(cfg, key)
     ok = isinstance(value, (int, float)) and not isinstance(value, bool) and value > 0
@@ -87,6 +112,8 @@ def validate(cfg: DictConfig) -> None:
                 "train.max_objects", "train.locations", "train.chunk", "train.max_population"):
         require_positive(cfg, key, integer=True)
     require_positive(cfg, "model.lr", integer=False)
+    if cfg.store is not None and not (isinstance(cfg.store, str) and cfg.store.strip()):
+        raise ConfigError("store", cfg.store, "a file path for the results store, or null")
     if not isinstance(cfg.seed, int) or cfg.seed < 0:
         raise ConfigError("seed", cfg.seed, "it must be a non-negative integer")
     if cfg.train.steps <= cfg.train.max_objects:

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from omegaconf import DictConfig, OmegaConf
 
@@ -24,6 +24,7 @@ class Cell:
     sub_epochs: int
     gesture_pad: str
     paper: dict  # output measure -> (mean, SD) or None
+    labels: dict = field(default_factory=dict)  # extra results.csv columns (e.g. pretrain, stage)
 
     def job(self, cfg: DictConfig, repetitions: tuple[int, ...]) -> Job:
         t = cfg.train

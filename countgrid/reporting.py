@@ -12,10 +12,24 @@ from countgrid.grid import Cell
 MEASURES = ("counting", "gestures")
 
 
+def versions() -> str:
+    """The versions that determine the numbers, for the report."""
+    from importlib.metadata import version
+
+    return ", ".join(f"{p} {version(p)}" for p in ("countgrid", "torch", "numpy", "scipy", "pybullet", "hydra-core"))
+
+
+FIRST = ["study", "cell", "condition", "repetition", "seed", "counting", "gestures", "diverged", "final_loss"]
+DETAILS = ["stage", "pretrain", "gesture_pad", "loop", "hidden", "lr", "sub_epochs", "diverged_at",
+           "final_loss_numbers", "final_loss_gestures"]
+
+
 def results_frame(rows: list[dict]) -> pd.DataFrame:
+    """One row per (cell, repetition), in a fixed column order whatever produced the rows."""
     frame = pd.DataFrame(rows)
-    first = ["study", "cell", "condition", "repetition", "seed", "counting", "gestures", "diverged", "final_loss"]
-    return frame[first + [c for c in frame.columns if c not in first]]
+    by_n = [f"{m}_n{n}" for m in MEASURES for n in range(1, 100) if f"{m}_n{n}" in frame.columns]
+    known = FIRST + [c for c in DETAILS if c in frame.columns] + by_n
+    return frame[known + sorted(c for c in frame.columns if c not in known)]
 
 
 def write_atomic(path: Path, write) -> None:
@@ -83,6 +97,7 @@ def report_markdown(frame: pd.DataFrame, cells: list[Cell], run: dict) -> str:
          f"gesture_pad {run['gesture_pad']}"),
         f"- sub-epochs per cell: {', '.join(sorted({str(c.sub_epochs) for c in cells}))}",
         f"- gesture table: {run['gesture_table']} (sha256 {run['gesture_checksum']})",
+        f"- versions: {run['versions']}",
         "- scores in percent over the test sets; mean (SD, ddof = 1) over non-diverged repetitions;",
         "  gestures scored over the first n+1 elements of each sequence (SPEC section 4)",
         "",

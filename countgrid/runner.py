@@ -7,10 +7,13 @@ these small matrices. Results come back as each task finishes, so progress is sh
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import multiprocessing
+import signal
 import threading
-from dataclasses import dataclass
+from contextlib import contextmanager
+from dataclasses import dataclass, field
 
 import numpy as np
 import torch
@@ -19,6 +22,7 @@ from tqdm import tqdm
 
 from countgrid.data import GestureTable
 from countgrid.grid import Cell
+from countgrid.store import Store, record_key
 from countgrid.training import Job, evaluate, train_population
 
 log = logging.getLogger(__name__)
@@ -30,6 +34,7 @@ class RepetitionResult:
 
     row: dict
     losses: np.ndarray  # [sub_epochs, 2]
+    weights: dict = field(default_factory=dict)  # the trained network (kept in memory only, for stages)
 
 
 def split(repetitions: int, max_population: int) -> list[tuple[int, ...]]:
@@ -45,28 +50,46 @@ def populations(repetitions: int, max_population: int, n_jobs: int, cells: int) 
     return split(repetitions, -(-repetitions // min(parts, repetitions)))
 
 
+def describe(cell: Cell, job: Job, k: int) -> dict:
+    """The identifying columns of a repetition's row (refreshed when a stored record is reused)."""
+    return {
+        "study": cell.study, "cell": cell.name, "condition": cell.condition,
+        "gesture_pad": cell.gesture_pad, "loop": cell.arch.loop, **cell.labels,
+        "hidden": cell.arch.hidden, "lr": cell.lr, "sub_epochs": job.sub_epochs,
+        "repetition": k, "seed": job.seed,
+    }
+
+
+def repetition_key(cell: Cell, job: Job, k: int, test_sets: int, threshold: float, table: GestureTable,
+                   init: str = "glorot") -> str:
+    """Everything that determines repetition k's numbers (not how the population was split)."""
+    return record_key(
+        cell=cell.name, arch=job.arch, layout=job.layout, optimiser=job.optimiser, sub_epochs=job.sub_epochs,
+        seed=job.seed, dtype=job.dtype, engine=job.engine, repetition=k, test_sets=test_sets,
+        threshold=threshold, gestures=table.checksum, init=init,
+    )
+
+
 def run_job(cell: Cell, job: Job, table: GestureTable, test_sets: int, threshold: float,
-            progress_queue=None) -> list[RepetitionResult]:
+            progress_queue=None, weights=None) -> list[RepetitionResult]:
     """Train one population and score it on its test sets (runs inside a worker).
 
-    progress_queue receives the number of network-sub-epochs done, chunk by chunk.
+    progress_queue receives the number of network-sub-epochs done, chunk by chunk; weights are the
+    repetitions' initial weights when they are not the job's own Glorot draw (e.g. a transplant).
     """
     torch.set_num_threads(1)
     report = None
     if progress_queue is not None:
         def report(count):
             progress_queue.put(count * len(job.repetitions))
-    trained = train_population(job, table, progress=report)
+    trained = train_population(job, table, weights=weights, progress=report)
     scores = evaluate(trained.params, job, table, test_sets, "test", threshold)
     results = []
     for i, k in enumerate(job.repetitions):
         diverged = bool(trained.diverged_at[i] >= 0)
         final = trained.losses[-1, i]
         row = {
-            "study": cell.study, "cell": cell.name, "condition": cell.condition,
-            "gesture_pad": cell.gesture_pad, "loop": cell.arch.loop,
-            "hidden": cell.arch.hidden, "lr": cell.lr, "sub_epochs": job.sub_epochs,
-            "repetition": k, "seed": job.seed,
+            **describe(cell, job, k),
             "counting": np.nan, "gestures": np.nan,
             "diverged": diverged,
             "diverged_at": int(trained.diverged_at[i]) if diverged else np.nan,
@@ -78,39 +101,107 @@ def run_job(cell: Cell, job: Job, table: GestureTable, test_sets: int, threshold
                 row[measure] = float(scores[measure][i])
                 for n, v in enumerate(scores[f"{measure}_by_n"][i], start=1):
                     row[f"{measure}_n{n}"] = float(v)
-        results.append(RepetitionResult(row, trained.losses[:, i].astype(np.float32)))
+        weights_k = {name: p[i].numpy() for name, p in trained.params.items()}
+        results.append(RepetitionResult(row, trained.losses[:, i].astype(np.float32), weights_k))
     return results
 
 
-def run_grid(cfg, cells: list[Cell], table: GestureTable) -> list[RepetitionResult]:
-    """Train and score every repetition of every cell; returns the results in grid order."""
-    tasks = [(cell, cell.job(cfg, reps)) for cell in cells
-             for reps in populations(int(cfg.repetitions), int(cfg.train.max_population), int(cfg.n_jobs),
-                                     len(cells))]
-    log.info("training %d cells x %d repetitions as %d populations on %d workers",
-             len(cells), cfg.repetitions, len(tasks), cfg.n_jobs)
-    results: list[RepetitionResult] = []
-    total = sum(len(job.repetitions) * job.sub_epochs for _, job in tasks)
-    # Workers report sub-epochs through a manager queue so the bar moves during long populations,
-    # not only when one finishes.
+class Interrupted(Exception):
+    """A run stopped by SIGINT or SIGTERM after recording what had finished."""
+
+
+@contextmanager
+def stop_on_signals():
+    """Turn SIGTERM into the same clean stop as Ctrl-C (SIGINT) while a grid runs."""
+    def handler(signum, frame):
+        raise KeyboardInterrupt(signal.Signals(signum).name)
+
+    previous = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+@dataclass
+class Unit:
+    """A population to train: a cell, the job, and optional initial weights per repetition."""
+
+    cell: Cell
+    job: Job
+    weights: list | None = None
+    init: str = "glorot"
+
+
+def plan(cfg, cells: list[Cell]) -> list[Unit]:
+    """The populations of a grid of cells trained from their own Glorot draws."""
+    return [Unit(cell, cell.job(cfg, reps)) for cell in cells
+            for reps in populations(int(cfg.repetitions), int(cfg.train.max_population), int(cfg.n_jobs),
+                                    len(cells))]
+
+
+def run_units(cfg, units: list[Unit], table: GestureTable, store: Store | None,
+              label: str = "training") -> list[RepetitionResult]:
+    """Train every unit's repetitions not already in the store, storing each population as it finishes.
+
+    Returns the results of all units' repetitions, stored or new, in the units' order.
+    """
+    test_sets, threshold = int(cfg.test_sets), float(cfg.scoring.word_threshold)
+    keys = {(u.cell.name, k): repetition_key(u.cell, u.job, k, test_sets, threshold, table, u.init)
+            for u in units for k in u.job.repetitions}
+    found = store.finished(list(keys.values())) if store is not None else {}
+    done: dict[str, RepetitionResult] = {}
+    pending = []
+    for u in units:
+        missing = []
+        for i, k in enumerate(u.job.repetitions):
+            key = keys[(u.cell.name, k)]
+            if key in found:
+                row, losses = found[key]
+                done[key] = RepetitionResult({**row, **describe(u.cell, u.job, k)}, losses)
+            else:
+                missing.append(i)
+        if missing:
+            job = dataclasses.replace(u.job, repetitions=tuple(u.job.repetitions[i] for i in missing))
+            weights = [u.weights[i] for i in missing] if u.weights is not None else None
+            pending.append(Unit(u.cell, job, weights, u.init))
+    if store is not None:
+        log.info("%s: %d repetitions reused from %s, %d to train", label, len(done), store.path,
+                 sum(len(u.job.repetitions) for u in pending))
+    if pending:
+        try:
+            with stop_on_signals():
+                _train(cfg, pending, table, store, keys, done, label)
+        except KeyboardInterrupt as stop:
+            stored = f"; {len(done)} finished repetitions are in {store.path}" if store is not None else ""
+            raise Interrupted(f"interrupted ({stop or 'SIGINT'}){stored}; rerun the same command to resume") \
+                from None
+    return [done[keys[(u.cell.name, k)]] for u in units for k in u.job.repetitions]
+
+
+def _train(cfg, pending: list[Unit], table, store, keys, done, label) -> None:
+    test_sets, threshold = int(cfg.test_sets), float(cfg.scoring.word_threshold)
+    log.info("%s: %d populations on %d workers", label, len(pending), cfg.n_jobs)
+    total = sum(len(u.job.repetitions) * u.job.sub_epochs for u in pending)
     with multiprocessing.Manager() as manager, tqdm(
-        total=total, desc="training", unit="net-sub-epoch", unit_scale=True, dynamic_ncols=True
+        total=total, desc=label, unit="net-sub-epoch", unit_scale=True, dynamic_ncols=True
     ) as bar:
+        # Workers report sub-epochs through a manager queue so the bar moves during long
+        # populations, not only when one finishes.
         queue = manager.Queue()
         listener = threading.Thread(target=_follow, args=(queue, bar), daemon=True)
         listener.start()
         parallel = Parallel(n_jobs=int(cfg.n_jobs), return_as="generator_unordered")
-        calls = (delayed(run_job)(cell, job, table, int(cfg.test_sets), float(cfg.scoring.word_threshold), queue)
-                 for cell, job in tasks)
+        calls = (delayed(run_job)(u.cell, u.job, table, test_sets, threshold, queue, u.weights) for u in pending)
         for finished in parallel(calls):
-            results.extend(finished)
-            rows = [r.row for r in finished]
-            log.info("%s: repetitions %d-%d finished", rows[0]["cell"], rows[0]["repetition"],
-                     rows[-1]["repetition"])
+            records = [(keys[(r.row["cell"], r.row["repetition"])], r) for r in finished]
+            if store is not None:
+                store.add([(key, r.row, r.losses) for key, r in records])
+            done.update(records)
+            log.info("%s: repetitions %s finished", finished[0].row["cell"],
+                     [r.row["repetition"] for r in finished])
         queue.put(None)
         listener.join()
-    order = {cell.name: i for i, cell in enumerate(cells)}
-    return sorted(results, key=lambda r: (order[r.row["cell"]], r.row["repetition"]))
 
 
 def _follow(queue, bar) -> None:
