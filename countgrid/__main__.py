@@ -27,7 +27,7 @@ def run(cfg: DictConfig, out_dir: Path, choices: dict) -> None:
     cells = grid.cells(cfg, choices)
     store = Store(cfg.store) if cfg.store else None
     try:
-        results = runner.run_units(cfg, runner.plan(cfg, cells), table, store)
+        results = runner.run_study(cfg, cells, table, store)
     finally:
         if store is not None:
             store.close()

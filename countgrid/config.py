@@ -16,6 +16,8 @@ CONF_DIR = str(_PACKAGE / "conf") if (_PACKAGE / "conf").is_dir() else str(_PACK
 GESTURE_PADS = ("stay", "base")
 DTYPES = ("float32", "float64")
 CONDITION_KEYS = ("description", "inputs", "outputs", "loop")
+STAGE_KEYS = CONDITION_KEYS + ("name", "data", "hidden", "lr", "length", "paper")
+STAGE_DATA = ("recitation", "sub_epochs")
 
 
 class ConfigError(ValueError):
@@ -85,12 +87,13 @@ def require_choice(key: str, value, allowed) -> None:
         raise ConfigError(key, value, f"allowed values: {', '.join(map(str, allowed))}")
 
 
-def validate_condition(key: str, condition) -> None:
+def validate_condition(key: str, condition, keys=CONDITION_KEYS) -> None:
     """A condition names its input and output blocks and whether the gesture loop exists."""
     if not isinstance(condition, DictConfig):
-        raise ConfigError(key, condition, f"a condition is a mapping with keys {', '.join(CONDITION_KEYS)}")
+        raise ConfigError(key, condition, f"a condition is a mapping with keys {', '.join(keys)}")
     for name in condition:
-        require_choice(f"{key}.{name}", name, CONDITION_KEYS)
+        if name not in keys:
+            raise ConfigError(f"{key}.{name}", name, f"unknown key; allowed keys: {', '.join(keys)}")
     for part, allowed in (("inputs", INPUT_BLOCKS), ("outputs", OUTPUT_BLOCKS)):
         blocks = condition.get(part)
         if not isinstance(blocks, ListConfig) or len(blocks) == 0:
@@ -129,9 +132,19 @@ def validate(cfg: DictConfig) -> None:
         cells = cfg.study.get("cells")
         if not isinstance(cells, DictConfig) or len(cells) == 0:
             raise ConfigError("study.cells", cells, "a non-empty mapping of cell name -> cell")
+        stages = cfg.study.get("stages") or {}
+        for name, stage in stages.items():
+            key = f"study.stages.{name}"
+            validate_condition(key, stage, STAGE_KEYS)
+            require_choice(f"{key}.data", stage.get("data"), STAGE_DATA)
+            for part, integer in (("hidden", True), ("lr", False), ("length", True)):
+                require_positive(cfg, f"{key}.{part}", integer)
         for name, cell in cells.items():
             validate_condition(f"study.cells.{name}.condition", cell.get("condition"))
-            require_positive(cfg, f"study.cells.{name}.hidden", integer=True)
+            for stage in cell.get("pretrain") or []:
+                require_choice(f"study.cells.{name}.pretrain", stage, tuple(stages) or ("(no stages declared)",))
+            if not cell.get("pretrain"):
+                require_positive(cfg, f"study.cells.{name}.hidden", integer=True)
             require_positive(cfg, f"study.cells.{name}.lr", integer=False)
     else:
         validate_condition("condition", cfg.condition)

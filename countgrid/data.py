@@ -83,20 +83,28 @@ class Layout:
     max_objects: int
     locations: int
     gesture_pad: str  # "stay" | "base"
+    # Recitation (Stage 1A): only the pair with n = max_objects, i.e. silence, and the trigger-on
+    # sequence saying 1..max_objects then silence.
+    recitation: bool = False
+
+    @property
+    def counts(self) -> np.ndarray:
+        """The numbers of objects of a sub-epoch, one off/on pair each."""
+        return np.array([self.max_objects]) if self.recitation else np.arange(self.max_objects + 1)
 
     @property
     def sequences(self) -> int:
-        return 2 * (self.max_objects + 1)
+        return 2 * len(self.counts)
 
     @property
     def objects(self) -> np.ndarray:
         """n of each sequence: 0, 0, 1, 1, ..., max_objects, max_objects."""
-        return np.repeat(np.arange(self.max_objects + 1), 2)
+        return np.repeat(self.counts, 2)
 
     @property
     def trigger(self) -> np.ndarray:
         """Trigger of each sequence: off, on, off, on, ..."""
-        return np.tile([0.0, 1.0], self.max_objects + 1)
+        return np.tile([0.0, 1.0], len(self.counts))
 
     def number_targets(self) -> np.ndarray:
         """[S, T, 10]: word k (one-hot) at step k-1 for k = 1..n when the trigger is on; silence elsewhere."""
@@ -127,13 +135,13 @@ class SubEpochs:
 
 def draw_sub_epochs(rng: np.random.Generator, layout: Layout, count: int) -> SubEpochs:
     """Draw `count` sub-epochs at once: for every n, n distinct random locations, taken left to right."""
-    n_values = layout.max_objects + 1
+    n_values = len(layout.counts)
     L, T = layout.locations, layout.steps
     # One uniform per (sub-epoch, n, location): the n smallest pick the locations. Consuming the stream
     # in this fixed shape keeps chunked draws identical to one long draw.
     uniforms = rng.random((count, n_values, L))
     rank = np.argsort(np.argsort(uniforms, axis=-1), axis=-1)
-    n = np.arange(n_values)[None, :, None]
+    n = layout.counts[None, :, None]
     chosen = rank < n  # [C, N, L]
     visual_on = chosen / np.maximum(n, 1)
     index = np.arange(L)

@@ -1,4 +1,9 @@
-"""From a composed config to the grid of cells a run trains."""
+"""From a composed config to the grid of cells a run trains.
+
+A study lists cells (a condition, hidden size, learning rate, and optionally pre-training stages);
+each pre-training stage a cell names becomes a cell of its own, trained first and reported like any
+cell, and the cells built on it start from its networks (stages.transplant).
+"""
 
 from __future__ import annotations
 
@@ -6,8 +11,10 @@ from dataclasses import dataclass, field
 
 from omegaconf import DictConfig, OmegaConf
 
+from countgrid.config import ConfigError
 from countgrid.data import Layout
 from countgrid.model import Architecture
+from countgrid.stages import Segment, fits, segments
 from countgrid.training import Job, Optimiser
 
 
@@ -24,14 +31,18 @@ class Cell:
     sub_epochs: int
     gesture_pad: str
     paper: dict  # output measure -> (mean, SD) or None
-    labels: dict = field(default_factory=dict)  # extra results.csv columns (e.g. pretrain, stage)
+    labels: dict = field(default_factory=dict)  # extra results.csv columns (stage, pretrain)
+    recitation: bool = False  # trained on the two fixed recitation sequences (Stage 1A)
+    pretrained: tuple[Segment, ...] = ()  # stage segments whose networks are copied in
+    stage_cells: tuple[str, ...] = ()  # names of the stage cells, one per pretrained segment
+    is_stage: bool = False
 
     def job(self, cfg: DictConfig, repetitions: tuple[int, ...]) -> Job:
         t = cfg.train
         return Job(
             cell=self.name,
             arch=self.arch,
-            layout=layout(cfg),
+            layout=layout(cfg, self.recitation),
             optimiser=Optimiser(self.lr, tuple(t.adam_betas), float(t.adam_eps)),
             sub_epochs=self.sub_epochs,
             seed=int(cfg.seed),
@@ -41,9 +52,9 @@ class Cell:
         )
 
 
-def layout(cfg: DictConfig) -> Layout:
+def layout(cfg: DictConfig, recitation: bool = False) -> Layout:
     t = cfg.train
-    return Layout(int(t.steps), int(t.max_objects), int(t.locations), cfg.gesture_pad.name)
+    return Layout(int(t.steps), int(t.max_objects), int(t.locations), cfg.gesture_pad.name, recitation)
 
 
 def architecture(cfg: DictConfig, condition: DictConfig, hidden: int) -> Architecture:
@@ -58,14 +69,32 @@ def architecture(cfg: DictConfig, condition: DictConfig, hidden: int) -> Archite
     )
 
 
-def _paper(node) -> dict:
+def _paper(node, pad: str) -> dict:
+    """Paper values (mean, SD) per measure; a measure may give them per gesture_pad."""
     if node is None:
         return {}
-    return {k: (None if v is None else tuple(v)) for k, v in OmegaConf.to_container(node).items()}
+    out = {}
+    for measure, value in OmegaConf.to_container(node).items():
+        if isinstance(value, dict):
+            value = value.get(pad)
+        out[measure] = None if value is None else tuple(value)
+    return out
+
+
+def stage_cell(cfg: DictConfig, key: str, stage: DictConfig) -> Cell:
+    pad = cfg.gesture_pad.name
+    return Cell(
+        study=str(cfg.study.name), name=str(stage.name), condition=key,
+        description=stage.get("description", ""),
+        arch=architecture(cfg, stage, stage.hidden), lr=float(stage.lr), sub_epochs=int(stage.length),
+        gesture_pad=pad, paper=_paper(stage.get("paper"), pad),
+        labels={"stage": str(stage.name), "pretrain": ""},
+        recitation=stage.data == "recitation", is_stage=True,
+    )
 
 
 def cells(cfg: DictConfig, choices: dict | None = None) -> list[Cell]:
-    """The study's cells in their declared order, or the one cell of `condition` when no study is given.
+    """The study's stage cells, then its cells in declared order; or the one cell of `condition`.
 
     `choices` are Hydra's config-group choices (runtime.choices), used to name conditions by their file.
     """
@@ -76,18 +105,47 @@ def cells(cfg: DictConfig, choices: dict | None = None) -> list[Cell]:
         arch = architecture(cfg, cfg.condition, cfg.model.hidden)
         return [Cell("", name, name, cfg.condition.get("description", ""), arch, float(cfg.model.lr),
                      int(cfg.train.sub_epochs), pad, {})]
-    out = []
-    for name, cell in cfg.study.cells.items():
+    study = cfg.study
+    stages = {str(k): stage_cell(cfg, str(k), v) for k, v in (study.get("stages") or {}).items()}
+    order = [str(s) for s in (study.get("stage2") or {}).get("order", list(stages))]
+    layout_segments = segments([(s, stages[s].arch) for s in order]) if stages else []
+    used, out = [], []
+    for name, cell in study.cells.items():
         condition = choices.get(f"condition@study.cells.{name}.condition", name)
+        pretrain = [str(s) for s in (cell.get("pretrain") or [])]
+        hidden = cell.get("hidden")
+        labels = {}
+        pretrained = ()
+        if stages:
+            labels = {"stage": "2", "pretrain": pretrain_label(pretrain, order, stages)}
+        if pretrain:
+            total = sum(seg.arch.hidden for seg in layout_segments)
+            if hidden is not None and int(hidden) != total:
+                raise ConfigError(f"study.cells.{name}.hidden", hidden,
+                                  f"a pre-trained cell has the stages' hidden units side by side: {total}")
+            hidden = total
+            pretrained = tuple(seg for seg in layout_segments if seg.stage in pretrain)
+        arch = architecture(cfg, cell.condition, hidden)
+        for seg in pretrained:
+            problem = fits(seg.arch, arch)
+            if problem:
+                raise ConfigError(f"study.cells.{name}.pretrain", seg.stage,
+                                  f"stage {stages[seg.stage].name} does not fit: {problem}")
+        used += [s for s in pretrain if s not in used]
         out.append(Cell(
-            study=str(cfg.study.name),
-            name=str(name),
-            condition=condition,
-            description=cell.condition.get("description", ""),
-            arch=architecture(cfg, cell.condition, cell.hidden),
-            lr=float(cell.lr),
-            sub_epochs=int(cell.get("sub_epochs") or cfg.train.sub_epochs),
-            gesture_pad=pad,
-            paper=_paper(cell.get("paper")),
+            study=str(study.name), name=str(name), condition=condition,
+            description=cell.condition.get("description", ""), arch=arch, lr=float(cell.lr),
+            sub_epochs=int(cell.get("sub_epochs") or cfg.train.sub_epochs), gesture_pad=pad,
+            paper=_paper(cell.get("paper"), pad), labels=labels, pretrained=pretrained,
+            stage_cells=tuple(stages[seg.stage].name for seg in pretrained),
         ))
-    return out
+    return [stages[s] for s in order if s in used] + out
+
+
+def pretrain_label(pretrain: list[str], order: list[str], stages: dict[str, Cell]) -> str:
+    """The paper's names: No, a stage's own name (1A, 1B), or Both for every stage."""
+    if not pretrain:
+        return "No"
+    if len(order) > 1 and sorted(pretrain) == sorted(order):
+        return "Both"
+    return "+".join(stages[s].name for s in order if s in pretrain)

@@ -22,8 +22,9 @@ from tqdm import tqdm
 
 from countgrid.data import GestureTable
 from countgrid.grid import Cell
+from countgrid.stages import transplant
 from countgrid.store import Store, record_key
-from countgrid.training import Job, evaluate, train_population
+from countgrid.training import Job, evaluate, initial_weights, train_population
 
 log = logging.getLogger(__name__)
 
@@ -125,17 +126,28 @@ def stop_on_signals():
 
 @dataclass
 class Unit:
-    """A population to train: a cell, the job, and optional initial weights per repetition."""
+    """A population to train: a cell, the job, and, for a cell built on pre-trained stages, each
+    repetition's initial weights and what they were made from (part of the repetitions' keys)."""
 
     cell: Cell
     job: Job
     weights: list | None = None
-    init: str = "glorot"
+    inits: tuple[str, ...] | None = None
+    keep_weights: bool = False  # store the trained networks (stages: later cells start from them)
+
+    def init(self, i: int) -> str:
+        return "glorot" if self.inits is None else self.inits[i]
+
+    def subset(self, indices: list[int]) -> Unit:
+        pick = lambda seq: None if seq is None else [seq[i] for i in indices]
+        job = dataclasses.replace(self.job, repetitions=tuple(self.job.repetitions[i] for i in indices))
+        inits = pick(self.inits)
+        return Unit(self.cell, job, pick(self.weights), None if inits is None else tuple(inits), self.keep_weights)
 
 
-def plan(cfg, cells: list[Cell]) -> list[Unit]:
+def plan(cfg, cells: list[Cell], keep_weights: bool = False) -> list[Unit]:
     """The populations of a grid of cells trained from their own Glorot draws."""
-    return [Unit(cell, cell.job(cfg, reps)) for cell in cells
+    return [Unit(cell, cell.job(cfg, reps), keep_weights=keep_weights) for cell in cells
             for reps in populations(int(cfg.repetitions), int(cfg.train.max_population), int(cfg.n_jobs),
                                     len(cells))]
 
@@ -147,8 +159,8 @@ def run_units(cfg, units: list[Unit], table: GestureTable, store: Store | None,
     Returns the results of all units' repetitions, stored or new, in the units' order.
     """
     test_sets, threshold = int(cfg.test_sets), float(cfg.scoring.word_threshold)
-    keys = {(u.cell.name, k): repetition_key(u.cell, u.job, k, test_sets, threshold, table, u.init)
-            for u in units for k in u.job.repetitions}
+    keys = {(u.cell.name, k): repetition_key(u.cell, u.job, k, test_sets, threshold, table, u.init(i))
+            for u in units for i, k in enumerate(u.job.repetitions)}
     found = store.finished(list(keys.values())) if store is not None else {}
     done: dict[str, RepetitionResult] = {}
     pending = []
@@ -156,15 +168,14 @@ def run_units(cfg, units: list[Unit], table: GestureTable, store: Store | None,
         missing = []
         for i, k in enumerate(u.job.repetitions):
             key = keys[(u.cell.name, k)]
-            if key in found:
-                row, losses = found[key]
-                done[key] = RepetitionResult({**row, **describe(u.cell, u.job, k)}, losses)
+            hit = found.get(key)
+            if hit is not None and (hit[2] is not None or not u.keep_weights):
+                row, losses, weights = hit
+                done[key] = RepetitionResult({**row, **describe(u.cell, u.job, k)}, losses, weights or {})
             else:
                 missing.append(i)
         if missing:
-            job = dataclasses.replace(u.job, repetitions=tuple(u.job.repetitions[i] for i in missing))
-            weights = [u.weights[i] for i in missing] if u.weights is not None else None
-            pending.append(Unit(u.cell, job, weights, u.init))
+            pending.append(u.subset(missing))
     if store is not None:
         log.info("%s: %d repetitions reused from %s, %d to train", label, len(done), store.path,
                  sum(len(u.job.repetitions) for u in pending))
@@ -182,6 +193,7 @@ def run_units(cfg, units: list[Unit], table: GestureTable, store: Store | None,
 def _train(cfg, pending: list[Unit], table, store, keys, done, label) -> None:
     test_sets, threshold = int(cfg.test_sets), float(cfg.scoring.word_threshold)
     log.info("%s: %d populations on %d workers", label, len(pending), cfg.n_jobs)
+    keep = {u.cell.name for u in pending if u.keep_weights}
     total = sum(len(u.job.repetitions) * u.job.sub_epochs for u in pending)
     with multiprocessing.Manager() as manager, tqdm(
         total=total, desc=label, unit="net-sub-epoch", unit_scale=True, dynamic_ncols=True
@@ -196,12 +208,39 @@ def _train(cfg, pending: list[Unit], table, store, keys, done, label) -> None:
         for finished in parallel(calls):
             records = [(keys[(r.row["cell"], r.row["repetition"])], r) for r in finished]
             if store is not None:
-                store.add([(key, r.row, r.losses) for key, r in records])
+                store.add([(key, r.row, r.losses, r.weights if r.row["cell"] in keep else None)
+                           for key, r in records])
             done.update(records)
             log.info("%s: repetitions %s finished", finished[0].row["cell"],
                      [r.row["repetition"] for r in finished])
         queue.put(None)
         listener.join()
+
+
+def run_study(cfg, cells: list[Cell], table: GestureTable, store: Store | None) -> list[RepetitionResult]:
+    """Train a grid: its pre-training stages first (once each, whichever cells use them), then its cells,
+    repetition k of a cell starting from repetition k's stage networks."""
+    stages = [c for c in cells if c.is_stage]
+    stage_results = run_units(cfg, plan(cfg, stages, keep_weights=True), table, store, "stages") if stages else []
+    networks = {(r.row["cell"], r.row["repetition"]): r for r in stage_results}
+    test_sets, threshold = int(cfg.test_sets), float(cfg.scoring.word_threshold)
+    stage_jobs = {c.name: c.job(cfg, ()) for c in stages}
+    units = []
+    for unit in plan(cfg, [c for c in cells if not c.is_stage]):
+        cell = unit.cell
+        if cell.pretrained:
+            weights, inits = [], []
+            for init in initial_weights(unit.job):
+                weights.append(init)
+            for i, k in enumerate(unit.job.repetitions):
+                parts = [(seg, networks[(name, k)].weights) for seg, name in zip(cell.pretrained, cell.stage_cells)]
+                weights[i] = transplant(cell.arch, weights[i], parts)
+                inits.append(record_key(transplanted=[
+                    repetition_key(next(c for c in stages if c.name == name), stage_jobs[name], k, test_sets,
+                                   threshold, table) for name in cell.stage_cells]))
+            unit = Unit(cell, unit.job, weights, tuple(inits))
+        units.append(unit)
+    return stage_results + run_units(cfg, units, table, store, "training")
 
 
 def _follow(queue, bar) -> None:

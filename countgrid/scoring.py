@@ -53,8 +53,12 @@ def gesture_share(read: np.ndarray, target_index: np.ndarray, objects: np.ndarra
 
 
 def by_objects(per_sequence: np.ndarray, objects: np.ndarray, mask: np.ndarray, max_objects: int) -> np.ndarray:
-    """[..., S] -> [..., max_objects] mean over the scored sequences with n = 1..max_objects."""
-    cols = [per_sequence[..., mask & (objects == n)].mean(axis=-1) for n in range(1, max_objects + 1)]
+    """[..., S] -> [..., max_objects] mean over the scored sequences with n = 1..max_objects (NaN for an
+    n that has no sequence, as in recitation)."""
+    cols = []
+    for n in range(1, max_objects + 1):
+        pick = mask & (objects == n)
+        cols.append(per_sequence[..., pick].mean(axis=-1) if pick.any() else np.full(per_sequence.shape[:-1], np.nan))
     return np.stack(cols, axis=-1)
 
 

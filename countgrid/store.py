@@ -5,7 +5,7 @@ half-written record; several processes (a multirun's jobs) can share one file; n
 A record's key is a hash of everything that determines it (the cell's model, data and optimiser
 settings, the seed, the repetition, the number of test sets, the scoring threshold and the gesture
 table's checksum), so a changed config never picks up a stale result.
-Pre-trained stage networks are kept in a second table, keyed the same way, with their weights.
+Pre-trained stage networks are kept with their weights, so Study 2 cells built on them can reuse them.
 """
 
 from __future__ import annotations
@@ -21,10 +21,7 @@ import numpy as np
 
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS repetitions (
-    key TEXT PRIMARY KEY, cell TEXT, repetition INTEGER, row TEXT, losses BLOB, created TEXT
-);
-CREATE TABLE IF NOT EXISTS networks (
-    key TEXT PRIMARY KEY, stage TEXT, repetition INTEGER, weights BLOB, created TEXT
+    key TEXT PRIMARY KEY, cell TEXT, repetition INTEGER, row TEXT, losses BLOB, weights BLOB, created TEXT
 );
 """
 # Bump when a change alters what a stored record means (training arithmetic, scoring rules).
@@ -77,34 +74,25 @@ class Store:
     def __exit__(self, *exc):
         self.close()
 
-    def finished(self, keys: list[str]) -> dict[str, tuple[dict, np.ndarray]]:
-        """The stored (row, losses) of those keys that are finished."""
+    def finished(self, keys: list[str]) -> dict[str, tuple[dict, np.ndarray, dict | None]]:
+        """The stored (row, losses, weights or None) of those keys that are finished."""
         found = {}
         for start in range(0, len(keys), 500):
             chunk = keys[start : start + 500]
             marks = ",".join("?" * len(chunk))
-            for key, row, losses in self.db.execute(
-                f"SELECT key, row, losses FROM repetitions WHERE key IN ({marks})", chunk
+            for key, row, losses, weights in self.db.execute(
+                f"SELECT key, row, losses, weights FROM repetitions WHERE key IN ({marks})", chunk
             ):
-                found[key] = (json.loads(row), _array_load(losses)["losses"])
+                found[key] = (json.loads(row), _array_load(losses)["losses"],
+                              _array_load(weights) if weights is not None else None)
         return found
 
-    def add(self, records: list[tuple[str, dict, np.ndarray]]) -> None:
-        """Store finished repetitions, all or none."""
+    def add(self, records: list[tuple[str, dict, np.ndarray, dict | None]]) -> None:
+        """Store finished repetitions (row, loss curve, and the weights where they are to be kept), all or none."""
         with self.db:
             self.db.executemany(
-                "INSERT OR REPLACE INTO repetitions VALUES (?, ?, ?, ?, ?, datetime('now'))",
+                "INSERT OR REPLACE INTO repetitions VALUES (?, ?, ?, ?, ?, ?, datetime('now'))",
                 [(key, row["cell"], int(row["repetition"]), json.dumps(_plain(row)),
-                  _array_bytes({"losses": losses})) for key, row, losses in records],
-            )
-
-    def network(self, key: str) -> dict[str, np.ndarray] | None:
-        hit = self.db.execute("SELECT weights FROM networks WHERE key = ?", (key,)).fetchone()
-        return None if hit is None else _array_load(hit[0])
-
-    def add_networks(self, records: list[tuple[str, str, int, dict[str, np.ndarray]]]) -> None:
-        with self.db:
-            self.db.executemany(
-                "INSERT OR REPLACE INTO networks VALUES (?, ?, ?, ?, datetime('now'))",
-                [(key, stage, k, _array_bytes(w)) for key, stage, k, w in records],
+                  _array_bytes({"losses": losses}), None if weights is None else _array_bytes(weights))
+                 for key, row, losses, weights in records],
             )

@@ -48,3 +48,29 @@ def test_a_bad_value_exits_non_zero_with_one_message_and_no_results(tmp_path):
     assert "model.hidden" in proc.stderr and "positive integer" in proc.stderr
     assert "Traceback" not in proc.stderr
     assert not (run / "results.csv").exists()
+
+
+def test_study_2_smoke_run_has_eight_stage_2_cells_and_the_stage_rows(tmp_path):
+    run = tmp_path / "run"
+    run_countgrid("+study=2", "gesture_pad=base", *SMOKE, "study.stages.recite.length=200", f"hydra.run.dir={run}",
+                  f"store={tmp_path / 'store.sqlite'}", cwd=tmp_path)
+    results = pd.read_csv(run / "results.csv")
+    stage2 = results[results.stage.astype(str) == "2"]
+    assert stage2.cell.nunique() == 8 and len(stage2) == 16
+    assert set(results.loc[results.stage.astype(str) != "2", "cell"]) == {"1A", "1B"}
+    assert set(stage2.pretrain) == {"No", "1A", "1B", "Both"}
+    assert (results.gesture_pad == "base").all() and set(stage2["loop"]) == {True, False}
+    import numpy as np
+
+    losses = np.load(run / "losses.npz")
+    assert losses["L_Both/1"].shape == (300, 2)  # per sub-epoch: counting part, gesture part
+    report = (run / "report.md").read_text()
+    assert "99.6 (0.4)" in report and "45.3 (4.0)" in report  # the base-padding columns of the paper
+
+
+def test_multirun_over_both_paddings(tmp_path):
+    proc = run_countgrid("-m", "+study=2", "gesture_pad=stay,base", "repetitions=1", "test_sets=1",
+                         "train.sub_epochs=100", "study.stages.recite.length=100", "n_jobs=1",
+                         f"hydra.sweep.dir={tmp_path / 'multi'}", f"store={tmp_path / 'store.sqlite'}", cwd=tmp_path)
+    pads = {pd.read_csv(tmp_path / "multi" / str(i) / "results.csv").gesture_pad.unique()[0] for i in (0, 1)}
+    assert pads == {"stay", "base"}, proc.stdout

@@ -1,0 +1,117 @@
+"""SPEC section 6: pre-training stages and the transplant into Stage 2 networks."""
+
+import numpy as np
+import pytest
+import torch
+from hydra import compose, initialize_config_dir
+
+from countgrid import grid
+from countgrid.config import CONF_DIR, ConfigError, validate
+from countgrid.data import Layout, draw_sub_epochs
+from countgrid.model import Architecture, forward, glorot_init, stack_population
+from countgrid.stages import segments, transplant
+from countgrid.training import make_batch
+
+RECITE = Architecture(("trigger",), ("numbers",), False, 20)
+POINT = Architecture(("trigger", "visual"), ("gestures",), False, 68)
+
+
+def trained_like(arch, seed):
+    """Weights with non-zero biases, so that copying biases is checked too."""
+    rng = np.random.default_rng(seed)
+    w = glorot_init(arch, rng)
+    return {k: (v if v.ndim == 2 else rng.normal(size=v.shape)) for k, v in w.items()}
+
+
+def stage2(loop):
+    return Architecture(("trigger", "visual"), ("numbers", "gestures"), loop, 88)
+
+
+def zero_cross_weights(w, arch, seg_a, seg_b):
+    rows = arch.input_rows()
+    w["input"][rows["visual"], seg_a] = 0  # visual -> recitation units
+    if "loop" in rows:
+        w["input"][rows["loop"]] = 0
+    w["context"][seg_a, seg_b] = 0
+    w["context"][seg_b, seg_a] = 0
+    w["numbers"][seg_b] = 0
+    w["gestures"][seg_a] = 0
+    return w
+
+
+def outputs(arch, weights, layout, table, block):
+    sub = draw_sub_epochs(np.random.default_rng(3), layout, 1)  # one network: P = 1
+    batch = make_batch(sub, layout, table, torch.float64)
+    with torch.no_grad():
+        return forward(stack_population([weights], torch.float64), arch, batch)[block].numpy()
+
+
+@pytest.mark.parametrize("loop", [True, False])
+def test_stage_2_reproduces_both_stages_where_cross_weights_are_zero(loop, table):
+    a, b = trained_like(RECITE, 1), trained_like(POINT, 2)
+    arch = stage2(loop)
+    seg_a, seg_b = segments([("recite", RECITE), ("point", POINT)])
+    w = transplant(arch, glorot_init(arch, np.random.default_rng(0)), [(seg_a, a), (seg_b, b)])
+    w = zero_cross_weights(w, arch, seg_a.hidden, seg_b.hidden)
+    recitation = Layout(12, 10, 20, "stay", recitation=True)
+    np.testing.assert_allclose(outputs(arch, w, recitation, table, "numbers"),
+                               outputs(RECITE, a, recitation, table, "numbers"), rtol=1e-12, atol=1e-12)
+    pointing = Layout(12, 10, 20, "base")
+    np.testing.assert_allclose(outputs(arch, w, pointing, table, "gestures"),
+                               outputs(POINT, b, pointing, table, "gestures"), rtol=1e-12, atol=1e-12)
+
+
+def test_only_the_pretrained_blocks_are_copied(table):
+    a = trained_like(RECITE, 1)
+    arch = stage2(True)
+    init = glorot_init(arch, np.random.default_rng(0))
+    (seg_a, seg_b) = segments([("recite", RECITE), ("point", POINT)])
+    w = transplant(arch, init, [(seg_a, a)])  # 1A only: the 1B units stay as drawn
+    assert np.array_equal(w["input"][0:1, :20], a["input"])
+    assert np.array_equal(w["context"][:20, :20], a["context"])
+    assert np.array_equal(w["numbers"][:20], a["numbers"]) and np.array_equal(w["numbers_bias"], a["numbers_bias"])
+    assert np.array_equal(w["hidden_bias"][:20], a["hidden_bias"]) and not w["hidden_bias"][20:].any()
+    for name in ("input", "context", "gestures"):
+        untouched = np.ones(init[name].shape, bool)
+        if name == "input":
+            untouched[0:1, :20] = False
+        if name == "context":
+            untouched[:20, :20] = False
+        assert np.array_equal(w[name][untouched], init[name][untouched])
+    assert not w["gestures_bias"].any()
+
+
+@pytest.fixture
+def study2():
+    with initialize_config_dir(config_dir=CONF_DIR, version_base=None):
+        yield lambda *o: compose(config_name="config", overrides=["+study='2'", *o])
+
+
+def test_study_2_cells_are_the_papers(study2):
+    cfg = study2("gesture_pad=base")
+    validate(cfg)
+    cells = {c.name: c for c in grid.cells(cfg)}
+    assert list(cells)[:2] == ["1A", "1B"]
+    assert cells["1A"].recitation and cells["1A"].sub_epochs == 7000 and cells["1A"].arch.hidden == 20
+    assert cells["1B"].lr == 0.02 and cells["1B"].sub_epochs == 20000 and cells["1B"].paper["gestures"] == (45.3, 4.0)
+    for loop in ("L", "NL"):
+        assert cells[f"{loop}_No"].arch.hidden == 68 and cells[f"{loop}_No"].lr == 0.005
+        for option, stages in (("1A", ("1A",)), ("1B", ("1B",)), ("Both", ("1A", "1B"))):
+            cell = cells[f"{loop}_{option}"]
+            assert cell.arch.hidden == 88 and cell.lr == 0.001 and cell.stage_cells == stages
+            assert cell.labels == {"stage": "2", "pretrain": option}
+            assert cell.arch.loop == (loop == "L")
+    assert cells["L_Both"].paper == {"counting": (99.6, 0.4), "gestures": (56.5, 2.3)}
+    assert grid.cells(study2("gesture_pad=stay"))[-1].paper["counting"] == (97.8, 1.0)
+
+
+def test_a_stage_that_does_not_fit_its_cell_is_refused(study2):
+    cfg = study2("study.stages.point.inputs=[trigger,visual,gesture]")
+    with pytest.raises(ConfigError, match="study.cells.L_1B.pretrain.*no input block gesture"):
+        grid.cells(cfg)
+
+
+def test_an_unknown_stage_is_refused(study2):
+    cfg = study2("study.cells.L_1A.pretrain=[sing]")
+    with pytest.raises(ConfigError, match="study.cells.L_1A.pretrain.*recite, point"):
+        validate(cfg)
