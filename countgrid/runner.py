@@ -222,22 +222,20 @@ def run_study(cfg, cells: list[Cell], table: GestureTable, store: Store | None) 
     repetition k of a cell starting from repetition k's stage networks."""
     stages = [c for c in cells if c.is_stage]
     stage_results = run_units(cfg, plan(cfg, stages, keep_weights=True), table, store, "stages") if stages else []
-    networks = {(r.row["cell"], r.row["repetition"]): r for r in stage_results}
+    networks = {(r.row["cell"], r.row["repetition"]): r.weights for r in stage_results}
     test_sets, threshold = int(cfg.test_sets), float(cfg.scoring.word_threshold)
-    stage_jobs = {c.name: c.job(cfg, ()) for c in stages}
+    stage_jobs = {c.name: (c, c.job(cfg, ())) for c in stages}
     units = []
     for unit in plan(cfg, [c for c in cells if not c.is_stage]):
         cell = unit.cell
         if cell.pretrained:
             weights, inits = [], []
-            for init in initial_weights(unit.job):
-                weights.append(init)
-            for i, k in enumerate(unit.job.repetitions):
-                parts = [(seg, networks[(name, k)].weights) for seg, name in zip(cell.pretrained, cell.stage_cells)]
-                weights[i] = transplant(cell.arch, weights[i], parts)
+            for k, init in zip(unit.job.repetitions, initial_weights(unit.job)):
+                weights.append(transplant(cell.arch, init, [(seg, networks[(name, k)])
+                                                            for seg, name in zip(cell.pretrained, cell.stage_cells)]))
+                # Repetition k's record is keyed by the stage repetitions it was built from.
                 inits.append(record_key(transplanted=[
-                    repetition_key(next(c for c in stages if c.name == name), stage_jobs[name], k, test_sets,
-                                   threshold, table) for name in cell.stage_cells]))
+                    repetition_key(*stage_jobs[name], k, test_sets, threshold, table) for name in cell.stage_cells]))
             unit = Unit(cell, unit.job, weights, tuple(inits))
         units.append(unit)
     return stage_results + run_units(cfg, units, table, store, "training")

@@ -65,7 +65,7 @@ def test_only_the_pretrained_blocks_are_copied(table):
     a = trained_like(RECITE, 1)
     arch = stage2(True)
     init = glorot_init(arch, np.random.default_rng(0))
-    (seg_a, seg_b) = segments([("recite", RECITE), ("point", POINT)])
+    seg_a, _ = segments([("recite", RECITE), ("point", POINT)])
     w = transplant(arch, init, [(seg_a, a)])  # 1A only: the 1B units stay as drawn
     assert np.array_equal(w["input"][0:1, :20], a["input"])
     assert np.array_equal(w["context"][:20, :20], a["context"])
