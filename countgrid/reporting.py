@@ -8,6 +8,7 @@ import numpy as np
 import pandas as pd
 
 from countgrid.grid import Cell
+from countgrid.scoring import ERRORS
 
 MEASURES = ("counting", "gestures")
 
@@ -28,7 +29,8 @@ def results_frame(rows: list[dict]) -> pd.DataFrame:
     """One row per (cell, repetition), in a fixed column order whatever produced the rows."""
     frame = pd.DataFrame(rows)
     by_n = [f"{m}_n{n}" for m in MEASURES for n in range(1, 100) if f"{m}_n{n}" in frame.columns]
-    known = FIRST + [c for c in DETAILS if c in frame.columns] + by_n
+    errors = [c for c in ["responses"] + [f"errors_{k}" for k in ERRORS] if c in frame.columns]
+    known = FIRST + [c for c in DETAILS if c in frame.columns] + errors + by_n
     return frame[known + sorted(c for c in frame.columns if c not in known)]
 
 

@@ -20,6 +20,7 @@ import torch
 from joblib import Parallel, delayed
 from tqdm import tqdm
 
+from countgrid import scoring
 from countgrid.data import GestureTable
 from countgrid.grid import Cell
 from countgrid.stages import transplant
@@ -97,6 +98,10 @@ def run_job(cell: Cell, job: Job, table: GestureTable, test_sets: int, threshold
             "final_loss": float(final.sum()),
             "final_loss_numbers": float(final[0]), "final_loss_gestures": float(final[1]),
         }
+        if "errors" in scores and not diverged:
+            row["responses"] = int(scores["responses"])
+            for kind, count in zip(scoring.ERRORS, scores["errors"][i]):
+                row[f"errors_{kind}"] = int(count)
         for measure in ("counting", "gestures"):
             if measure in scores and not diverged:
                 row[measure] = float(scores[measure][i])

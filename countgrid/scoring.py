@@ -62,6 +62,42 @@ def by_objects(per_sequence: np.ndarray, objects: np.ndarray, mask: np.ndarray, 
     return np.stack(cols, axis=-1)
 
 
+ERRORS = ("silent", "stopped_early", "counted_past", "repeated_word", "skipped_word", "mistimed")
+
+
+def error_kind(words: np.ndarray, n: int) -> str | None:
+    """What kind of mistake a counting response is (None if it is correct), as children's studies report:
+    silent; stopped early (1..m, m < n); counted past n (1..m, m > n); repeated a word; skipped (or
+    otherwise mis-ordered) a word; mistimed (the right words with a silent step inside)."""
+    steps = len(words)
+    target = np.where(np.arange(steps) < n, np.arange(steps) + 1, SILENCE)
+    if (words == target).all():
+        return None
+    said = [int(w) for w in words if w != SILENCE]
+    if not said:
+        return "silent"
+    counting_on = said == list(range(1, len(said) + 1))
+    if counting_on and len(said) < n:
+        return "stopped_early"
+    if counting_on and len(said) > n:
+        return "counted_past"
+    if counting_on:
+        return "mistimed"
+    return "repeated_word" if len(set(said)) < len(said) else "skipped_word"
+
+
+def error_counts(words: np.ndarray, objects: np.ndarray, trigger: np.ndarray) -> np.ndarray:
+    """[P, S, T] decoded words -> [P, len(ERRORS)] numbers of scored responses of each error kind."""
+    mask = counted(objects, trigger)
+    counts = np.zeros((words.shape[0], len(ERRORS)), dtype=int)
+    for p in range(words.shape[0]):
+        for s in np.flatnonzero(mask):
+            kind = error_kind(words[p, s], int(objects[s]))
+            if kind is not None:
+                counts[p, ERRORS.index(kind)] += 1
+    return counts
+
+
 def score(
     outputs: dict[str, np.ndarray],
     gesture_index: np.ndarray,
@@ -83,6 +119,8 @@ def score(
         correct = counting_correct(words, objects, trigger).astype(float)
         result["counting"] = 100 * correct[..., mask].mean(axis=-1)
         result["counting_by_n"] = 100 * by_objects(correct, objects, mask, max_objects)
+        result["errors"] = error_counts(words, objects, trigger)
+        result["responses"] = int(mask.sum())
     if "gestures" in outputs:
         read = nearest_prototype(outputs["gestures"], prototypes)
         share = gesture_share(read, gesture_index, objects)

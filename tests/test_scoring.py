@@ -79,3 +79,28 @@ def test_score_averages_trigger_on_sequences_with_one_to_ten_objects():
     result = scoring.score({"numbers": numbers[None]}, gesture_index[None], objects, trigger, PROTOTYPES, 10)
     assert result["counting"][0] == pytest.approx(90.0)
     assert result["counting_by_n"][0, 0] == 0.0 and (result["counting_by_n"][0, 1:] == 100).all()
+
+
+@pytest.mark.parametrize("words, kind", [
+    ([1, 2, 3, 4], None),
+    ([0, 0, 0, 0], "silent"),
+    ([1, 2, 0, 0], "stopped_early"),
+    ([1, 2, 3, 4, 5, 0], "counted_past"),
+    ([1, 2, 2, 3, 4], "repeated_word"),
+    ([1, 3, 4, 5], "skipped_word"),
+    ([1, 2, 0, 3, 4], "mistimed"),
+])
+def test_counting_errors_are_classified_as_childrens_studies_report(words, kind):
+    response = np.array(words + [0] * (T - len(words)))
+    assert scoring.error_kind(response, 4) == kind
+
+
+def test_error_counts_cover_every_wrong_scored_response():
+    objects = np.array([3, 3, 4])
+    trigger = np.array([1.0, 0.0, 1.0])
+    words = np.zeros((1, 3, T), dtype=int)
+    words[0, 0, :2] = [1, 2]  # n = 3, stops early
+    words[0, 1, :1] = [1]  # trigger off: not a scored response
+    words[0, 2, :4] = [1, 2, 3, 4]  # correct
+    counts = scoring.error_counts(words, objects, trigger)
+    assert counts.tolist() == [[0, 1, 0, 0, 0, 0]]
