@@ -4,13 +4,14 @@ from __future__ import annotations
 
 import logging
 import sys
+import time
 from pathlib import Path
 
 import hydra
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
-from countgrid import grid, reporting, runner
+from countgrid import grid, report, runner
 from countgrid.config import CONF_DIR, ConfigError, malformed_yaml, quote_study_overrides, validate
 from countgrid.data import GestureTable
 from countgrid.store import Store
@@ -25,6 +26,7 @@ def run(cfg: DictConfig, out_dir: Path, choices: dict) -> None:
         raise ConfigError("gestures.table", cfg.gestures.table,
                           f"its {table.locations} locations must match train.locations = {cfg.train.locations}")
     cells = grid.cells(cfg, choices)
+    started = time.perf_counter()
     store = Store(cfg.store) if cfg.store else None
     try:
         results = runner.run_study(cfg, cells, table, store)
@@ -38,9 +40,10 @@ def run(cfg: DictConfig, out_dir: Path, choices: dict) -> None:
         "gesture_pad": cfg.gesture_pad.name,
         "gesture_table": cfg.gestures.table or "robot table (countgrid/robot/postures.csv)",
         "gesture_checksum": table.checksum,
-        "versions": reporting.versions(),
+        "versions": report.versions(),
+        "wall_seconds": time.perf_counter() - started,
     }
-    reporting.write_run(out_dir, results, cells, info)
+    report.write_run(out_dir, results, info)
     log.info("results: %s", out_dir / "results.csv")
     log.info("report:  %s", out_dir / "report.md")
 

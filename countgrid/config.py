@@ -139,6 +139,15 @@ def validate(cfg: DictConfig) -> None:
             require_choice(f"{key}.data", stage.get("data"), STAGE_DATA)
             for part, integer in (("hidden", True), ("lr", False), ("length", True)):
                 require_positive(cfg, f"{key}.{part}", integer)
+        for i, claim in enumerate(cfg.study.get("claims") or []):
+            key = f"study.claims[{i}]"
+            require_choice(f"{key}.measure", claim.get("measure"), ("counting", "gestures"))
+            require_choice(f"{key}.expect", claim.get("expect"), ("greater", "differ", "same"))
+            if not (isinstance(claim.get("alpha"), float) and 0 < claim.alpha < 1):
+                raise ConfigError(f"{key}.alpha", claim.get("alpha"), "a significance level between 0 and 1")
+            for group in ("a", "b"):
+                if not isinstance(claim.get(group), DictConfig) or "cell" not in claim[group]:
+                    raise ConfigError(f"{key}.{group}", claim.get(group), "a mapping naming at least a cell")
         for name, cell in cells.items():
             validate_condition(f"study.cells.{name}.condition", cell.get("condition"))
             for stage in cell.get("pretrain") or []:

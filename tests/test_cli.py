@@ -74,3 +74,9 @@ def test_multirun_over_both_paddings(tmp_path):
                          f"hydra.sweep.dir={tmp_path / 'multi'}", f"store={tmp_path / 'store.sqlite'}", cwd=tmp_path)
     pads = {pd.read_csv(tmp_path / "multi" / str(i) / "results.csv").gesture_pad.unique()[0] for i in (0, 1)}
     assert pads == {"stay", "base"}, proc.stdout
+    # The report command combines the two runs into Tables II and III whole.
+    run_countgrid(str(tmp_path / "multi"), "--out", str(tmp_path / "both"), cwd=tmp_path, module="countgrid.report")
+    report = (tmp_path / "both" / "report.md").read_text()
+    for row in ("| stay | L |", "| stay | NL |", "| base | L |", "| base | NL |"):
+        assert row in report
+    assert "counting L, 1B: B > S" in report

@@ -1,0 +1,302 @@
+"""What a run leaves: results.csv, losses.npz, run.json, and the report built from them.
+
+`python -m countgrid.report <run dir> [<run dir> ...] [--out DIR]` rebuilds report.md, stats.csv and
+figures/ from saved runs without training. A multirun directory (Hydra's numbered job folders) counts
+as all its runs, so both paddings of Study 2 give Tables II and III whole.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from omegaconf import OmegaConf
+
+from countgrid import figures, grid, statistics
+from countgrid.scoring import ERRORS
+
+MEASURES = ("counting", "gestures")
+FIRST = ["study", "cell", "condition", "repetition", "seed", "counting", "gestures", "diverged", "final_loss"]
+DETAILS = ["stage", "pretrain", "gesture_pad", "loop", "hidden", "lr", "sub_epochs", "diverged_at",
+           "final_loss_numbers", "final_loss_gestures"]
+PRETRAIN_ORDER = ["No", "1A", "1B", "Both"]
+
+
+def versions() -> str:
+    """The versions that determine the numbers, for the report."""
+    from importlib.metadata import version
+
+    return ", ".join(f"{p} {version(p)}" for p in ("countgrid", "torch", "numpy", "scipy", "pybullet", "hydra-core"))
+
+
+def results_frame(rows: list[dict]) -> pd.DataFrame:
+    """One row per (cell, repetition), in a fixed column order whatever produced the rows."""
+    frame = pd.DataFrame(rows)
+    by_n = [f"{m}_n{n}" for m in MEASURES for n in range(1, 100) if f"{m}_n{n}" in frame.columns]
+    errors = [c for c in ["responses"] + [f"errors_{k}" for k in ERRORS] if c in frame.columns]
+    known = FIRST + [c for c in DETAILS if c in frame.columns] + errors + by_n
+    return frame[known + sorted(c for c in frame.columns if c not in known)]
+
+
+def write_atomic(path: Path, write) -> None:
+    """Write through a temporary file and rename, so a crash never leaves a half-written file."""
+    tmp = path.with_name(path.name + ".tmp")
+    write(tmp)
+    tmp.replace(path)
+
+
+def write_run(out_dir: Path, results, info: dict) -> None:
+    """results.csv, losses.npz (per sub-epoch: numbers part, gestures part) and run.json, then the report."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    frame = results_frame([r.row for r in results])
+    curves = {f"{r.row['cell']}/{r.row['repetition']}": r.losses for r in results}
+
+    def save_losses(tmp):
+        with open(tmp, "wb") as f:
+            np.savez_compressed(f, **curves)
+
+    write_atomic(out_dir / "losses.npz", save_losses)
+    write_atomic(out_dir / "run.json", lambda tmp: tmp.write_text(json.dumps(info, indent=1)))
+    write_atomic(out_dir / "results.csv", lambda tmp: frame.to_csv(tmp, index=False))
+    build([out_dir], out_dir)
+
+
+# ----------------------------------------------------------------------------- loading saved runs
+
+class Run:
+    """A saved run directory: its config, cells, results and what was recorded about it."""
+
+    def __init__(self, path: Path):
+        self.path = path
+        cfg = OmegaConf.load(path / ".hydra" / "config.yaml")
+        hydra_cfg = OmegaConf.load(path / ".hydra" / "hydra.yaml")
+        choices = OmegaConf.to_container(hydra_cfg.hydra.runtime.choices)
+        self.cfg = cfg
+        self.cells = grid.cells(cfg, choices)
+        self.frame = pd.read_csv(path / "results.csv", keep_default_na=True)
+        self.info = json.loads((path / "run.json").read_text())
+        self.claims = OmegaConf.to_container(cfg.study.get("claims") or []) if cfg.get("study") else []
+
+
+def find_runs(paths: list[Path]) -> list[Run]:
+    runs = []
+    for path in paths:
+        if (path / "results.csv").exists():
+            runs.append(Run(path))
+        else:
+            subs = sorted((p for p in path.iterdir() if (p / "results.csv").exists()), key=lambda p: p.name)
+            if not subs:
+                raise SystemExit(f"no results.csv in {path} or its job folders")
+            runs += [Run(p) for p in subs]
+    return runs
+
+
+# ----------------------------------------------------------------------------- tables
+
+def _ms(mean, sd) -> str:
+    if mean is None or pd.isna(mean):
+        return "-"
+    return f"{mean:.1f} ({sd:.1f})" if not pd.isna(sd) else f"{mean:.1f}"
+
+
+def summary(runs: list[Run]) -> pd.DataFrame:
+    """Per (gesture_pad, cell): mean and SD (ddof = 1) over non-diverged repetitions, the paper's values."""
+    rows = []
+    for run in runs:
+        f = run.frame
+        for cell in run.cells:
+            mine = f[f.cell.astype(str) == cell.name]
+            ok = mine[~mine.diverged.astype(bool)]
+            row = {"gesture_pad": cell.gesture_pad, "cell": cell.name, "description": cell.description or cell.condition,
+                   "loop": cell.arch.loop, "pretrain": cell.labels.get("pretrain", ""), "stage": cell.labels.get("stage", ""),
+                   "repetitions": len(mine), "diverged": int(mine.diverged.astype(bool).sum())}
+            for m in MEASURES:
+                row[f"{m}_mean"] = ok[m].mean() if ok[m].notna().any() else np.nan
+                row[f"{m}_sd"] = ok[m].std(ddof=1) if ok[m].notna().sum() > 1 else np.nan
+                paper = cell.paper.get(m)
+                row[f"{m}_paper"] = paper[0] if paper else np.nan
+                row[f"{m}_paper_sd"] = paper[1] if paper else np.nan
+            rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def table_markdown(s: pd.DataFrame) -> str:
+    head = ["cell", "condition", "loop"]
+    for m in MEASURES:
+        head += [f"{m} (ours)", f"{m} (paper)", "diff"]
+    head += ["diverged"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for _, r in s.iterrows():
+        row = [r.cell, r.description, "yes" if r.loop else "no"]
+        for m in MEASURES:
+            paper = r[f"{m}_paper"]
+            row += [_ms(r[f"{m}_mean"], r[f"{m}_sd"]), _ms(paper, r[f"{m}_paper_sd"]),
+                    f"{r[f'{m}_mean'] - paper:+.1f}" if not pd.isna(paper) and not pd.isna(r[f"{m}_mean"]) else "-"]
+        row.append(f"{r.diverged} / {r.repetitions}")
+        lines.append("| " + " | ".join(map(str, row)) + " |")
+    return "\n".join(lines)
+
+
+def pretraining_tables(s: pd.DataFrame) -> str:
+    """Tables II and III: rows padding x loop, columns pre-training, 'ours (paper)'."""
+    stage2 = s[s.stage.astype(str) == "2"]
+    if stage2.empty:
+        return ""
+    out = []
+    for m, name in (("counting", "Table II: counting"), ("gestures", "Table III: gestures")):
+        cols = [c for c in PRETRAIN_ORDER if c in set(stage2.pretrain)]
+        lines = [f"### {name}, mean (SD): ours / paper", "",
+                 "| pad | loop | " + " | ".join(cols) + " |", "|---|---|" + "---|" * len(cols)]
+        for (pad, loop), rows in stage2.groupby(["gesture_pad", "loop"], sort=False):
+            cells = []
+            for c in cols:
+                r = rows[rows.pretrain == c]
+                if r.empty:
+                    cells.append("-")
+                    continue
+                r = r.iloc[0]
+                cells.append(f"{_ms(r[f'{m}_mean'], r[f'{m}_sd'])} / {_ms(r[f'{m}_paper'], r[f'{m}_paper_sd'])}")
+            lines.append(f"| {pad} | {'L' if loop else 'NL'} | " + " | ".join(cells) + " |")
+        out.append("\n".join(lines))
+    return "\n\n".join(out)
+
+
+def claims_markdown(claims: pd.DataFrame) -> str:
+    if claims.empty:
+        return "No claims are declared for this study."
+    counts = claims.verdict.value_counts()
+    lines = [", ".join(f"{counts.get(v, 0)} {v}" for v in ("reproduced", "not reproduced", "not testable")), "",
+             "| claim | paper | ours: mean a / mean b | F | p | np2 | verdict |", "|---|---|---|---|---|---|---|"]
+    for _, c in claims.iterrows():
+        paper = f"p = {c.paper_p}" if not pd.isna(c.paper_p) else (
+            "n.s." if c.expect == "same" else f"p < {c.alpha}")
+        means = f"{c.mean_a:.1f} / {c.mean_b:.1f}" if not pd.isna(c.mean_a) and not pd.isna(c.mean_b) else "-"
+        stats = ["-", "-", "-"] if pd.isna(c.p) else [f"{c.F:.2f}" if not pd.isna(c.F) else "-", f"{c.p:.2g}",
+                                                      f"{c.np2:.2f}" if not pd.isna(c.np2) else "-"]
+        lines.append(f"| {c.claim} | {paper} | {means} | " + " | ".join(stats) + f" | {c.verdict} |")
+    return "\n".join(lines)
+
+
+def errors_table(frame: pd.DataFrame) -> pd.DataFrame:
+    """Per (gesture_pad, cell): the share of incorrect counting responses of each kind, in percent."""
+    cols = [f"errors_{k}" for k in ERRORS]
+    if not set(cols) <= set(frame.columns):
+        return pd.DataFrame()
+    ok = frame[~frame.diverged.astype(bool) & frame[cols[0]].notna()]
+    sums = ok.groupby(["gesture_pad", "cell"], sort=False)[cols + ["responses"]].sum()
+    wrong = sums[cols].sum(axis=1)
+    shares = sums[cols].div(wrong.where(wrong > 0), axis=0) * 100
+    shares.columns = list(ERRORS)
+    shares.insert(0, "incorrect_%", 100 * wrong / sums["responses"])
+    return shares.reset_index()
+
+
+def errors_markdown(e: pd.DataFrame) -> str:
+    if e.empty:
+        return "No counting output in this run."
+    head = ["pad", "cell", "incorrect responses"] + [k.replace("_", " ") for k in ERRORS]
+    lines = ["Share of the incorrect responses (percent) of each kind; 'incorrect responses' is the share of all "
+             "scored responses.", "", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for _, r in e.iterrows():
+        vals = [f"{r[k]:.0f}" if not pd.isna(r[k]) else "-" for k in ERRORS]
+        lines.append(f"| {r.gesture_pad} | {r.cell} | {r['incorrect_%']:.1f} | " + " | ".join(vals) + " |")
+    return "\n".join(lines)
+
+
+# ----------------------------------------------------------------------------- the report
+
+def build(paths: list[Path], out_dir: Path) -> None:
+    """report.md, stats.csv and figures/ for the given runs, written into out_dir."""
+    runs = find_runs(paths)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    fig_dir = out_dir / "figures"
+    fig_dir.mkdir(exist_ok=True)
+    frame = pd.concat([r.frame for r in runs], ignore_index=True)
+    frame["gesture_pad"] = frame["gesture_pad"].astype(str)
+    s = summary(runs)
+    claims_list = {c["id"]: c for run in runs for c in run.claims}
+    claims = statistics.test_claims(frame, list(claims_list.values()))
+
+    stats_rows = [claims.assign(kind="claim")]
+    omnibus_lines = []
+    for (pad, stage), part in frame.assign(_stage=frame.get("stage", pd.Series("", index=frame.index))
+                                           .astype(str)).groupby(["gesture_pad", "_stage"], sort=False):
+        for m in MEASURES:
+            result = statistics.omnibus(part, m)
+            if result is None:
+                continue
+            summ, pairs = result
+            stats_rows.append(pd.DataFrame([{**summ, "kind": "omnibus", "gesture_pad": pad}]))
+            stats_rows.append(pairs.assign(kind="posthoc", gesture_pad=pad))
+            significant = pairs[pairs.p < 0.05]
+            omnibus_lines.append(f"| {pad} | {m} | {summ['groups']} | {summ['F']:.2f} | {summ['p']:.2g} | "
+                                 f"{summ['np2']:.2f} | {summ['posthoc']} | {len(significant)} of {len(pairs)} |")
+    errors = errors_table(frame)
+    if not errors.empty:
+        stats_rows.append(errors.assign(kind="errors"))
+    stats = pd.concat(stats_rows, ignore_index=True)
+    write_atomic(out_dir / "stats.csv", lambda tmp: stats.to_csv(tmp, index=False))
+
+    title = runs[0].info.get("title") or f"cell {runs[0].cells[0].name}"
+    pads = list(dict.fromkeys(s.gesture_pad))
+    label = s.cell if len(pads) == 1 else s.gesture_pad.str[0].str.upper() + ":" + s.cell
+    figures.bars(s.set_index(label), fig_dir / "results.png", title)
+    frame_label = frame.cell.astype(str) if len(pads) == 1 else frame.gesture_pad.str[0].str.upper() + ":" + frame.cell.astype(str)
+    figures.by_objects(frame, frame_label, fig_dir / "by_objects.png")
+    curves: dict[str, list[np.ndarray]] = {}
+    for run in runs:
+        with np.load(run.path / "losses.npz") as losses:
+            for _, row in run.frame.iterrows():
+                if str(row.get("stage", "2")) not in ("2", "nan"):
+                    continue
+                group = (f"{row.pretrain}" if "pretrain" in row and not pd.isna(row.pretrain) else str(row.cell))
+                if len(pads) > 1:
+                    group = f"{str(row.gesture_pad)[0].upper()}:{group}"
+                if "loop" in row and "pretrain" in row and not pd.isna(row.pretrain):
+                    group += " L" if row.loop else " NL"
+                curves.setdefault(group, []).append(losses[f"{row.cell}/{row.repetition}"])
+    figures.loss_curves(curves, fig_dir / "loss_curves.png", "counting loss per " +
+                        ("pre-training option (cf. the paper's Fig. 4)" if "pretrain" in frame else "cell"))
+    figures.robot_picture(fig_dir / "robot_pointing.png")
+
+    lines = [f"# countgrid report: {title}", ""]
+    for run in runs:
+        i = run.info
+        lines.append(f"- {run.path.name}: seed {i['seed']}, {i['repetitions']} repetitions x {i['test_sets']} test sets, "
+                     f"gesture_pad {i['gesture_pad']}, gesture table {i['gesture_table']} (sha256 {i['gesture_checksum']})"
+                     + (f", {i['wall_seconds']:.0f} s wall" if i.get("wall_seconds") else ""))
+    lines += [f"- versions: {runs[0].info['versions']}",
+              "- scores in percent over the test sets; mean (SD, ddof = 1) over non-diverged repetitions;",
+              "  gestures scored over the first n+1 elements of each sequence (SPEC section 4)", ""]
+    for pad in pads:
+        lines += [f"## Results, gesture_pad {pad}", "", table_markdown(s[s.gesture_pad == pad]), ""]
+    tables = pretraining_tables(s)
+    if tables:
+        lines += ["## Pre-training (the paper's Tables II and III)", "", tables, ""]
+    lines += ["## The paper's claims (one-way ANOVA on the repetition scores)", "", claims_markdown(claims), ""]
+    if omnibus_lines:
+        lines += ["## Omnibus ANOVA over the cells, with post-hoc pairs", "",
+                  "| pad | measure | cells | F | p | np2 | post-hoc | pairs with p < 0.05 |",
+                  "|---|---|---|---|---|---|---|---|", *omnibus_lines, "", "All pairs are in stats.csv.", ""]
+    lines += ["## Counting errors", "", errors_markdown(errors), "",
+              "## Figures", "", "![results beside the paper](figures/results.png)", "",
+              "![accuracy by number of objects](figures/by_objects.png)", "",
+              "![loss curves](figures/loss_curves.png)", "", "![the robot pointing](figures/robot_pointing.png)", ""]
+    write_atomic(out_dir / "report.md", lambda tmp: tmp.write_text("\n".join(lines)))
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("runs", nargs="+", type=Path, help="run directories or multirun directories")
+    parser.add_argument("--out", type=Path, default=None, help="where to write (default: the first run directory)")
+    args = parser.parse_args(argv)
+    out = args.out or args.runs[0]
+    build(args.runs, out)
+    print(f"wrote {out / 'report.md'}, {out / 'stats.csv'} and {out / 'figures'}/")
+
+
+if __name__ == "__main__":
+    main()
