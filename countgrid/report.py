@@ -110,8 +110,9 @@ def summary(runs: list[Run]) -> pd.DataFrame:
         for cell in run.cells:
             mine = f[f.cell.astype(str) == cell.name]
             ok = mine[~mine.diverged.astype(bool)]
-            row = {"gesture_pad": cell.gesture_pad, "cell": cell.name, "description": cell.description or cell.condition,
-                   "loop": cell.arch.loop, "pretrain": cell.labels.get("pretrain", ""), "stage": cell.labels.get("stage", ""),
+            row = {"gesture_pad": cell.gesture_pad, "cell": cell.name,
+                   "description": cell.description or cell.condition, "loop": cell.arch.loop,
+                   "pretrain": cell.labels.get("pretrain", ""), "stage": cell.labels.get("stage", ""),
                    "repetitions": len(mine), "diverged": int(mine.diverged.astype(bool).sum())}
             for m in MEASURES:
                 row[f"{m}_mean"] = ok[m].mean() if ok[m].notna().any() else np.nan
@@ -244,7 +245,9 @@ def build(paths: list[Path], out_dir: Path) -> None:
     pads = list(dict.fromkeys(s.gesture_pad))
     label = s.cell if len(pads) == 1 else s.gesture_pad.str[0].str.upper() + ":" + s.cell
     figures.bars(s.set_index(label), fig_dir / "results.png", title)
-    frame_label = frame.cell.astype(str) if len(pads) == 1 else frame.gesture_pad.str[0].str.upper() + ":" + frame.cell.astype(str)
+    frame_label = frame.cell.astype(str)
+    if len(pads) > 1:
+        frame_label = frame.gesture_pad.str[0].str.upper() + ":" + frame_label
     figures.by_objects(frame, frame_label, fig_dir / "by_objects.png")
     curves: dict[str, list[np.ndarray]] = {}
     for run in runs:
@@ -265,8 +268,9 @@ def build(paths: list[Path], out_dir: Path) -> None:
     lines = [f"# countgrid report: {title}", ""]
     for run in runs:
         i = run.info
-        lines.append(f"- {run.path.name}: seed {i['seed']}, {i['repetitions']} repetitions x {i['test_sets']} test sets, "
-                     f"gesture_pad {i['gesture_pad']}, gesture table {i['gesture_table']} (sha256 {i['gesture_checksum']})"
+        lines.append(f"- {run.path.name}: seed {i['seed']}, {i['repetitions']} repetitions x {i['test_sets']} test "
+                     f"sets, gesture_pad {i['gesture_pad']}, gesture table {i['gesture_table']} "
+                     f"(sha256 {i['gesture_checksum']})"
                      + (f", {i['wall_seconds']:.0f} s wall" if i.get("wall_seconds") else ""))
     lines += [f"- versions: {runs[0].info['versions']}",
               "- scores in percent over the test sets; mean (SD, ddof = 1) over non-diverged repetitions;",

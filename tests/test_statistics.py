@@ -5,10 +5,10 @@ import hashlib
 import numpy as np
 import pandas as pd
 import pytest
+from conftest import run_countgrid
 from scipy import stats as scipy_stats
 
 from countgrid import statistics
-from conftest import run_countgrid
 
 
 def frame_of(groups: dict[str, np.ndarray]) -> pd.DataFrame:
