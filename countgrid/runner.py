@@ -144,7 +144,9 @@ class Unit:
         return "glorot" if self.inits is None else self.inits[i]
 
     def subset(self, indices: list[int]) -> Unit:
-        pick = lambda seq: None if seq is None else [seq[i] for i in indices]
+        def pick(seq):
+            return None if seq is None else [seq[i] for i in indices]
+
         job = dataclasses.replace(self.job, repetitions=tuple(self.job.repetitions[i] for i in indices))
         inits = pick(self.inits)
         return Unit(self.cell, job, pick(self.weights), None if inits is None else tuple(inits), self.keep_weights)
