@@ -1,4 +1,4 @@
-"""nox sessions: tests (the default suite), slow (tests marked slow), lint."""
+"""nox sessions: tests (the default suite), slow (tests marked slow), lint, bench."""
 
 import nox
 
@@ -27,3 +27,10 @@ def slow(session):
 def lint(session):
     session.install("ruff>=0.5")
     session.run("ruff", "check", "countgrid", "tests", "noxfile.py")
+
+
+@nox.session
+def bench(session):
+    """countgrid's trainer against the plain reference trainer (prints `speedup:` last)."""
+    _install(session)
+    session.run("python", "-m", "countgrid.bench", *session.posargs)

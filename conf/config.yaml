@@ -4,6 +4,8 @@ defaults:
   - condition: c1
   - gesture_pad: stay
   - robot: icub
+  - optional hparams: null   # hparams=tuned | tuned_shared: what `python -m countgrid.tune` found (sweeps/hparams/)
+  - search: lr_hidden        # the search space of `python -m countgrid.tune` (sweeps/search/)
   - _self_
 
 seed: 0               # master seed: repetition k of cell c draws everything from (seed, c, k)
@@ -37,7 +39,18 @@ scoring:
 gestures:
   table: null         # CSV of gesture prototypes; null = the shipped robot table countgrid/robot/postures.csv
 
+# `python -m countgrid.tune`: Optuna search of learning rate and hidden size per cell (see README).
+tune:
+  cells: null         # cells of the study to search; null = all (cells with pre-training are skipped)
+  rule: per_cell      # per_cell: one Optuna study per cell | shared: one study, the mean over cells (the paper's rule)
+  storage: null       # an Optuna storage URL (e.g. postgresql://... on a cluster); null = a JournalStorage
+                      # file outputs/optuna/study<name>.journal (several processes on one machine)
+  n_jobs: ${n_jobs}   # worker processes sharing the storage
+  output: null        # folder for the best values (hparams/tuned*.yaml); null = the project's sweeps/hparams
+
 hydra:
+  searchpath:
+    - file://${countgrid_root:}/sweeps   # the searches' results (sweeps/hparams/) are config options
   job:
     chdir: false
   run:

@@ -12,7 +12,7 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
 from countgrid import grid, report, runner
-from countgrid.config import CONF_DIR, ConfigError, malformed_yaml, quote_study_overrides, validate
+from countgrid.config import CONF_DIR, ConfigError, command_line, malformed_yaml, validate
 from countgrid.data import GestureTable
 from countgrid.store import Store
 
@@ -63,7 +63,7 @@ def main(cfg: DictConfig) -> None:
 
 
 if __name__ == "__main__":
-    sys.argv = quote_study_overrides(sys.argv)
+    sys.argv = command_line(sys.argv)
     if (problem := malformed_yaml(sys.argv[1:])) is not None:
         print(problem, file=sys.stderr)
         sys.exit(2)

@@ -13,6 +13,10 @@ _PACKAGE = Path(__file__).resolve().parent
 # A wheel carries the configs inside the package; a source checkout (editable install) has them at ./conf.
 CONF_DIR = str(_PACKAGE / "conf") if (_PACKAGE / "conf").is_dir() else str(_PACKAGE.parent / "conf")
 
+# Lets conf/config.yaml put the project's sweeps/ folder on Hydra's search path wherever a run starts.
+OmegaConf.register_new_resolver("countgrid_root", lambda: str(Path(CONF_DIR).parent), replace=True)
+
+
 GESTURE_PADS = ("stay", "base")
 DTYPES = ("float32", "float64")
 CONDITION_KEYS = ("description", "inputs", "outputs", "loop")
@@ -46,6 +50,22 @@ def quote_study_overrides(argv: list[str]) -> list[str]:
             arg = f"{m.group(1)}={values}"
         fixed.append(arg)
     return fixed
+
+
+SWEEPS_DIR = str(Path(CONF_DIR).parent / "sweeps")
+
+
+def command_line(argv: list[str]) -> list[str]:
+    """The command line as Hydra should see it: `+study=1` quoted, and the project's sweeps/ kept on the
+    search path when a user gives a search path of their own (Hydra replaces the list otherwise, and
+    the searches' config groups would be lost)."""
+    out = []
+    for arg in quote_study_overrides(argv):
+        if arg.startswith("hydra.searchpath=[") and arg.endswith("]") and SWEEPS_DIR not in arg:
+            inner = arg[len("hydra.searchpath=["):-1]
+            arg = f"hydra.searchpath=[{inner + ',' if inner else ''}file://{SWEEPS_DIR}]"
+        out.append(arg)
+    return out
 
 
 def malformed_yaml(argv: list[str]) -> str | None:

@@ -109,11 +109,15 @@ def cells(cfg: DictConfig, choices: dict | None = None) -> list[Cell]:
     stages = {str(k): stage_cell(cfg, str(k), v) for k, v in (study.get("stages") or {}).items()}
     order = [str(s) for s in (study.get("stage2") or {}).get("order", list(stages))]
     layout_segments = segments([(s, stages[s].arch) for s in order]) if stages else []
+    # hparams=tuned / tuned_shared: the values a search found for this study's cells.
+    tuned = OmegaConf.select(cfg, f"tuned.study{study.name}.cells") or {}
     used, out = [], []
     for name, cell in study.cells.items():
         condition = choices.get(f"condition@study.cells.{name}.condition", name)
         pretrain = [str(s) for s in (cell.get("pretrain") or [])]
-        hidden = cell.get("hidden")
+        found = tuned.get(name) or {}
+        hidden = found.get("hidden", cell.get("hidden")) if not pretrain else cell.get("hidden")
+        lr = float(found.get("lr", cell.lr))
         labels = {}
         pretrained = ()
         if stages:
@@ -134,7 +138,7 @@ def cells(cfg: DictConfig, choices: dict | None = None) -> list[Cell]:
         used += [s for s in pretrain if s not in used]
         out.append(Cell(
             study=str(study.name), name=str(name), condition=condition,
-            description=cell.condition.get("description", ""), arch=arch, lr=float(cell.lr),
+            description=cell.condition.get("description", ""), arch=arch, lr=lr,
             sub_epochs=int(cell.get("sub_epochs") or cfg.train.sub_epochs), gesture_pad=pad,
             paper=_paper(cell.get("paper"), pad), labels=labels, pretrained=pretrained,
             stage_cells=tuple(stages[seg.stage].name for seg in pretrained),

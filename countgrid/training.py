@@ -74,9 +74,11 @@ def initial_weights(job: Job) -> list[dict[str, np.ndarray]]:
 
 
 def train_population(
-    job: Job, table: GestureTable, weights: list[dict[str, np.ndarray]] | None = None, progress=None
+    job: Job, table: GestureTable, weights: list[dict[str, np.ndarray]] | None = None, progress=None,
+    on_chunk=None,
 ) -> Trained:
-    """Train the job's repetitions together; `progress(n)` is called with sub-epochs done since last call."""
+    """Train the job's repetitions together; `progress(n)` is called with sub-epochs done since last call,
+    `on_chunk(done, params)` after every chunk of data (for intermediate validation)."""
     dtype = DTYPES[job.dtype]
     params = stack_population(weights or initial_weights(job), dtype)
     manual = job.engine == "backprop"
@@ -118,6 +120,8 @@ def train_population(
         done += count
         if progress is not None:
             progress(count)
+        if on_chunk is not None:
+            on_chunk(done, {k: v.detach() for k, v in params.items()})
     return Trained({k: v.detach() for k, v in params.items()}, losses.numpy(), first_divergence(losses.numpy()))
 
 

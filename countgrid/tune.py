@@ -1,0 +1,208 @@
+"""`python -m countgrid.tune +study=1 [tune.cells=[c1,c2]] [tune.rule=shared]`: Optuna search of the
+learning rate and hidden size, per cell of a study (or one shared choice, the paper's rule).
+
+Optuna is used directly (the Hydra Optuna sweeper pins optuna < 3 and cannot prune). A trial trains
+its repetitions as one population and is scored on the validation stream, never the test sets;
+intermediate validation scores are reported so the pruner can stop poor trials early. Studies live
+in one storage (a JournalStorage file by default, any Optuna storage URL otherwise), so rerunning
+the command adds trials to the same studies, and several worker processes, on one machine or on a
+cluster, can share them. The best values are written to sweeps/hparams/, where a study run picks them
+up with `hparams=tuned` (per cell) or `hparams=tuned_shared` (shared).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import sys
+from pathlib import Path
+
+import hydra
+import numpy as np
+import optuna
+import pandas as pd
+import torch
+import yaml
+from hydra.core.hydra_config import HydraConfig
+from joblib import Parallel, delayed
+from omegaconf import DictConfig, OmegaConf
+
+from countgrid import grid
+from countgrid.config import CONF_DIR, ConfigError, command_line, validate
+from countgrid.data import GestureTable
+from countgrid.grid import Cell
+from countgrid.training import evaluate, train_population
+
+log = logging.getLogger("countgrid.tune")
+SWEEPS = Path(CONF_DIR).parent / "sweeps"
+
+
+class Stop(Exception):
+    """Raised from the training callback when the pruner stops a trial."""
+
+
+def validation_score(cell: Cell, cfg, table, lr: float, hidden: int, sp: dict, trial=None) -> float:
+    """Mean validation score (percent; the mean of counting and gestures where both exist) of a trial's
+    repetitions, reporting intermediate scores to the trial for pruning."""
+    arch = dataclasses.replace(cell.arch, hidden=hidden)
+    trial_cell = dataclasses.replace(cell, arch=arch, lr=lr)
+    job = trial_cell.job(cfg, tuple(range(int(sp["repetitions"]))))
+    job = dataclasses.replace(job, sub_epochs=int(sp.get("sub_epochs") or cfg.train.sub_epochs))
+    sets, every = int(sp["validation_sets"]), int(sp["report_every"])
+
+    def score(params) -> float:
+        s = evaluate(params, job, table, sets, "validation", float(cfg.scoring.word_threshold))
+        values = [np.nanmean(s[m]) for m in ("counting", "gestures") if m in s]
+        return float(np.mean(values)) if values and np.isfinite(values).all() else 0.0
+
+    def on_chunk(done: int, params) -> None:
+        if trial is not None and done % every == 0 and done < job.sub_epochs:
+            trial.report(score(params), done)
+            if trial.should_prune():
+                raise Stop
+
+    trained = train_population(job, table, on_chunk=on_chunk)
+    return score(trained.params)
+
+
+def _suggest(trial, sp: dict, tune_hidden: bool) -> tuple[float, int | None]:
+    lr = trial.suggest_float("lr", float(sp["lr"]["low"]), float(sp["lr"]["high"]), log=bool(sp["lr"].get("log")))
+    hidden = None
+    if tune_hidden:
+        h = sp["hidden"]
+        hidden = trial.suggest_int("hidden", int(h["low"]), int(h["high"]), step=int(h.get("step", 1)))
+    return lr, hidden
+
+
+def objective(cells: list[Cell], cfg, table, sp: dict):
+    """Per-cell study: one cell; shared study: the mean over cells of one (lr, hidden)."""
+    tune_hidden = all(not c.pretrained for c in cells)
+
+    def run(trial) -> float:
+        lr, hidden = _suggest(trial, sp, tune_hidden)
+        scores = []
+        for cell in cells:
+            h = hidden if hidden is not None else cell.arch.hidden
+            try:
+                scores.append(validation_score(cell, cfg, table, lr, h, sp, trial if len(cells) == 1 else None))
+            except Stop:
+                raise optuna.TrialPruned() from None
+        return float(np.mean(scores))
+
+    return run
+
+
+def _component(spec: dict, module):
+    spec = dict(spec)
+    return getattr(module, spec.pop("name"))(**spec)
+
+
+def _storage(cfg: DictConfig):
+    if cfg.tune.storage:
+        return cfg.tune.storage
+    path = Path("outputs") / "optuna" / f"study{cfg.study.name}.journal"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    return optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(str(path)))
+
+
+def _worker(name: str, cells, cfg_yaml: str, table, sp: dict, trials: int, storage_url) -> None:
+    """One search worker: load the shared study and add `trials` trials to it."""
+    torch.set_num_threads(1)
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    cfg = OmegaConf.create(cfg_yaml)
+    storage = storage_url if isinstance(storage_url, str) else _storage(cfg)
+    study = optuna.load_study(study_name=name, storage=storage,
+                              sampler=_component(sp["sampler"], optuna.samplers))
+    study.pruner = _component(sp["pruner"], optuna.pruners)
+    study.optimize(objective(cells, cfg, table, sp), n_trials=trials)
+
+
+def search(cfg: DictConfig, out: Path, choices: dict) -> dict:
+    validate(cfg)
+    if cfg.get("study") is None:
+        raise ConfigError("study", None, "name a study to tune, e.g. +study=1")
+    if cfg.tune.rule not in ("per_cell", "shared"):
+        raise ConfigError("tune.rule", cfg.tune.rule, "allowed values: per_cell, shared")
+    sp = OmegaConf.to_container(cfg.search, resolve=True)
+    table = GestureTable.from_csv(cfg.gestures.table)
+    all_cells = [c for c in grid.cells(cfg, choices) if not c.is_stage and not c.pretrained]
+    names = list(cfg.tune.cells) if cfg.tune.cells else [c.name for c in all_cells]
+    by_name = {c.name: c for c in all_cells}
+    for n in names:
+        if n not in by_name:
+            raise ConfigError("tune.cells", n, f"cells of study {cfg.study.name} without pre-training: "
+                              + ", ".join(by_name))
+    storage = _storage(cfg)
+    groups = ({f"countgrid-study{cfg.study.name}-{n}": [by_name[n]] for n in names}
+              if cfg.tune.rule == "per_cell" else
+              {f"countgrid-study{cfg.study.name}-shared-" + "-".join(names): [by_name[n] for n in names]})
+    n_jobs, trials = int(cfg.tune.n_jobs), int(sp["trials"])
+    cfg_yaml = OmegaConf.to_yaml(cfg, resolve=True)
+    best = {}
+    for name, cells in groups.items():
+        study = optuna.create_study(study_name=name, storage=storage, direction="maximize", load_if_exists=True)
+        before = len(study.trials)
+        shares = [trials // n_jobs + (1 if i < trials % n_jobs else 0) for i in range(n_jobs)]
+        url = storage if isinstance(storage, str) else None
+        Parallel(n_jobs=n_jobs)(delayed(_worker)(name, cells, cfg_yaml, table, sp, k, url) for k in shares if k)
+        study = optuna.load_study(study_name=name, storage=storage)
+        log.info("%s: %d trials before this run, %d now; best %.2f with %s", name, before, len(study.trials),
+                 study.best_value, study.best_params)
+        best[name] = (cells, study)
+    return best
+
+
+def write_results(cfg: DictConfig, best: dict, out: Path) -> Path:
+    """The search report in the run directory, and the best values in sweeps/hparams/."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from optuna.visualization.matplotlib import plot_optimization_history
+
+    lines = [f"# countgrid search: study {cfg.study.name}, rule {cfg.tune.rule}", "",
+             "| Optuna study | trials | complete | pruned | best validation score | best values |",
+             "|---|---|---|---|---|---|"]
+    found = {}
+    for name, (cells, study) in best.items():
+        frame = study.trials_dataframe()
+        frame.to_csv(out / f"trials_{name}.csv", index=False)
+        states = pd.Series([t.state.name for t in study.trials]).value_counts()
+        lines.append(f"| {name} | {len(study.trials)} | {states.get('COMPLETE', 0)} | {states.get('PRUNED', 0)} | "
+                     f"{study.best_value:.2f} | {study.best_params} |")
+        ax = plot_optimization_history(study)
+        ax.figure.savefig(out / f"history_{name}.png", dpi=100, bbox_inches="tight")
+        matplotlib.pyplot.close(ax.figure)
+        for cell in cells:
+            found[cell.name] = {k: (float(v) if k == "lr" else int(v)) for k, v in study.best_params.items()}
+    for name in best:
+        lines += ["", f"![optimisation history of {name}](history_{name}.png)"]
+    (out / "tuning.md").write_text("\n".join(lines) + "\n")
+    folder = Path(cfg.tune.output) if cfg.tune.output else SWEEPS / "hparams"
+    target = folder / ("tuned.yaml" if cfg.tune.rule == "per_cell" else "tuned_shared.yaml")
+    target.parent.mkdir(parents=True, exist_ok=True)
+    existing = yaml.safe_load(target.read_text()) if target.exists() else None
+    tuned = (existing or {}).get("tuned", {})
+    key = f"study{cfg.study.name}"
+    tuned.setdefault(key, {"cells": {}})["cells"].update(found)
+    text = ("# @package _global_\n# Written by `python -m countgrid.tune`; used by `hparams="
+            f"{target.stem}`: per study, the cells' best lr and hidden (validation score).\n")
+    target.write_text(text + yaml.safe_dump({"tuned": tuned}, sort_keys=True))
+    log.info("best values: %s -> %s", found, target)
+    return target
+
+
+@hydra.main(version_base=None, config_path=CONF_DIR, config_name="config")
+def main(cfg: DictConfig) -> None:
+    hc = HydraConfig.get()
+    out = Path(hc.runtime.output_dir)
+    try:
+        best = search(cfg, out, dict(hc.runtime.choices))
+    except ConfigError as error:
+        print(error, file=sys.stderr)
+        sys.exit(2)
+    write_results(cfg, best, out)
+
+
+if __name__ == "__main__":
+    sys.argv = command_line(sys.argv)
+    main()

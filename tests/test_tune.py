@@ -1,0 +1,77 @@
+"""The Optuna search, what it writes, and the launchers that take a grid to a cluster."""
+
+import pandas as pd
+import yaml
+from hydra import compose, initialize_config_dir
+
+from conftest import run_countgrid
+from countgrid import grid
+from countgrid.config import CONF_DIR
+
+SMOKE = ["+study=1", "tune.cells=[c1]", "search.trials=3", "search.repetitions=2", "search.validation_sets=2",
+         "search.report_every=100", "train.sub_epochs=200", "n_jobs=1"]
+
+
+def journal_trials(path):
+    import optuna
+
+    storage = optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(str(path)))
+    return len(optuna.load_study(study_name="countgrid-study1-c1", storage=storage).trials)
+
+
+def test_a_smoke_search_writes_journal_and_best_values_and_a_rerun_adds_trials(tmp_path):
+    out = tmp_path / "hparams"
+    args = [*SMOKE, f"tune.output={out}"]
+    run_countgrid(*args, f"hydra.run.dir={tmp_path / 'first'}", cwd=tmp_path, module="countgrid.tune")
+    journal = tmp_path / "outputs" / "optuna" / "study1.journal"
+    assert journal.exists() and journal_trials(journal) == 3
+    best = yaml.safe_load((out / "tuned.yaml").read_text())["tuned"]["study1"]["cells"]["c1"]
+    assert 1e-4 <= best["lr"] <= 5e-2 and 16 <= best["hidden"] <= 128
+    assert (tmp_path / "first" / "tuning.md").exists()
+    assert any(p.name.startswith("history_") for p in (tmp_path / "first").iterdir())
+
+    run_countgrid(*args, f"hydra.run.dir={tmp_path / 'second'}", cwd=tmp_path, module="countgrid.tune")
+    assert journal_trials(journal) == 6
+
+    # A study run picks the values up with one override, and shows them in its composed config.
+    run = tmp_path / "run"
+    best = yaml.safe_load((out / "tuned.yaml").read_text())["tuned"]["study1"]["cells"]["c1"]
+    run_countgrid("+study=1", "hparams=tuned", f"hydra.searchpath=[file://{tmp_path}]", "repetitions=1",
+                  "test_sets=1", "train.sub_epochs=50", "store=null", f"hydra.run.dir={run}", cwd=tmp_path)
+    composed = yaml.safe_load((run / ".hydra" / "config.yaml").read_text())
+    assert composed["tuned"]["study1"]["cells"]["c1"] == best
+    results = pd.read_csv(run / "results.csv")
+    c1 = results[results.cell == "c1"].iloc[0]
+    assert c1.lr == best["lr"] and c1.hidden == best["hidden"]
+    assert results[results.cell == "c2"].iloc[0].lr == 0.02  # cells not searched keep their values
+
+
+def test_the_shared_rule_writes_one_choice_for_all_searched_cells(tmp_path):
+    out = tmp_path / "hparams"
+    args = [a if a != "tune.cells=[c1]" else "tune.cells=[c1,c5]" for a in SMOKE]
+    run_countgrid(*args, "search.trials=2", "tune.rule=shared", f"tune.output={out}",
+                  f"hydra.run.dir={tmp_path / 'run'}", cwd=tmp_path, module="countgrid.tune")
+    cells = yaml.safe_load((out / "tuned_shared.yaml").read_text())["tuned"]["study1"]["cells"]
+    assert set(cells) == {"c1", "c5"} and cells["c1"] == cells["c5"]
+
+
+def test_the_slurm_launcher_config_composes():
+    with initialize_config_dir(config_dir=CONF_DIR, version_base=None):
+        cfg = compose(config_name="config", overrides=["hydra/launcher=slurm"], return_hydra_config=True)
+    launcher = cfg.hydra.launcher
+    assert launcher._target_.endswith("SlurmLauncher")
+    assert launcher.cpus_per_task == 2 and launcher.timeout_min == 240 and launcher.partition
+
+
+def test_a_two_job_multirun_with_submitit_local(tmp_path):
+    run_countgrid("-m", "hydra/launcher=submitit_local", "condition=c1,c5", "repetitions=1", "test_sets=1",
+                  "train.sub_epochs=50", "n_jobs=1", "store=null", f"hydra.sweep.dir={tmp_path / 'multi'}",
+                  cwd=tmp_path)
+    cells = sorted(pd.read_csv(tmp_path / "multi" / str(i) / "results.csv").cell[0] for i in (0, 1))
+    assert cells == ["c1", "c5"]
+
+
+def test_the_tuned_values_apply_only_to_their_study():
+    with initialize_config_dir(config_dir=CONF_DIR, version_base=None):
+        cfg = compose(config_name="config", overrides=["+study='1'", "+tuned={study2: {cells: {c1: {lr: 0.1}}}}"])
+    assert {c.name: c.lr for c in grid.cells(cfg)}["c1"] == 0.005
