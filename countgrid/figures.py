@@ -41,25 +41,27 @@ def bars(summary: pd.DataFrame, path: Path, title: str) -> None:
 
 
 def by_objects(frame: pd.DataFrame, label: pd.Series, path: Path) -> None:
-    """Counting and gesture accuracy by number of objects n = 1..10, one line per cell."""
+    """Counting and gesture accuracy by number of objects n = 1..10, one line per cell (one colour each)."""
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), sharey=True)
+    ok = frame[~frame["diverged"].astype(bool)]
+    groups = list(dict.fromkeys(label.loc[ok.index]))
+    colours = {g: f"C{i % 10}" for i, g in enumerate(groups)}
+    legend = {}
     for ax, m in zip(axes, MEASURES):
         cols = [c for c in frame.columns if c.startswith(f"{m}_n")]
         ns = [int(c.split("_n")[1]) for c in cols]
-        ok = frame[~frame["diverged"].astype(bool)]
         for name, rows in ok.groupby(label.loc[ok.index], sort=False):
             values = rows[cols].mean()
             if values.notna().any():
-                ax.plot(ns, values.to_numpy(), marker="o", ms=3, label=name)
+                (line,) = ax.plot(ns, values.to_numpy(), marker="o", ms=3, color=colours[name],
+                                  ls="-" if groups.index(name) < 10 else "--")
+                legend[name] = line
         ax.set_title(f"{m} by number of objects")
         ax.set_xlabel("n")
         ax.set_ylim(-2, 102)
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("accuracy (%)")
-    handles, labels = axes[0].get_legend_handles_labels()
-    if not handles:
-        handles, labels = axes[1].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="center right", fontsize=7)
+    fig.legend(list(legend.values()), list(legend), loc="center right", fontsize=7)
     fig.subplots_adjust(right=0.82)
     fig.savefig(path, dpi=110)
     plt.close(fig)

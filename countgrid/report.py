@@ -16,6 +16,7 @@ import pandas as pd
 from omegaconf import OmegaConf
 
 from countgrid import figures, grid, statistics
+from countgrid.config import CONF_DIR
 from countgrid.scoring import ERRORS
 
 MEASURES = ("counting", "gestures")
@@ -77,8 +78,18 @@ class Run:
         self.cfg = cfg
         self.cells = grid.cells(cfg, choices)
         self.frame = pd.read_csv(path / "results.csv", keep_default_na=True)
-        self.info = json.loads((path / "run.json").read_text())
-        self.claims = OmegaConf.to_container(cfg.study.get("claims") or []) if cfg.get("study") else []
+        info = path / "run.json"
+        # run.json records what the config does not (checksum, versions, wall time); older runs lack it.
+        self.info = json.loads(info.read_text()) if info.exists() else {
+            "title": cfg.study.title if cfg.get("study") else None, "seed": cfg.seed,
+            "repetitions": cfg.repetitions, "test_sets": cfg.test_sets, "gesture_pad": cfg.gesture_pad.name,
+            "gesture_table": cfg.gestures.table or "robot table", "gesture_checksum": "not recorded",
+            "versions": "not recorded"}
+        claims = cfg.study.get("claims") if cfg.get("study") else None
+        if cfg.get("study") and claims is None:  # a run saved before its study declared claims
+            declared = Path(CONF_DIR) / "study" / f"{cfg.study.name}.yaml"
+            claims = OmegaConf.load(declared).study.get("claims") if declared.exists() else None
+        self.claims = OmegaConf.to_container(claims) if claims else []
 
 
 def find_runs(paths: list[Path]) -> list[Run]:
