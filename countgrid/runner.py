@@ -197,8 +197,16 @@ def run_units(cfg, units: list[Unit], table: GestureTable, store: Store | None,
     return [done[keys[(u.cell.name, k)]] for u in units for k in u.job.repetitions]
 
 
+def cost(unit: Unit) -> float:
+    """Rough work of a population: repetitions x sub-epochs x the recurrent and input products."""
+    a = unit.job.arch
+    return len(unit.job.repetitions) * unit.job.sub_epochs * a.hidden * (a.hidden + a.input_size)
+
+
 def _train(cfg, pending: list[Unit], table, store, keys, done, label) -> None:
     test_sets, threshold = int(cfg.test_sets), float(cfg.scoring.word_threshold)
+    # Largest first, so that the last population to finish is a small one and no worker idles long.
+    pending = sorted(pending, key=cost, reverse=True)
     log.info("%s: %d populations on %d workers", label, len(pending), cfg.n_jobs)
     keep = {u.cell.name for u in pending if u.keep_weights}
     total = sum(len(u.job.repetitions) * u.job.sub_epochs for u in pending)
