@@ -36,7 +36,7 @@ class RepetitionResult:
 
     row: dict
     losses: np.ndarray  # [sub_epochs, 2]
-    weights: dict = field(default_factory=dict)  # the trained network (kept in memory only, for stages)
+    weights: dict = field(default_factory=dict)  # the trained network (stored for stages, which later cells build on)
 
 
 def split(repetitions: int, max_population: int) -> list[tuple[int, ...]]:
