@@ -87,6 +87,7 @@ def objective(cells: list[Cell], cfg, table, sp: dict):
                 scores.append(validation_score(cell, cfg, table, lr, h, sp, trial if len(cells) == 1 else None))
             except Stop:
                 raise optuna.TrialPruned() from None
+            trial.set_user_attr(f"score_{cell.name}", scores[-1])
         return float(np.mean(scores))
 
     return run
@@ -152,6 +153,15 @@ def search(cfg: DictConfig, out: Path, choices: dict) -> dict:
     return best
 
 
+def best_mean_rank(study, cells: list[Cell]) -> dict:
+    """The paper's rule for a shared choice: the complete trial whose per-cell validation scores have the
+    best mean rank over the cells (rank 1 = best in that cell)."""
+    trials = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
+    scores = pd.DataFrame([{c.name: t.user_attrs.get(f"score_{c.name}", np.nan) for c in cells} for t in trials])
+    ranks = scores.rank(ascending=False).mean(axis=1)
+    return trials[int(ranks.idxmin())].params
+
+
 def write_results(cfg: DictConfig, best: dict, out: Path) -> Path:
     """The search report in the run directory, and the best values in sweeps/hparams/."""
     import matplotlib
@@ -172,8 +182,11 @@ def write_results(cfg: DictConfig, best: dict, out: Path) -> Path:
         ax = plot_optimization_history(study)
         ax.figure.savefig(out / f"history_{name}.png", dpi=100, bbox_inches="tight")
         matplotlib.pyplot.close(ax.figure)
+        params = study.best_params if len(cells) == 1 else best_mean_rank(study, cells)
+        if len(cells) > 1:
+            lines.append(f"| (shared choice by best mean rank over {len(cells)} cells) | | | | | {params} |")
         for cell in cells:
-            found[cell.name] = {k: (float(v) if k == "lr" else int(v)) for k, v in study.best_params.items()}
+            found[cell.name] = {k: (float(v) if k == "lr" else int(v)) for k, v in params.items()}
     for name in best:
         lines += ["", f"![optimisation history of {name}](history_{name}.png)"]
     (out / "tuning.md").write_text("\n".join(lines) + "\n")

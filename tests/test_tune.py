@@ -75,3 +75,25 @@ def test_the_tuned_values_apply_only_to_their_study():
     with initialize_config_dir(config_dir=CONF_DIR, version_base=None):
         cfg = compose(config_name="config", overrides=["+study='1'", "+tuned={study2: {cells: {c1: {lr: 0.1}}}}"])
     assert {c.name: c.lr for c in grid.cells(cfg)}["c1"] == 0.005
+
+
+def test_the_shared_choice_is_the_trial_with_the_best_mean_rank():
+    import optuna
+
+    from countgrid.tune import best_mean_rank
+
+    study = optuna.create_study(direction="maximize")
+    # per-cell scores (c1, c5); mean ranks 2.5, 2.5, 2, 3: the runner-up in both cells is the shared choice,
+    # though 0.01 and 0.02 each win one cell.
+    scores = {0.01: (90, 50), 0.02: (70, 70), 0.03: (89, 69), 0.04: (88, 68)}
+    for lr, (a, b) in scores.items():
+        trial = optuna.trial.create_trial(params={"lr": lr}, distributions={
+            "lr": optuna.distributions.FloatDistribution(1e-4, 1)}, value=(a + b) / 2,
+            user_attrs={"score_c1": a, "score_c5": b})
+        study.add_trial(trial)
+
+    class C:
+        def __init__(self, name):
+            self.name = name
+
+    assert best_mean_rank(study, [C("c1"), C("c5")]) == {"lr": 0.03}
