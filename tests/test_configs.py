@@ -29,6 +29,19 @@ def test_every_option_of_every_group_composes_and_validates(hydra_conf, group):
         assert grid.cells(cfg)
 
 
+@pytest.mark.parametrize("group", ["pretrain", "search"])
+def test_every_stage_and_search_space_composes(hydra_conf, group):
+    from countgrid.config import STAGE_KEYS, validate_condition
+
+    for option in group_options(group):
+        cfg = compose(config_name="config", overrides=[f"+{group}@probe={option}"] if group == "pretrain"
+                      else [f"{group}={option}"])
+        if group == "pretrain":
+            validate_condition("probe", cfg.probe, STAGE_KEYS)
+        else:
+            assert cfg.search.lr.low < cfg.search.lr.high and cfg.search.trials > 0
+
+
 def test_every_root_config_composes(hydra_conf):
     for name in ("config", "robot_gestures"):
         assert compose(config_name=name)
