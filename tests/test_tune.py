@@ -2,9 +2,9 @@
 
 import pandas as pd
 import yaml
+from conftest import run_countgrid
 from hydra import compose, initialize_config_dir
 
-from conftest import run_countgrid
 from countgrid import grid
 from countgrid.config import CONF_DIR
 
