@@ -9,6 +9,7 @@ which is also what the scorer compares against.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import zlib
 from dataclasses import dataclass
@@ -108,11 +109,17 @@ class Layout:
 
     def number_targets(self) -> np.ndarray:
         """[S, T, 10]: word k (one-hot) at step k-1 for k = 1..n when the trigger is on; silence elsewhere."""
-        targets = np.zeros((self.sequences, self.steps, NUMBER_WORDS))
-        for s, (n, trig) in enumerate(zip(self.objects, self.trigger)):
-            if trig:
-                targets[s, np.arange(n), np.arange(n)] = 1.0
-        return targets
+        return _number_targets(self).copy()
+
+
+@functools.lru_cache(maxsize=32)
+def _number_targets(layout: Layout) -> np.ndarray:
+    # Fixed by the layout; cached because every batch (the reference trainer's too) asks for it.
+    targets = np.zeros((layout.sequences, layout.steps, NUMBER_WORDS))
+    for s, (n, trig) in enumerate(zip(layout.objects, layout.trigger)):
+        if trig:
+            targets[s, np.arange(n), np.arange(n)] = 1.0
+    return targets
 
 
 @dataclass
