@@ -148,6 +148,7 @@ def validate(cfg: DictConfig) -> None:
     require_choice("model.hidden_activation", cfg.model.hidden_activation, tuple(ACTIVATIONS))
     require_choice("model.loop_feed", cfg.model.loop_feed, LOOP_FEEDS)
     require_choice("train.dtype", cfg.train.dtype, DTYPES)
+    require_choice("train.engine", cfg.train.engine, ("backprop", "autograd"))
     if "study" in cfg and cfg.study is not None:
         cells = cfg.study.get("cells")
         if not isinstance(cells, DictConfig) or len(cells) == 0:

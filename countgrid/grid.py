@@ -49,6 +49,7 @@ class Cell:
             repetitions=repetitions,
             dtype=t.dtype,
             chunk=int(t.chunk),
+            engine=t.engine,
         )
 
 

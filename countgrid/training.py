@@ -122,6 +122,13 @@ def train_population(
             progress(count)
         if on_chunk is not None:
             on_chunk(done, {k: v.detach() for k, v in params.items()})
+        # A diverged network stays NaN in its own slice (nothing is shared across the population); once
+        # every network has diverged there is nothing left to train.
+        if not torch.isfinite(losses[:done]).all(dim=-1).all(dim=0).any():
+            losses[done:] = float("nan")
+            if progress is not None:
+                progress(job.sub_epochs - done)
+            break
     return Trained({k: v.detach() for k, v in params.items()}, losses.numpy(), first_divergence(losses.numpy()))
 
 
