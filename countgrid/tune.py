@@ -115,7 +115,12 @@ def _worker(name: str, cells, cfg_yaml: str, table, sp: dict, trials: int, stora
     study = optuna.load_study(study_name=name, storage=storage,
                               sampler=_component(sp["sampler"], optuna.samplers))
     study.pruner = _component(sp["pruner"], optuna.pruners)
-    study.optimize(objective(cells, cfg, table, sp), n_trials=trials)
+
+    def progress(study, trial) -> None:  # one line per trial, from each worker: a search takes hours
+        value = "" if trial.value is None else f" {trial.value:.2f}"
+        print(f"{name}: trial {trial.number} {trial.state.name.lower()}{value} {trial.params}", flush=True)
+
+    study.optimize(objective(cells, cfg, table, sp), n_trials=trials, callbacks=[progress])
 
 
 def search(cfg: DictConfig, out: Path, choices: dict) -> dict:
