@@ -106,14 +106,21 @@ def _storage(cfg: DictConfig):
     return optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(str(path)))
 
 
-def _worker(name: str, cells, cfg_yaml: str, table, sp: dict, trials: int, storage_url) -> None:
-    """One search worker: load the shared study and add `trials` trials to it."""
+def _worker(name: str, cells, cfg_yaml: str, table, sp: dict, trials: int, storage_url, worker: int) -> None:
+    """One search worker: load the shared study and add `trials` trials to it.
+
+    A seeded sampler is seeded per worker and per number of trials already in the study: identically
+    seeded workers (or reruns) would otherwise propose the same points.
+    """
     torch.set_num_threads(1)
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     cfg = OmegaConf.create(cfg_yaml)
     storage = storage_url if isinstance(storage_url, str) else _storage(cfg)
-    study = optuna.load_study(study_name=name, storage=storage,
-                              sampler=_component(sp["sampler"], optuna.samplers))
+    sampler = dict(sp["sampler"])
+    existing = len(optuna.load_study(study_name=name, storage=storage).trials)
+    if sampler.get("seed") is not None:
+        sampler["seed"] = int(sampler["seed"]) + 1000 * existing + worker
+    study = optuna.load_study(study_name=name, storage=storage, sampler=_component(sampler, optuna.samplers))
     study.pruner = _component(sp["pruner"], optuna.pruners)
 
     def progress(study, trial) -> None:  # one line per trial, from each worker: a search takes hours
@@ -150,7 +157,8 @@ def search(cfg: DictConfig, out: Path, choices: dict) -> dict:
         before = len(study.trials)
         shares = [trials // n_jobs + (1 if i < trials % n_jobs else 0) for i in range(n_jobs)]
         url = storage if isinstance(storage, str) else None
-        Parallel(n_jobs=n_jobs)(delayed(_worker)(name, cells, cfg_yaml, table, sp, k, url) for k in shares if k)
+        Parallel(n_jobs=n_jobs)(delayed(_worker)(name, cells, cfg_yaml, table, sp, k, url, i)
+                                for i, k in enumerate(shares) if k)
         study = optuna.load_study(study_name=name, storage=storage)
         log.info("%s: %d trials before this run, %d now; best %.2f with %s", name, before, len(study.trials),
                  study.best_value, study.best_params)
@@ -169,10 +177,14 @@ def best_mean_rank(study, cells: list[Cell]) -> dict:
 
 def write_results(cfg: DictConfig, best: dict, out: Path) -> Path:
     """The search report in the run directory, and the best values in sweeps/hparams/."""
+    import warnings
+
     import matplotlib
 
     matplotlib.use("Agg")
     from optuna.visualization.matplotlib import plot_optimization_history
+
+    warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
 
     lines = [f"# countgrid search: study {cfg.study.name}, rule {cfg.tune.rule}", "",
              "| Optuna study | trials | complete | pruned | best validation score | best values |",

@@ -97,3 +97,14 @@ def test_the_shared_choice_is_the_trial_with_the_best_mean_rank():
             self.name = name
 
     assert best_mean_rank(study, [C("c1"), C("c5")]) == {"lr": 0.03}
+
+
+def test_parallel_search_workers_propose_different_points(tmp_path):
+    import optuna
+
+    run_countgrid(*SMOKE, "search.trials=4", "n_jobs=2", "tune.n_jobs=2", f"tune.output={tmp_path / 'h'}",
+                  f"hydra.run.dir={tmp_path / 'run'}", cwd=tmp_path, module="countgrid.tune")
+    storage = optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(
+        str(tmp_path / "outputs" / "optuna" / "study1.journal")))
+    trials = optuna.load_study(study_name="countgrid-study1-c1", storage=storage).trials
+    assert len({t.params["lr"] for t in trials}) == len(trials) == 4
