@@ -109,6 +109,7 @@ class Pass:
             losses[b] = (err * err).sum(dim=(0, 2, 3))
         back = torch.cat([self.W_out, self.recurrent], dim=2).transpose(1, 2)  # [P, K + H, H]
         sigmoid = arch.activation == "sigmoid"
+        folded = arch.loop and arch.loop_feed == "output"  # only the folded loop needs `later`
         grad_cat = torch.zeros(P, H, K + H, dtype=B.dtype)  # sum_t h_t^T B[t] = [dW_out | dM]
         per_sequence = torch.zeros(P, S, H, dtype=B.dtype)  # sum_t delta_t
         later = torch.zeros(P, H, dtype=B.dtype)  # sum over t >= 1 and sequences of delta_t
@@ -127,7 +128,8 @@ class Pass:
                 d_varying.baddbmm_(self.varying[t].transpose(1, 2), delta)
             if t > 0:
                 B[t - 1][..., K:] = delta
-                later.add_(delta.sum(1))
+                if folded:
+                    later.add_(delta.sum(1))
         first_delta = delta  # delta_0
         col = 0
         for b in self.blocks:
