@@ -88,3 +88,11 @@ def test_bad_values_are_refused_naming_the_key(hydra_conf, override, key):
     with pytest.raises(ConfigError) as error:
         validate(cfg)
     assert error.value.key == key and key in str(error.value)
+
+
+def test_a_users_search_path_keeps_the_projects_sweeps():
+    from countgrid.config import SWEEPS_DIR, command_line
+
+    fixed = command_line(["+study=1", "hydra.searchpath=[file:///my/conf]"])
+    assert fixed == ["+study='1'", f"hydra.searchpath=[file:///my/conf,file://{SWEEPS_DIR}]"]
+    assert command_line(["condition=c1"]) == ["condition=c1"]
