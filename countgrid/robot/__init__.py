@@ -1,0 +1,1 @@
+"""The iCub arm in PyBullet and the gesture table it produces (SPEC section 5)."""
