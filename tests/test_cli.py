@@ -80,3 +80,11 @@ def test_multirun_over_both_paddings(tmp_path):
     for row in ("| stay | L |", "| stay | NL |", "| base | L |", "| base | NL |"):
         assert row in report
     assert "counting L, 1B: B > S" in report
+
+
+def test_the_benchmark_runs_and_ends_with_the_speedup_line(tmp_path):
+    proc = run_countgrid("--repetitions", "2", "--sub-epochs", "30", "--baseline-sub-epochs", "5", cwd=tmp_path,
+                         module="countgrid.bench")
+    lines = proc.stdout.strip().splitlines()
+    assert lines[-1].startswith("speedup: ") and float(lines[-1].split()[1]) > 0
+    assert "share of a 20000-sub-epoch population run" in proc.stdout
