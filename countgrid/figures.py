@@ -13,7 +13,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-MEASURES = ("counting", "gestures")
+from countgrid.scoring import MEASURES  # noqa: E402
 
 
 def _save(fig, path: Path) -> None:

@@ -17,9 +17,8 @@ from omegaconf import OmegaConf
 
 from countgrid import figures, grid, statistics
 from countgrid.config import CONF_DIR
-from countgrid.scoring import ERRORS
+from countgrid.scoring import ERRORS, MEASURES
 
-MEASURES = ("counting", "gestures")
 FIRST = ["study", "cell", "condition", "repetition", "seed", "counting", "gestures", "diverged", "final_loss"]
 DETAILS = ["stage", "pretrain", "gesture_pad", "loop", "hidden", "lr", "sub_epochs", "diverged_at",
            "final_loss_numbers", "final_loss_gestures"]

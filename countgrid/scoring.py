@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 SILENCE = 0
+MEASURES = ("counting", "gestures")  # the two scores, one per output block
 
 
 def decode_words(numbers: np.ndarray, threshold: float = 0.5) -> np.ndarray:

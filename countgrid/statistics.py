@@ -10,6 +10,7 @@ cells, with post-hoc pairs: Tukey, or Games-Howell where Levene's test finds une
 
 from __future__ import annotations
 
+import functools
 import warnings
 
 import numpy as np
@@ -19,10 +20,16 @@ import pingouin as pg
 LEVELS = ("greater", "differ", "same")
 
 
-def _quiet():
-    # pingouin warns about its own use of pandas; not ours to act on.
-    warnings.filterwarnings("ignore", module="pingouin")
-    warnings.filterwarnings("ignore", category=FutureWarning)
+def _quiet(function):
+    """pingouin warns about its own use of pandas; not ours to act on. Silenced inside these calls only."""
+    @functools.wraps(function)
+    def wrapper(*args, **kwargs):
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", module="pingouin")
+            warnings.filterwarnings("ignore", category=FutureWarning)
+            return function(*args, **kwargs)
+
+    return wrapper
 
 
 def select(frame: pd.DataFrame, group: dict, measure: str) -> pd.Series:
@@ -35,9 +42,9 @@ def select(frame: pd.DataFrame, group: dict, measure: str) -> pd.Series:
     return rows[measure].dropna()
 
 
+@_quiet
 def anova(a: pd.Series, b: pd.Series) -> dict:
     """One-way ANOVA of two groups: F, p and partial eta squared."""
-    _quiet()
     data = pd.DataFrame({"score": np.concatenate([a, b]), "group": ["a"] * len(a) + ["b"] * len(b)})
     if data.score.nunique() <= 1:  # identical scores: no variance, no test
         return {"F": np.nan, "p": 1.0, "np2": np.nan}
@@ -70,9 +77,9 @@ def test_claims(frame: pd.DataFrame, claims: list[dict]) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+@_quiet
 def omnibus(frame: pd.DataFrame, measure: str, by: str = "cell") -> tuple[dict, pd.DataFrame] | None:
     """ANOVA over all groups with the measure, and the post-hoc pairs (None with fewer than 3 groups)."""
-    _quiet()
     data = frame[~frame["diverged"].astype(bool)][[by, measure]].dropna()
     counts = data.groupby(by)[measure].size()
     data = data[data[by].isin(counts[counts >= 2].index)]

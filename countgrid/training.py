@@ -95,6 +95,7 @@ def train_population(
     ]
     P = len(job.repetitions)
     losses = torch.zeros(job.sub_epochs, P, len(LOSS_PARTS), dtype=torch.float64)
+    finite = torch.ones(P, dtype=torch.bool)
     done = 0
     while done < job.sub_epochs:
         count = min(job.chunk, job.sub_epochs - done)
@@ -124,7 +125,8 @@ def train_population(
             on_chunk(done, {k: v.detach() for k, v in params.items()})
         # A diverged network stays NaN in its own slice (nothing is shared across the population); once
         # every network has diverged there is nothing left to train.
-        if not torch.isfinite(losses[:done]).all(dim=-1).all(dim=0).any():
+        finite &= torch.isfinite(losses[done - count : done]).all(dim=-1).all(dim=0)
+        if not finite.any():
             losses[done:] = float("nan")
             if progress is not None:
                 progress(job.sub_epochs - done)

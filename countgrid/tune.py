@@ -28,13 +28,12 @@ from joblib import Parallel, delayed
 from omegaconf import DictConfig, OmegaConf
 
 from countgrid import grid
-from countgrid.config import CONF_DIR, ConfigError, command_line, validate
+from countgrid.config import CONF_DIR, SWEEPS_DIR, ConfigError, command_line, validate
 from countgrid.data import GestureTable
 from countgrid.grid import Cell
 from countgrid.training import evaluate, train_population
 
 log = logging.getLogger("countgrid.tune")
-SWEEPS = Path(CONF_DIR).parent / "sweeps"
 
 
 class Stop(Exception):
@@ -207,7 +206,7 @@ def write_results(cfg: DictConfig, best: dict, out: Path) -> Path:
     for name in best:
         lines += ["", f"![optimisation history of {name}](history_{name}.png)"]
     (out / "tuning.md").write_text("\n".join(lines) + "\n")
-    folder = Path(cfg.tune.output) if cfg.tune.output else SWEEPS / "hparams"
+    folder = Path(cfg.tune.output) if cfg.tune.output else Path(SWEEPS_DIR) / "hparams"
     target = folder / ("tuned.yaml" if cfg.tune.rule == "per_cell" else "tuned_shared.yaml")
     target.parent.mkdir(parents=True, exist_ok=True)
     existing = yaml.safe_load(target.read_text()) if target.exists() else None
