@@ -1,167 +1,214 @@
-"""A hand-written forward and backward pass of the population network (the fast trainer's engine).
+"""A hand-written forward and backward pass of the population network (the fast trainers' engine).
 
 It computes what model.forward + autograd compute (tests check both against each other and against
-the plain reference trainer), arranged for small matrices on few cores, where every extra kernel
-call and every pass over a large temporary costs more than the arithmetic:
-- inputs constant over a sequence (trigger, visual, biases) are projected once per sequence;
+the plain reference trainer), arranged for small matrices on few cores:
+- inputs constant over a sequence (trigger, visual, bias) are projected once per sequence, the
+  time-varying ones (gesture input, teacher-forced loop) for all steps at once, and their gradients
+  come from the deltas in products over all steps;
 - the Jordan loop fed by the network's own (linear) gesture output folds into the recurrence:
   h_t = f(drive_t + h_{t-1} W_hh + y_{t-1} W_loop) with y_{t-1} = h_{t-1} W_g + b_g is
-  h_t = f(drive_t + b_g W_loop + h_{t-1} (W_hh + W_g W_loop)): one product per step;
-- both output blocks are one matrix [W_numbers | W_gestures], so the backward step is one product
-  [dz_t | delta_{t+1}] @ [W_out | M]^T, and the gradient of [W_out | M] is the sum over steps of
-  h_t^T [dz_t | delta_{t+1}], accumulated in the same loop;
-- states are time-major ([T, P, S, H]) so that every step reads and writes contiguous slices.
+  h_t = f(drive_t + b_g W_loop + h_{t-1} (W_hh + W_g W_loop)): one product per step; its gradients
+  are unfolded afterwards;
+- the recurrent core (drive, recurrence, outputs, losses, deltas, gradients) is `torch_core` below or
+  the same in compiled code (countgrid.compiled, train.engine=compiled: one call per sub-epoch).
+Tensors are network-major, [P, T, S, units], so that products over all steps are single bmm calls.
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import torch
 
 from countgrid.data import GESTURE_DIMS, NUMBER_WORDS
 from countgrid.model import Architecture, Batch
 
+CORES = ("torch", "compiled")
+
+
+@dataclass
+class Inputs:
+    """A batch as the core reads it: constant [..., P, S, Ic] (trigger, visual), varying [..., P, T, S, Iv]
+    (gesture input, teacher-forced loop), number targets [T, S, 10], gesture targets [..., P, T, S, 3].
+    Leading dimensions (a chunk of sub-epochs) are indexed away with [c]."""
+
+    constant: torch.Tensor | None
+    varying: torch.Tensor | None
+    number_targets: torch.Tensor | None
+    gesture_targets: torch.Tensor | None
+    loop_start: torch.Tensor
+
+    @classmethod
+    def of(cls, arch: Architecture, batch: Batch) -> Inputs:
+        rows = arch.input_rows()
+        gesture = batch.gesture.transpose(-2, -3)  # [..., P, T, S, 3]
+        lead, S = gesture.shape[:-3], gesture.shape[-2]
+        constant = []
+        if "trigger" in rows:
+            constant.append(batch.trigger[:, None].expand(*lead, S, 1))
+        if "visual" in rows:
+            constant.append(batch.visual)
+        varying = []
+        if "gesture" in rows:
+            varying.append(gesture)
+        if arch.loop and arch.loop_feed == "target":
+            start = batch.loop_start.expand(*lead, 1, S, GESTURE_DIMS)
+            varying.append(torch.cat([start, gesture[..., :-1, :, :]], dim=-3))
+        return cls(
+            torch.cat(constant, dim=-1).contiguous() if constant else None,
+            torch.cat(varying, dim=-1).contiguous() if varying else None,
+            batch.numbers.transpose(0, 1).contiguous() if "numbers" in arch.outputs else None,
+            gesture.contiguous() if "gestures" in arch.outputs else None,
+            batch.loop_start,
+        )
+
+    def __getitem__(self, c: int) -> Inputs:
+        pick = (lambda t: None if t is None else t[c])
+        return Inputs(pick(self.constant), pick(self.varying), self.number_targets, pick(self.gesture_targets),
+                      self.loop_start)
+
+    def tensors(self) -> dict[str, torch.Tensor | None]:
+        return {"constant": self.constant, "varying": self.varying, "number_targets": self.number_targets,
+                "gesture_targets": self.gesture_targets}
+
+
+def torch_core(sizes: dict, inputs: dict, params: dict, backward: bool) -> dict:
+    """The recurrent core in torch; countgrid.compiled.core computes the same (see core.cpp for the contract)."""
+    P, T, S, H, Ic, Iv, Kn = (sizes[k] for k in ("P", "T", "S", "H", "Ic", "Iv", "Kn"))
+    act = torch.sigmoid if sizes["activation"] == "sigmoid" else torch.tanh
+    W_in, constant, varying = params["input"], inputs["constant"], inputs["varying"]
+    base = params["hidden_bias"][:, None, :]
+    if Ic:
+        base = torch.baddbmm(base, constant, W_in[:, :Ic])
+    drive = base[:, None].expand(P, T, S, H)
+    if Iv:
+        drive = drive + torch.bmm(varying.reshape(P, T * S, Iv), W_in[:, Ic : Ic + Iv]).view(P, T, S, H)
+    if params.get("first") is not None:
+        drive = drive.clone()
+        drive[:, 0] += params["first"][:, None]
+        drive[:, 1:] += params["later"][:, None, None]
+    recurrent = params["recurrent"]
+    states = torch.empty(P, T, S, H, dtype=W_in.dtype)
+    states[:, 0] = act(drive[:, 0])
+    for t in range(1, T):
+        states[:, t] = act(torch.baddbmm(drive[:, t], states[:, t - 1], recurrent))
+    blocks = [b for b in ("numbers", "gestures") if params.get(b) is not None]
+    weights = torch.cat([params[b] for b in blocks], dim=2)
+    bias = torch.cat([params[f"{b}_bias"] for b in blocks], dim=1)
+    raw = torch.baddbmm(bias[:, None], states.view(P, T * S, H), weights).view(P, T, S, -1)
+    outputs = torch.cat([torch.sigmoid(raw[..., :Kn]), raw[..., Kn:]], dim=-1)
+    result = {"outputs": outputs}
+    if not backward:
+        return result
+    targets = []
+    if Kn:
+        targets.append(inputs["number_targets"].expand(P, T, S, Kn))
+    if sizes["Kg"]:
+        targets.append(inputs["gesture_targets"])
+    err = outputs - torch.cat(targets, dim=-1)
+    result["loss"] = torch.stack([(err[..., :Kn] ** 2).sum(dim=(1, 2, 3)), (err[..., Kn:] ** 2).sum(dim=(1, 2, 3))], 1)
+    dz = 2 * err
+    dz[..., :Kn] *= outputs[..., :Kn] * (1 - outputs[..., :Kn])
+    slope = states - states * states if sizes["activation"] == "sigmoid" else 1 - states * states
+    from_outputs = torch.bmm(dz.view(P, T * S, -1), weights.transpose(1, 2)).view(P, T, S, H)
+    back = recurrent.transpose(1, 2).contiguous()
+    delta = torch.empty_like(states)
+    d = from_outputs[:, T - 1] * slope[:, T - 1]
+    delta[:, T - 1] = d
+    for t in range(T - 2, -1, -1):
+        d = torch.baddbmm(from_outputs[:, t], d, back) * slope[:, t]
+        delta[:, t] = d
+    result["recurrent"] = torch.bmm(states[:, :-1].reshape(P, -1, H).transpose(1, 2), delta[:, 1:].reshape(P, -1, H))
+    d_weights = torch.bmm(states.view(P, T * S, H).transpose(1, 2), dz.view(P, T * S, -1))
+    d_bias = dz.sum(dim=(1, 2))
+    if Kn:
+        result["numbers"], result["numbers_bias"] = d_weights[..., :Kn], d_bias[:, :Kn]
+    if sizes["Kg"]:
+        result["gestures"], result["gestures_bias"] = d_weights[..., Kn:], d_bias[:, Kn:]
+    per_sequence = delta.sum(dim=1)  # the constant inputs feed every step
+    d_input = torch.zeros_like(W_in)
+    if Ic:
+        d_input[:, :Ic] = torch.bmm(constant.transpose(1, 2), per_sequence)
+    if Iv:
+        d_input[:, Ic : Ic + Iv] = torch.bmm(varying.reshape(P, T * S, Iv).transpose(1, 2), delta.view(P, T * S, H))
+    result["input"] = d_input
+    result["hidden_bias"] = per_sequence.sum(dim=1)
+    if params.get("first") is not None:
+        result["first"], result["later"] = delta[:, 0].sum(dim=1), delta[:, 1:].sum(dim=(1, 2))
+    return result
+
+
+def run_core(core: str, *args) -> dict:
+    if core == "compiled":
+        from countgrid.compiled import core as compiled_core
+
+        return compiled_core(*args)
+    return torch_core(*args)
+
 
 class Pass:
-    """One forward pass over a batch, keeping what the backward pass needs."""
+    """One batch through the population: `outputs()` forward only, `backward()` losses and gradients."""
 
-    def __init__(self, params: dict[str, torch.Tensor], arch: Architecture, batch: Batch):
-        self.params, self.arch, self.batch = params, arch, batch
-        W = params["input"]
+    def __init__(self, params: dict[str, torch.Tensor], arch: Architecture, inputs: Inputs | Batch,
+                 core: str = "torch"):
+        self.params, self.arch, self.core = params, arch, core
+        self.inputs = inputs if isinstance(inputs, Inputs) else Inputs.of(arch, inputs)
         rows = arch.input_rows()
-        P, S, T, H = batch.gesture.shape[0], batch.gesture.shape[1], batch.steps, arch.hidden
-        self.shape = (T, P, S, H)
-        self.gesture_tm = batch.gesture.permute(2, 0, 1, 3).contiguous()  # [T, P, S, 3]
-        base = params["hidden_bias"][:, None, :]
-        if "trigger" in rows:
-            base = base + batch.trigger[None, :, None] * W[:, rows["trigger"]]
-        if "visual" in rows:
-            base = base + torch.bmm(batch.visual, W[:, rows["visual"]])
-        base = base.expand(P, S, H).contiguous()
-        recurrent = params["context"]
-        first, later = base, base  # the drive at t = 0 and at t >= 1 before time-varying inputs
-        # Time-varying inputs: the external gesture, and the previous target when the loop is teacher-forced.
-        varying, varying_rows = [], []
-        if "gesture" in rows:
-            varying.append(self.gesture_tm)
-            varying_rows.append(rows["gesture"])
-        if arch.loop:
-            W_loop = W[:, rows["loop"]]
-            start = batch.loop_start.expand(P, 1, S, GESTURE_DIMS)
-            if arch.loop_feed == "output":
-                recurrent = torch.baddbmm(recurrent, params["gestures"], W_loop)
-                first = base + (batch.loop_start @ W_loop)[:, None, :]
-                later = base + torch.bmm(params["gestures_bias"][:, None, :], W_loop)
-            else:
-                varying.append(torch.cat([start.transpose(0, 1), self.gesture_tm[:-1]], dim=0))
-                varying_rows.append(rows["loop"])
-        self.varying = torch.cat(varying, dim=-1) if varying else None  # [T, P, S, k]
-        self.varying_weight = torch.cat([W[:, r] for r in varying_rows], dim=1) if varying else None
-        self.recurrent = recurrent
-        self.blocks = [b for b in ("numbers", "gestures") if b in arch.outputs]
-        self.W_out = torch.cat([params[b] for b in self.blocks], dim=2)  # [P, H, K]
-        b_out = torch.cat([params[f"{b}_bias"] for b in self.blocks], dim=1)[:, None, :]
-        K = self.W_out.shape[2]
-        self.states = torch.empty(T, P, S, H, dtype=W.dtype)
-        self.raw = torch.empty(T, P, S, K, dtype=W.dtype)  # output pre-activations (gestures: the outputs)
-        act = torch.sigmoid_ if arch.activation == "sigmoid" else torch.tanh_
-        for t in range(T):
-            drive = first if t == 0 else later
-            if self.varying is not None:
-                drive = torch.baddbmm(drive, self.varying[t], self.varying_weight)
-            if t == 0:
-                self.states[0].copy_(drive)
-            else:
-                torch.baddbmm(drive, self.states[t - 1], recurrent, out=self.states[t])
-            act(self.states[t])
-            torch.baddbmm(b_out, self.states[t], self.W_out, out=self.raw[t])
-        self.outputs = {}
-        col = 0
-        for b in self.blocks:
-            width = NUMBER_WORDS if b == "numbers" else GESTURE_DIMS
-            out = self.raw[..., col : col + width]
-            self.outputs[b] = torch.sigmoid(out) if b == "numbers" else out
-            col += width
+        varying = self.inputs.varying
+        P = next(t for t in (self.inputs.constant, varying, self.inputs.gesture_targets) if t is not None).shape[0]
+        targets = self.inputs.gesture_targets
+        T, S = targets.shape[1:3] if targets is not None else self.inputs.number_targets.shape[:2]
+        self.sizes = {
+            "P": P, "T": T, "S": S, "H": arch.hidden,
+            "Ic": sum(rows[b].stop - rows[b].start for b in ("trigger", "visual") if b in rows),
+            "Iv": 0 if varying is None else varying.shape[-1],
+            "Kn": NUMBER_WORDS if "numbers" in arch.outputs else 0,
+            "Kg": GESTURE_DIMS if "gestures" in arch.outputs else 0,
+            "activation": arch.activation,
+        }
+        core_params = {"input": params["input"], "hidden_bias": params["hidden_bias"],
+                       "recurrent": params["context"]}
+        for b in ("numbers", "gestures"):
+            if b in arch.outputs:
+                core_params[b], core_params[f"{b}_bias"] = params[b], params[f"{b}_bias"]
+        self.folded = arch.loop and arch.loop_feed == "output"
+        if self.folded:
+            W_loop = params["input"][:, rows["loop"]]
+            core_params["recurrent"] = torch.baddbmm(params["context"], params["gestures"], W_loop)
+            core_params["first"] = (self.inputs.loop_start @ W_loop).contiguous()
+            core_params["later"] = torch.bmm(params["gestures_bias"][:, None, :], W_loop)[:, 0]
+        self.core_params = core_params
 
-    def sequence_major(self) -> dict[str, torch.Tensor]:
-        """Outputs as [P, S, T, units], the layout of model.forward."""
-        return {k: v.permute(1, 2, 0, 3) for k, v in self.outputs.items()}
+    def _run(self, backward: bool) -> dict:
+        return run_core(self.core, self.sizes, self.inputs.tensors(), self.core_params, backward)
+
+    def outputs(self) -> dict[str, torch.Tensor]:
+        """Outputs per block as [P, S, T, units] (the layout of model.forward)."""
+        outputs, col, out = self._run(backward=False)["outputs"], 0, {}
+        for b in ("numbers", "gestures"):
+            if b in self.arch.outputs:
+                width = NUMBER_WORDS if b == "numbers" else GESTURE_DIMS
+                out[b] = outputs[..., col : col + width].transpose(1, 2)
+                col += width
+        return out
 
     def backward(self) -> tuple[dict[str, torch.Tensor], dict[str, torch.Tensor]]:
         """SSE losses per network and output block, and the gradient of their sum for every parameter."""
-        params, arch, batch = self.params, self.arch, self.batch
-        T, P, S, H = self.shape
-        rows = arch.input_rows()
-        K = self.W_out.shape[2]
-        losses, grads = {}, {}
-        # B[t] = [dz_t | delta_{t+1}]: the right-hand side of both the backward step and the gradients.
-        B = torch.zeros(T, P, S, K + H, dtype=self.states.dtype)
-        col = 0
-        for b in self.blocks:
-            out = self.outputs[b]
-            if b == "numbers":
-                err = out - batch.numbers.transpose(0, 1)[:, None]
-                B[..., col : col + NUMBER_WORDS] = 2 * err * out * (1 - out)
-                col += NUMBER_WORDS
-            else:
-                err = out - self.gesture_tm
-                B[..., col : col + GESTURE_DIMS] = 2 * err
-                col += GESTURE_DIMS
-            losses[b] = (err * err).sum(dim=(0, 2, 3))
-        back = torch.cat([self.W_out, self.recurrent], dim=2).transpose(1, 2)  # [P, K + H, H]
-        sigmoid = arch.activation == "sigmoid"
-        folded = arch.loop and arch.loop_feed == "output"  # only the folded loop needs `later`
-        grad_cat = torch.zeros(P, H, K + H, dtype=B.dtype)  # sum_t h_t^T B[t] = [dW_out | dM]
-        per_sequence = torch.zeros(P, S, H, dtype=B.dtype)  # sum_t delta_t
-        later = torch.zeros(P, H, dtype=B.dtype)  # sum over t >= 1 and sequences of delta_t
-        d_varying = None
-        if self.varying is not None:
-            d_varying = torch.zeros_like(self.varying_weight)
-        for t in range(T - 1, -1, -1):
-            h = self.states[t]
-            grad_cat.baddbmm_(h.transpose(1, 2), B[t])
-            delta = torch.bmm(B[t], back)
-            slope = torch.addcmul(h, h, h, value=-1) if sigmoid else torch.addcmul(torch.ones_like(h), h, h,
-                                                                                     value=-1)
-            delta.mul_(slope)
-            per_sequence.add_(delta)
-            if self.varying is not None:
-                d_varying.baddbmm_(self.varying[t].transpose(1, 2), delta)
-            if t > 0:
-                B[t - 1][..., K:] = delta
-                if folded:
-                    later.add_(delta.sum(1))
-        first_delta = delta  # delta_0
-        col = 0
-        for b in self.blocks:
-            width = NUMBER_WORDS if b == "numbers" else GESTURE_DIMS
-            grads[b] = grad_cat[..., col : col + width].contiguous()
-            grads[f"{b}_bias"] = B[..., col : col + width].sum(dim=(0, 2))
-            col += width
-        d_recurrent = grad_cat[..., K:].contiguous()
-        grads["context"] = d_recurrent
-        grads["hidden_bias"] = per_sequence.sum(1)
-        d_input = torch.zeros_like(params["input"])
-        if "trigger" in rows:
-            d_input[:, rows["trigger"]] = batch.trigger[None, :] @ per_sequence
-        if "visual" in rows:
-            d_input[:, rows["visual"]] = torch.bmm(batch.visual.transpose(1, 2), per_sequence)
-        if self.varying is not None:
-            varying_names = [b for b in ("gesture", "loop") if b in rows and (b == "gesture" or
-                                                                             arch.loop_feed == "target")]
-            start = 0
-            for name in varying_names:
-                size = rows[name].stop - rows[name].start
-                d_input[:, rows[name]] = d_varying[:, start : start + size]
-                start += size
-        if arch.loop and arch.loop_feed == "output":
+        params, arch = self.params, self.arch
+        core = self._run(backward=True)
+        losses = {b: core["loss"][:, i] for i, b in enumerate(("numbers", "gestures")) if b in arch.outputs}
+        grads = {name: core[name].contiguous() for name in params if name in core and name != "context"}
+        grads["context"] = core["recurrent"]
+        if self.folded:
             # Undo the fold: M = W_hh + W_g W_loop, and b_g W_loop feeds every step after the first.
-            W_loop = params["input"][:, rows["loop"]]
+            loop = arch.input_rows()["loop"]
+            W_loop = params["input"][:, loop]
+            d_recurrent, later = core["recurrent"], core["later"]
             grads["gestures"] = grads["gestures"] + torch.bmm(d_recurrent, W_loop.transpose(1, 2))
             grads["gestures_bias"] = grads["gestures_bias"] + torch.bmm(W_loop, later[:, :, None])[..., 0]
-            d_input[:, rows["loop"]] = (
+            grads["input"][:, loop] = (
                 torch.bmm(params["gestures"].transpose(1, 2), d_recurrent)
                 + params["gestures_bias"][:, :, None] * later[:, None, :]
-                + batch.loop_start[None, :, None] * first_delta.sum(1)[:, None, :]
+                + self.inputs.loop_start[None, :, None] * core["first"][:, None, :]
             )
-        grads["input"] = d_input
         return losses, grads

@@ -13,13 +13,14 @@ import numpy as np
 import torch
 
 from countgrid import scoring
-from countgrid.backprop import Pass
+from countgrid.backprop import Inputs, Pass
 from countgrid.data import GestureTable, Layout, SubEpochs, SubEpochStream, draw_sub_epochs, repetition_rng
 from countgrid.model import Architecture, Batch, ReferenceNetwork, forward, glorot_init, sse, stack_population
 
 DTYPES = {"float32": torch.float32, "float64": torch.float64}
-# backprop: the hand-written pass (fast); autograd: model.forward + torch.autograd (the check on it).
-ENGINES = ("backprop", "autograd")
+# compiled: the hand-written pass with its recurrent core compiled (fastest, float32); backprop: the same
+# pass all in torch; autograd: model.forward + torch.autograd (the check on both).
+ENGINES = ("compiled", "backprop", "autograd")
 LOSS_PARTS = ("numbers", "gestures")
 
 
@@ -43,7 +44,12 @@ class Job:
     repetitions: tuple[int, ...]
     dtype: str = "float32"
     chunk: int = 500
-    engine: str = "backprop"
+    engine: str = "compiled"
+
+    @property
+    def core(self) -> str:
+        """The recurrent core of the hand-written pass (backprop.CORES)."""
+        return "compiled" if self.engine == "compiled" else "torch"
 
 
 @dataclass
@@ -81,7 +87,7 @@ def train_population(
     `on_chunk(done, params)` after every chunk of data (for intermediate validation)."""
     dtype = DTYPES[job.dtype]
     params = stack_population(weights or initial_weights(job), dtype)
-    manual = job.engine == "backprop"
+    manual = job.engine != "autograd"
     for p in params.values():
         p.requires_grad_(not manual)
     # fused: one kernel for the whole update (half the time of foreach here); the same Adam arithmetic.
@@ -101,15 +107,16 @@ def train_population(
         count = min(job.chunk, job.sub_epochs - done)
         chunk = SubEpochs.stack([s.take(count) for s in streams], axis=1)  # [C, P, ...]
         batches = make_batch(chunk, job.layout, table, dtype)
+        inputs = Inputs.of(job.arch, batches) if manual else None  # laid out once per chunk
         for c in range(count):
-            batch = Batch(batches.trigger, batches.visual[c], batches.gesture[c], batches.numbers,
-                          batches.loop_start)
             if manual:
                 with torch.no_grad():
-                    parts, grads = Pass(params, job.arch, batch).backward()
+                    parts, grads = Pass(params, job.arch, inputs[c], job.core).backward()
                 for name, p in params.items():
                     p.grad = grads[name]
             else:
+                batch = Batch(batches.trigger, batches.visual[c], batches.gesture[c], batches.numbers,
+                              batches.loop_start)
                 parts = sse(forward(params, job.arch, batch), batch)
                 opt.zero_grad(set_to_none=True)
                 sum(parts.values()).sum().backward()
@@ -154,7 +161,7 @@ def evaluate(
     )
     batch = make_batch(flat, job.layout, table, params["input"].dtype, repeat=sets)
     with torch.no_grad():
-        outputs = {k: v.numpy() for k, v in Pass(params, job.arch, batch).sequence_major().items()}
+        outputs = {k: v.numpy() for k, v in Pass(params, job.arch, batch, job.core).outputs().items()}
     return scoring.score(
         outputs, flat.gesture_index, np.tile(job.layout.objects, sets), np.tile(job.layout.trigger, sets),
         table.prototypes, job.layout.max_objects, threshold,

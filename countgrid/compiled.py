@@ -1,0 +1,135 @@
+"""The recurrent core compiled from core.cpp (train.engine=compiled), loaded with ctypes.
+
+Why hand-written: at these sizes (22 x 68 @ 68 x 68 per network and step) a torch call costs as much
+as its arithmetic, and a sub-epoch needs about a hundred of them (see countgrid.bench). One compiled
+call per sub-epoch runs the whole recurrence, forward and backward, with the activations and slopes
+applied inside the products. It is built once per machine with the C++ compiler that pip needs for
+any source package (g++, or $CXX) and `-march=native`, into a cache keyed by the source, the flags
+and the CPU, so a cluster of mixed nodes builds one library per kind of node.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import functools
+import hashlib
+import os
+import platform
+import shutil
+import subprocess
+import tempfile
+from importlib import resources
+from pathlib import Path
+
+import torch
+
+FLAGS = ("-O3", "-march=native", "-std=c++17", "-shared", "-fPIC")
+ACTIVATIONS = {"sigmoid": 0, "tanh": 1}
+
+
+class CompileError(RuntimeError):
+    pass
+
+
+def cache_dir() -> Path:
+    root = os.environ.get("COUNTGRID_CACHE") or Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache"))
+    return Path(root) / "countgrid"
+
+
+def _cpu() -> str:
+    """What -march=native depends on: the CPU's model and feature flags."""
+    try:
+        lines = Path("/proc/cpuinfo").read_text().splitlines()
+        return "\n".join(sorted({ln for ln in lines if ln.startswith(("flags", "model name"))}))
+    except OSError:
+        return platform.processor() or platform.machine()
+
+
+class Matrix(ctypes.Structure):
+    _fields_ = [("data", ctypes.c_void_p), ("stride", ctypes.c_long)]
+
+
+SIZES = ("P", "T", "S", "H", "Ic", "Iv", "Kn", "Kg", "activation", "backward")
+INPUTS = ("constant", "varying", "number_targets", "gesture_targets")
+PARAMETERS = ("input", "hidden_bias", "first", "later", "recurrent", "numbers", "numbers_bias", "gestures",
+              "gestures_bias")
+
+
+class Args(ctypes.Structure):
+    """The C struct Args of core.cpp, field for field."""
+
+    _fields_ = ([(n, ctypes.c_int) for n in SIZES] + [(n, ctypes.c_void_p) for n in INPUTS]
+                + [(n, Matrix) for n in PARAMETERS] + [("outputs", ctypes.c_void_p), ("loss", ctypes.c_void_p)]
+                + [(f"d_{n}", Matrix) for n in PARAMETERS])
+
+
+@functools.cache
+def library() -> ctypes.CDLL:
+    """Build (once per machine and source) and load the core; CompileError says what to do if it can't."""
+    source = resources.files("countgrid").joinpath("core.cpp").read_text()
+    compiler = os.environ.get("CXX", "g++")
+    key = hashlib.sha256("\n".join([source, compiler, *FLAGS, _cpu()]).encode()).hexdigest()[:16]
+    target = cache_dir() / f"core-{key}.so"
+    if not target.exists():
+        if shutil.which(compiler) is None:
+            raise CompileError(f"train.engine=compiled needs a C++ compiler ({compiler!r} not found; set CXX); "
+                               "or choose train.engine=backprop (same arithmetic in torch, slower)")
+        target.parent.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryDirectory(dir=target.parent) as tmp:
+            src, built = Path(tmp) / "core.cpp", Path(tmp) / "core.so"
+            src.write_text(source)
+            run = subprocess.run([compiler, *FLAGS, str(src), "-o", str(built)], capture_output=True, text=True)
+            if run.returncode != 0:
+                raise CompileError(f"train.engine=compiled: building the core with {compiler} failed:\n"
+                                   f"{run.stderr[-2000:]}\nor choose train.engine=backprop")
+            os.replace(built, target)  # atomic: workers building at once each install a whole library
+    lib = ctypes.CDLL(str(target))
+    lib.countgrid_core.restype = ctypes.c_int
+    lib.countgrid_core.argtypes = [ctypes.POINTER(Args)]
+    return lib
+
+
+def _contiguous(t: torch.Tensor | None, keep: list) -> torch.Tensor | None:
+    if t is None:
+        return None
+    if t.dtype != torch.float32:
+        raise TypeError("the compiled core computes in float32 (train.dtype=float64 needs train.engine=backprop)")
+    if not (t.is_contiguous() or (t.dim() > 1 and t[0].is_contiguous())):
+        t = t.contiguous()
+    keep.append(t)  # the memory the call reads must outlive it
+    return t
+
+
+def _matrix(t: torch.Tensor | None) -> Matrix:
+    """A population tensor [P, ...] whose networks are each contiguous (any stride between them)."""
+    return Matrix(None, 0) if t is None else Matrix(t.data_ptr(), t.stride(0))
+
+
+def core(sizes: dict, inputs: dict, params: dict, backward: bool) -> dict:
+    """The recurrent core (the contract of backprop.torch_core) in one compiled call."""
+    P, T, S, H = (sizes[k] for k in "PTSH")
+    result = {"outputs": torch.empty(P, T, S, sizes["Kn"] + sizes["Kg"])}
+    args = Args(**{k: sizes[k] for k in SIZES[:-2]}, activation=ACTIVATIONS[sizes["activation"]],
+                backward=int(backward), outputs=result["outputs"].data_ptr())
+    keep = []
+    for name in INPUTS:
+        t = _contiguous(inputs.get(name), keep)
+        if t is not None:
+            if not t.is_contiguous():
+                keep.append(t := t.contiguous())
+            setattr(args, name, t.data_ptr())
+    present = [n for n in PARAMETERS if params.get(n) is not None]
+    for name in present:
+        setattr(args, name, _matrix(_contiguous(params[name], keep)))
+    if backward:
+        result["loss"] = torch.empty(P, 2)
+        args.loss = result["loss"].data_ptr()
+        for name in present:
+            shape = (P, H) if name in ("first", "later") else params[name].shape
+            # the core writes the input rows it reads (constant, varying); the loop's rows stay for the caller
+            grad = torch.zeros(shape) if name == "input" else torch.empty(shape)
+            result[name] = grad
+            setattr(args, f"d_{name}", _matrix(grad))
+    if library().countgrid_core(ctypes.byref(args)):
+        raise MemoryError("the compiled core could not allocate its scratch buffers")
+    return result

@@ -1,0 +1,323 @@
+// The recurrent core of the population pass, compiled (see countgrid/compiled.py for why and how).
+//
+// For each network p of a population, given its drive D_t (every input projection and bias already
+// added, computed by countgrid.backprop), it runs
+//   h_0 = f(D_0),  h_t = f(D_t + h_{t-1} R),  o_t = g(h_t W + b)   (g: sigmoid on the first n_sig
+//   output columns, the number words; identity on the rest, the gestures)
+// and, with backward, the SSE losses against targets Y, the deltas dL/dD_t and the gradients of R, W, b.
+//
+// The matrices are tiny (22 x 68 @ 68 x 68), so the time goes into call overhead and passes over
+// temporaries, not arithmetic: here each product is a register-blocked kernel whose epilogue applies the
+// activation (forward) or its slope (backward) while the block is still in registers. Column counts
+// are padded to whole 16-float vectors; the padding rows of R and W are zero, so padded hidden units
+// feed nothing forward and receive zero deltas.
+#include <cstdlib>
+#include <cstring>
+
+namespace {
+
+typedef float v16 __attribute__((vector_size(64)));
+typedef int i16 __attribute__((vector_size(64)));
+typedef unsigned int u16 __attribute__((vector_size(64)));
+constexpr int L = 16;
+
+inline v16 load(const float* p) { v16 v; std::memcpy(&v, p, sizeof v); return v; }
+inline void store(float* p, v16 v) { std::memcpy(p, &v, sizeof v); }
+inline v16 splat(float x) { return x - v16{}; }  // x - 0 is x exactly (x + 0 is not, for -0), so it folds to a broadcast
+
+// exp with Cephes' expf polynomial (within 2 ulp); NaN stays NaN, so divergence shows as it does in torch.
+inline v16 vexp(v16 x) {
+  x = x > splat(88.0f) ? splat(88.0f) : x;
+  x = x < splat(-87.0f) ? splat(-87.0f) : x;
+  const v16 magic = splat(12582912.0f);  // 1.5 * 2^23: adding and subtracting it rounds to an integer
+  v16 n = (x * 1.44269504088896341f + magic) - magic;
+  v16 r = x - n * 0.693359375f;
+  r = r - n * -2.12194440e-4f;
+  v16 p = splat(1.9875691500e-4f);
+  p = p * r + 1.3981999507e-3f;
+  p = p * r + 8.3334519073e-3f;
+  p = p * r + 4.1665795894e-2f;
+  p = p * r + 1.6666665459e-1f;
+  p = p * r + 5.0000001201e-1f;
+  v16 y = p * (r * r) + r + 1.0f;
+  u16 bits = (u16)(__builtin_convertvector(n, i16) + 127) << 23;  // 2^n, n in [-126, 127]
+  v16 scale;
+  std::memcpy(&scale, &bits, sizeof scale);
+  return y * scale;
+}
+
+inline v16 vsigmoid(v16 x) { return 1.0f / (1.0f + vexp(-x)); }
+
+// tanh: 1 - 2 / (e^{2|x|} + 1) loses relative precision near 0, where the odd series to x^9 is exact
+// to float precision (|x| < 0.3).
+inline v16 vtanh(v16 x) {
+  v16 ax = x < 0.0f ? -x : x;
+  v16 big = 1.0f - 2.0f / (vexp(2.0f * ax) + 1.0f);
+  big = x < 0.0f ? -big : big;
+  v16 x2 = x * x;
+  v16 small = x + x * x2 * (-1.0f / 3 + x2 * (2.0f / 15 + x2 * (-17.0f / 315 + x2 * (62.0f / 2835))));
+  return ax < 0.3f ? small : big;
+}
+
+enum Epilogue { NONE = 0, SIGMOID = 1, TANH = 2, SLOPE_SIGMOID = 3, SLOPE_TANH = 4 };
+
+inline v16 finish(v16 v, int epi, const float* h) {
+  switch (epi) {
+    case SIGMOID: return vsigmoid(v);
+    case TANH: return vtanh(v);
+    case SLOPE_SIGMOID: { v16 s = load(h); return v * (s - s * s); }
+    case SLOPE_TANH: { v16 s = load(h); return v * (1.0f - s * s); }
+    default: return v;
+  }
+}
+
+// C[MR x NV*16] = epi((init ? C : 0) + A @ B), A(i, k) = A[i*ai + k*ak], B row-major; h: slope source.
+template <int MR, int NV>
+void block(int kd, const float* A, long ai, long ak, const float* B, long ldb, float* C, long ldc, bool init,
+           int epi, const float* h, long ldh) {
+  v16 acc[MR][NV];
+  for (int i = 0; i < MR; ++i)
+    for (int j = 0; j < NV; ++j) acc[i][j] = init ? load(C + i * ldc + j * L) : v16{};
+  for (int k = 0; k < kd; ++k) {
+    v16 b[NV];
+    for (int j = 0; j < NV; ++j) b[j] = load(B + k * ldb + j * L);
+    for (int i = 0; i < MR; ++i) {
+      v16 a = splat(A[i * ai + k * ak]);
+      for (int j = 0; j < NV; ++j) acc[i][j] += a * b[j];
+    }
+  }
+  for (int i = 0; i < MR; ++i)
+    for (int j = 0; j < NV; ++j) store(C + i * ldc + j * L, finish(acc[i][j], epi, h + i * ldh + j * L));
+}
+
+template <int MR>
+void row_block(int nv, int kd, const float* A, long ai, long ak, const float* B, long ldb, float* C, long ldc,
+               bool init, int epi, const float* h, long ldh) {
+  switch (nv) {
+    case 1: block<MR, 1>(kd, A, ai, ak, B, ldb, C, ldc, init, epi, h, ldh); break;
+    case 2: block<MR, 2>(kd, A, ai, ak, B, ldb, C, ldc, init, epi, h, ldh); break;
+    case 3: block<MR, 3>(kd, A, ai, ak, B, ldb, C, ldc, init, epi, h, ldh); break;
+    case 4: block<MR, 4>(kd, A, ai, ak, B, ldb, C, ldc, init, epi, h, ldh); break;
+    case 5: block<MR, 5>(kd, A, ai, ak, B, ldb, C, ldc, init, epi, h, ldh); break;
+    default: block<MR, 6>(kd, A, ai, ak, B, ldb, C, ldc, init, epi, h, ldh); break;
+  }
+}
+
+constexpr int MAX_NV = 6;  // 4 rows x 6 vectors = 24 accumulators, within AVX-512's 32 registers
+
+// Rows per register block: narrow blocks take more rows, so that each loaded vector of B feeds enough
+// multiply-adds; the last rows of C take a shorter block.
+inline int rows_per_block(int nv) { return nv == 1 ? 8 : nv == 2 ? 6 : 4; }
+
+void row_panel(int mr, int nv, int kd, const float* A, long ai, long ak, const float* B, long ldb, float* C, long ldc,
+          bool init, int epi, const float* h, long ldh) {
+  switch (mr) {
+    case 1: row_block<1>(nv, kd, A, ai, ak, B, ldb, C, ldc, init, epi, h, ldh); break;
+    case 2: row_block<2>(nv, kd, A, ai, ak, B, ldb, C, ldc, init, epi, h, ldh); break;
+    case 3: row_block<3>(nv, kd, A, ai, ak, B, ldb, C, ldc, init, epi, h, ldh); break;
+    case 4: row_block<4>(nv, kd, A, ai, ak, B, ldb, C, ldc, init, epi, h, ldh); break;
+    case 5: row_block<5>(nv, kd, A, ai, ak, B, ldb, C, ldc, init, epi, h, ldh); break;
+    case 6: row_block<6>(nv, kd, A, ai, ak, B, ldb, C, ldc, init, epi, h, ldh); break;
+    case 7: row_block<7>(nv, kd, A, ai, ak, B, ldb, C, ldc, init, epi, h, ldh); break;
+    default: row_block<8>(nv, kd, A, ai, ak, B, ldb, C, ldc, init, epi, h, ldh); break;
+  }
+}
+
+// C[m x n] (n a multiple of 16) = epi((init ? C : 0) + A @ B) in register blocks.
+void gemm(int m, int n, int kd, const float* A, long ai, long ak, const float* B, long ldb, float* C, long ldc,
+          bool init, int epi, const float* h = nullptr, long ldh = 0) {
+  int vectors = n / L;
+  int chunks = (vectors + MAX_NV - 1) / MAX_NV;
+  for (int c = 0, j0 = 0; c < chunks; ++c) {
+    int nv = (vectors - j0 + (chunks - c) - 1) / (chunks - c);  // spread the vectors evenly over chunks
+    int step = rows_per_block(nv);
+    for (int i = 0; i < m; i += step) {
+      int mr = m - i < step ? m - i : step;
+      row_panel(mr, nv, kd, A + i * ai, ai, ak, B + j0 * L, ldb, C + i * ldc + j0 * L, ldc, init, epi,
+           h ? h + i * ldh + j0 * L : nullptr, ldh);
+    }
+    j0 += nv;
+  }
+}
+
+inline int padded(int n) { return (n + L - 1) / L * L; }
+
+// rows x cols (row stride src_ld) into rows x dst_ld, the padding columns zeroed
+void copy_in(float* dst, long dst_ld, const float* src, long src_ld, int rows, int cols) {
+  for (int r = 0; r < rows; ++r) {
+    std::memcpy(dst + r * dst_ld, src + r * src_ld, cols * sizeof(float));
+    std::memset(dst + r * dst_ld + cols, 0, (dst_ld - cols) * sizeof(float));
+  }
+}
+
+struct Scratch {
+  float* base;
+  explicit Scratch(long floats) : base(static_cast<float*>(std::aligned_alloc(64, padded(floats) * 4))) {
+    if (base) std::memset(base, 0, padded(floats) * 4);
+  }
+  ~Scratch() { std::free(base); }
+};
+
+// One network's matrix in the population: network p's copy starts at data + p * stride.
+struct Matrix {
+  float* data;
+  long stride;
+  float* of(int p) const { return data ? data + p * stride : nullptr; }
+};
+
+}  // namespace
+
+extern "C" {
+
+// Everything one call reads and writes; mirrored by countgrid.compiled.Args. Inputs are contiguous:
+// constant [P,S,Ic] (trigger, visual: one value per sequence), varying [P,T,S,Iv] (gesture input,
+// teacher-forced loop), number targets [T,S,Kn] (the same for every network), gesture targets
+// [P,T,S,Kg]. Parameters: input [Ic+Iv (+ rows the core ignores), H], hidden_bias [H],
+// first/later [H] (added to the drive at t = 0 / t >= 1: the folded loop), recurrent [H,H],
+// numbers [H,Kn] and gestures [H,Kg] with their biases. Outputs [P,T,S,Kn+Kg]; with backward, loss
+// [P,2] (number, gesture SSE) and the gradient of every parameter, d_first = sum_s delta_0 and
+// d_later = sum_{t>=1, s} delta_t (for unfolding the loop).
+struct Args {
+  int P, T, S, H, Ic, Iv, Kn, Kg, activation, backward;
+  const float *constant, *varying, *number_targets, *gesture_targets;
+  Matrix input, hidden_bias, first, later, recurrent, numbers, numbers_bias, gestures, gestures_bias;
+  float *outputs, *loss;
+  Matrix d_input, d_hidden_bias, d_first, d_later, d_recurrent, d_numbers, d_numbers_bias, d_gestures,
+      d_gestures_bias;  // the order of the parameters above
+};
+
+int countgrid_core(const Args* a) {
+  const int T = a->T, S = a->S, H = a->H, Ic = a->Ic, Iv = a->Iv, Kn = a->Kn, Kg = a->Kg, K = Kn + Kg;
+  const int Hp = padded(H), Kp = padded(K);
+  const long rows = long(T) * S;
+  long sizes[] = {long(Hp) * Hp, long(Hp) * Hp, long(Hp) * Kp, long(Kp) * Hp, rows * Hp, rows * Kp, rows * Hp,
+                  long(Hp) * Hp, long(Hp) * Kp, long(Ic) * Hp, long(Iv) * Hp, long(S) * Hp, long(Kp)};
+  const int n_buffers = sizeof sizes / sizeof sizes[0];
+  long total = 0;
+  for (long n : sizes) total += padded(n);
+  Scratch scratch(total);
+  if (!scratch.base) return 1;
+  float* buffers[n_buffers];
+  float* next = scratch.base;
+  for (int i = 0; i < n_buffers; ++i) { buffers[i] = next; next += padded(sizes[i]); }
+  float *Rp = buffers[0], *RpT = buffers[1], *Wp = buffers[2], *WpT = buffers[3], *h = buffers[4],
+        *z = buffers[5], *dl = buffers[6], *g1 = buffers[7], *g2 = buffers[8], *Wc = buffers[9],
+        *Wv = buffers[10], *base = buffers[11], *target = buffers[12];
+  const int fwd = a->activation == 0 ? SIGMOID : TANH, slope = a->activation == 0 ? SLOPE_SIGMOID : SLOPE_TANH;
+  i16 column;  // column indices of an output vector, to pick the sigmoid (number) columns
+  for (int j = 0; j < L; ++j) column[j] = j;
+
+  for (int p = 0; p < a->P; ++p) {
+    const float* Win = a->input.of(p);
+    copy_in(Wc, Hp, Win, H, Ic, H);
+    copy_in(Wv, Hp, Win + long(Ic) * H, H, Iv, H);
+    copy_in(Rp, Hp, a->recurrent.of(p), H, H, H);
+    if (Kn) copy_in(Wp, Kp, a->numbers.of(p), Kn, H, Kn);
+    if (Kg)
+      for (int i = 0; i < H; ++i) std::memcpy(Wp + i * Kp + Kn, a->gestures.of(p) + i * Kg, Kg * sizeof(float));
+    for (int i = 0; i < H; ++i)
+      for (int j = 0; j < H; ++j) RpT[j * Hp + i] = Rp[i * Hp + j];
+    for (int i = 0; i < H; ++i)
+      for (int j = 0; j < K; ++j) WpT[j * Hp + i] = Wp[i * Kp + j];
+
+    // Drive: base_s = b_h + constant_s Wc once per sequence; D_t = base + first|later + varying_t Wv.
+    const float* bias = a->hidden_bias.of(p);
+    for (int s = 0; s < S; ++s) copy_in(base + s * Hp, Hp, bias, H, 1, H);
+    if (Ic) gemm(S, Hp, Ic, a->constant + long(p) * S * Ic, Ic, 1, Wc, Hp, base, Hp, true, NONE);
+    for (int t = 0; t < T; ++t) {
+      float* ht = h + t * S * Hp;
+      const float* add = t == 0 ? a->first.of(p) : a->later.of(p);
+      std::memcpy(ht, base, S * Hp * sizeof(float));
+      if (add)
+        for (int s = 0; s < S; ++s)
+          for (int j = 0; j < H; ++j) ht[s * Hp + j] += add[j];
+      if (Iv) gemm(S, Hp, Iv, a->varying + (long(p) * T + t) * S * Iv, Iv, 1, Wv, Hp, ht, Hp, true, NONE);
+    }
+    // Forward: h_t = f(D_t + h_{t-1} R); padded columns of h are f(0), multiplied by zero rows of R, W.
+    for (long r = 0; r < S; ++r)
+      for (int j = 0; j < Hp; j += L) store(h + r * Hp + j, finish(load(h + r * Hp + j), fwd, nullptr));
+    for (int t = 1; t < T; ++t)
+      gemm(S, Hp, H, h + (t - 1) * S * Hp, Hp, 1, Rp, Hp, h + t * S * Hp, Hp, true, fwd);
+    for (long r = 0; r < rows; ++r) {
+      std::memset(z + r * Kp, 0, Kp * sizeof(float));
+      if (Kn) std::memcpy(z + r * Kp, a->numbers_bias.of(p), Kn * sizeof(float));
+      if (Kg) std::memcpy(z + r * Kp + Kn, a->gestures_bias.of(p), Kg * sizeof(float));
+    }
+    gemm(int(rows), Kp, H, h, Hp, 1, Wp, Kp, z, Kp, true, NONE);
+    float* op = a->outputs + p * rows * K;
+    for (long r = 0; r < rows; ++r) {
+      for (int j = 0; j < Kp; j += L) {
+        v16 v = load(z + r * Kp + j);
+        store(z + r * Kp + j, column + j < Kn ? vsigmoid(v) : v);
+      }
+      std::memcpy(op + r * K, z + r * Kp, K * sizeof(float));
+    }
+    if (!a->backward) continue;
+
+    // Losses and dL/d(output pre-activation), in place of the outputs.
+    v16 sse_n = {}, sse_g = {};
+    const float* yg = a->gesture_targets + p * rows * Kg;
+    for (long r = 0; r < rows; ++r) {
+      if (Kn) std::memcpy(target, a->number_targets + r * Kn, Kn * sizeof(float));
+      if (Kg) std::memcpy(target + Kn, yg + r * Kg, Kg * sizeof(float));
+      for (int j = 0; j < Kp; j += L) {
+        v16 o = load(z + r * Kp + j), err = o - load(target + j);
+        auto is_number = column + j < Kn;
+        v16 sq = err * err;
+        sse_n += is_number ? sq : v16{};
+        sse_g += is_number ? v16{} : sq;
+        store(z + r * Kp + j, is_number ? 2.0f * err * o * (1.0f - o) : 2.0f * err);
+      }
+    }
+    float ln = 0, lg = 0;
+    for (int j = 0; j < L; ++j) { ln += sse_n[j]; lg += sse_g[j]; }
+    a->loss[2 * p] = ln;
+    a->loss[2 * p + 1] = lg;
+
+    // Backward: delta_t = (dz_t W^T + delta_{t+1} R^T) * f'(h_t), the slope taken from h_t in the epilogue.
+    for (int t = T - 1; t >= 0; --t) {
+      float* dt = dl + t * S * Hp;
+      const float* ht = h + t * S * Hp;
+      bool last = t == T - 1;
+      gemm(S, Hp, K, z + t * S * Kp, Kp, 1, WpT, Hp, dt, Hp, false, last ? slope : NONE, ht, Hp);
+      if (!last) gemm(S, Hp, H, dl + (t + 1) * S * Hp, Hp, 1, RpT, Hp, dt, Hp, true, slope, ht, Hp);
+    }
+    // Products over all steps at once: dR = sum_t h_{t-1}^T delta_t, dW = sum_t h_t^T dz_t,
+    // dWv = sum_t varying_t^T delta_t; the constant inputs see delta summed over steps.
+    gemm(H, Hp, int((T - 1) * S), h, 1, Hp, dl + S * Hp, Hp, g1, Hp, false, NONE);
+    copy_in(a->d_recurrent.of(p), H, g1, Hp, H, H);
+    gemm(H, Kp, int(rows), h, 1, Hp, z, Kp, g2, Kp, false, NONE);
+    if (Kn) copy_in(a->d_numbers.of(p), Kn, g2, Kp, H, Kn);
+    if (Kg) copy_in(a->d_gestures.of(p), Kg, g2 + Kn, Kp, H, Kg);
+    v16 zsum[8] = {};  // Kp <= 128
+    for (long r = 0; r < rows; ++r)
+      for (int j = 0; j < Kp; j += L) zsum[j / L] += load(z + r * Kp + j);
+    for (int j = 0; j < Kn; ++j) a->d_numbers_bias.of(p)[j] = zsum[j / L][j % L];
+    for (int j = 0; j < Kg; ++j) a->d_gestures_bias.of(p)[j] = zsum[(Kn + j) / L][(Kn + j) % L];
+    float* d_input = a->d_input.of(p);
+    if (Iv) {
+      gemm(Iv, Hp, int(rows), a->varying + long(p) * T * S * Iv, 1, Iv, dl, Hp, g1, Hp, false, NONE);
+      copy_in(d_input + long(Ic) * H, H, g1, Hp, Iv, H);
+    }
+    // base: per sequence, delta summed over steps (t >= 1 first, which is what the folded loop needs)
+    std::memset(base, 0, S * Hp * sizeof(float));
+    for (int t = 1; t < T; ++t)
+      for (long i = 0; i < S * Hp; i += L) store(base + i, load(base + i) + load(dl + t * S * Hp + i));
+    float *db = a->d_hidden_bias.of(p), *df = a->d_first.of(p), *dlt = a->d_later.of(p);
+    for (int j = 0; j < H; ++j) {
+      float later = 0, first = 0;
+      for (int s = 0; s < S; ++s) { later += base[s * Hp + j]; first += dl[s * Hp + j]; }
+      db[j] = later + first;
+      if (df) df[j] = first;
+      if (dlt) dlt[j] = later;
+    }
+    for (long i = 0; i < S * Hp; i += L) store(base + i, load(base + i) + load(dl + i));
+    if (Ic) {
+      gemm(Ic, Hp, S, a->constant + long(p) * S * Ic, 1, Ic, base, Hp, g1, Hp, false, NONE);
+      copy_in(d_input, H, g1, Hp, Ic, H);
+    }
+  }
+  return 0;
+}
+
+}  // extern "C"
