@@ -23,7 +23,8 @@ from pathlib import Path
 
 import torch
 
-FLAGS = ("-O3", "-march=native", "-std=c++17", "-shared", "-fPIC")
+# -fno-math-errno: sqrt need not set errno, so it vectorises (the results are the same)
+FLAGS = ("-O3", "-march=native", "-fno-math-errno", "-std=c++17", "-shared", "-fPIC")
 ACTIVATIONS = {"sigmoid": 0, "tanh": 1}
 
 
@@ -86,6 +87,10 @@ def library() -> ctypes.CDLL:
     lib = ctypes.CDLL(str(target))
     lib.countgrid_core.restype = ctypes.c_int
     lib.countgrid_core.argtypes = [ctypes.POINTER(Args)]
+    pointers = ctypes.POINTER(ctypes.c_void_p)
+    lib.countgrid_adam.restype = None
+    lib.countgrid_adam.argtypes = [ctypes.c_int, pointers, pointers, pointers, pointers, ctypes.POINTER(ctypes.c_long),
+                                   *[ctypes.c_float] * 6]
     return lib
 
 
@@ -133,3 +138,30 @@ def core(sizes: dict, inputs: dict, params: dict, backward: bool) -> dict:
     if library().countgrid_core(ctypes.byref(args)):
         raise MemoryError("the compiled core could not allocate its scratch buffers")
     return result
+
+
+class Adam:
+    """Adam over float32 tensors updated in place, one compiled call per step: the update of
+    torch.optim.Adam (no weight decay, no amsgrad) without its per-tensor Python bookkeeping, which at
+    these sizes costs about a tenth of a training step. Tests hold it to the reference trainer's
+    torch.optim.Adam over many steps."""
+
+    def __init__(self, params: list[torch.Tensor], lr: float, betas: tuple[float, float], eps: float):
+        if any(p.dtype != torch.float32 or not p.is_contiguous() for p in params):
+            raise TypeError("compiled.Adam updates contiguous float32 tensors")
+        self.params, self.lr, self.betas, self.eps, self.step_count = params, lr, betas, eps, 0
+        self.m = [torch.zeros_like(p) for p in params]
+        self.v = [torch.zeros_like(p) for p in params]
+        n = len(params)
+        self._pointers = [(ctypes.c_void_p * n)(*[t.data_ptr() for t in ts]) for ts in (params, self.m, self.v)]
+        self._sizes = (ctypes.c_long * n)(*[p.numel() for p in params])
+
+    def step(self, grads: list[torch.Tensor]) -> None:
+        grads = [g.contiguous() for g in grads]  # kept alive through the call
+        self.step_count += 1
+        beta1, beta2 = self.betas
+        step_size = self.lr / (1 - beta1**self.step_count)
+        bc2_sqrt = (1 - beta2**self.step_count) ** 0.5
+        p, m, v = self._pointers
+        library().countgrid_adam(len(grads), p, (ctypes.c_void_p * len(grads))(*[g.data_ptr() for g in grads]), m, v,
+                                 self._sizes, step_size, bc2_sqrt, beta2, 1 - beta1, 1 - beta2, self.eps)

@@ -71,10 +71,11 @@ inline v16 finish(v16 v, int epi, const float* h) {
   }
 }
 
-// C[MR x NV*16] = epi((init ? C : 0) + A @ B), A(i, k) = A[i*ai + k*ak], B row-major; h: slope source.
+// C[MR x NV*16] = epi((init ? C : 0) + A @ B), A(i, k) = A[i*ai + k*ak], B row-major; the epilogue
+// applies to the first epi_nv vectors of each row (h: the slope's source), the rest is stored as it is.
 template <int MR, int NV>
 void block(int kd, const float* A, long ai, long ak, const float* B, long ldb, float* C, long ldc, bool init,
-           int epi, const float* h, long ldh) {
+           int epi, int epi_nv, const float* h, long ldh) {
   v16 acc[MR][NV];
   for (int i = 0; i < MR; ++i)
     for (int j = 0; j < NV; ++j) acc[i][j] = init ? load(C + i * ldc + j * L) : v16{};
@@ -87,19 +88,20 @@ void block(int kd, const float* A, long ai, long ak, const float* B, long ldb, f
     }
   }
   for (int i = 0; i < MR; ++i)
-    for (int j = 0; j < NV; ++j) store(C + i * ldc + j * L, finish(acc[i][j], epi, h + i * ldh + j * L));
+    for (int j = 0; j < NV; ++j)
+      store(C + i * ldc + j * L, j < epi_nv ? finish(acc[i][j], epi, h + i * ldh + j * L) : acc[i][j]);
 }
 
 template <int MR>
 void row_block(int nv, int kd, const float* A, long ai, long ak, const float* B, long ldb, float* C, long ldc,
-               bool init, int epi, const float* h, long ldh) {
+               bool init, int epi, int epi_nv, const float* h, long ldh) {
   switch (nv) {
-    case 1: block<MR, 1>(kd, A, ai, ak, B, ldb, C, ldc, init, epi, h, ldh); break;
-    case 2: block<MR, 2>(kd, A, ai, ak, B, ldb, C, ldc, init, epi, h, ldh); break;
-    case 3: block<MR, 3>(kd, A, ai, ak, B, ldb, C, ldc, init, epi, h, ldh); break;
-    case 4: block<MR, 4>(kd, A, ai, ak, B, ldb, C, ldc, init, epi, h, ldh); break;
-    case 5: block<MR, 5>(kd, A, ai, ak, B, ldb, C, ldc, init, epi, h, ldh); break;
-    default: block<MR, 6>(kd, A, ai, ak, B, ldb, C, ldc, init, epi, h, ldh); break;
+    case 1: block<MR, 1>(kd, A, ai, ak, B, ldb, C, ldc, init, epi, epi_nv, h, ldh); break;
+    case 2: block<MR, 2>(kd, A, ai, ak, B, ldb, C, ldc, init, epi, epi_nv, h, ldh); break;
+    case 3: block<MR, 3>(kd, A, ai, ak, B, ldb, C, ldc, init, epi, epi_nv, h, ldh); break;
+    case 4: block<MR, 4>(kd, A, ai, ak, B, ldb, C, ldc, init, epi, epi_nv, h, ldh); break;
+    case 5: block<MR, 5>(kd, A, ai, ak, B, ldb, C, ldc, init, epi, epi_nv, h, ldh); break;
+    default: block<MR, 6>(kd, A, ai, ak, B, ldb, C, ldc, init, epi, epi_nv, h, ldh); break;
   }
 }
 
@@ -109,32 +111,34 @@ constexpr int MAX_NV = 6;  // 4 rows x 6 vectors = 24 accumulators, within AVX-5
 // multiply-adds; the last rows of C take a shorter block.
 inline int rows_per_block(int nv) { return nv == 1 ? 8 : nv == 2 ? 6 : 4; }
 
-void row_panel(int mr, int nv, int kd, const float* A, long ai, long ak, const float* B, long ldb, float* C, long ldc,
-          bool init, int epi, const float* h, long ldh) {
+void row_panel(int mr, int nv, int kd, const float* A, long ai, long ak, const float* B, long ldb, float* C,
+               long ldc, bool init, int epi, int epi_nv, const float* h, long ldh) {
   switch (mr) {
-    case 1: row_block<1>(nv, kd, A, ai, ak, B, ldb, C, ldc, init, epi, h, ldh); break;
-    case 2: row_block<2>(nv, kd, A, ai, ak, B, ldb, C, ldc, init, epi, h, ldh); break;
-    case 3: row_block<3>(nv, kd, A, ai, ak, B, ldb, C, ldc, init, epi, h, ldh); break;
-    case 4: row_block<4>(nv, kd, A, ai, ak, B, ldb, C, ldc, init, epi, h, ldh); break;
-    case 5: row_block<5>(nv, kd, A, ai, ak, B, ldb, C, ldc, init, epi, h, ldh); break;
-    case 6: row_block<6>(nv, kd, A, ai, ak, B, ldb, C, ldc, init, epi, h, ldh); break;
-    case 7: row_block<7>(nv, kd, A, ai, ak, B, ldb, C, ldc, init, epi, h, ldh); break;
-    default: row_block<8>(nv, kd, A, ai, ak, B, ldb, C, ldc, init, epi, h, ldh); break;
+    case 1: row_block<1>(nv, kd, A, ai, ak, B, ldb, C, ldc, init, epi, epi_nv, h, ldh); break;
+    case 2: row_block<2>(nv, kd, A, ai, ak, B, ldb, C, ldc, init, epi, epi_nv, h, ldh); break;
+    case 3: row_block<3>(nv, kd, A, ai, ak, B, ldb, C, ldc, init, epi, epi_nv, h, ldh); break;
+    case 4: row_block<4>(nv, kd, A, ai, ak, B, ldb, C, ldc, init, epi, epi_nv, h, ldh); break;
+    case 5: row_block<5>(nv, kd, A, ai, ak, B, ldb, C, ldc, init, epi, epi_nv, h, ldh); break;
+    case 6: row_block<6>(nv, kd, A, ai, ak, B, ldb, C, ldc, init, epi, epi_nv, h, ldh); break;
+    case 7: row_block<7>(nv, kd, A, ai, ak, B, ldb, C, ldc, init, epi, epi_nv, h, ldh); break;
+    default: row_block<8>(nv, kd, A, ai, ak, B, ldb, C, ldc, init, epi, epi_nv, h, ldh); break;
   }
 }
 
-// C[m x n] (n a multiple of 16) = epi((init ? C : 0) + A @ B) in register blocks.
+// C[m x n] (n a multiple of 16) = epi((init ? C : 0) + A @ B) in register blocks; the epilogue applies to
+// the first epi_cols columns (all by default).
 void gemm(int m, int n, int kd, const float* A, long ai, long ak, const float* B, long ldb, float* C, long ldc,
-          bool init, int epi, const float* h = nullptr, long ldh = 0) {
-  int vectors = n / L;
+          bool init, int epi, const float* h = nullptr, long ldh = 0, int epi_cols = -1) {
+  int vectors = n / L, epi_vectors = epi_cols < 0 ? vectors : epi_cols / L;
   int chunks = (vectors + MAX_NV - 1) / MAX_NV;
   for (int c = 0, j0 = 0; c < chunks; ++c) {
     int nv = (vectors - j0 + (chunks - c) - 1) / (chunks - c);  // spread the vectors evenly over chunks
+    int epi_nv = epi_vectors - j0 < 0 ? 0 : epi_vectors - j0;
     int step = rows_per_block(nv);
     for (int i = 0; i < m; i += step) {
       int mr = m - i < step ? m - i : step;
-      row_panel(mr, nv, kd, A + i * ai, ai, ak, B + j0 * L, ldb, C + i * ldc + j0 * L, ldc, init, epi,
-           h ? h + i * ldh + j0 * L : nullptr, ldh);
+      row_panel(mr, nv, kd, A + i * ai, ai, ak, B + j0 * L, ldb, C + i * ldc + j0 * L, ldc, init, epi, epi_nv,
+                h ? h + i * ldh + j0 * L : nullptr, ldh);
     }
     j0 += nv;
   }
@@ -189,9 +193,12 @@ struct Args {
 int countgrid_core(const Args* a) {
   const int T = a->T, S = a->S, H = a->H, Ic = a->Ic, Iv = a->Iv, Kn = a->Kn, Kg = a->Kg, K = Kn + Kg;
   const int Hp = padded(H), Kp = padded(K);
-  const long rows = long(T) * S;
-  long sizes[] = {long(Hp) * Hp, long(Hp) * Hp, long(Hp) * Kp, long(Kp) * Hp, rows * Hp, rows * Kp, rows * Hp,
-                  long(Hp) * Hp, long(Hp) * Kp, long(Ic) * Hp, long(Iv) * Hp, long(S) * Hp, long(Kp)};
+  // Row layouts: forward F[t] = [h_t | y_{t-1}] (T+1 blocks of S rows), so that one product
+  // h_t [R | W] gives the next pre-activation and this step's outputs; backward G[t] = [dz_t | delta_{t+1}],
+  // so that one product G[t] [W^T ; R^T] gives delta_t, and one product h^T G all of dW and dR.
+  const long ldF = Hp + Kp, ldG = Kp + Hp, rows = long(T) * S;
+  long sizes[] = {long(Hp) * ldF, long(ldG) * Hp, (rows + S) * ldF, rows * ldG, long(S) * Hp, long(Hp) * ldG,
+                  long(Ic) * Hp, long(Iv) * Hp, long(S) * Hp, long(Kp), 3L * Hp};
   const int n_buffers = sizeof sizes / sizeof sizes[0];
   long total = 0;
   for (long n : sizes) total += padded(n);
@@ -200,73 +207,79 @@ int countgrid_core(const Args* a) {
   float* buffers[n_buffers];
   float* next = scratch.base;
   for (int i = 0; i < n_buffers; ++i) { buffers[i] = next; next += padded(sizes[i]); }
-  float *Rp = buffers[0], *RpT = buffers[1], *Wp = buffers[2], *WpT = buffers[3], *h = buffers[4],
-        *z = buffers[5], *dl = buffers[6], *g1 = buffers[7], *g2 = buffers[8], *Wc = buffers[9],
-        *Wv = buffers[10], *base = buffers[11], *target = buffers[12];
+  float *Bf = buffers[0], *Bb = buffers[1], *F = buffers[2], *G = buffers[3], *d0 = buffers[4], *gcat = buffers[5],
+        *Wc = buffers[6], *Wv = buffers[7], *base = buffers[8], *row = buffers[9], *sums = buffers[10];
   const int fwd = a->activation == 0 ? SIGMOID : TANH, slope = a->activation == 0 ? SLOPE_SIGMOID : SLOPE_TANH;
   i16 column;  // column indices of an output vector, to pick the sigmoid (number) columns
   for (int j = 0; j < L; ++j) column[j] = j;
+  auto Ft = [&](int t) { return F + t * S * ldF; };
+  auto Gt = [&](int t) { return G + t * S * ldG; };
 
   for (int p = 0; p < a->P; ++p) {
     const float* Win = a->input.of(p);
+    const float *R = a->recurrent.of(p), *Wn = a->numbers.of(p), *Wg = a->gestures.of(p);
     copy_in(Wc, Hp, Win, H, Ic, H);
     copy_in(Wv, Hp, Win + long(Ic) * H, H, Iv, H);
-    copy_in(Rp, Hp, a->recurrent.of(p), H, H, H);
-    if (Kn) copy_in(Wp, Kp, a->numbers.of(p), Kn, H, Kn);
-    if (Kg)
-      for (int i = 0; i < H; ++i) std::memcpy(Wp + i * Kp + Kn, a->gestures.of(p) + i * Kg, Kg * sizeof(float));
-    for (int i = 0; i < H; ++i)
-      for (int j = 0; j < H; ++j) RpT[j * Hp + i] = Rp[i * Hp + j];
-    for (int i = 0; i < H; ++i)
-      for (int j = 0; j < K; ++j) WpT[j * Hp + i] = Wp[i * Kp + j];
+    for (int i = 0; i < H; ++i) {  // Bf = [R | W] and Bb = [W^T ; 0 ; R^T], padding zero (set once)
+      std::memcpy(Bf + i * ldF, R + i * H, H * sizeof(float));
+      for (int j = 0; j < Kn; ++j) Bf[i * ldF + Hp + j] = Wn[i * Kn + j];
+      for (int j = 0; j < Kg; ++j) Bf[i * ldF + Hp + Kn + j] = Wg[i * Kg + j];
+      for (int j = 0; j < H; ++j) Bb[(Kp + j) * Hp + i] = R[i * H + j];
+      for (int j = 0; j < K; ++j) Bb[j * Hp + i] = Bf[i * ldF + Hp + j];
+    }
 
-    // Drive: base_s = b_h + constant_s Wc once per sequence; D_t = base + first|later + varying_t Wv.
+    // Drive: base_s = b_h + constant_s Wc once per sequence; D_t = base + first|later + varying_t Wv,
+    // written into the h columns of F[t]; the output columns start from the output biases.
     const float* bias = a->hidden_bias.of(p);
     for (int s = 0; s < S; ++s) copy_in(base + s * Hp, Hp, bias, H, 1, H);
     if (Ic) gemm(S, Hp, Ic, a->constant + long(p) * S * Ic, Ic, 1, Wc, Hp, base, Hp, true, NONE);
-    for (int t = 0; t < T; ++t) {
-      float* ht = h + t * S * Hp;
+    std::memset(row, 0, Kp * sizeof(float));
+    if (Kn) std::memcpy(row, a->numbers_bias.of(p), Kn * sizeof(float));
+    if (Kg) std::memcpy(row + Kn, a->gestures_bias.of(p), Kg * sizeof(float));
+    for (int t = 0; t <= T; ++t) {
+      float* ft = Ft(t);
       const float* add = t == 0 ? a->first.of(p) : a->later.of(p);
-      std::memcpy(ht, base, S * Hp * sizeof(float));
-      if (add)
-        for (int s = 0; s < S; ++s)
-          for (int j = 0; j < H; ++j) ht[s * Hp + j] += add[j];
-      if (Iv) gemm(S, Hp, Iv, a->varying + (long(p) * T + t) * S * Iv, Iv, 1, Wv, Hp, ht, Hp, true, NONE);
+      if (add) copy_in(sums, Hp, add, H, 1, H);
+      for (int s = 0; s < S; ++s) {
+        for (int j = 0; j < Kp; j += L) store(ft + s * ldF + Hp + j, load(row + j));
+        if (t == T) continue;
+        for (int j = 0; j < Hp; j += L)
+          store(ft + s * ldF + j, add ? load(base + s * Hp + j) + load(sums + j) : load(base + s * Hp + j));
+      }
+      if (Iv && t < T) gemm(S, Hp, Iv, a->varying + (long(p) * T + t) * S * Iv, Iv, 1, Wv, Hp, ft, ldF, true, NONE);
     }
-    // Forward: h_t = f(D_t + h_{t-1} R); padded columns of h are f(0), multiplied by zero rows of R, W.
-    for (long r = 0; r < S; ++r)
-      for (int j = 0; j < Hp; j += L) store(h + r * Hp + j, finish(load(h + r * Hp + j), fwd, nullptr));
-    for (int t = 1; t < T; ++t)
-      gemm(S, Hp, H, h + (t - 1) * S * Hp, Hp, 1, Rp, Hp, h + t * S * Hp, Hp, true, fwd);
-    for (long r = 0; r < rows; ++r) {
-      std::memset(z + r * Kp, 0, Kp * sizeof(float));
-      if (Kn) std::memcpy(z + r * Kp, a->numbers_bias.of(p), Kn * sizeof(float));
-      if (Kg) std::memcpy(z + r * Kp + Kn, a->gestures_bias.of(p), Kg * sizeof(float));
-    }
-    gemm(int(rows), Kp, H, h, Hp, 1, Wp, Kp, z, Kp, true, NONE);
+    // Forward: h_t = f(D_t + h_{t-1} R) and y_{t-1} = h_{t-1} W + b in one product; padded columns of h are
+    // f(0), multiplied by the zero padding rows of R and W.
+    for (int s = 0; s < S; ++s)
+      for (int j = 0; j < Hp; j += L) store(F + s * ldF + j, finish(load(F + s * ldF + j), fwd, nullptr));
+    for (int t = 0; t < T - 1; ++t) gemm(S, int(ldF), H, Ft(t), ldF, 1, Bf, ldF, Ft(t + 1), ldF, true, fwd, nullptr, 0, Hp);
+    gemm(S, Kp, H, Ft(T - 1), ldF, 1, Bf + Hp, ldF, Ft(T) + Hp, ldF, true, NONE);
     float* op = a->outputs + p * rows * K;
     for (long r = 0; r < rows; ++r) {
+      float* y = F + (r + S) * ldF + Hp;
       for (int j = 0; j < Kp; j += L) {
-        v16 v = load(z + r * Kp + j);
-        store(z + r * Kp + j, column + j < Kn ? vsigmoid(v) : v);
+        v16 v = load(y + j);
+        store(y + j, column + j < Kn ? vsigmoid(v) : v);
       }
-      std::memcpy(op + r * K, z + r * Kp, K * sizeof(float));
+      std::memcpy(op + r * K, y, K * sizeof(float));
     }
     if (!a->backward) continue;
 
-    // Losses and dL/d(output pre-activation), in place of the outputs.
+    // Losses and dz = dL/d(output pre-activation) into the dz columns of G.
     v16 sse_n = {}, sse_g = {};
     const float* yg = a->gesture_targets + p * rows * Kg;
+    std::memset(row, 0, Kp * sizeof(float));
     for (long r = 0; r < rows; ++r) {
-      if (Kn) std::memcpy(target, a->number_targets + r * Kn, Kn * sizeof(float));
-      if (Kg) std::memcpy(target + Kn, yg + r * Kg, Kg * sizeof(float));
+      for (int j = 0; j < Kn; ++j) row[j] = a->number_targets[r * Kn + j];
+      for (int j = 0; j < Kg; ++j) row[Kn + j] = yg[r * Kg + j];
+      const float* y = F + (r + S) * ldF + Hp;
       for (int j = 0; j < Kp; j += L) {
-        v16 o = load(z + r * Kp + j), err = o - load(target + j);
+        v16 o = load(y + j), err = o - load(row + j);
         auto is_number = column + j < Kn;
         v16 sq = err * err;
         sse_n += is_number ? sq : v16{};
         sse_g += is_number ? v16{} : sq;
-        store(z + r * Kp + j, is_number ? 2.0f * err * o * (1.0f - o) : 2.0f * err);
+        store(G + r * ldG + j, is_number ? 2.0f * err * o * (1.0f - o) : 2.0f * err);
       }
     }
     float ln = 0, lg = 0;
@@ -274,50 +287,76 @@ int countgrid_core(const Args* a) {
     a->loss[2 * p] = ln;
     a->loss[2 * p + 1] = lg;
 
-    // Backward: delta_t = (dz_t W^T + delta_{t+1} R^T) * f'(h_t), the slope taken from h_t in the epilogue.
+    // Backward: delta_t = [dz_t | delta_{t+1}] [W^T ; R^T] * f'(h_t), into G[t-1] (delta_0 into d0).
+    // G[T-1]'s delta columns stay zero (there is no delta_T).
     for (int t = T - 1; t >= 0; --t) {
-      float* dt = dl + t * S * Hp;
-      const float* ht = h + t * S * Hp;
-      bool last = t == T - 1;
-      gemm(S, Hp, K, z + t * S * Kp, Kp, 1, WpT, Hp, dt, Hp, false, last ? slope : NONE, ht, Hp);
-      if (!last) gemm(S, Hp, H, dl + (t + 1) * S * Hp, Hp, 1, RpT, Hp, dt, Hp, true, slope, ht, Hp);
+      float* C = t > 0 ? Gt(t - 1) + Kp : d0;
+      gemm(S, Hp, t == T - 1 ? Kp : Kp + H, Gt(t), ldG, 1, Bb, Hp, C, t > 0 ? ldG : Hp, false, slope, Ft(t), ldF);
     }
-    // Products over all steps at once: dR = sum_t h_{t-1}^T delta_t, dW = sum_t h_t^T dz_t,
-    // dWv = sum_t varying_t^T delta_t; the constant inputs see delta summed over steps.
-    gemm(H, Hp, int((T - 1) * S), h, 1, Hp, dl + S * Hp, Hp, g1, Hp, false, NONE);
-    copy_in(a->d_recurrent.of(p), H, g1, Hp, H, H);
-    gemm(H, Kp, int(rows), h, 1, Hp, z, Kp, g2, Kp, false, NONE);
-    if (Kn) copy_in(a->d_numbers.of(p), Kn, g2, Kp, H, Kn);
-    if (Kg) copy_in(a->d_gestures.of(p), Kg, g2 + Kn, Kp, H, Kg);
-    v16 zsum[8] = {};  // Kp <= 128
-    for (long r = 0; r < rows; ++r)
-      for (int j = 0; j < Kp; j += L) zsum[j / L] += load(z + r * Kp + j);
-    for (int j = 0; j < Kn; ++j) a->d_numbers_bias.of(p)[j] = zsum[j / L][j % L];
-    for (int j = 0; j < Kg; ++j) a->d_gestures_bias.of(p)[j] = zsum[(Kn + j) / L][(Kn + j) % L];
+    // [dW | dR] = sum_t h_t^T [dz_t | delta_{t+1}]: one product over all steps.
+    gemm(H, int(ldG), int(rows), F, 1, ldF, G, ldG, gcat, ldG, false, NONE);
+    if (Kn) copy_in(a->d_numbers.of(p), Kn, gcat, ldG, H, Kn);
+    if (Kg) copy_in(a->d_gestures.of(p), Kg, gcat + Kn, ldG, H, Kg);
+    copy_in(a->d_recurrent.of(p), H, gcat + Kp, ldG, H, H);
+    v16 zsum = {};  // Kp == 16: the outputs are at most 16 columns
+    for (long r = 0; r < rows; ++r) zsum += load(G + r * ldG);
+    for (int j = 0; j < Kn; ++j) a->d_numbers_bias.of(p)[j] = zsum[j];
+    for (int j = 0; j < Kg; ++j) a->d_gestures_bias.of(p)[j] = zsum[Kn + j];
+    // dWv = sum_t varying_t^T delta_t (delta_0 in d0, delta_t in G[t-1]).
     float* d_input = a->d_input.of(p);
     if (Iv) {
-      gemm(Iv, Hp, int(rows), a->varying + long(p) * T * S * Iv, 1, Iv, dl, Hp, g1, Hp, false, NONE);
-      copy_in(d_input + long(Ic) * H, H, g1, Hp, Iv, H);
+      gemm(Iv, Hp, S, a->varying + long(p) * T * S * Iv, 1, Iv, d0, Hp, gcat, Hp, false, NONE);
+      gemm(Iv, Hp, int((T - 1) * S), a->varying + (long(p) * T + 1) * S * Iv, 1, Iv, G + Kp, ldG, gcat, Hp, true, NONE);
+      copy_in(d_input + long(Ic) * H, H, gcat, Hp, Iv, H);
     }
-    // base: per sequence, delta summed over steps (t >= 1 first, which is what the folded loop needs)
+    // base: per sequence, delta summed over steps t >= 1 (what the folded loop's later-steps term needs),
+    // then with delta_0 added: what the constant inputs and the hidden bias see.
     std::memset(base, 0, S * Hp * sizeof(float));
-    for (int t = 1; t < T; ++t)
-      for (long i = 0; i < S * Hp; i += L) store(base + i, load(base + i) + load(dl + t * S * Hp + i));
-    float *db = a->d_hidden_bias.of(p), *df = a->d_first.of(p), *dlt = a->d_later.of(p);
-    for (int j = 0; j < H; ++j) {
-      float later = 0, first = 0;
-      for (int s = 0; s < S; ++s) { later += base[s * Hp + j]; first += dl[s * Hp + j]; }
-      db[j] = later + first;
-      if (df) df[j] = first;
-      if (dlt) dlt[j] = later;
+    for (int t = 0; t < T - 1; ++t)
+      for (int s = 0; s < S; ++s)
+        for (int j = 0; j < Hp; j += L) store(base + s * Hp + j, load(base + s * Hp + j) + load(Gt(t) + s * ldG + Kp + j));
+    for (int j = 0; j < Hp; j += L) {
+      v16 later = {}, first = {};
+      for (int s = 0; s < S; ++s) { later += load(base + s * Hp + j); first += load(d0 + s * Hp + j); }
+      store(sums + j, later + first);
+      store(sums + Hp + j, first);
+      store(sums + 2 * Hp + j, later);
     }
-    for (long i = 0; i < S * Hp; i += L) store(base + i, load(base + i) + load(dl + i));
+    std::memcpy(a->d_hidden_bias.of(p), sums, H * sizeof(float));
+    if (a->d_first.data) std::memcpy(a->d_first.of(p), sums + Hp, H * sizeof(float));
+    if (a->d_later.data) std::memcpy(a->d_later.of(p), sums + 2 * Hp, H * sizeof(float));
+    for (long i = 0; i < S * Hp; i += L) store(base + i, load(base + i) + load(d0 + i));
     if (Ic) {
-      gemm(Ic, Hp, S, a->constant + long(p) * S * Ic, 1, Ic, base, Hp, g1, Hp, false, NONE);
-      copy_in(d_input, H, g1, Hp, Ic, H);
+      gemm(Ic, Hp, S, a->constant + long(p) * S * Ic, 1, Ic, base, Hp, gcat, Hp, false, NONE);
+      copy_in(d_input, H, gcat, Hp, Ic, H);
     }
   }
   return 0;
+}
+
+}  // extern "C"
+
+extern "C" {
+
+// One Adam step over `count` tensors, in the order of operations of torch.optim.Adam:
+// m <- m + (1 - beta1) (g - m), v <- beta2 v + (1 - beta2) g g, p <- p - step_size (m / (sqrt(v) / bc2_sqrt + eps)),
+// where step_size = lr / (1 - beta1^step), bc2_sqrt = sqrt(1 - beta2^step); 1 - beta comes in from the caller,
+// who computes it in double as torch does (1.0f - 0.999f is not 0.001f).
+void countgrid_adam(int count, float* const* params, const float* const* grads, float* const* m, float* const* v,
+                    const long* sizes, float step_size, float bc2_sqrt, float beta2, float one_minus_beta1,
+                    float one_minus_beta2, float eps) {
+  for (int c = 0; c < count; ++c) {
+    float *p = params[c], *mc = m[c], *vc = v[c];
+    const float* g = grads[c];
+    for (long i = 0; i < sizes[c]; ++i) {
+      float gi = g[i];
+      float mi = mc[i] + one_minus_beta1 * (gi - mc[i]);
+      float vi = vc[i] * beta2 + one_minus_beta2 * gi * gi;
+      mc[i] = mi;
+      vc[i] = vi;
+      p[i] -= step_size * (mi / (__builtin_sqrtf(vi) / bc2_sqrt + eps));
+    }
+  }
 }
 
 }  // extern "C"

@@ -90,11 +90,14 @@ def train_population(
     manual = job.engine != "autograd"
     for p in params.values():
         p.requires_grad_(not manual)
-    # fused: one kernel for the whole update (half the time of foreach here); the same Adam arithmetic.
-    opt = torch.optim.Adam(
-        list(params.values()), lr=job.optimiser.lr, betas=job.optimiser.betas, eps=job.optimiser.eps,
-        fused=True,
-    )
+    hyper = dict(lr=job.optimiser.lr, betas=job.optimiser.betas, eps=job.optimiser.eps)
+    if job.engine == "compiled":
+        from countgrid.compiled import Adam
+
+        opt = Adam(list(params.values()), **hyper)
+    else:
+        # fused: one kernel for the whole update (half the time of foreach here); the same Adam arithmetic.
+        opt = torch.optim.Adam(list(params.values()), fused=True, **hyper)
     streams = [
         SubEpochStream(repetition_rng(job.seed, job.cell, k, "train"), job.layout, job.chunk)
         for k in job.repetitions
@@ -109,18 +112,22 @@ def train_population(
         batches = make_batch(chunk, job.layout, table, dtype)
         inputs = Inputs.of(job.arch, batches) if manual else None  # laid out once per chunk
         for c in range(count):
-            if manual:
+            if job.engine == "compiled":
+                parts, grads = Pass(params, job.arch, inputs[c], job.core).backward()
+                opt.step([grads[name] for name in params])
+            elif manual:
                 with torch.no_grad():
                     parts, grads = Pass(params, job.arch, inputs[c], job.core).backward()
                 for name, p in params.items():
                     p.grad = grads[name]
+                opt.step()
             else:
                 batch = Batch(batches.trigger, batches.visual[c], batches.gesture[c], batches.numbers,
                               batches.loop_start)
                 parts = sse(forward(params, job.arch, batch), batch)
                 opt.zero_grad(set_to_none=True)
                 sum(parts.values()).sum().backward()
-            opt.step()
+                opt.step()
             with torch.no_grad():
                 for i, name in enumerate(LOSS_PARTS):
                     if name in parts:
