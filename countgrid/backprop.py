@@ -18,9 +18,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
 import torch
 
-from countgrid.data import GESTURE_DIMS, NUMBER_WORDS
+from countgrid.data import GESTURE_DIMS, NUMBER_WORDS, GestureTable, Layout, SubEpochs
 from countgrid.model import Architecture, Batch
 
 CORES = ("torch", "compiled")
@@ -60,6 +61,43 @@ class Inputs:
             batch.numbers.transpose(0, 1).contiguous() if "numbers" in arch.outputs else None,
             gesture.contiguous() if "gestures" in arch.outputs else None,
             batch.loop_start,
+        )
+
+    @classmethod
+    def of_sub_epochs(cls, arch: Architecture, sub: SubEpochs, layout: Layout, table: GestureTable,
+                      dtype: torch.dtype) -> Inputs:
+        """The same as of(make_batch(...)) for stacked sub-epochs [C, P, ...], laid out network-major in one
+        gather (the training loop's path: no sequence-major copy on the way)."""
+        rows = arch.input_rows()
+        np_dtype = np.float32 if dtype == torch.float32 else np.float64
+        prototypes = table.prototypes.astype(np_dtype)
+        index = np.ascontiguousarray(np.swapaxes(sub.gesture_index, -1, -2))  # [C, P, T, S]
+        gesture = torch.from_numpy(np.take(prototypes, index, axis=0))  # [C, P, T, S, 3] (np.take: 4x torch's gather)
+        prototypes = torch.from_numpy(prototypes)
+        constant = None
+        if "trigger" in rows or "visual" in rows:
+            parts = []
+            if "trigger" in rows:
+                parts.append(np.broadcast_to(layout.trigger[:, None], (*sub.visual.shape[:-1], 1)))
+            if "visual" in rows:
+                parts.append(sub.visual)
+            constant = torch.from_numpy(np.concatenate(parts, axis=-1).astype(np_dtype))
+        varying = []
+        if "gesture" in rows:
+            varying.append(gesture)
+        loop_start = prototypes[table.zero_index if layout.gesture_pad == "stay" else table.base_index]
+        if arch.loop and arch.loop_feed == "target":
+            start = loop_start.expand(*gesture.shape[:-3], 1, gesture.shape[-2], GESTURE_DIMS)
+            varying.append(torch.cat([start, gesture[..., :-1, :, :]], dim=-3))
+        number_targets = None
+        if "numbers" in arch.outputs:
+            number_targets = torch.tensor(np.swapaxes(layout.number_targets(), 0, 1), dtype=dtype).contiguous()
+        return cls(
+            constant,
+            (torch.cat(varying, dim=-1) if len(varying) > 1 else varying[0]) if varying else None,
+            number_targets,
+            gesture if "gestures" in arch.outputs else None,
+            loop_start,
         )
 
     def __getitem__(self, c: int) -> Inputs:
@@ -138,7 +176,10 @@ def torch_core(sizes: dict, inputs: dict, params: dict, backward: bool) -> dict:
     return result
 
 
-def run_core(core: str, *args) -> dict:
+def run_core(core, *args) -> dict:
+    """core: a name of CORES, or a callable with torch_core's signature (a reusing compiled.Core)."""
+    if callable(core):
+        return core(*args)
     if core == "compiled":
         from countgrid.compiled import core as compiled_core
 
@@ -150,7 +191,7 @@ class Pass:
     """One batch through the population: `outputs()` forward only, `backward()` losses and gradients."""
 
     def __init__(self, params: dict[str, torch.Tensor], arch: Architecture, inputs: Inputs | Batch,
-                 core: str = "torch"):
+                 core="torch"):
         self.params, self.arch, self.core = params, arch, core
         self.inputs = inputs if isinstance(inputs, Inputs) else Inputs.of(arch, inputs)
         rows = arch.input_rows()

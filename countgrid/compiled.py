@@ -94,50 +94,67 @@ def library() -> ctypes.CDLL:
     return lib
 
 
-def _contiguous(t: torch.Tensor | None, keep: list) -> torch.Tensor | None:
+def _float32(t: torch.Tensor | None, keep: list) -> torch.Tensor | None:
+    """t as the core reads it (contiguous float32), kept alive through the call."""
     if t is None:
         return None
     if t.dtype != torch.float32:
         raise TypeError("the compiled core computes in float32 (train.dtype=float64 needs train.engine=backprop)")
-    if not (t.is_contiguous() or (t.dim() > 1 and t[0].is_contiguous())):
-        t = t.contiguous()
-    keep.append(t)  # the memory the call reads must outlive it
+    keep.append(t := t.contiguous())
     return t
 
 
 def _matrix(t: torch.Tensor | None) -> Matrix:
-    """A population tensor [P, ...] whose networks are each contiguous (any stride between them)."""
+    """A population tensor [P, ...]: network p's copy at data + p * stride."""
     return Matrix(None, 0) if t is None else Matrix(t.data_ptr(), t.stride(0))
 
 
+class Core:
+    """The recurrent core (the contract of backprop.torch_core), one compiled call per batch. With reuse
+    (the training loop's way: it consumes the results before the next step), calls on batches of one
+    shape return the same result tensors, overwritten; without, fresh ones."""
+
+    def __init__(self, reuse: bool = False):
+        self.reuse, self.key, self.args, self.results = reuse, None, None, None
+
+    def _allocate(self, sizes: dict, params: dict, backward: bool) -> None:
+        P, T, S, H = (sizes[k] for k in "PTSH")
+        self.args = args = Args(**{k: sizes[k] for k in SIZES[:-2]}, activation=ACTIVATIONS[sizes["activation"]],
+                                backward=int(backward))
+        self.results = results = {"outputs": torch.empty(P, T, S, sizes["Kn"] + sizes["Kg"])}
+        args.outputs = results["outputs"].data_ptr()
+        if backward:
+            results["loss"] = torch.empty(P, 2)
+            args.loss = results["loss"].data_ptr()
+            for name in PARAMETERS:
+                if params.get(name) is not None:
+                    shape = (P, H) if name in ("first", "later") else params[name].shape
+                    # the core writes the input rows it reads (constant, varying); the loop's rows stay zero
+                    grad = torch.zeros(shape) if name == "input" else torch.empty(shape)
+                    results[name] = grad
+                    setattr(args, f"d_{name}", _matrix(grad))
+
+    def __call__(self, sizes: dict, inputs: dict, params: dict, backward: bool) -> dict:
+        key = (tuple(sizes.values()), backward, tuple(n for n in PARAMETERS if params.get(n) is not None))
+        if not self.reuse or key != self.key:
+            self._allocate(sizes, params, backward)
+            self.key = key
+        elif backward:
+            self.results["input"].zero_()
+        keep = []
+        for name in INPUTS:
+            t = _float32(inputs.get(name), keep)
+            setattr(self.args, name, None if t is None else t.data_ptr())
+        for name in PARAMETERS:
+            setattr(self.args, name, _matrix(_float32(params.get(name), keep)))
+        if library().countgrid_core(ctypes.byref(self.args)):
+            raise MemoryError("the compiled core could not allocate its scratch buffers")
+        return self.results
+
+
 def core(sizes: dict, inputs: dict, params: dict, backward: bool) -> dict:
-    """The recurrent core (the contract of backprop.torch_core) in one compiled call."""
-    P, T, S, H = (sizes[k] for k in "PTSH")
-    result = {"outputs": torch.empty(P, T, S, sizes["Kn"] + sizes["Kg"])}
-    args = Args(**{k: sizes[k] for k in SIZES[:-2]}, activation=ACTIVATIONS[sizes["activation"]],
-                backward=int(backward), outputs=result["outputs"].data_ptr())
-    keep = []
-    for name in INPUTS:
-        t = _contiguous(inputs.get(name), keep)
-        if t is not None:
-            if not t.is_contiguous():
-                keep.append(t := t.contiguous())
-            setattr(args, name, t.data_ptr())
-    present = [n for n in PARAMETERS if params.get(n) is not None]
-    for name in present:
-        setattr(args, name, _matrix(_contiguous(params[name], keep)))
-    if backward:
-        result["loss"] = torch.empty(P, 2)
-        args.loss = result["loss"].data_ptr()
-        for name in present:
-            shape = (P, H) if name in ("first", "later") else params[name].shape
-            # the core writes the input rows it reads (constant, varying); the loop's rows stay for the caller
-            grad = torch.zeros(shape) if name == "input" else torch.empty(shape)
-            result[name] = grad
-            setattr(args, f"d_{name}", _matrix(grad))
-    if library().countgrid_core(ctypes.byref(args)):
-        raise MemoryError("the compiled core could not allocate its scratch buffers")
-    return result
+    """One call of the compiled core on fresh result tensors."""
+    return Core()(sizes, inputs, params, backward)
 
 
 class Adam:

@@ -360,3 +360,14 @@ void countgrid_adam(int count, float* const* params, const float* const* grads, 
 }
 
 }  // extern "C"
+extern "C" double countgrid_kernel_probe(int m, int n, int kd, int reps) {
+  float* A = static_cast<float*>(std::aligned_alloc(64, sizeof(float) * m * kd));
+  float* B = static_cast<float*>(std::aligned_alloc(64, sizeof(float) * kd * n));
+  float* C = static_cast<float*>(std::aligned_alloc(64, sizeof(float) * m * n));
+  for (int i = 0; i < m * kd; ++i) A[i] = 0.001f * (i % 7);
+  for (int i = 0; i < kd * n; ++i) B[i] = 0.001f * (i % 5);
+  double s = 0;
+  for (int r = 0; r < reps; ++r) { gemm(m, n, kd, A, kd, 1, B, n, C, n, r > 0, NONE); s += C[0]; }
+  std::free(A); std::free(B); std::free(C);
+  return s;
+}

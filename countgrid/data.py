@@ -147,12 +147,16 @@ def draw_sub_epochs(rng: np.random.Generator, layout: Layout, count: int) -> Sub
     # One uniform per (sub-epoch, n, location): the n smallest pick the locations. Consuming the stream
     # in this fixed shape keeps chunked draws identical to one long draw.
     uniforms = rng.random((count, n_values, L))
-    rank = np.argsort(np.argsort(uniforms, axis=-1), axis=-1)
     n = layout.counts[None, :, None]
-    chosen = rank < n  # [C, N, L]
+    # the n smallest uniforms of each row are the chosen locations (rows of 20 distinct doubles: no ties)
+    nth = np.take_along_axis(np.sort(uniforms, axis=-1), np.maximum(n - 1, 0), axis=-1)
+    chosen = (uniforms <= nth) & (n > 0)  # [C, N, L]
     visual_on = chosen / np.maximum(n, 1)
-    index = np.arange(L)
-    left_to_right = np.sort(np.where(chosen, index, L + index), axis=-1)  # chosen first, ascending
+    # the chosen locations left to right: location l goes to slot (number of chosen up to l) - 1; the
+    # slots from n on are never read (steps >= n take the padding), so the rest go to a spare slot L
+    slots = np.where(chosen, np.cumsum(chosen, axis=-1) - 1, L)
+    left_to_right = np.zeros((count, n_values, L + 1), dtype=np.int64)
+    np.put_along_axis(left_to_right, slots, np.broadcast_to(np.arange(L), slots.shape), axis=-1)
     step = np.arange(T)
     located = left_to_right[..., np.minimum(step, L - 1)]  # [C, N, T]
     base, zero = L, L + 1

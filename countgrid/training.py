@@ -91,10 +91,12 @@ def train_population(
     for p in params.values():
         p.requires_grad_(not manual)
     hyper = dict(lr=job.optimiser.lr, betas=job.optimiser.betas, eps=job.optimiser.eps)
+    core = job.core
     if job.engine == "compiled":
-        from countgrid.compiled import Adam
+        from countgrid.compiled import Adam, Core
 
         opt = Adam(list(params.values()), **hyper)
+        core = Core(reuse=True)  # gradients and losses are consumed within the step
     else:
         # fused: one kernel for the whole update (half the time of foreach here); the same Adam arithmetic.
         opt = torch.optim.Adam(list(params.values()), fused=True, **hyper)
@@ -109,11 +111,13 @@ def train_population(
     while done < job.sub_epochs:
         count = min(job.chunk, job.sub_epochs - done)
         chunk = SubEpochs.stack([s.take(count) for s in streams], axis=1)  # [C, P, ...]
-        batches = make_batch(chunk, job.layout, table, dtype)
-        inputs = Inputs.of(job.arch, batches) if manual else None  # laid out once per chunk
+        if manual:  # laid out once per chunk, as the pass reads it
+            inputs = Inputs.of_sub_epochs(job.arch, chunk, job.layout, table, dtype)
+        else:
+            batches = make_batch(chunk, job.layout, table, dtype)
         for c in range(count):
             if job.engine == "compiled":
-                parts, grads = Pass(params, job.arch, inputs[c], job.core).backward()
+                parts, grads = Pass(params, job.arch, inputs[c], core).backward()
                 opt.step([grads[name] for name in params])
             elif manual:
                 with torch.no_grad():
