@@ -29,9 +29,10 @@ CORES = ("torch", "compiled")
 
 @dataclass
 class Inputs:
-    """A batch as the core reads it: constant [..., P, S, Ic] (trigger, visual), varying [..., P, T, S, Iv]
-    (gesture input, teacher-forced loop), number targets [T, S, 10], gesture targets [..., P, T, S, 3].
-    Leading dimensions (a chunk of sub-epochs) are indexed away with [c]."""
+    """A batch as the core reads it: constant [P, S, Ic] (trigger, visual), varying [P, T, S, Iv] (gesture
+    input, teacher-forced loop), number targets [T, S, 10], gesture targets [P, T, S, 3]. A chunk of
+    sub-epochs has a second dimension [P, C, ...], and inputs[c] is sub-epoch c (each network's part of it
+    contiguous, as the compiled core needs)."""
 
     constant: torch.Tensor | None
     varying: torch.Tensor | None
@@ -41,67 +42,46 @@ class Inputs:
 
     @classmethod
     def of(cls, arch: Architecture, batch: Batch) -> Inputs:
-        rows = arch.input_rows()
-        gesture = batch.gesture.transpose(-2, -3)  # [..., P, T, S, 3]
-        lead, S = gesture.shape[:-3], gesture.shape[-2]
-        constant = []
-        if "trigger" in rows:
-            constant.append(batch.trigger[:, None].expand(*lead, S, 1))
-        if "visual" in rows:
-            constant.append(batch.visual)
-        varying = []
-        if "gesture" in rows:
-            varying.append(gesture)
-        if arch.loop and arch.loop_feed == "target":
-            start = batch.loop_start.expand(*lead, 1, S, GESTURE_DIMS)
-            varying.append(torch.cat([start, gesture[..., :-1, :, :]], dim=-3))
-        return cls(
-            torch.cat(constant, dim=-1).contiguous() if constant else None,
-            torch.cat(varying, dim=-1).contiguous() if varying else None,
-            batch.numbers.transpose(0, 1).contiguous() if "numbers" in arch.outputs else None,
-            gesture.contiguous() if "gestures" in arch.outputs else None,
-            batch.loop_start,
-        )
+        """The inputs of one batch (model.forward's layout)."""
+        gesture = batch.gesture.transpose(1, 2)  # [P, T, S, 3]
+        trigger = batch.trigger[None, :, None].expand(*batch.visual.shape[:-1], 1)
+        return cls._assemble(arch, trigger, batch.visual, gesture, batch.numbers.transpose(0, 1), batch.loop_start)
 
     @classmethod
-    def of_sub_epochs(cls, arch: Architecture, sub: SubEpochs, layout: Layout, table: GestureTable,
+    def of_sub_epochs(cls, arch: Architecture, parts: list[SubEpochs], layout: Layout, table: GestureTable,
                       dtype: torch.dtype) -> Inputs:
-        """The same as of(make_batch(...)) for stacked sub-epochs [C, P, ...], laid out network-major in one
-        gather (the training loop's path: no sequence-major copy on the way)."""
-        rows = arch.input_rows()
+        """A chunk: each network's sub-epochs [C, ...], laid out [P, C, ...] in one pass (what
+        model.forward would read, by make_batch, without the sequence-major copies on the way)."""
         np_dtype = np.float32 if dtype == torch.float32 else np.float64
         prototypes = table.prototypes.astype(np_dtype)
-        index = np.ascontiguousarray(np.swapaxes(sub.gesture_index, -1, -2))  # [C, P, T, S]
-        gesture = torch.from_numpy(np.take(prototypes, index, axis=0))  # [C, P, T, S, 3] (np.take: 4x torch's gather)
-        prototypes = torch.from_numpy(prototypes)
-        constant = None
-        if "trigger" in rows or "visual" in rows:
-            parts = []
-            if "trigger" in rows:
-                parts.append(np.broadcast_to(layout.trigger[:, None], (*sub.visual.shape[:-1], 1)))
-            if "visual" in rows:
-                parts.append(sub.visual)
-            constant = torch.from_numpy(np.concatenate(parts, axis=-1).astype(np_dtype))
-        varying = []
-        if "gesture" in rows:
-            varying.append(gesture)
-        loop_start = prototypes[table.zero_index if layout.gesture_pad == "stay" else table.base_index]
+        # np.take gathers the gesture values 4x faster than torch indexing here
+        gesture = np.stack([np.take(prototypes, np.swapaxes(p.gesture_index, -1, -2), axis=0) for p in parts])
+        visual = np.stack([p.visual for p in parts]).astype(np_dtype)
+        trigger = torch.tensor(layout.trigger, dtype=dtype)[:, None].expand(*visual.shape[:-1], 1)
+        pad = table.zero_index if layout.gesture_pad == "stay" else table.base_index
+        return cls._assemble(arch, trigger, torch.from_numpy(visual), torch.from_numpy(gesture),
+                             torch.tensor(np.swapaxes(layout.number_targets(), 0, 1), dtype=dtype),
+                             torch.from_numpy(prototypes[pad]))
+
+    @classmethod
+    def _assemble(cls, arch, trigger, visual, gesture, number_targets, loop_start) -> Inputs:
+        """trigger [..., S, 1], visual [..., S, L], gesture [..., T, S, 3], number targets [T, S, 10]."""
+        rows = arch.input_rows()
+        constant = [x for b, x in (("trigger", trigger), ("visual", visual)) if b in rows]
+        varying = [gesture] if "gesture" in rows else []
         if arch.loop and arch.loop_feed == "target":
-            start = loop_start.expand(*gesture.shape[:-3], 1, gesture.shape[-2], GESTURE_DIMS)
+            start = loop_start.expand(*gesture.shape[:-3], 1, *gesture.shape[-2:])
             varying.append(torch.cat([start, gesture[..., :-1, :, :]], dim=-3))
-        number_targets = None
-        if "numbers" in arch.outputs:
-            number_targets = torch.tensor(np.swapaxes(layout.number_targets(), 0, 1), dtype=dtype).contiguous()
         return cls(
-            constant,
-            (torch.cat(varying, dim=-1) if len(varying) > 1 else varying[0]) if varying else None,
-            number_targets,
-            gesture if "gestures" in arch.outputs else None,
+            torch.cat(constant, dim=-1) if constant else None,
+            (torch.cat(varying, dim=-1) if len(varying) > 1 else varying[0].contiguous()) if varying else None,
+            number_targets.contiguous() if "numbers" in arch.outputs else None,
+            gesture.contiguous() if "gestures" in arch.outputs else None,
             loop_start,
         )
 
     def __getitem__(self, c: int) -> Inputs:
-        pick = (lambda t: None if t is None else t[c])
+        pick = (lambda t: None if t is None else t[:, c])
         return Inputs(pick(self.constant), pick(self.varying), self.number_targets, pick(self.gesture_targets),
                       self.loop_start)
 

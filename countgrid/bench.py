@@ -108,7 +108,7 @@ def bench_condition(name, blocks, table, layout, args) -> dict:
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--repetitions", type=int, default=15)
-    parser.add_argument("--sub-epochs", type=int, default=1500, help="countgrid trainer's sub-epochs")
+    parser.add_argument("--sub-epochs", type=int, default=4000, help="countgrid trainer's sub-epochs")
     parser.add_argument("--baseline-sub-epochs", type=int, default=150, help="reference trainer's sub-epochs")
     parser.add_argument("--hidden", type=int, default=68)
     parser.add_argument("--n-jobs", type=int, default=2)

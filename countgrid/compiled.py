@@ -59,7 +59,8 @@ PARAMETERS = ("input", "hidden_bias", "first", "later", "recurrent", "numbers", 
 class Args(ctypes.Structure):
     """The C struct Args of core.cpp, field for field."""
 
-    _fields_ = ([(n, ctypes.c_int) for n in SIZES] + [(n, ctypes.c_void_p) for n in INPUTS]
+    _fields_ = ([(n, ctypes.c_int) for n in SIZES]
+                + [(n, ctypes.c_void_p if n == "number_targets" else Matrix) for n in INPUTS]
                 + [(n, Matrix) for n in PARAMETERS] + [("outputs", ctypes.c_void_p), ("loss", ctypes.c_void_p)]
                 + [(f"d_{n}", Matrix) for n in PARAMETERS])
 
@@ -92,16 +93,6 @@ def library() -> ctypes.CDLL:
     lib.countgrid_adam.argtypes = [ctypes.c_int, pointers, pointers, pointers, pointers, ctypes.POINTER(ctypes.c_long),
                                    *[ctypes.c_float] * 6]
     return lib
-
-
-def _float32(t: torch.Tensor | None, keep: list) -> torch.Tensor | None:
-    """t as the core reads it (contiguous float32), kept alive through the call."""
-    if t is None:
-        return None
-    if t.dtype != torch.float32:
-        raise TypeError("the compiled core computes in float32 (train.dtype=float64 needs train.engine=backprop)")
-    keep.append(t := t.contiguous())
-    return t
 
 
 def _matrix(t: torch.Tensor | None) -> Matrix:
@@ -138,15 +129,21 @@ class Core:
         key = (tuple(sizes.values()), backward, tuple(n for n in PARAMETERS if params.get(n) is not None))
         if not self.reuse or key != self.key:
             self._allocate(sizes, params, backward)
-            self.key = key
+            self.key, self.pointers = key, {}
         elif backward:
             self.results["input"].zero_()
-        keep = []
-        for name in INPUTS:
-            t = _float32(inputs.get(name), keep)
-            setattr(self.args, name, None if t is None else t.data_ptr())
-        for name in PARAMETERS:
-            setattr(self.args, name, _matrix(_float32(params.get(name), keep)))
+        keep = []  # contiguous copies, alive through the call
+        for name, t in (*inputs.items(), *params.items()):
+            if t is None:
+                continue
+            if t.dtype != torch.float32:
+                raise TypeError("the compiled core computes in float32 (train.dtype=float64 needs train.engine=backprop)")
+            if not (t.is_contiguous() or t[0].is_contiguous()):  # each network's part must be contiguous
+                keep.append(t := t.contiguous())
+            where = (t.data_ptr(), t.stride(0))
+            if self.pointers.get(name) != where:  # between steps, most tensors stay where they are
+                setattr(self.args, name, where[0] if name == "number_targets" else Matrix(*where))
+                self.pointers[name] = where
         if library().countgrid_core(ctypes.byref(self.args)):
             raise MemoryError("the compiled core could not allocate its scratch buffers")
         return self.results

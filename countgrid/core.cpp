@@ -173,8 +173,8 @@ struct Matrix {
 
 extern "C" {
 
-// Everything one call reads and writes; mirrored by countgrid.compiled.Args. Inputs are contiguous:
-// constant [P,S,Ic] (trigger, visual: one value per sequence), varying [P,T,S,Iv] (gesture input,
+// Everything one call reads and writes; mirrored by countgrid.compiled.Args. Each network's inputs are
+// contiguous (Matrix: network p at data + p * stride): constant [P,S,Ic] (trigger, visual: one value per sequence), varying [P,T,S,Iv] (gesture input,
 // teacher-forced loop), number targets [T,S,Kn] (the same for every network), gesture targets
 // [P,T,S,Kg]. Parameters: input [Ic+Iv (+ rows the core ignores), H], hidden_bias [H],
 // first/later [H] (added to the drive at t = 0 / t >= 1: the folded loop), recurrent [H,H],
@@ -183,7 +183,9 @@ extern "C" {
 // d_later = sum_{t>=1, s} delta_t (for unfolding the loop).
 struct Args {
   int P, T, S, H, Ic, Iv, Kn, Kg, activation, backward;
-  const float *constant, *varying, *number_targets, *gesture_targets;
+  Matrix constant, varying;
+  const float* number_targets;
+  Matrix gesture_targets;
   Matrix input, hidden_bias, first, later, recurrent, numbers, numbers_bias, gestures, gestures_bias;
   float *outputs, *loss;
   Matrix d_input, d_hidden_bias, d_first, d_later, d_recurrent, d_numbers, d_numbers_bias, d_gestures,
@@ -232,7 +234,7 @@ int countgrid_core(const Args* a) {
     // written into the h columns of F[t]; the output columns start from the output biases.
     const float* bias = a->hidden_bias.of(p);
     for (int s = 0; s < S; ++s) copy_in(base + s * Hp, Hp, bias, H, 1, H);
-    if (Ic) gemm(S, Hp, Ic, a->constant + long(p) * S * Ic, Ic, 1, Wc, Hp, base, Hp, true, NONE);
+    if (Ic) gemm(S, Hp, Ic, a->constant.of(p), Ic, 1, Wc, Hp, base, Hp, true, NONE);
     std::memset(row, 0, Kp * sizeof(float));
     if (Kn) std::memcpy(row, a->numbers_bias.of(p), Kn * sizeof(float));
     if (Kg) std::memcpy(row + Kn, a->gestures_bias.of(p), Kg * sizeof(float));
@@ -246,7 +248,7 @@ int countgrid_core(const Args* a) {
         for (int j = 0; j < Hp; j += L)
           store(ft + s * ldF + j, add ? load(base + s * Hp + j) + load(sums + j) : load(base + s * Hp + j));
       }
-      if (Iv && t < T) gemm(S, Hp, Iv, a->varying + (long(p) * T + t) * S * Iv, Iv, 1, Wv, Hp, ft, ldF, true, NONE);
+      if (Iv && t < T) gemm(S, Hp, Iv, a->varying.of(p) + long(t) * S * Iv, Iv, 1, Wv, Hp, ft, ldF, true, NONE);
     }
     // Forward: h_t = f(D_t + h_{t-1} R) and y_{t-1} = h_{t-1} W + b in one product; padded columns of h are
     // f(0), multiplied by the zero padding rows of R and W.
@@ -267,7 +269,7 @@ int countgrid_core(const Args* a) {
 
     // Losses and dz = dL/d(output pre-activation) into the dz columns of G.
     v16 sse_n = {}, sse_g = {};
-    const float* yg = a->gesture_targets + p * rows * Kg;
+    const float* yg = a->gesture_targets.of(p);
     std::memset(row, 0, Kp * sizeof(float));
     for (long r = 0; r < rows; ++r) {
       for (int j = 0; j < Kn; ++j) row[j] = a->number_targets[r * Kn + j];
@@ -305,8 +307,8 @@ int countgrid_core(const Args* a) {
     // dWv = sum_t varying_t^T delta_t (delta_0 in d0, delta_t in G[t-1]).
     float* d_input = a->d_input.of(p);
     if (Iv) {
-      gemm(Iv, Hp, S, a->varying + long(p) * T * S * Iv, 1, Iv, d0, Hp, gcat, Hp, false, NONE);
-      gemm(Iv, Hp, int((T - 1) * S), a->varying + (long(p) * T + 1) * S * Iv, 1, Iv, G + Kp, ldG, gcat, Hp, true, NONE);
+      gemm(Iv, Hp, S, a->varying.of(p), 1, Iv, d0, Hp, gcat, Hp, false, NONE);
+      gemm(Iv, Hp, int((T - 1) * S), a->varying.of(p) + long(S) * Iv, 1, Iv, G + Kp, ldG, gcat, Hp, true, NONE);
       copy_in(d_input + long(Ic) * H, H, gcat, Hp, Iv, H);
     }
     // base: per sequence, delta summed over steps t >= 1 (what the folded loop's later-steps term needs),
@@ -327,7 +329,7 @@ int countgrid_core(const Args* a) {
     if (a->d_later.data) std::memcpy(a->d_later.of(p), sums + 2 * Hp, H * sizeof(float));
     for (long i = 0; i < S * Hp; i += L) store(base + i, load(base + i) + load(d0 + i));
     if (Ic) {
-      gemm(Ic, Hp, S, a->constant + long(p) * S * Ic, 1, Ic, base, Hp, gcat, Hp, false, NONE);
+      gemm(Ic, Hp, S, a->constant.of(p), 1, Ic, base, Hp, gcat, Hp, false, NONE);
       copy_in(d_input, H, gcat, Hp, Ic, H);
     }
   }

@@ -110,11 +110,11 @@ def train_population(
     done = 0
     while done < job.sub_epochs:
         count = min(job.chunk, job.sub_epochs - done)
-        chunk = SubEpochs.stack([s.take(count) for s in streams], axis=1)  # [C, P, ...]
+        parts = [s.take(count) for s in streams]
         if manual:  # laid out once per chunk, as the pass reads it
-            inputs = Inputs.of_sub_epochs(job.arch, chunk, job.layout, table, dtype)
+            inputs = Inputs.of_sub_epochs(job.arch, parts, job.layout, table, dtype)
         else:
-            batches = make_batch(chunk, job.layout, table, dtype)
+            batches = make_batch(SubEpochs.stack(parts, axis=1), job.layout, table, dtype)  # [C, P, ...]
         for c in range(count):
             if job.engine == "compiled":
                 parts, grads = Pass(params, job.arch, inputs[c], core).backward()
