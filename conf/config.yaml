@@ -30,7 +30,9 @@ train:
   adam_betas: [0.9, 0.999]
   adam_eps: 1.0e-8
   dtype: float32      # float32 | float64
-  engine: backprop    # backprop: the hand-written population pass (fast) | autograd: model.forward + autograd
+  engine: compiled    # compiled: the hand-written population pass, its recurrent core and Adam compiled
+                      # from C++ on first use (fastest; float32; needs g++ or $CXX) | backprop: the same
+                      # pass in torch (any dtype) | autograd: model.forward + torch.autograd (the check)
   chunk: 500          # sub-epochs of data drawn per vectorised draw (does not change the numbers)
   max_population: 15  # repetitions trained together as one batched population per joblib task
 

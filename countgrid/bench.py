@@ -15,6 +15,7 @@ import time
 import torch
 from joblib import Parallel, delayed
 
+from countgrid.backprop import Inputs
 from countgrid.data import GestureTable, Layout, SubEpochStream, draw_sub_epochs, repetition_rng
 from countgrid.grid import Cell
 from countgrid.model import Architecture
@@ -82,13 +83,19 @@ def bench_condition(name, blocks, table, layout, args) -> dict:
     t0 = time.perf_counter()
     Parallel(n_jobs=args.n_jobs)(delayed(run_job)(cell, job, table, 1, 0.5) for job in tasks)
     out["countgrid"] = (time.perf_counter() - t0) / reps / args.sub_epochs * 1000
-    # Shares of one worker's population run of a full-length training: data, evaluation.
+    # Shares of one worker's population run of a full-length training: data (drawn and laid out as the
+    # training loop does it), evaluation.
     torch.set_num_threads(1)
     job = tasks[0]
-    n = 1000
+    n = job.chunk
+
+    def draw_and_lay_out():
+        parts = [draw_sub_epochs(repetition_rng(0, name, k, "train"), layout, n) for k in job.repetitions]
+        Inputs.of_sub_epochs(arch, parts, layout, table, torch.float32)
+
+    draw_and_lay_out()
     t0 = time.perf_counter()
-    for k in job.repetitions:
-        draw_sub_epochs(repetition_rng(0, name, k, "train"), layout, n)
+    draw_and_lay_out()
     data = (time.perf_counter() - t0) / n
     short = Job(name, arch, layout, Optimiser(0.005), 200, 0, job.repetitions)
     trained = train_population(short, table)
@@ -131,7 +138,7 @@ def main(argv=None) -> None:
         print(f"  countgrid (population):    {r['countgrid']:.3f} s per network per 1000 sub-epochs")
         print(f"  ratio: {ratio:.1f}x; countgrid runs at {floor / r['countgrid']:.0%} of the matmul limit "
               f"({floor:.3f} s)")
-        print(f"  share of a 20000-sub-epoch population run: data generation {r['data_share']:.1%}, "
+        print(f"  share of a 20000-sub-epoch population run: data generation and layout {r['data_share']:.1%}, "
               f"evaluation (50 test sets) {r['eval_share']:.1%}")
         if speedup is None:
             speedup = ratio

@@ -8,6 +8,7 @@ from pathlib import Path
 from omegaconf import DictConfig, ListConfig, OmegaConf
 
 from countgrid.model import ACTIVATIONS, INPUT_BLOCKS, LOOP_FEEDS, OUTPUT_BLOCKS
+from countgrid.training import ENGINES
 
 _PACKAGE = Path(__file__).resolve().parent
 # A wheel carries the configs inside the package; a source checkout (editable install) has them at ./conf.
@@ -148,7 +149,17 @@ def validate(cfg: DictConfig) -> None:
     require_choice("model.hidden_activation", cfg.model.hidden_activation, tuple(ACTIVATIONS))
     require_choice("model.loop_feed", cfg.model.loop_feed, LOOP_FEEDS)
     require_choice("train.dtype", cfg.train.dtype, DTYPES)
-    require_choice("train.engine", cfg.train.engine, ("backprop", "autograd"))
+    require_choice("train.engine", cfg.train.engine, ENGINES)
+    if cfg.train.engine == "compiled":
+        if cfg.train.dtype != "float32":
+            raise ConfigError("train.dtype", cfg.train.dtype,
+                              "train.engine=compiled computes in float32; for float64 choose train.engine=backprop")
+        from countgrid.compiled import CompileError, library
+
+        try:
+            library()  # built once per machine; a missing compiler stops the run here, before anything is written
+        except CompileError as err:
+            raise ConfigError("train.engine", "compiled", str(err)) from None
     if "study" in cfg and cfg.study is not None:
         cells = cfg.study.get("cells")
         if not isinstance(cells, DictConfig) or len(cells) == 0:

@@ -25,7 +25,7 @@ CREATE TABLE IF NOT EXISTS repetitions (
 );
 """
 # Bump when a change alters what a stored record means (training arithmetic, scoring rules).
-FORMAT = 2
+FORMAT = 3
 
 
 def _plain(value):

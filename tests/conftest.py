@@ -24,9 +24,9 @@ def table() -> GestureTable:
     return GestureTable.from_array(np.column_stack([y, y**2, np.sin(3 * y)]), np.array([0.5, -1.0, 0.2]))
 
 
-def run_countgrid(*args: str, cwd: Path, module: str = "countgrid", check: bool = True):
-    """Run `python -m countgrid ...` in a fresh process, as a user would."""
-    env = {**os.environ, "HYDRA_FULL_ERROR": "0"}
+def run_countgrid(*args: str, cwd: Path, module: str = "countgrid", check: bool = True, env: dict | None = None):
+    """Run `python -m countgrid ...` in a fresh process, as a user would (env: extra variables)."""
+    env = {**os.environ, "HYDRA_FULL_ERROR": "0", **(env or {})}
     proc = subprocess.run([sys.executable, "-m", module, *args], cwd=cwd, capture_output=True, text=True,
                           env=env, timeout=600, check=False)
     if check and proc.returncode != 0:

@@ -16,16 +16,17 @@ CONDITIONS = {
 }
 
 
-def job_for(condition, pad="stay", reps=(0, 1, 2), sub_epochs=50, loop_feed="output", hidden=68):
+def job_for(condition, pad="stay", reps=(0, 1, 2), sub_epochs=50, loop_feed="output", hidden=68, engine="compiled"):
     inputs, outputs, loop = CONDITIONS[condition]
     arch = Architecture(inputs, outputs, loop, hidden, loop_feed=loop_feed)
-    return Job("cell", arch, Layout(12, 10, 20, pad), Optimiser(0.005), sub_epochs, 7, reps, "float32", 16)
+    return Job("cell", arch, Layout(12, 10, 20, pad), Optimiser(0.005), sub_epochs, 7, reps, "float32", 16, engine)
 
 
+@pytest.mark.parametrize("engine", ["compiled", "backprop"])
 @pytest.mark.parametrize("condition", list(CONDITIONS))
 @pytest.mark.parametrize("pad", ["stay", "base"])
-def test_population_equals_reference_trainer_for_50_steps(condition, pad, table):
-    job = job_for(condition, pad)
+def test_population_equals_reference_trainer_for_50_steps(condition, pad, engine, table):
+    job = job_for(condition, pad, engine=engine)
     population = train_population(job, table)
     for i, k in enumerate(job.repetitions):
         weights = initial_weights(job)[i]
@@ -103,3 +104,114 @@ def test_hand_written_backward_equals_autograd(condition, loop_feed, activation,
     assert set(grads) == set(params)
     for name, p in params.items():
         torch.testing.assert_close(grads[name], p.grad, rtol=1e-5, atol=1e-9, msg=name)
+
+
+def _autograd_truth(arch, table, pad="base", networks=3):
+    """float64 autograd gradients (and losses) of a few networks on a few sub-epochs, and their inputs."""
+    import torch
+
+    from countgrid.data import draw_sub_epochs
+    from countgrid.model import forward, sse, stack_population
+    from countgrid.training import make_batch
+
+    layout = Layout(12, 10, 20, pad)
+    weights = [glorot_init(arch, np.random.default_rng(k)) for k in range(networks)]
+    sub = draw_sub_epochs(np.random.default_rng(9), layout, networks)
+    params = stack_population(weights, torch.float64)
+    batch = make_batch(sub, layout, table, torch.float64)
+    for p in params.values():
+        p.requires_grad_(True)
+    expected = sse(forward(params, arch, batch), batch)
+    sum(expected.values()).sum().backward()
+    return weights, sub, layout, {k: v.detach() for k, v in expected.items()}, {k: p.grad for k, p in params.items()}
+
+
+@pytest.mark.parametrize("hidden", [1, 17, 68, 108])  # one vector, a padded one, the paper's, several chunks
+@pytest.mark.parametrize("loop_feed", ["output", "target"])
+@pytest.mark.parametrize("condition", list(CONDITIONS))
+@pytest.mark.parametrize("activation", ["sigmoid", "tanh"])
+def test_compiled_backward_equals_autograd(condition, loop_feed, activation, hidden, table):
+    """The compiled core in float32 against float64 autograd: relative 1e-5 of each gradient's scale."""
+    import torch
+
+    from countgrid.backprop import Pass
+    from countgrid.model import stack_population
+    from countgrid.training import make_batch
+
+    inputs, outputs, loop = CONDITIONS[condition]
+    arch = Architecture(inputs, outputs, loop, hidden, activation=activation, loop_feed=loop_feed)
+    weights, sub, layout, expected, truth = _autograd_truth(arch, table)
+    params = stack_population(weights, torch.float32)
+    losses, grads = Pass(params, arch, make_batch(sub, layout, table, torch.float32), "compiled").backward()
+    for block in expected:
+        torch.testing.assert_close(losses[block].double(), expected[block], rtol=1e-5, atol=0)
+    assert set(grads) == set(params)
+    for name, g in truth.items():
+        scale = g.abs().max().item()
+        torch.testing.assert_close(grads[name].double(), g, rtol=1e-5, atol=1e-5 * scale, msg=name)
+
+
+@pytest.mark.parametrize("hidden", [17, 108])
+def test_compiled_outputs_equal_the_torch_core(hidden, table):
+    """Forward only (the evaluation's path), on a batch of many sub-epochs as the test sets are."""
+    import torch
+
+    from countgrid.backprop import Pass
+    from countgrid.data import draw_sub_epochs
+    from countgrid.model import stack_population
+    from countgrid.training import make_batch
+
+    for condition in CONDITIONS:
+        inputs, outputs, loop = CONDITIONS[condition]
+        arch = Architecture(inputs, outputs, loop, hidden)
+        layout = Layout(12, 10, 20, "stay")
+        params = stack_population([glorot_init(arch, np.random.default_rng(k)) for k in range(2)], torch.float32)
+        sub = draw_sub_epochs(np.random.default_rng(1), layout, 2 * 50)
+        flat = type(sub)(sub.visual.reshape(2, 50 * 22, -1), sub.gesture_index.reshape(2, 50 * 22, -1))
+        batch = make_batch(flat, layout, table, torch.float32, repeat=50)
+        compiled = Pass(params, arch, batch, "compiled").outputs()
+        reference = Pass(params, arch, batch, "torch").outputs()
+        for block in reference:
+            torch.testing.assert_close(compiled[block], reference[block], rtol=1e-5, atol=1e-6)
+
+
+def test_compiled_adam_follows_torch_adam_over_many_steps():
+    import torch
+
+    from countgrid.compiled import Adam
+
+    rng = torch.Generator().manual_seed(0)
+    ours = [torch.randn(4, 30, 7, generator=rng), torch.randn(4, 7, generator=rng)]
+    theirs = [p.clone().requires_grad_(True) for p in ours]
+    adam = Adam(ours, lr=0.01, betas=(0.9, 0.999), eps=1e-8)
+    reference = torch.optim.Adam(theirs, lr=0.01, betas=(0.9, 0.999), eps=1e-8)
+    for _ in range(200):
+        grads = [torch.randn(p.shape, generator=rng) * 1e-3 for p in ours]
+        adam.step(grads)
+        for p, g in zip(theirs, grads):
+            p.grad = g.clone()
+        reference.step()
+    for p, q in zip(ours, theirs):
+        torch.testing.assert_close(p, q.detach(), rtol=1e-5, atol=1e-6)
+    assert not torch.equal(ours[0], theirs[0].detach().new_zeros(ours[0].shape))
+
+
+def test_the_compiled_core_is_built_once_per_machine_and_says_when_it_cannot_be(tmp_path, monkeypatch):
+    from countgrid import compiled
+
+    monkeypatch.setenv("COUNTGRID_CACHE", str(tmp_path))
+    compiled.library.cache_clear()
+    try:
+        compiled.library()
+        built = list((tmp_path / "countgrid").glob("core-*.so"))
+        assert len(built) == 1
+        stamp = built[0].stat().st_mtime_ns
+        compiled.library.cache_clear()
+        compiled.library()  # a new process finds the build
+        assert built[0].stat().st_mtime_ns == stamp and len(list(built[0].parent.iterdir())) == 1
+        compiled.library.cache_clear()
+        monkeypatch.setenv("CXX", str(tmp_path / "no-such-compiler"))  # another compiler: another build
+        with pytest.raises(compiled.CompileError, match="train.engine=backprop"):
+            compiled.library()
+    finally:
+        compiled.library.cache_clear()

@@ -98,6 +98,8 @@ BAD = {
     "non-positive repetitions": ("repetitions=0", "repetitions", "positive"),
     "non-positive test sets": ("test_sets=0", "test_sets", "positive"),
     "non-positive sub-epochs": ("train.sub_epochs=-5", "train.sub_epochs", "positive"),
+    "unknown engine": ("train.engine=turbo", "train.engine", "compiled, backprop, autograd"),
+    "compiled engine in float64": ("train.dtype=float64", "train.dtype", "train.engine=backprop"),
 }
 
 
@@ -125,3 +127,13 @@ def test_a_malformed_yaml_condition_is_named_with_its_line(tmp_path):
     assert proc.returncode != 0
     assert "broken.yaml, line 2: malformed YAML" in proc.stderr
     assert "Traceback" not in proc.stderr and not (tmp_path / "run").exists()
+
+
+def test_the_compiled_engine_without_a_compiler_names_the_way_out(tmp_path):
+    run = tmp_path / "run"
+    proc = run_countgrid(f"hydra.run.dir={run}", f"store={tmp_path / 's.sqlite'}", cwd=tmp_path, check=False,
+                         env={"CXX": str(tmp_path / "no-such-compiler"), "COUNTGRID_CACHE": str(tmp_path / "cache")})
+    assert proc.returncode != 0
+    assert "train.engine" in proc.stderr and "C++ compiler" in proc.stderr and "train.engine=backprop" in proc.stderr
+    assert "Traceback" not in proc.stderr
+    assert not (run / "results.csv").exists() and not (tmp_path / "s.sqlite").exists()
