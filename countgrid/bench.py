@@ -16,6 +16,7 @@ import torch
 from joblib import Parallel, delayed
 
 from countgrid.backprop import Inputs
+from countgrid.compiled import library
 from countgrid.data import GestureTable, Layout, SubEpochStream, draw_sub_epochs, repetition_rng
 from countgrid.grid import Cell
 from countgrid.model import Architecture
@@ -60,8 +61,14 @@ def _reference_worker(job: Job, table: GestureTable, sub_epochs: int) -> float:
     return time.perf_counter() - t0
 
 
+def _warm_worker() -> None:
+    torch.set_num_threads(1)
+    library()  # the one-time build of the compiled core (cached per machine) is not part of the timing
+
+
 def _warm(n_jobs: int) -> None:
-    Parallel(n_jobs=n_jobs)(delayed(torch.set_num_threads)(1) for _ in range(n_jobs))
+    library()
+    Parallel(n_jobs=n_jobs)(delayed(_warm_worker)() for _ in range(n_jobs))
 
 
 def bench_condition(name, blocks, table, layout, args) -> dict:

@@ -29,7 +29,7 @@ ACTIVATIONS = {"sigmoid": 0, "tanh": 1}
 
 
 class CompileError(RuntimeError):
-    pass
+    """The core cannot be built here; the message says why and what to choose instead."""
 
 
 def cache_dir() -> Path:
@@ -106,7 +106,7 @@ class Core:
     shape return the same result tensors, overwritten; without, fresh ones."""
 
     def __init__(self, reuse: bool = False):
-        self.reuse, self.key, self.args, self.results = reuse, None, None, None
+        self.reuse, self.key, self.args, self.results, self.pointers = reuse, None, None, None, {}
 
     def _allocate(self, sizes: dict, params: dict, backward: bool) -> None:
         P, T, S, H = (sizes[k] for k in "PTSH")
@@ -120,7 +120,8 @@ class Core:
             for name in PARAMETERS:
                 if params.get(name) is not None:
                     shape = (P, H) if name in ("first", "later") else params[name].shape
-                    # the core writes the input rows it reads (constant, varying); the loop's rows stay zero
+                    # the core writes the input rows it reads (constant, varying); the folded loop's rows
+                    # are the caller's (Pass.backward)
                     grad = torch.zeros(shape) if name == "input" else torch.empty(shape)
                     results[name] = grad
                     setattr(args, f"d_{name}", _matrix(grad))
@@ -130,8 +131,6 @@ class Core:
         if not self.reuse or key != self.key:
             self._allocate(sizes, params, backward)
             self.key, self.pointers = key, {}
-        elif backward:
-            self.results["input"].zero_()
         keep = []  # contiguous copies, alive through the call
         for name, t in (*inputs.items(), *params.items()):
             if t is None:
@@ -144,8 +143,11 @@ class Core:
             if self.pointers.get(name) != where:  # between steps, most tensors stay where they are
                 setattr(self.args, name, where[0] if name == "number_targets" else Matrix(*where))
                 self.pointers[name] = where
-        if library().countgrid_core(ctypes.byref(self.args)):
+        status = library().countgrid_core(ctypes.byref(self.args))
+        if status == 1:
             raise MemoryError("the compiled core could not allocate its scratch buffers")
+        if status:
+            raise ValueError("the compiled core takes at most 16 output units; use train.engine=backprop")
         return self.results
 
 

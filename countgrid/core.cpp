@@ -1,13 +1,13 @@
 // The recurrent core of the population pass, compiled (see countgrid/compiled.py for why and how).
 //
-// For each network p of a population, given its drive D_t (every input projection and bias already
-// added, computed by countgrid.backprop), it runs
-//   h_0 = f(D_0),  h_t = f(D_t + h_{t-1} R),  o_t = g(h_t W + b)   (g: sigmoid on the first n_sig
-//   output columns, the number words; identity on the rest, the gestures)
-// and, with backward, the SSE losses against targets Y, the deltas dL/dD_t and the gradients of R, W, b.
+// For each network p of a population it computes what countgrid.backprop.torch_core computes:
+//   D_t = b_h + constant W_c + varying_t W_v (+ first at t = 0, later after: the folded loop),
+//   h_0 = f(D_0),  h_t = f(D_t + h_{t-1} R),  o_t = g(h_t W + b)   (g: sigmoid on the number words,
+//   identity on the gestures)
+// and, with backward, the SSE losses and the gradient of every parameter.
 //
-// The matrices are tiny (22 x 68 @ 68 x 68), so the time goes into call overhead and passes over
-// temporaries, not arithmetic: here each product is a register-blocked kernel whose epilogue applies the
+// The matrices are tiny (22 x 68 @ 68 x 68): in torch the time goes into call overhead and passes over
+// temporaries, not arithmetic. Here each product is a register-blocked kernel whose epilogue applies the
 // activation (forward) or its slope (backward) while the block is still in registers. Column counts
 // are padded to whole 16-float vectors; the padding rows of R and W are zero, so padded hidden units
 // feed nothing forward and receive zero deltas.
@@ -173,14 +173,15 @@ struct Matrix {
 
 extern "C" {
 
-// Everything one call reads and writes; mirrored by countgrid.compiled.Args. Each network's inputs are
-// contiguous (Matrix: network p at data + p * stride): constant [P,S,Ic] (trigger, visual: one value per sequence), varying [P,T,S,Iv] (gesture input,
-// teacher-forced loop), number targets [T,S,Kn] (the same for every network), gesture targets
+// Everything one call reads and writes; mirrored by countgrid.compiled.Args. Each network's part of an
+// input is contiguous (Matrix: network p at data + p * stride): constant [P,S,Ic] (trigger, visual: one
+// value per sequence), varying [P,T,S,Iv] (gesture input, teacher-forced loop), number targets [T,S,Kn] (the same for every network), gesture targets
 // [P,T,S,Kg]. Parameters: input [Ic+Iv (+ rows the core ignores), H], hidden_bias [H],
 // first/later [H] (added to the drive at t = 0 / t >= 1: the folded loop), recurrent [H,H],
 // numbers [H,Kn] and gestures [H,Kg] with their biases. Outputs [P,T,S,Kn+Kg]; with backward, loss
 // [P,2] (number, gesture SSE) and the gradient of every parameter, d_first = sum_s delta_0 and
-// d_later = sum_{t>=1, s} delta_t (for unfolding the loop).
+// d_later = sum_{t>=1, s} delta_t (for unfolding the loop). Returns 0; 1 if memory ran out; 2 if the
+// outputs exceed one vector (16 columns: 10 words and 3 gesture components are 13).
 struct Args {
   int P, T, S, H, Ic, Iv, Kn, Kg, activation, backward;
   Matrix constant, varying;
@@ -195,6 +196,7 @@ struct Args {
 int countgrid_core(const Args* a) {
   const int T = a->T, S = a->S, H = a->H, Ic = a->Ic, Iv = a->Iv, Kn = a->Kn, Kg = a->Kg, K = Kn + Kg;
   const int Hp = padded(H), Kp = padded(K);
+  if (Kp > L) return 2;
   // Row layouts: forward F[t] = [h_t | y_{t-1}] (T+1 blocks of S rows), so that one product
   // h_t [R | W] gives the next pre-activation and this step's outputs; backward G[t] = [dz_t | delta_{t+1}],
   // so that one product G[t] [W^T ; R^T] gives delta_t, and one product h^T G all of dW and dR.
@@ -300,7 +302,7 @@ int countgrid_core(const Args* a) {
     if (Kn) copy_in(a->d_numbers.of(p), Kn, gcat, ldG, H, Kn);
     if (Kg) copy_in(a->d_gestures.of(p), Kg, gcat + Kn, ldG, H, Kg);
     copy_in(a->d_recurrent.of(p), H, gcat + Kp, ldG, H, H);
-    v16 zsum = {};  // Kp == 16: the outputs are at most 16 columns
+    v16 zsum = {};
     for (long r = 0; r < rows; ++r) zsum += load(G + r * ldG);
     for (int j = 0; j < Kn; ++j) a->d_numbers_bias.of(p)[j] = zsum[j];
     for (int j = 0; j < Kg; ++j) a->d_gestures_bias.of(p)[j] = zsum[Kn + j];
@@ -362,14 +364,3 @@ void countgrid_adam(int count, float* const* params, const float* const* grads, 
 }
 
 }  // extern "C"
-extern "C" double countgrid_kernel_probe(int m, int n, int kd, int reps) {
-  float* A = static_cast<float*>(std::aligned_alloc(64, sizeof(float) * m * kd));
-  float* B = static_cast<float*>(std::aligned_alloc(64, sizeof(float) * kd * n));
-  float* C = static_cast<float*>(std::aligned_alloc(64, sizeof(float) * m * n));
-  for (int i = 0; i < m * kd; ++i) A[i] = 0.001f * (i % 7);
-  for (int i = 0; i < kd * n; ++i) B[i] = 0.001f * (i % 5);
-  double s = 0;
-  for (int r = 0; r < reps; ++r) { gemm(m, n, kd, A, kd, 1, B, n, C, n, r > 0, NONE); s += C[0]; }
-  std::free(A); std::free(B); std::free(C);
-  return s;
-}
