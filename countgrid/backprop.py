@@ -81,7 +81,9 @@ class Inputs:
         )
 
     def __getitem__(self, c: int) -> Inputs:
-        pick = (lambda t: None if t is None else t[:, c])
+        def pick(t):
+            return None if t is None else t[:, c]
+
         return Inputs(pick(self.constant), pick(self.varying), self.number_targets, pick(self.gesture_targets),
                       self.loop_start)
 

@@ -136,7 +136,7 @@ class Core:
             if t is None:
                 continue
             if t.dtype != torch.float32:
-                raise TypeError("the compiled core computes in float32 (train.dtype=float64 needs train.engine=backprop)")
+                raise TypeError("the compiled core computes in float32 (for float64: train.engine=backprop)")
             if not (t.is_contiguous() or t[0].is_contiguous()):  # each network's part must be contiguous
                 keep.append(t := t.contiguous())
             where = (t.data_ptr(), t.stride(0))

@@ -110,21 +110,21 @@ def train_population(
     done = 0
     while done < job.sub_epochs:
         count = min(job.chunk, job.sub_epochs - done)
-        parts = [s.take(count) for s in streams]
+        drawn = [s.take(count) for s in streams]
         if manual:  # laid out once per chunk, as the pass reads it
-            inputs = Inputs.of_sub_epochs(job.arch, parts, job.layout, table, dtype)
+            inputs = Inputs.of_sub_epochs(job.arch, drawn, job.layout, table, dtype)
         else:
-            batches = make_batch(SubEpochs.stack(parts, axis=1), job.layout, table, dtype)  # [C, P, ...]
+            batches = make_batch(SubEpochs.stack(drawn, axis=1), job.layout, table, dtype)  # [C, P, ...]
         for c in range(count):
-            if job.engine == "compiled":
-                parts, grads = Pass(params, job.arch, inputs[c], core).backward()
-                opt.step([grads[name] for name in params])
-            elif manual:
+            if manual:
                 with torch.no_grad():
-                    parts, grads = Pass(params, job.arch, inputs[c], job.core).backward()
-                for name, p in params.items():
-                    p.grad = grads[name]
-                opt.step()
+                    parts, grads = Pass(params, job.arch, inputs[c], core).backward()
+                if job.engine == "compiled":
+                    opt.step([grads[name] for name in params])
+                else:
+                    for name, p in params.items():
+                        p.grad = grads[name]
+                    opt.step()
             else:
                 batch = Batch(batches.trigger, batches.visual[c], batches.gesture[c], batches.numbers,
                               batches.loop_start)
