@@ -9,81 +9,91 @@
 // The matrices are tiny (22 x 68 @ 68 x 68): in torch the time goes into call overhead and passes over
 // temporaries, not arithmetic. Here each product is a register-blocked kernel whose epilogue applies the
 // activation (forward) or its slope (backward) while the block is still in registers. Column counts
-// are padded to whole 16-float vectors; the padding rows of R and W are zero, so padded hidden units
+// are padded to whole vectors; the padding rows of R and W are zero, so padded hidden units
 // feed nothing forward and receive zero deltas.
 #include <cstdlib>
 #include <cstring>
 
 namespace {
 
-typedef float v16 __attribute__((vector_size(64)));
-typedef int i16 __attribute__((vector_size(64)));
-typedef unsigned int u16 __attribute__((vector_size(64)));
-constexpr int L = 16;
+// The vector width and the register budget follow the machine -march=native describes: AVX-512 has 32
+// registers of 16 floats, AVX2 16 of 8. The arithmetic of every element is the same either way (each sum
+// runs over k in order), so both train the same networks.
+#if defined(__AVX512F__)
+constexpr int L = 16;      // floats per vector
+constexpr int MAX_NV = 6;  // vectors per row of a register block: 4 rows x 6 = 24 accumulators
+#else
+constexpr int L = 8;
+constexpr int MAX_NV = 2;  // 4 rows x 2 = 8 accumulators
+#endif
+constexpr int MAX_OUTPUTS = 16;  // output columns the core handles (10 words and 3 gesture components)
+typedef float vf __attribute__((vector_size(4 * L)));
+typedef int vi __attribute__((vector_size(4 * L)));
+typedef unsigned int vu __attribute__((vector_size(4 * L)));
 
-inline v16 load(const float* p) { v16 v; std::memcpy(&v, p, sizeof v); return v; }
-inline void store(float* p, v16 v) { std::memcpy(p, &v, sizeof v); }
-inline v16 splat(float x) { return x - v16{}; }  // x - 0 is x exactly (x + 0 is not, for -0), so it folds to a broadcast
+inline vf load(const float* p) { vf v; std::memcpy(&v, p, sizeof v); return v; }
+inline void store(float* p, vf v) { std::memcpy(p, &v, sizeof v); }
+inline vf splat(float x) { return x - vf{}; }  // x - 0 is x exactly (x + 0 is not, for -0), so it folds to a broadcast
 
 // exp with Cephes' expf polynomial (within 2 ulp); NaN stays NaN, so divergence shows as it does in torch.
-inline v16 vexp(v16 x) {
+inline vf vexp(vf x) {
   x = x > splat(88.0f) ? splat(88.0f) : x;
   x = x < splat(-87.0f) ? splat(-87.0f) : x;
-  const v16 magic = splat(12582912.0f);  // 1.5 * 2^23: adding and subtracting it rounds to an integer
-  v16 n = (x * 1.44269504088896341f + magic) - magic;
-  v16 r = x - n * 0.693359375f;
+  const vf magic = splat(12582912.0f);  // 1.5 * 2^23: adding and subtracting it rounds to an integer
+  vf n = (x * 1.44269504088896341f + magic) - magic;
+  vf r = x - n * 0.693359375f;
   r = r - n * -2.12194440e-4f;
-  v16 p = splat(1.9875691500e-4f);
+  vf p = splat(1.9875691500e-4f);
   p = p * r + 1.3981999507e-3f;
   p = p * r + 8.3334519073e-3f;
   p = p * r + 4.1665795894e-2f;
   p = p * r + 1.6666665459e-1f;
   p = p * r + 5.0000001201e-1f;
-  v16 y = p * (r * r) + r + 1.0f;
-  u16 bits = (u16)(__builtin_convertvector(n, i16) + 127) << 23;  // 2^n, n in [-126, 127]
-  v16 scale;
+  vf y = p * (r * r) + r + 1.0f;
+  vu bits = (vu)(__builtin_convertvector(n, vi) + 127) << 23;  // 2^n, n in [-126, 127]
+  vf scale;
   std::memcpy(&scale, &bits, sizeof scale);
   return y * scale;
 }
 
-inline v16 vsigmoid(v16 x) { return 1.0f / (1.0f + vexp(-x)); }
+inline vf vsigmoid(vf x) { return 1.0f / (1.0f + vexp(-x)); }
 
 // tanh: 1 - 2 / (e^{2|x|} + 1) loses relative precision near 0, where the odd series to x^9 is exact
 // to float precision (|x| < 0.3).
-inline v16 vtanh(v16 x) {
-  v16 ax = x < 0.0f ? -x : x;
-  v16 big = 1.0f - 2.0f / (vexp(2.0f * ax) + 1.0f);
+inline vf vtanh(vf x) {
+  vf ax = x < 0.0f ? -x : x;
+  vf big = 1.0f - 2.0f / (vexp(2.0f * ax) + 1.0f);
   big = x < 0.0f ? -big : big;
-  v16 x2 = x * x;
-  v16 small = x + x * x2 * (-1.0f / 3 + x2 * (2.0f / 15 + x2 * (-17.0f / 315 + x2 * (62.0f / 2835))));
+  vf x2 = x * x;
+  vf small = x + x * x2 * (-1.0f / 3 + x2 * (2.0f / 15 + x2 * (-17.0f / 315 + x2 * (62.0f / 2835))));
   return ax < 0.3f ? small : big;
 }
 
 enum Epilogue { NONE = 0, SIGMOID = 1, TANH = 2, SLOPE_SIGMOID = 3, SLOPE_TANH = 4 };
 
-inline v16 finish(v16 v, int epi, const float* h) {
+inline vf finish(vf v, int epi, const float* h) {
   switch (epi) {
     case SIGMOID: return vsigmoid(v);
     case TANH: return vtanh(v);
-    case SLOPE_SIGMOID: { v16 s = load(h); return v * (s - s * s); }
-    case SLOPE_TANH: { v16 s = load(h); return v * (1.0f - s * s); }
+    case SLOPE_SIGMOID: { vf s = load(h); return v * (s - s * s); }
+    case SLOPE_TANH: { vf s = load(h); return v * (1.0f - s * s); }
     default: return v;
   }
 }
 
-// C[MR x NV*16] = epi((init ? C : 0) + A @ B), A(i, k) = A[i*ai + k*ak], B row-major; the epilogue
+// C[MR x NV*L] = epi((init ? C : 0) + A @ B), A(i, k) = A[i*ai + k*ak], B row-major; the epilogue
 // applies to the first epi_nv vectors of each row (h: the slope's source), the rest is stored as it is.
 template <int MR, int NV>
 void block(int kd, const float* A, long ai, long ak, const float* B, long ldb, float* C, long ldc, bool init,
            int epi, int epi_nv, const float* h, long ldh) {
-  v16 acc[MR][NV];
+  vf acc[MR][NV];
   for (int i = 0; i < MR; ++i)
-    for (int j = 0; j < NV; ++j) acc[i][j] = init ? load(C + i * ldc + j * L) : v16{};
+    for (int j = 0; j < NV; ++j) acc[i][j] = init ? load(C + i * ldc + j * L) : vf{};
   for (int k = 0; k < kd; ++k) {
-    v16 b[NV];
+    vf b[NV];
     for (int j = 0; j < NV; ++j) b[j] = load(B + k * ldb + j * L);
     for (int i = 0; i < MR; ++i) {
-      v16 a = splat(A[i * ai + k * ak]);
+      vf a = splat(A[i * ai + k * ak]);
       for (int j = 0; j < NV; ++j) acc[i][j] += a * b[j];
     }
   }
@@ -105,11 +115,7 @@ void row_block(int nv, int kd, const float* A, long ai, long ak, const float* B,
   }
 }
 
-constexpr int MAX_NV = 6;  // 4 rows x 6 vectors = 24 accumulators, within AVX-512's 32 registers
-
-// Rows per register block: narrow blocks take more rows, so that each loaded vector of B feeds enough
-// multiply-adds; the last rows of C take a shorter block.
-inline int rows_per_block(int nv) { return nv == 1 ? 8 : nv == 2 ? 6 : 4; }
+inline int rows_per_block(int nv) { return nv == 1 ? 8 : nv == 2 && L == 16 ? 6 : 4; }
 
 void row_panel(int mr, int nv, int kd, const float* A, long ai, long ak, const float* B, long ldb, float* C,
                long ldc, bool init, int epi, int epi_nv, const float* h, long ldh) {
@@ -125,7 +131,7 @@ void row_panel(int mr, int nv, int kd, const float* A, long ai, long ak, const f
   }
 }
 
-// C[m x n] (n a multiple of 16) = epi((init ? C : 0) + A @ B) in register blocks; the epilogue applies to
+// C[m x n] (n a multiple of L) = epi((init ? C : 0) + A @ B) in register blocks; the epilogue applies to
 // the first epi_cols columns (all by default).
 void gemm(int m, int n, int kd, const float* A, long ai, long ak, const float* B, long ldb, float* C, long ldc,
           bool init, int epi, const float* h = nullptr, long ldh = 0, int epi_cols = -1) {
@@ -181,7 +187,7 @@ extern "C" {
 // numbers [H,Kn] and gestures [H,Kg] with their biases. Outputs [P,T,S,Kn+Kg]; with backward, loss
 // [P,2] (number, gesture SSE) and the gradient of every parameter, d_first = sum_s delta_0 and
 // d_later = sum_{t>=1, s} delta_t (for unfolding the loop). Returns 0; 1 if memory ran out; 2 if the
-// outputs exceed one vector (16 columns: 10 words and 3 gesture components are 13).
+// outputs exceed MAX_OUTPUTS columns.
 struct Args {
   int P, T, S, H, Ic, Iv, Kn, Kg, activation, backward;
   Matrix constant, varying;
@@ -196,7 +202,7 @@ struct Args {
 int countgrid_core(const Args* a) {
   const int T = a->T, S = a->S, H = a->H, Ic = a->Ic, Iv = a->Iv, Kn = a->Kn, Kg = a->Kg, K = Kn + Kg;
   const int Hp = padded(H), Kp = padded(K);
-  if (Kp > L) return 2;
+  if (Kp > MAX_OUTPUTS) return 2;
   // Row layouts: forward F[t] = [h_t | y_{t-1}] (T+1 blocks of S rows), so that one product
   // h_t [R | W] gives the next pre-activation and this step's outputs; backward G[t] = [dz_t | delta_{t+1}],
   // so that one product G[t] [W^T ; R^T] gives delta_t, and one product h^T G all of dW and dR.
@@ -214,7 +220,7 @@ int countgrid_core(const Args* a) {
   float *Bf = buffers[0], *Bb = buffers[1], *F = buffers[2], *G = buffers[3], *d0 = buffers[4], *gcat = buffers[5],
         *Wc = buffers[6], *Wv = buffers[7], *base = buffers[8], *row = buffers[9], *sums = buffers[10];
   const int fwd = a->activation == 0 ? SIGMOID : TANH, slope = a->activation == 0 ? SLOPE_SIGMOID : SLOPE_TANH;
-  i16 column;  // column indices of an output vector, to pick the sigmoid (number) columns
+  vi column;  // column indices of an output vector, to pick the sigmoid (number) columns
   for (int j = 0; j < L; ++j) column[j] = j;
   auto Ft = [&](int t) { return F + t * S * ldF; };
   auto Gt = [&](int t) { return G + t * S * ldG; };
@@ -262,7 +268,7 @@ int countgrid_core(const Args* a) {
     for (long r = 0; r < rows; ++r) {
       float* y = F + (r + S) * ldF + Hp;
       for (int j = 0; j < Kp; j += L) {
-        v16 v = load(y + j);
+        vf v = load(y + j);
         store(y + j, column + j < Kn ? vsigmoid(v) : v);
       }
       std::memcpy(op + r * K, y, K * sizeof(float));
@@ -270,7 +276,7 @@ int countgrid_core(const Args* a) {
     if (!a->backward) continue;
 
     // Losses and dz = dL/d(output pre-activation) into the dz columns of G.
-    v16 sse_n = {}, sse_g = {};
+    vf sse_n = {}, sse_g = {};
     const float* yg = a->gesture_targets.of(p);
     std::memset(row, 0, Kp * sizeof(float));
     for (long r = 0; r < rows; ++r) {
@@ -278,11 +284,11 @@ int countgrid_core(const Args* a) {
       for (int j = 0; j < Kg; ++j) row[Kn + j] = yg[r * Kg + j];
       const float* y = F + (r + S) * ldF + Hp;
       for (int j = 0; j < Kp; j += L) {
-        v16 o = load(y + j), err = o - load(row + j);
+        vf o = load(y + j), err = o - load(row + j);
         auto is_number = column + j < Kn;
-        v16 sq = err * err;
-        sse_n += is_number ? sq : v16{};
-        sse_g += is_number ? v16{} : sq;
+        vf sq = err * err;
+        sse_n += is_number ? sq : vf{};
+        sse_g += is_number ? vf{} : sq;
         store(G + r * ldG + j, is_number ? 2.0f * err * o * (1.0f - o) : 2.0f * err);
       }
     }
@@ -302,10 +308,11 @@ int countgrid_core(const Args* a) {
     if (Kn) copy_in(a->d_numbers.of(p), Kn, gcat, ldG, H, Kn);
     if (Kg) copy_in(a->d_gestures.of(p), Kg, gcat + Kn, ldG, H, Kg);
     copy_in(a->d_recurrent.of(p), H, gcat + Kp, ldG, H, H);
-    v16 zsum = {};
-    for (long r = 0; r < rows; ++r) zsum += load(G + r * ldG);
-    for (int j = 0; j < Kn; ++j) a->d_numbers_bias.of(p)[j] = zsum[j];
-    for (int j = 0; j < Kg; ++j) a->d_gestures_bias.of(p)[j] = zsum[Kn + j];
+    vf zsum[MAX_OUTPUTS / L] = {};
+    for (long r = 0; r < rows; ++r)
+      for (int j = 0; j < Kp; j += L) zsum[j / L] += load(G + r * ldG + j);
+    for (int j = 0; j < Kn; ++j) a->d_numbers_bias.of(p)[j] = zsum[j / L][j % L];
+    for (int j = 0; j < Kg; ++j) a->d_gestures_bias.of(p)[j] = zsum[(Kn + j) / L][(Kn + j) % L];
     // dWv = sum_t varying_t^T delta_t (delta_0 in d0, delta_t in G[t-1]).
     float* d_input = a->d_input.of(p);
     if (Iv) {
@@ -320,7 +327,7 @@ int countgrid_core(const Args* a) {
       for (int s = 0; s < S; ++s)
         for (int j = 0; j < Hp; j += L) store(base + s * Hp + j, load(base + s * Hp + j) + load(Gt(t) + s * ldG + Kp + j));
     for (int j = 0; j < Hp; j += L) {
-      v16 later = {}, first = {};
+      vf later = {}, first = {};
       for (int s = 0; s < S; ++s) { later += load(base + s * Hp + j); first += load(d0 + s * Hp + j); }
       store(sums + j, later + first);
       store(sums + Hp + j, first);

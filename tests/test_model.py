@@ -215,3 +215,26 @@ def test_the_compiled_core_is_built_once_per_machine_and_says_when_it_cannot_be(
             compiled.library()
     finally:
         compiled.library.cache_clear()
+
+
+def test_avx2_and_avx512_builds_train_the_same_networks(tmp_path, monkeypatch, table):
+    """Padding and vector width differ between builds, each element's arithmetic does not: the same
+    parameters to the bit (on a machine without AVX-512 both builds are AVX2 and this holds trivially)."""
+    from countgrid import compiled
+
+    narrow = tmp_path / "cxx-avx2"
+    narrow.write_text('#!/bin/sh\nexec g++ "$@" -mno-avx512f\n')
+    narrow.chmod(0o755)
+    job = job_for("V->N,G loop", reps=(0, 1), sub_epochs=30)
+    trained = {}
+    try:
+        for name, cxx in (("native", None), ("avx2", str(narrow))):
+            monkeypatch.setenv("COUNTGRID_CACHE", str(tmp_path / name))
+            if cxx:
+                monkeypatch.setenv("CXX", cxx)
+            compiled.library.cache_clear()
+            trained[name] = train_population(job, table).params
+    finally:
+        compiled.library.cache_clear()
+    for key, value in trained["native"].items():
+        assert np.array_equal(value.numpy(), trained["avx2"][key].numpy()), key
