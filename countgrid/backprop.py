@@ -54,9 +54,13 @@ class Inputs:
         model.forward would read, by make_batch, without the sequence-major copies on the way)."""
         np_dtype = np.float32 if dtype == torch.float32 else np.float64
         prototypes = table.prototypes.astype(np_dtype)
-        # np.take gathers the gesture values 4x faster than torch indexing here
-        gesture = np.stack([np.take(prototypes, np.swapaxes(p.gesture_index, -1, -2), axis=0) for p in parts])
-        visual = np.stack([p.visual for p in parts]).astype(np_dtype)
+        C, S, T = parts[0].gesture_index.shape
+        gesture = np.empty((len(parts), C, T, S, prototypes.shape[1]), np_dtype)
+        visual = np.empty((len(parts), *parts[0].visual.shape), np_dtype)
+        for p, part in enumerate(parts):  # written in place: no stacked copy
+            # np.take gathers the gesture values 4x faster than torch indexing here
+            np.take(prototypes, np.swapaxes(part.gesture_index, -1, -2), axis=0, out=gesture[p])
+            visual[p] = part.visual
         trigger = torch.tensor(layout.trigger, dtype=dtype)[:, None].expand(*visual.shape[:-1], 1)
         pad = table.zero_index if layout.gesture_pad == "stay" else table.base_index
         return cls._assemble(arch, trigger, torch.from_numpy(visual), torch.from_numpy(gesture),
@@ -117,9 +121,9 @@ def torch_core(sizes: dict, inputs: dict, params: dict, backward: bool) -> dict:
     bias = torch.cat([params[f"{b}_bias"] for b in blocks], dim=1)
     raw = torch.baddbmm(bias[:, None], states.view(P, T * S, H), weights).view(P, T, S, -1)
     outputs = torch.cat([torch.sigmoid(raw[..., :Kn]), raw[..., Kn:]], dim=-1)
-    result = {"outputs": outputs}
-    if not backward:
-        return result
+    if not backward:  # a forward call returns the outputs; a backward one the losses and gradients
+        return {"outputs": outputs}
+    result = {}
     targets = []
     if Kn:
         targets.append(inputs["number_targets"].expand(P, T, S, Kn))

@@ -108,13 +108,27 @@ class Core:
     def __init__(self, reuse: bool = False):
         self.reuse, self.key, self.args, self.results, self.pointers = reuse, None, None, None, {}
 
+    @staticmethod
+    def shapes(sizes: dict, params: dict) -> dict[str, tuple[int, ...]]:
+        """What the core reads, by name: it trusts these shapes, so every call checks them first."""
+        P, T, S, H, Ic, Iv, Kn, Kg = (sizes[k] for k in ("P", "T", "S", "H", "Ic", "Iv", "Kn", "Kg"))
+        return {"constant": (P, S, Ic), "varying": (P, T, S, Iv), "number_targets": (T, S, Kn),
+                "gesture_targets": (P, T, S, Kg), "input": (P, params["input"].shape[1], H), "hidden_bias": (P, H),
+                "first": (P, H), "later": (P, H), "recurrent": (P, H, H), "numbers": (P, H, Kn),
+                "numbers_bias": (P, Kn), "gestures": (P, H, Kg), "gestures_bias": (P, Kg)}
+
     def _allocate(self, sizes: dict, params: dict, backward: bool) -> None:
         P, T, S, H = (sizes[k] for k in "PTSH")
+        self.expected = self.shapes(sizes, params)
+        if self.expected["input"][1] < sizes["Ic"] + sizes["Iv"]:
+            raise ValueError(f"input weights have {self.expected['input'][1]} rows, fewer than the inputs")
         self.args = args = Args(**{k: sizes[k] for k in SIZES[:-2]}, activation=ACTIVATIONS[sizes["activation"]],
                                 backward=int(backward))
-        self.results = results = {"outputs": torch.empty(P, T, S, sizes["Kn"] + sizes["Kg"])}
-        args.outputs = results["outputs"].data_ptr()
-        if backward:
+        self.results = results = {}
+        if not backward:
+            results["outputs"] = torch.empty(P, T, S, sizes["Kn"] + sizes["Kg"])
+            args.outputs = results["outputs"].data_ptr()
+        else:
             results["loss"] = torch.empty(P, 2)
             args.loss = results["loss"].data_ptr()
             for name in PARAMETERS:
@@ -137,6 +151,8 @@ class Core:
                 continue
             if t.dtype != torch.float32:
                 raise TypeError("the compiled core computes in float32 (for float64: train.engine=backprop)")
+            if t.shape != self.expected[name]:
+                raise ValueError(f"{name}: shape {tuple(t.shape)}, the core expects {self.expected[name]}")
             if not (t.is_contiguous() or t[0].is_contiguous()):  # each network's part must be contiguous
                 keep.append(t := t.contiguous())
             where = (t.data_ptr(), t.stride(0))

@@ -184,7 +184,7 @@ extern "C" {
 // value per sequence), varying [P,T,S,Iv] (gesture input, teacher-forced loop), number targets [T,S,Kn] (the same for every network), gesture targets
 // [P,T,S,Kg]. Parameters: input [Ic+Iv (+ rows the core ignores), H], hidden_bias [H],
 // first/later [H] (added to the drive at t = 0 / t >= 1: the folded loop), recurrent [H,H],
-// numbers [H,Kn] and gestures [H,Kg] with their biases. Outputs [P,T,S,Kn+Kg]; with backward, loss
+// numbers [H,Kn] and gestures [H,Kg] with their biases. Without backward, outputs [P,T,S,Kn+Kg]; with, loss
 // [P,2] (number, gesture SSE) and the gradient of every parameter, d_first = sum_s delta_0 and
 // d_later = sum_{t>=1, s} delta_t (for unfolding the loop). Returns 0; 1 if memory ran out; 2 if the
 // outputs exceed MAX_OUTPUTS columns.
@@ -208,7 +208,7 @@ int countgrid_core(const Args* a) {
   // so that one product G[t] [W^T ; R^T] gives delta_t, and one product h^T G all of dW and dR.
   const long ldF = Hp + Kp, ldG = Kp + Hp, rows = long(T) * S;
   long sizes[] = {long(Hp) * ldF, long(ldG) * Hp, (rows + S) * ldF, rows * ldG, long(S) * Hp, long(Hp) * ldG,
-                  long(Ic) * Hp, long(Iv) * Hp, long(S) * Hp, long(Kp), 3L * Hp};
+                  long(Ic) * Hp, long(Iv) * Hp, long(S) * Hp, long(Kp), 3L * Hp, rows * Kp};
   const int n_buffers = sizeof sizes / sizeof sizes[0];
   long total = 0;
   for (long n : sizes) total += padded(n);
@@ -218,10 +218,16 @@ int countgrid_core(const Args* a) {
   float* next = scratch.base;
   for (int i = 0; i < n_buffers; ++i) { buffers[i] = next; next += padded(sizes[i]); }
   float *Bf = buffers[0], *Bb = buffers[1], *F = buffers[2], *G = buffers[3], *d0 = buffers[4], *gcat = buffers[5],
-        *Wc = buffers[6], *Wv = buffers[7], *base = buffers[8], *row = buffers[9], *sums = buffers[10];
+        *Wc = buffers[6], *Wv = buffers[7], *base = buffers[8], *row = buffers[9], *sums = buffers[10],
+        *Y = buffers[11];
   const int fwd = a->activation == 0 ? SIGMOID : TANH, slope = a->activation == 0 ? SLOPE_SIGMOID : SLOPE_TANH;
   vi column;  // column indices of an output vector, to pick the sigmoid (number) columns
   for (int j = 0; j < L; ++j) column[j] = j;
+  // Targets padded to whole vectors, written before they are read as vectors (the number words once:
+  // they are the same for every network).
+  if (a->backward)
+    for (long r = 0; r < rows; ++r)
+      for (int j = 0; j < Kn; ++j) Y[r * Kp + j] = a->number_targets[r * Kn + j];
   auto Ft = [&](int t) { return F + t * S * ldF; };
   auto Gt = [&](int t) { return G + t * S * ldG; };
 
@@ -264,27 +270,28 @@ int countgrid_core(const Args* a) {
       for (int j = 0; j < Hp; j += L) store(F + s * ldF + j, finish(load(F + s * ldF + j), fwd, nullptr));
     for (int t = 0; t < T - 1; ++t) gemm(S, int(ldF), H, Ft(t), ldF, 1, Bf, ldF, Ft(t + 1), ldF, true, fwd, nullptr, 0, Hp);
     gemm(S, Kp, H, Ft(T - 1), ldF, 1, Bf + Hp, ldF, Ft(T) + Hp, ldF, true, NONE);
-    float* op = a->outputs + p * rows * K;
     for (long r = 0; r < rows; ++r) {
       float* y = F + (r + S) * ldF + Hp;
       for (int j = 0; j < Kp; j += L) {
         vf v = load(y + j);
         store(y + j, column + j < Kn ? vsigmoid(v) : v);
       }
-      std::memcpy(op + r * K, y, K * sizeof(float));
     }
-    if (!a->backward) continue;
+    if (!a->backward) {  // the outputs are what a forward call is for (training needs only the losses)
+      float* op = a->outputs + p * rows * K;
+      for (long r = 0; r < rows; ++r) std::memcpy(op + r * K, F + (r + S) * ldF + Hp, K * sizeof(float));
+      continue;
+    }
 
     // Losses and dz = dL/d(output pre-activation) into the dz columns of G.
     vf sse_n = {}, sse_g = {};
     const float* yg = a->gesture_targets.of(p);
-    std::memset(row, 0, Kp * sizeof(float));
+    for (long r = 0; r < rows; ++r)
+      for (int j = 0; j < Kg; ++j) Y[r * Kp + Kn + j] = yg[r * Kg + j];
     for (long r = 0; r < rows; ++r) {
-      for (int j = 0; j < Kn; ++j) row[j] = a->number_targets[r * Kn + j];
-      for (int j = 0; j < Kg; ++j) row[Kn + j] = yg[r * Kg + j];
       const float* y = F + (r + S) * ldF + Hp;
       for (int j = 0; j < Kp; j += L) {
-        vf o = load(y + j), err = o - load(row + j);
+        vf o = load(y + j), err = o - load(Y + r * Kp + j);
         auto is_number = column + j < Kn;
         vf sq = err * err;
         sse_n += is_number ? sq : vf{};

@@ -238,3 +238,22 @@ def test_avx2_and_avx512_builds_train_the_same_networks(tmp_path, monkeypatch, t
         compiled.library.cache_clear()
     for key, value in trained["native"].items():
         assert np.array_equal(value.numpy(), trained["avx2"][key].numpy()), key
+
+
+def test_the_compiled_core_refuses_inconsistent_shapes_instead_of_reading_past_them(table):
+    import torch
+
+    from countgrid.backprop import Inputs, Pass
+    from countgrid.data import draw_sub_epochs
+    from countgrid.model import stack_population
+    from countgrid.training import make_batch
+
+    arch = Architecture(("trigger", "visual", "gesture"), ("numbers", "gestures"), False, 17)
+    layout = Layout(12, 10, 20, "stay")
+    params = stack_population([glorot_init(arch, np.random.default_rng(k)) for k in range(2)], torch.float32)
+    inputs = Inputs.of(arch, make_batch(draw_sub_epochs(np.random.default_rng(0), layout, 2), layout, table,
+                                        torch.float32))
+    short = Inputs(inputs.constant, inputs.varying[:, :5], inputs.number_targets, inputs.gesture_targets,
+                   inputs.loop_start)
+    with pytest.raises(ValueError, match="varying"):
+        Pass(params, arch, short, "compiled").backward()
