@@ -200,10 +200,7 @@ class Pass:
                 core_params[b], core_params[f"{b}_bias"] = params[b], params[f"{b}_bias"]
         self.folded = arch.loop and arch.loop_feed == "output"
         if self.folded:
-            W_loop = params["input"][:, rows["loop"]]
-            core_params["recurrent"] = torch.baddbmm(params["context"], params["gestures"], W_loop)
-            core_params["first"] = (self.inputs.loop_start @ W_loop).contiguous()
-            core_params["later"] = torch.bmm(params["gestures_bias"][:, None, :], W_loop)[:, 0]
+            core_params.update(fold_loop(params, arch, self.inputs.loop_start))
         self.core_params = core_params
 
     def _run(self, backward: bool) -> dict:
@@ -227,15 +224,35 @@ class Pass:
         grads = {name: core[name].contiguous() for name in params if name in core and name != "context"}
         grads["context"] = core["recurrent"]
         if self.folded:
-            # Undo the fold: M = W_hh + W_g W_loop, and b_g W_loop feeds every step after the first.
-            loop = arch.input_rows()["loop"]
-            W_loop = params["input"][:, loop]
-            d_recurrent, later = core["recurrent"], core["later"]
-            grads["gestures"] = grads["gestures"] + torch.bmm(d_recurrent, W_loop.transpose(1, 2))
-            grads["gestures_bias"] = grads["gestures_bias"] + torch.bmm(W_loop, later[:, :, None])[..., 0]
-            grads["input"][:, loop] = (
-                torch.bmm(params["gestures"].transpose(1, 2), d_recurrent)
-                + params["gestures_bias"][:, :, None] * later[:, None, :]
-                + self.inputs.loop_start[None, :, None] * core["first"][:, None, :]
-            )
+            unfold_loop(params, arch, self.inputs.loop_start, core, grads)
         return losses, grads
+
+
+def fold_loop(params: dict, arch: Architecture, loop_start: torch.Tensor, out: dict | None = None) -> dict:
+    """The output-fed loop folded into the recurrence: recurrent W_hh + W_g W_loop, and the loop's
+    drive at t = 0 (loop_start W_loop) and after (b_g W_loop). With `out`, written into its tensors (the
+    compiled trainer keeps them where the core reads them)."""
+    W_loop = params["input"][:, arch.input_rows()["loop"]]
+    if out is None:
+        return {"recurrent": torch.baddbmm(params["context"], params["gestures"], W_loop),
+                "first": (loop_start @ W_loop).contiguous(),
+                "later": torch.bmm(params["gestures_bias"][:, None, :], W_loop)[:, 0]}
+    torch.baddbmm(params["context"], params["gestures"], W_loop, out=out["recurrent"])
+    torch.matmul(loop_start, W_loop, out=out["first"])
+    torch.bmm(params["gestures_bias"][:, None, :], W_loop, out=out["later"][:, None, :])
+    return out
+
+
+def unfold_loop(params: dict, arch: Architecture, loop_start: torch.Tensor, core: dict, grads: dict) -> None:
+    """Undo the fold in the gradients, in place: M = W_hh + W_g W_loop, and b_g W_loop feeds every step
+    after the first (core: the core's results, with d_recurrent = dL/dM and the first/later delta sums)."""
+    loop = arch.input_rows()["loop"]
+    W_loop = params["input"][:, loop]
+    d_recurrent, later = core["recurrent"], core["later"]
+    grads["gestures"].baddbmm_(d_recurrent, W_loop.transpose(1, 2))
+    grads["gestures_bias"].add_(torch.bmm(W_loop, later[:, :, None])[..., 0])
+    grads["input"][:, loop] = (
+        torch.bmm(params["gestures"].transpose(1, 2), d_recurrent)
+        + params["gestures_bias"][:, :, None] * later[:, None, :]
+        + loop_start[None, :, None] * core["first"][:, None, :]
+    )

@@ -159,12 +159,26 @@ class Core:
             if self.pointers.get(name) != where:  # between steps, most tensors stay where they are
                 setattr(self.args, name, where[0] if name == "number_targets" else Matrix(*where))
                 self.pointers[name] = where
+        return self.call()
+
+    def call(self) -> dict:
+        """The compiled call on what the arguments hold now."""
         status = library().countgrid_core(ctypes.byref(self.args))
         if status == 1:
             raise MemoryError("the compiled core could not allocate its scratch buffers")
         if status:
             raise ValueError("the compiled core takes at most 16 output units; use train.engine=backprop")
         return self.results
+
+    def move_to(self, chunk: dict, c: int) -> None:
+        """Point the inputs at sub-epoch c of a chunk ([P, C, ...] tensors) after a checked call on one of
+        its sub-epochs: the shapes are the same, only the addresses move."""
+        for name in ("constant", "varying", "gesture_targets"):
+            t = chunk.get(name)
+            if t is not None:
+                where = (t.data_ptr() + c * t.stride(1) * t.element_size(), t.stride(0))
+                setattr(self.args, name, Matrix(*where))
+                self.pointers[name] = where  # what the next checked call compares against
 
 
 def core(sizes: dict, inputs: dict, params: dict, backward: bool) -> dict:
@@ -190,10 +204,18 @@ class Adam:
 
     def step(self, grads: list[torch.Tensor]) -> None:
         grads = [g.contiguous() for g in grads]  # kept alive through the call
+        self.step_pointers(self.pointers(grads))
+
+    @staticmethod
+    def pointers(grads: list[torch.Tensor]):
+        """The gradients' addresses, for step_pointers (contiguous tensors that stay alive and in place)."""
+        return (ctypes.c_void_p * len(grads))(*[g.data_ptr() for g in grads])
+
+    def step_pointers(self, grads) -> None:
         self.step_count += 1
         beta1, beta2 = self.betas
         step_size = self.lr / (1 - beta1**self.step_count)
         bc2_sqrt = (1 - beta2**self.step_count) ** 0.5
         p, m, v = self._pointers
-        library().countgrid_adam(len(grads), p, (ctypes.c_void_p * len(grads))(*[g.data_ptr() for g in grads]), m, v,
-                                 self._sizes, step_size, bc2_sqrt, beta2, 1 - beta1, 1 - beta2, self.eps)
+        library().countgrid_adam(len(self.params), p, grads, m, v, self._sizes, step_size, bc2_sqrt, beta2,
+                                 1 - beta1, 1 - beta2, self.eps)

@@ -13,7 +13,7 @@ import numpy as np
 import torch
 
 from countgrid import scoring
-from countgrid.backprop import Inputs, Pass
+from countgrid.backprop import Inputs, Pass, fold_loop, unfold_loop
 from countgrid.data import GestureTable, Layout, SubEpochs, SubEpochStream, draw_sub_epochs, repetition_rng
 from countgrid.model import Architecture, Batch, ReferenceNetwork, forward, glorot_init, sse, stack_population
 
@@ -79,6 +79,40 @@ def initial_weights(job: Job) -> list[dict[str, np.ndarray]]:
     return [glorot_init(job.arch, repetition_rng(job.seed, job.cell, k, "init")) for k in job.repetitions]
 
 
+class CompiledSteps:
+    """train.engine=compiled's inner loop over a chunk: per sub-epoch two compiled calls (the core, Adam),
+    the inputs' addresses moved on by one sub-epoch, the folded loop refolded in place, and nothing else
+    rebuilt; building a Pass each step costs a tenth of the step. Sub-epoch 0 of each chunk goes through
+    the checked path (Pass and Core check every shape), the rest reuse what it set up."""
+
+    def __init__(self, params: dict[str, torch.Tensor], arch: Architecture, lr: float, betas, eps: float):
+        from countgrid.compiled import Adam, Core
+
+        self.params, self.arch = params, arch
+        self.core = Core(reuse=True)  # its results are consumed within the step
+        self.adam = Adam(list(params.values()), lr, betas, eps)
+
+    def run(self, inputs: Inputs, count: int) -> torch.Tensor:
+        """Train on sub-epochs 0..count-1 of `inputs` ([P, C, ...]) in turn; their losses [count, P, 2]."""
+        losses = torch.empty(count, len(next(iter(self.params.values()))), len(LOSS_PARTS))
+        first = Pass(self.params, self.arch, inputs[0], self.core)
+        _, grads = first.backward()
+        # the gradients are the core's result tensors, rewritten in place by every call
+        pointers = self.adam.pointers([grads[name] for name in self.params])
+        chunk = inputs.tensors()
+        for c in range(count):
+            if c > 0:
+                if first.folded:
+                    fold_loop(self.params, self.arch, inputs.loop_start, out=first.core_params)
+                self.core.move_to(chunk, c)
+                results = self.core.call()
+                if first.folded:
+                    unfold_loop(self.params, self.arch, inputs.loop_start, results, grads)
+            losses[c] = self.core.results["loss"]
+            self.adam.step_pointers(pointers)
+        return losses
+
+
 def train_population(
     job: Job, table: GestureTable, weights: list[dict[str, np.ndarray]] | None = None, progress=None,
     on_chunk=None,
@@ -91,12 +125,8 @@ def train_population(
     for p in params.values():
         p.requires_grad_(not manual)
     hyper = dict(lr=job.optimiser.lr, betas=job.optimiser.betas, eps=job.optimiser.eps)
-    core = job.core
     if job.engine == "compiled":
-        from countgrid.compiled import Adam, Core
-
-        opt = Adam(list(params.values()), **hyper)
-        core = Core(reuse=True)  # gradients and losses are consumed within the step
+        steps = CompiledSteps(params, job.arch, **hyper)
     else:
         # fused: one kernel for the whole update (half the time of foreach here); the same Adam arithmetic.
         opt = torch.optim.Adam(list(params.values()), fused=True, **hyper)
@@ -115,27 +145,27 @@ def train_population(
             inputs = Inputs.of_sub_epochs(job.arch, drawn, job.layout, table, dtype)
         else:
             batches = make_batch(SubEpochs.stack(drawn, axis=1), job.layout, table, dtype)  # [C, P, ...]
-        for c in range(count):
-            if manual:
-                with torch.no_grad():
-                    parts, grads = Pass(params, job.arch, inputs[c], core).backward()
-                if job.engine == "compiled":
-                    opt.step([grads[name] for name in params])
-                else:
+        if job.engine == "compiled":
+            losses[done : done + count] = steps.run(inputs, count)
+        else:
+            for c in range(count):
+                if manual:
+                    with torch.no_grad():
+                        parts, grads = Pass(params, job.arch, inputs[c], job.core).backward()
                     for name, p in params.items():
                         p.grad = grads[name]
                     opt.step()
-            else:
-                batch = Batch(batches.trigger, batches.visual[c], batches.gesture[c], batches.numbers,
-                              batches.loop_start)
-                parts = sse(forward(params, job.arch, batch), batch)
-                opt.zero_grad(set_to_none=True)
-                sum(parts.values()).sum().backward()
-                opt.step()
-            with torch.no_grad():
-                for i, name in enumerate(LOSS_PARTS):
-                    if name in parts:
-                        losses[done + c, :, i] = parts[name].detach()
+                else:
+                    batch = Batch(batches.trigger, batches.visual[c], batches.gesture[c], batches.numbers,
+                                  batches.loop_start)
+                    parts = sse(forward(params, job.arch, batch), batch)
+                    opt.zero_grad(set_to_none=True)
+                    sum(parts.values()).sum().backward()
+                    opt.step()
+                with torch.no_grad():
+                    for i, name in enumerate(LOSS_PARTS):
+                        if name in parts:
+                            losses[done + c, :, i] = parts[name].detach()
         done += count
         if progress is not None:
             progress(count)

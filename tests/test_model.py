@@ -257,3 +257,31 @@ def test_the_compiled_core_refuses_inconsistent_shapes_instead_of_reading_past_t
                    inputs.loop_start)
     with pytest.raises(ValueError, match="varying"):
         Pass(params, arch, short, "compiled").backward()
+
+
+@pytest.mark.parametrize("condition", ["V->N,G loop", "V,G->N,G"])
+def test_the_compiled_inner_loop_equals_a_pass_and_an_adam_step_per_sub_epoch(condition, table):
+    """CompiledSteps moves the core's input addresses along a chunk and refolds the loop in place; a
+    fresh Pass each sub-epoch must give the very same networks, across chunk boundaries."""
+    import torch
+
+    from countgrid.backprop import Inputs, Pass
+    from countgrid.compiled import Adam
+    from countgrid.model import stack_population
+
+    job = job_for(condition, reps=(0, 1), sub_epochs=20)
+    job = Job(job.cell, job.arch, job.layout, job.optimiser, 20, job.seed, job.repetitions, chunk=7)
+    fast = train_population(job, table)
+    params = stack_population(initial_weights(job), torch.float32)
+    adam = Adam(list(params.values()), job.optimiser.lr, job.optimiser.betas, job.optimiser.eps)
+    streams = [SubEpochStream(repetition_rng(job.seed, job.cell, k, "train"), job.layout, 7) for k in (0, 1)]
+    losses = []
+    for count in (7, 7, 6):
+        inputs = Inputs.of_sub_epochs(job.arch, [s.take(count) for s in streams], job.layout, table, torch.float32)
+        for c in range(count):
+            parts, grads = Pass(params, job.arch, inputs[c], "compiled").backward()
+            adam.step([grads[name] for name in params])
+            losses.append(np.stack([parts[b].numpy() for b in ("numbers", "gestures")], axis=-1))
+    for name, p in params.items():
+        assert torch.equal(fast.params[name], p), name
+    np.testing.assert_array_equal(fast.losses, np.array(losses))
