@@ -62,10 +62,9 @@ class Inputs:
             np.take(prototypes, np.swapaxes(part.gesture_index, -1, -2), axis=0, out=gesture[p])
             visual[p] = part.visual
         trigger = torch.tensor(layout.trigger, dtype=dtype)[:, None].expand(*visual.shape[:-1], 1)
-        pad = table.zero_index if layout.gesture_pad == "stay" else table.base_index
         return cls._assemble(arch, trigger, torch.from_numpy(visual), torch.from_numpy(gesture),
                              torch.tensor(np.swapaxes(layout.number_targets(), 0, 1), dtype=dtype),
-                             torch.from_numpy(prototypes[pad]))
+                             torch.from_numpy(prototypes[table.loop_start_index(layout.gesture_pad)]))
 
     @classmethod
     def _assemble(cls, arch, trigger, visual, gesture, number_targets, loop_start) -> Inputs:

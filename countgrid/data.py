@@ -52,6 +52,10 @@ class GestureTable:
     def zero_index(self) -> int:
         return self.locations + 1
 
+    def loop_start_index(self, gesture_pad: str) -> int:
+        """The gesture the Jordan loop sees at t = 0 (the trigger-off gesture of that padding)."""
+        return self.zero_index if gesture_pad == "stay" else self.base_index
+
     @classmethod
     def from_csv(cls, path: str | Path | None = None) -> GestureTable:
         """Read a postures table (rows loc00.., base; columns pc1..pc3); None reads the shipped robot table."""

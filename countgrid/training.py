@@ -65,13 +65,12 @@ def make_batch(
 ) -> Batch:
     """Tensors for P networks from stacked sub-epochs [P, S', ...] (S' = repeat x the layout's S)."""
     prototypes = torch.tensor(table.prototypes, dtype=dtype)
-    pad_index = table.zero_index if layout.gesture_pad == "stay" else table.base_index
     return Batch(
         trigger=torch.tensor(np.tile(layout.trigger, repeat), dtype=dtype),
         visual=torch.as_tensor(sub.visual, dtype=dtype),
         gesture=prototypes[torch.as_tensor(sub.gesture_index)],
         numbers=torch.tensor(np.tile(layout.number_targets(), (repeat, 1, 1)), dtype=dtype),
-        loop_start=prototypes[pad_index],
+        loop_start=prototypes[table.loop_start_index(layout.gesture_pad)],
     )
 
 
@@ -94,8 +93,8 @@ class CompiledSteps:
 
     def run(self, inputs: Inputs, count: int) -> torch.Tensor:
         """Train on sub-epochs 0..count-1 of `inputs` ([P, C, ...]) in turn; their losses [count, P, 2]."""
-        losses = torch.empty(count, len(next(iter(self.params.values()))), len(LOSS_PARTS))
         first = Pass(self.params, self.arch, inputs[0], self.core)
+        losses = torch.empty(count, first.sizes["P"], len(LOSS_PARTS))
         _, grads = first.backward()
         # the gradients are the core's result tensors, rewritten in place by every call
         pointers = self.adam.pointers([grads[name] for name in self.params])
