@@ -7,7 +7,7 @@ nox.options.default_venv_backend = "venv"  # pip: the pinned torch wheel is only
 
 
 def _install(session):
-    session.install("-e", ".[test]")
+    session.install("-e", ".[test]", "-c", "constraints.txt")  # constraints.txt: the torch of these machines
 
 
 @nox.session

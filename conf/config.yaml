@@ -7,6 +7,9 @@ defaults:
   - optional hparams: null   # hparams=tuned | tuned_shared: what `python -m countgrid.tune` found (sweeps/hparams/)
   - search: lr_hidden        # the search space of `python -m countgrid.tune` (sweeps/search/)
   - _self_
+  # reading=spec | inferred: how the paper's open questions (SPEC section 8) are answered; after _self_
+  # so that a reading's keys replace the defaults below (command-line overrides still win)
+  - reading: spec
 
 seed: 0               # master seed: repetition k of cell c draws everything from (seed, c, k)
 repetitions: 15       # independent trainings per cell
@@ -38,9 +41,22 @@ train:
 
 scoring:
   word_threshold: 0.5 # a number unit must exceed this to count as a spoken word
+  gesture_window: n_plus_1   # the steps a sequence's gesture score counts: n_plus_1 (the first n+1, SPEC) |
+                             # pointing (those of the first n+1 whose target is a location: the home step
+                             # is not scored under base) | n (the first n) | all (every step)
 
 gestures:
   table: null         # CSV of gesture prototypes; null = the shipped robot table countgrid/robot/postures.csv
+  scale: 1.0          # the table's PCA scores multiplied by this factor (inputs, targets, loop start and the
+                      # scoring prototypes alike); a sensitivity of SPEC section 8, not a reading
+
+# The learning rate of a Study 2 cell, by what it was pre-trained with: a name from the study's
+# `stage2.rates` (conf/study/2.yaml: stage2 = the Stage 2 rate, 0.001; no_pretraining = the "No" cells'
+# rate, model.lr). Unused by studies without pre-training.
+pretrained_lr:
+  recite: stage2      # cells pre-trained with Stage 1A only
+  point: stage2       # cells pre-trained with Stage 1B only
+  both: stage2        # cells pre-trained with both stages
 
 # `python -m countgrid.tune`: Optuna search of learning rate and hidden size per cell (see README).
 tune:

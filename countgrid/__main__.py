@@ -12,7 +12,7 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
 from countgrid import grid, report, runner
-from countgrid.config import CONF_DIR, ConfigError, command_line, malformed_yaml, validate
+from countgrid.config import CONF_DIR, ConfigError, command_line, malformed_yaml, reading_settings, validate
 from countgrid.data import GestureTable
 from countgrid.store import Store
 
@@ -21,7 +21,7 @@ log = logging.getLogger("countgrid")
 
 def run(cfg: DictConfig, out_dir: Path, choices: dict) -> None:
     validate(cfg)
-    table = GestureTable.from_csv(cfg.gestures.table)
+    table = GestureTable.from_csv(cfg.gestures.table, float(cfg.gestures.scale))
     if table.locations != cfg.train.locations:
         raise ConfigError("gestures.table", cfg.gestures.table,
                           f"its {table.locations} locations must match train.locations = {cfg.train.locations}")
@@ -40,6 +40,7 @@ def run(cfg: DictConfig, out_dir: Path, choices: dict) -> None:
         "gesture_pad": cfg.gesture_pad.name,
         "gesture_table": cfg.gestures.table or "robot table (countgrid/robot/postures.csv)",
         "gesture_checksum": table.checksum,
+        "reading": reading_settings(cfg, choices),
         "versions": report.versions(),
         "wall_seconds": time.perf_counter() - started,
     }

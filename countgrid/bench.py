@@ -1,27 +1,43 @@
-"""`python -m countgrid.bench`: countgrid's trainer against the plain reference trainer, same machine.
+"""`python -m countgrid.bench`: countgrid's trainer against the plain reference trainer, over the whole
+training schedule a study runs, on the same machine in one command.
 
-Both run the same workload (15 repetitions of a cell) on the same 2 workers with one torch thread each:
-- baseline: the plain per-network trainer (training.train_reference: one network, a Python loop over
-  time, autograd), the repetitions split over the joblib processes;
-- countgrid: the population trainer as `python -m countgrid` runs it (runner.run_job tasks).
-The baseline runs fewer sub-epochs and is scaled per sub-epoch (its cost per sub-epoch is constant).
+Both trainers run the same workload (15 repetitions of a cell, in the populations a study run makes, on
+2 workers with one torch thread each): the baseline is the plain per-network trainer
+(training.train_reference: one network, a Python loop over time, autograd, torch's Adam), countgrid the
+population trainer. Each is timed in three windows of a full-length training (20000 sub-epochs): at its
+start, its middle and its end, because a trained network is not a fresh one: late in training small
+gradients and Adam's moments fall towards the denormal range, where x86 arithmetic is many times
+slower unless denormals are flushed, so a window at the start alone can misjudge a whole run.
+
+The middle and end windows go on from states reached by actually training: countgrid's trainer takes
+each population from its Glorot draw to the window's start on the cell's own seeded streams, and the
+state (weights and Adam's moments; training.State) is stored once in the build cache
+(compiled.cache_dir()/bench/, keyed by the workload, the schedule and the compiled core's build) and
+reused by later runs. Both trainers continue from the same state, the reference trainer network by
+network, on the sub-epochs that follow. The whole schedule's cost is the trapezoidal rule over the
+three windows' per-sub-epoch costs, (start + 2 middle + end) / 4; `speedup:` is condition 8's ratio of
+those. The baseline runs shorter windows (its cost per sub-epoch within a window is flat).
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import time
+from pathlib import Path
 
 import torch
 from joblib import Parallel, delayed
 
 from countgrid.backprop import Inputs
-from countgrid.compiled import library
+from countgrid.compiled import cache_dir, library
 from countgrid.data import GestureTable, Layout, SubEpochStream, draw_sub_epochs, repetition_rng
-from countgrid.grid import Cell
 from countgrid.model import Architecture
-from countgrid.runner import populations, run_job, split
-from countgrid.training import Job, Optimiser, evaluate, initial_weights, train_population, train_reference
+from countgrid.runner import populations, split
+from countgrid.store import record_key
+from countgrid.training import Job, Optimiser, State, evaluate, initial_weights, train_population, train_reference
+
+PHASES = ("start", "middle", "end")
 
 CONDITIONS = {
     "c8 (V, G -> N, G)": (("trigger", "visual", "gesture"), ("numbers", "gestures"), False),
@@ -52,48 +68,80 @@ def matmul_rate(seconds: float = 1.0) -> float:
     return n * 2 * 1024**3 / (time.perf_counter() - t0)
 
 
-def _reference_worker(job: Job, table: GestureTable, sub_epochs: int) -> float:
+def positions(schedule: int, window: int) -> dict[str, int]:
+    """Where each window starts: at the start, around the middle and at the end of the schedule."""
+    return {"start": 0, "middle": max(0, schedule // 2 - window // 2), "end": max(0, schedule - window)}
+
+
+def _states(job: Job, table: GestureTable, stops: list[int]) -> list[dict]:
+    """Train the population from its Glorot draw, keeping its state at each stop."""
     torch.set_num_threads(1)
+    out, state = [], None
+    for stop in stops:
+        state = train_population(dataclasses.replace(job, sub_epochs=stop), table, resume=state).state
+        out.append(dataclasses.asdict(state))
+    return out
+
+
+def states(jobs: list[Job], table: GestureTable, stops: list[int], n_jobs: int,
+           folder: Path) -> list[dict[int, State | None]]:
+    """Each population's state at each stop (None at 0: the Glorot draw), made once and kept in `folder`."""
+    key = record_key(jobs=jobs, gestures=table.checksum, stops=stops, core=Path(library()._name).name)
+    path = folder / f"states-{key[:16]}.pt"
+    late = [s for s in stops if s > 0]
+    if path.exists():
+        made = torch.load(path, weights_only=True)
+    else:
+        print(f"  (training the states at sub-epochs {late} once; cached in {path})", flush=True)
+        made = Parallel(n_jobs=n_jobs)(delayed(_states)(job, table, late) for job in jobs)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        torch.save(made, path.with_suffix(".tmp"))
+        path.with_suffix(".tmp").replace(path)
+    return [{0: None, **{s: State(**d) for s, d in zip(late, per_job)}} for per_job in made]
+
+
+def _countgrid_window(job: Job, table: GestureTable, state: State | None) -> None:
+    """countgrid's trainer takes the job's population from `state` to job.sub_epochs."""
+    torch.set_num_threads(1)
+    train_population(job, table, resume=state)
+
+
+def _reference_window(job: Job, table: GestureTable, state: State | None, count: int) -> None:
+    """The plain trainer trains each of the job's networks `count` sub-epochs on from `state`."""
+    torch.set_num_threads(1)
+    start = 0 if state is None else state.done
+    for i, (k, w) in enumerate(zip(job.repetitions, initial_weights(job))):
+        stream = SubEpochStream(repetition_rng(job.seed, job.cell, k, "train"), job.layout, job.chunk)
+        stream.skip(start)
+        train_reference(job, table, w, stream.take(count), resume=None if state is None else state.network(i))
+
+
+def _wall(calls, n_jobs: int) -> float:
     t0 = time.perf_counter()
-    for k, w in zip(job.repetitions, initial_weights(job)):
-        data = SubEpochStream(repetition_rng(job.seed, job.cell, k, "train"), job.layout, job.chunk).take(sub_epochs)
-        train_reference(job, table, w, data)
+    Parallel(n_jobs=n_jobs)(calls)
     return time.perf_counter() - t0
 
 
-def _warm_worker() -> None:
+def _warm_worker(table: GestureTable) -> None:
+    """Neither the one-time build of the compiled core (cached per machine) nor either trainer's first,
+    slower steps (allocations, torch's first calls) are part of the timing."""
     torch.set_num_threads(1)
-    library()  # the one-time build of the compiled core (cached per machine) is not part of the timing
-
-
-def _warm(n_jobs: int) -> None:
     library()
-    Parallel(n_jobs=n_jobs)(delayed(_warm_worker)() for _ in range(n_jobs))
+    for blocks in CONDITIONS.values():
+        job = Job("warm", Architecture(*blocks, 68), Layout(12, 10, 20, "stay"), Optimiser(0.005), 20, 0, (0, 1))
+        train_population(job, table)
+        _reference_window(job, table, None, 3)
 
 
-def bench_condition(name, blocks, table, layout, args) -> dict:
-    inputs, outputs, loop = blocks
-    arch = Architecture(inputs, outputs, loop, args.hidden)
-    reps = args.repetitions
-    out = {}
-    # Baseline: plain trainer, repetitions split over the workers.
-    parts = split(reps, -(-reps // args.n_jobs))
-    t0 = time.perf_counter()
-    Parallel(n_jobs=args.n_jobs)(
-        delayed(_reference_worker)(Job(name, arch, layout, Optimiser(0.005), args.baseline_sub_epochs, 0, p),
-                                   table, args.baseline_sub_epochs) for p in parts)
-    out["baseline"] = (time.perf_counter() - t0) / reps / args.baseline_sub_epochs * 1000
-    # countgrid: the runner's tasks, as a study run makes them.
-    cell = Cell("bench", name, name, name, arch, 0.005, args.sub_epochs, layout.gesture_pad, {})
-    tasks = [Job(name, arch, layout, Optimiser(0.005), args.sub_epochs, 0, p)
-             for p in populations(reps, args.max_population, args.n_jobs, cells=1)]
-    t0 = time.perf_counter()
-    Parallel(n_jobs=args.n_jobs)(delayed(run_job)(cell, job, table, 1, 0.5) for job in tasks)
-    out["countgrid"] = (time.perf_counter() - t0) / reps / args.sub_epochs * 1000
-    # Shares of one worker's population run of a full-length training: data (drawn and laid out as the
-    # training loop does it), evaluation.
+def _warm(n_jobs: int, table: GestureTable) -> None:
+    library()
+    Parallel(n_jobs=n_jobs)(delayed(_warm_worker)(table) for _ in range(n_jobs))
+
+
+def shares(name: str, arch: Architecture, layout: Layout, table: GestureTable, job: Job, schedule: int) -> dict:
+    """Shares of one worker's population run of a full-length training: data (drawn and laid out as the
+    training loop does it) and evaluation, against training steps timed at the start."""
     torch.set_num_threads(1)
-    job = tasks[0]
     n = job.chunk
 
     def draw_and_lay_out():
@@ -104,7 +152,7 @@ def bench_condition(name, blocks, table, layout, args) -> dict:
     t0 = time.perf_counter()
     draw_and_lay_out()
     data = (time.perf_counter() - t0) / n
-    short = Job(name, arch, layout, Optimiser(0.005), 200, 0, job.repetitions)
+    short = dataclasses.replace(job, sub_epochs=200)
     trained = train_population(short, table)
     t0 = time.perf_counter()
     train_population(short, table)
@@ -112,9 +160,33 @@ def bench_condition(name, blocks, table, layout, args) -> dict:
     t0 = time.perf_counter()
     evaluate(trained.params, short, table, 50)
     evaluation = time.perf_counter() - t0
-    full = step * 20000 + evaluation
-    out["data_share"] = data * 20000 / full
-    out["eval_share"] = evaluation / full
+    full = step * schedule + evaluation
+    return {"data_share": data * schedule / full, "eval_share": evaluation / full}
+
+
+def bench_condition(name, blocks, table, layout, args) -> dict:
+    """Per phase, each trainer's wall seconds per network per 1000 sub-epochs, and the schedule's."""
+    inputs, outputs, loop = blocks
+    arch = Architecture(inputs, outputs, loop, args.hidden)
+    reps = args.repetitions
+    jobs = [Job(name, arch, layout, Optimiser(0.005), args.schedule, 0, p)
+            for p in populations(reps, args.max_population, args.n_jobs, cells=1)]
+    at = positions(args.schedule, args.sub_epochs)
+    start_states = states(jobs, table, sorted(set(at.values())), args.n_jobs, args.states or cache_dir() / "bench")
+    out = {"phases": {}}
+    per_1000 = 1000 / reps
+    for phase, position in at.items():
+        countgrid = _wall((delayed(_countgrid_window)(dataclasses.replace(job, sub_epochs=position + args.sub_epochs),
+                                                      table, st[position]) for job, st in zip(jobs, start_states)),
+                          args.n_jobs)
+        baseline = _wall((delayed(_reference_window)(job, table, st[position], args.baseline_sub_epochs)
+                          for job, st in zip(jobs, start_states)), args.n_jobs)
+        out["phases"][phase] = {"position": position, "countgrid": countgrid * per_1000 / args.sub_epochs,
+                                "baseline": baseline * per_1000 / args.baseline_sub_epochs}
+    for trainer in ("baseline", "countgrid"):
+        t = {ph: v[trainer] for ph, v in out["phases"].items()}
+        out[trainer] = (t["start"] + 2 * t["middle"] + t["end"]) / 4
+    out.update(shares(name, arch, layout, table, jobs[0], args.schedule))
     out["flops"] = flops_per_sub_epoch(arch, layout.sequences, layout.steps)
     return out
 
@@ -122,31 +194,41 @@ def bench_condition(name, blocks, table, layout, args) -> dict:
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--repetitions", type=int, default=15)
-    parser.add_argument("--sub-epochs", type=int, default=4000, help="countgrid trainer's sub-epochs")
-    parser.add_argument("--baseline-sub-epochs", type=int, default=150, help="reference trainer's sub-epochs")
+    parser.add_argument("--schedule", type=int, default=20000, help="the training's length in sub-epochs")
+    parser.add_argument("--sub-epochs", type=int, default=2000, help="countgrid trainer's sub-epochs per window")
+    parser.add_argument("--baseline-sub-epochs", type=int, default=100,
+                        help="reference trainer's sub-epochs per window")
     parser.add_argument("--hidden", type=int, default=68)
     parser.add_argument("--n-jobs", type=int, default=2)
     parser.add_argument("--max-population", type=int, default=15)
+    parser.add_argument("--states", type=Path, default=None,
+                        help="folder of the stored training states (default: the build cache's bench/)")
     args = parser.parse_args(argv)
     table = GestureTable.from_csv()
     layout = Layout(12, 10, 20, "stay")
-    _warm(args.n_jobs)
+    _warm(args.n_jobs, table)
     rate = matmul_rate()
     print(f"machine: {args.n_jobs} workers x 1 torch thread; large matmul {rate / 1e9:.0f} GFLOP/s per core")
-    print(f"workload: {args.repetitions} repetitions, {args.hidden} hidden; countgrid {args.sub_epochs} "
-          f"sub-epochs, baseline {args.baseline_sub_epochs} sub-epochs (scaled per sub-epoch)")
+    print(f"workload: {args.repetitions} repetitions, {args.hidden} hidden, a {args.schedule}-sub-epoch schedule; "
+          f"windows of {args.sub_epochs} sub-epochs (countgrid) and {args.baseline_sub_epochs} (baseline) at its "
+          "start, middle and end")
     speedup = None
     for name, blocks in CONDITIONS.items():
+        print(f"\n{name}:", flush=True)
         r = bench_condition(name, blocks, table, layout, args)
-        ratio = r["baseline"] / r["countgrid"]
         floor = r["flops"] * 1000 / (rate * args.n_jobs)  # s per network per 1000 sub-epochs, wall
-        print(f"\n{name}: {r['flops'] / 1e6:.1f} MFLOP per network-sub-epoch")
-        print(f"  baseline (plain trainer):  {r['baseline']:.3f} s per network per 1000 sub-epochs")
-        print(f"  countgrid (population):    {r['countgrid']:.3f} s per network per 1000 sub-epochs")
-        print(f"  ratio: {ratio:.1f}x; countgrid runs at {floor / r['countgrid']:.0%} of the matmul limit "
-              f"({floor:.3f} s)")
-        print(f"  share of a 20000-sub-epoch population run: data generation and layout {r['data_share']:.1%}, "
-              f"evaluation (50 test sets) {r['eval_share']:.1%}")
+        print(f"  {r['flops'] / 1e6:.1f} MFLOP per network-sub-epoch; seconds per network per 1000 sub-epochs:")
+        for phase, v in r["phases"].items():
+            print(f"  {phase:<6} (from sub-epoch {v['position']:>5}): baseline {v['baseline']:.3f}, "
+                  f"countgrid {v['countgrid']:.3f}, ratio {v['baseline'] / v['countgrid']:.1f}x")
+        start, end = (r["phases"][p]["countgrid"] for p in ("start", "end"))
+        ratio = r["baseline"] / r["countgrid"]
+        print(f"  whole schedule (start + 2 middle + end) / 4: baseline {r['baseline']:.3f}, "
+              f"countgrid {r['countgrid']:.3f}")
+        print(f"  ratio: {ratio:.1f}x; countgrid at the end / at the start: {end / start:.2f}; countgrid runs at "
+              f"{floor / r['countgrid']:.0%} of the matmul limit ({floor:.3f} s)")
+        print(f"  share of a {args.schedule}-sub-epoch population run: data generation and layout "
+              f"{r['data_share']:.1%}, evaluation (50 test sets) {r['eval_share']:.1%}")
         if speedup is None:
             speedup = ratio
     print(f"speedup: {speedup:.1f}")

@@ -8,6 +8,8 @@ from pathlib import Path
 from omegaconf import DictConfig, ListConfig, OmegaConf
 
 from countgrid.model import ACTIVATIONS, INPUT_BLOCKS, LOOP_FEEDS, OUTPUT_BLOCKS
+from countgrid.scoring import GESTURE_WINDOWS, MEASURES, Rules
+from countgrid.statistics import LEVELS
 from countgrid.training import ENGINES
 
 _PACKAGE = Path(__file__).resolve().parent
@@ -23,6 +25,39 @@ DTYPES = ("float32", "float64")
 CONDITION_KEYS = ("description", "inputs", "outputs", "loop")
 STAGE_KEYS = CONDITION_KEYS + ("name", "data", "hidden", "lr", "length", "paper")
 STAGE_DATA = ("recitation", "sub_epochs")
+
+
+READINGS_DIR = Path(CONF_DIR) / "reading"
+# Not a reading, but SPEC section 8's sensitivity: recorded beside a reading's keys wherever they are.
+SENSITIVITY_KEYS = ("gestures.scale",)
+
+
+def _flat_keys(node: dict, prefix: str = "") -> list[str]:
+    keys = []
+    for name, value in node.items():
+        keys += _flat_keys(value, f"{prefix}{name}.") if isinstance(value, dict) else [f"{prefix}{name}"]
+    return keys
+
+
+def reading_keys() -> list[str]:
+    """Every key a shipped reading (conf/reading/*.yaml) sets, then SENSITIVITY_KEYS."""
+    keys = []
+    for path in sorted(READINGS_DIR.glob("*.yaml")):
+        keys += _flat_keys(OmegaConf.to_container(OmegaConf.load(path)))
+    return list(dict.fromkeys(keys + list(SENSITIVITY_KEYS)))
+
+
+def reading_settings(cfg: DictConfig, choices: dict) -> dict:
+    """The reading a run used (its name, as Hydra's `reading` choice) and the value of every key readings
+    set, as results.csv, run.json and the report record them. A run made before readings existed is the
+    spec reading with those keys at their defaults; it says so."""
+    name = choices.get("reading") or "spec (not recorded)"
+    return {"name": name, "keys": {key: OmegaConf.select(cfg, key, default=None) for key in reading_keys()}}
+
+
+def scoring_rules(cfg: DictConfig) -> Rules:
+    """The run's scoring rules (SPEC section 4, or a reading's)."""
+    return Rules(float(cfg.scoring.word_threshold), str(cfg.scoring.gesture_window))
 
 
 class ConfigError(ValueError):
@@ -150,6 +185,10 @@ def validate(cfg: DictConfig) -> None:
     require_choice("model.loop_feed", cfg.model.loop_feed, LOOP_FEEDS)
     require_choice("train.dtype", cfg.train.dtype, DTYPES)
     require_choice("train.engine", cfg.train.engine, ENGINES)
+    require_choice("scoring.gesture_window", cfg.scoring.gesture_window, GESTURE_WINDOWS)
+    scale = cfg.gestures.scale
+    if not (isinstance(scale, (int, float)) and not isinstance(scale, bool) and 0 < scale < float("inf")):
+        raise ConfigError("gestures.scale", scale, "it must be a positive finite number")
     if cfg.train.engine == "compiled":
         if cfg.train.dtype != "float32":
             raise ConfigError("train.dtype", cfg.train.dtype,
@@ -165,6 +204,10 @@ def validate(cfg: DictConfig) -> None:
         if not isinstance(cells, DictConfig) or len(cells) == 0:
             raise ConfigError("study.cells", cells, "a non-empty mapping of cell name -> cell")
         stages = cfg.study.get("stages") or {}
+        rates = OmegaConf.select(cfg, "study.stage2.rates")
+        if rates is not None:  # checked before any cell's lr reads it
+            for key, choice in (cfg.get("pretrained_lr") or {}).items():
+                require_choice(f"pretrained_lr.{key}", choice, tuple(rates))
         for name, stage in stages.items():
             key = f"study.stages.{name}"
             validate_condition(key, stage, STAGE_KEYS)
@@ -173,8 +216,8 @@ def validate(cfg: DictConfig) -> None:
                 require_positive(cfg, f"{key}.{part}", integer)
         for i, claim in enumerate(cfg.study.get("claims") or []):
             key = f"study.claims[{i}]"
-            require_choice(f"{key}.measure", claim.get("measure"), ("counting", "gestures"))
-            require_choice(f"{key}.expect", claim.get("expect"), ("greater", "differ", "same"))
+            require_choice(f"{key}.measure", claim.get("measure"), MEASURES)
+            require_choice(f"{key}.expect", claim.get("expect"), LEVELS)
             if not (isinstance(claim.get("alpha"), float) and 0 < claim.alpha < 1):
                 raise ConfigError(f"{key}.alpha", claim.get("alpha"), "a significance level between 0 and 1")
             for group in ("a", "b"):

@@ -13,6 +13,9 @@
 // feed nothing forward and receive zero deltas.
 #include <cstdlib>
 #include <cstring>
+#if defined(__SSE__)
+#include <xmmintrin.h>
+#endif
 
 namespace {
 
@@ -175,6 +178,20 @@ struct Matrix {
   float* of(int p) const { return data ? data + p * stride : nullptr; }
 };
 
+// Denormal floats flushed to zero (FTZ) and read as zero (DAZ) for the length of a call, the caller's
+// mode restored after. Late in training small gradients and Adam's second moments fall below FLT_MIN,
+// and x86 arithmetic on denormals is many times slower (a run slowed about 6x in its last third).
+// Set per call rather than per thread so the core's arithmetic never depends on what the calling
+// thread set (torch.set_flush_denormal, another library); it costs two instructions a call.
+// TensorFlow, the paper's framework, flushes denormals in its CPU threads too.
+struct FlushDenormals {
+#if defined(__SSE__)
+  unsigned saved = _mm_getcsr();
+  FlushDenormals() { _mm_setcsr(saved | 0x8040); }  // FTZ (bit 15) | DAZ (bit 6)
+  ~FlushDenormals() { _mm_setcsr(saved); }
+#endif
+};
+
 }  // namespace
 
 extern "C" {
@@ -200,6 +217,7 @@ struct Args {
 };
 
 int countgrid_core(const Args* a) {
+  FlushDenormals flush;
   const int T = a->T, S = a->S, H = a->H, Ic = a->Ic, Iv = a->Iv, Kn = a->Kn, Kg = a->Kg, K = Kn + Kg;
   const int Hp = padded(H), Kp = padded(K);
   if (Kp > MAX_OUTPUTS) return 2;
@@ -363,6 +381,7 @@ extern "C" {
 void countgrid_adam(int count, float* const* params, const float* const* grads, float* const* m, float* const* v,
                     const long* sizes, float step_size, float bc2_sqrt, float beta2, float one_minus_beta1,
                     float one_minus_beta2, float eps) {
+  FlushDenormals flush;
   for (int c = 0; c < count; ++c) {
     float *p = params[c], *mc = m[c], *vc = v[c];
     const float* g = grads[c];

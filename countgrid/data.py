@@ -57,8 +57,12 @@ class GestureTable:
         return self.zero_index if gesture_pad == "stay" else self.base_index
 
     @classmethod
-    def from_csv(cls, path: str | Path | None = None) -> GestureTable:
-        """Read a postures table (rows loc00.., base; columns pc1..pc3); None reads the shipped robot table."""
+    def from_csv(cls, path: str | Path | None = None, scale: float = 1.0) -> GestureTable:
+        """Read a postures table (rows loc00.., base; columns pc1..pc3); None reads the shipped robot table.
+
+        `scale` multiplies every PCA score (the zero prototype stays zero); the checksum, which keys stored
+        results, covers it, and is the file's own checksum at scale 1.
+        """
         if path is None:
             text = resources.files("countgrid.robot").joinpath("postures.csv").read_text()
         else:
@@ -71,8 +75,9 @@ class GestureTable:
             )
         locations = frame.drop(index="base")[pcs].to_numpy(float)
         base = frame.loc[["base"], pcs].to_numpy(float)
-        prototypes = np.vstack([locations, base, np.zeros((1, GESTURE_DIMS))])
-        return cls(prototypes, hashlib.sha256(text.encode()).hexdigest()[:16])
+        prototypes = scale * np.vstack([locations, base, np.zeros((1, GESTURE_DIMS))])
+        identity = text if scale == 1 else f"{text}\nscale={float(scale)!r}"
+        return cls(prototypes, hashlib.sha256(identity.encode()).hexdigest()[:16])
 
     @classmethod
     def from_array(cls, locations: np.ndarray, base: np.ndarray) -> GestureTable:
@@ -185,6 +190,21 @@ class SubEpochStream:
         self.rng, self.layout, self.chunk = rng, layout, chunk
         self._buffer: SubEpochs | None = None
         self._next = 0
+
+    def skip(self, count: int) -> None:
+        """Advance past `count` sub-epochs, leaving the stream exactly where taking them would. Whole chunks
+        are skipped by advancing the generator past the uniforms they would draw (one 64-bit output per
+        double, draw_sub_epochs' only use of it), so resuming a late state costs no drawing."""
+        left = len(self._buffer.visual) - self._next if self._buffer is not None else 0
+        if count <= left:
+            self._next += count
+            return
+        count -= left
+        whole, rest = divmod(count, self.chunk)
+        self.rng.bit_generator.advance(whole * self.chunk * len(self.layout.counts) * self.layout.locations)
+        self._buffer, self._next = None, 0
+        if rest:
+            self.take(rest)
 
     def take(self, count: int) -> SubEpochs:
         parts = []

@@ -1,27 +1,31 @@
 """What a run leaves: results.csv, losses.npz, run.json, and the report built from them.
 
-`python -m countgrid.report <run dir> [<run dir> ...] [--out DIR]` rebuilds report.md, stats.csv and
-figures/ from saved runs without training. A multirun directory (Hydra's numbered job folders) counts
-as all its runs, so both paddings of Study 2 give Tables II and III whole.
+`python -m countgrid.report <run dir> [<run dir> ...] [--out DIR]` rebuilds report.md, fidelity.csv,
+stats.csv and figures/ from saved runs without training. A multirun directory (Hydra's numbered job
+folders) counts as all its runs, so both paddings of Study 2 give Tables II and III whole. Runs whose
+settings differ in anything but the padding and the study (a sweep of `gestures.scale`, of `reading`)
+get one report each, in a folder named by the setting, and sensitivity.md beside them
+(countgrid.sensitivity).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 from omegaconf import OmegaConf
 
-from countgrid import figures, grid, statistics
-from countgrid.config import CONF_DIR
+from countgrid import figures, grid, sensitivity, statistics
+from countgrid.config import CONF_DIR, reading_settings
 from countgrid.scoring import ERRORS, MEASURES
 
 FIRST = ["study", "cell", "condition", "repetition", "seed", "counting", "gestures", "diverged", "final_loss"]
 DETAILS = ["stage", "pretrain", "gesture_pad", "loop", "hidden", "lr", "sub_epochs", "diverged_at",
-           "final_loss_numbers", "final_loss_gestures"]
+           "final_loss_numbers", "final_loss_gestures", "reading"]
 PRETRAIN_ORDER = ["No", "1A", "1B", "Both"]
 
 
@@ -51,7 +55,8 @@ def write_atomic(path: Path, write) -> None:
 def write_run(out_dir: Path, results, info: dict) -> None:
     """results.csv, losses.npz (per sub-epoch: numbers part, gestures part) and run.json, then the report."""
     out_dir.mkdir(parents=True, exist_ok=True)
-    frame = results_frame([r.row for r in results])
+    reading = info["reading"]
+    frame = results_frame([{**r.row, "reading": reading["name"], **reading["keys"]} for r in results])
     curves = {f"{r.row['cell']}/{r.row['repetition']}": r.losses for r in results}
 
     def save_losses(tmp):
@@ -74,7 +79,9 @@ class Run:
         cfg = OmegaConf.load(path / ".hydra" / "config.yaml")
         hydra_cfg = OmegaConf.load(path / ".hydra" / "hydra.yaml")
         choices = OmegaConf.to_container(hydra_cfg.hydra.runtime.choices)
-        self.cfg = cfg
+        self.cfg, self.choices = cfg, choices
+        overrides = path / ".hydra" / "overrides.yaml"
+        self.overrides = [str(o) for o in OmegaConf.load(overrides)] if overrides.exists() else []
         self.cells = grid.cells(cfg, choices)
         self.frame = pd.read_csv(path / "results.csv", keep_default_na=True)
         info = path / "run.json"
@@ -84,11 +91,16 @@ class Run:
             "repetitions": cfg.repetitions, "test_sets": cfg.test_sets, "gesture_pad": cfg.gesture_pad.name,
             "gesture_table": cfg.gestures.table or "robot table", "gesture_checksum": "not recorded",
             "versions": "not recorded"}
+        self.info.setdefault("reading", reading_settings(cfg, choices))
         claims = cfg.study.get("claims") if cfg.get("study") else None
         if cfg.get("study") and claims is None:  # a run saved before its study declared claims
             declared = Path(CONF_DIR) / "study" / f"{cfg.study.name}.yaml"
             claims = OmegaConf.load(declared).study.get("claims") if declared.exists() else None
         self.claims = OmegaConf.to_container(claims) if claims else []
+
+    def setting(self, key: str):
+        """A setting of this run by its override key: a config group's choice, or a config value."""
+        return self.choices[key] if key in self.choices else OmegaConf.select(self.cfg, key, default=None)
 
 
 def find_runs(paths: list[Path]) -> list[Run]:
@@ -97,7 +109,8 @@ def find_runs(paths: list[Path]) -> list[Run]:
         if (path / "results.csv").exists():
             runs.append(Run(path))
         else:
-            subs = sorted((p for p in path.iterdir() if (p / "results.csv").exists()), key=lambda p: p.name)
+            subs = sorted((p for p in path.iterdir() if (p / "results.csv").exists()),
+                          key=lambda p: (not p.name.isdigit(), int(p.name) if p.name.isdigit() else 0, p.name))
             if not subs:
                 raise SystemExit(f"no results.csv in {path} or its job folders")
             runs += [Run(p) for p in subs]
@@ -125,6 +138,7 @@ def summary(runs: list[Run]) -> pd.DataFrame:
                    "pretrain": cell.labels.get("pretrain", ""), "stage": cell.labels.get("stage", ""),
                    "repetitions": len(mine), "diverged": int(mine.diverged.astype(bool).sum())}
             for m in MEASURES:
+                row[f"{m}_n"] = int(ok[m].notna().sum())
                 row[f"{m}_mean"] = ok[m].mean() if ok[m].notna().any() else np.nan
                 row[f"{m}_sd"] = ok[m].std(ddof=1) if ok[m].notna().sum() > 1 else np.nan
                 paper = cell.paper.get(m)
@@ -132,6 +146,46 @@ def summary(runs: list[Run]) -> pd.DataFrame:
                 row[f"{m}_paper_sd"] = paper[1] if paper else np.nan
             rows.append(row)
     return pd.DataFrame(rows)
+
+
+def published(s: pd.DataFrame) -> pd.DataFrame:
+    """The published values a summary covers, one row each: ours (mean, SD, n) beside the paper's."""
+    rows = []
+    for _, r in s.iterrows():
+        for m in MEASURES:
+            if pd.isna(r[f"{m}_paper"]):
+                continue
+            rows.append({"value": f"{r.gesture_pad} {r.cell} {m}", "gesture_pad": r.gesture_pad, "cell": r.cell,
+                         "measure": m, "mean": r[f"{m}_mean"], "sd": r[f"{m}_sd"], "n": r[f"{m}_n"],
+                         "paper_mean": r[f"{m}_paper"], "paper_sd": r[f"{m}_paper_sd"]})
+    return pd.DataFrame(rows, columns=["value", "gesture_pad", "cell", "measure", "mean", "sd", "n", "paper_mean",
+                                       "paper_sd"])
+
+
+def headline(fidelity: pd.DataFrame, claims: pd.DataFrame) -> str:
+    """The report's first line: how many published values and claims this run reproduces."""
+    same = int((fidelity.verdict == "indistinguishable").sum()) if len(fidelity) else 0
+    line = (f"**{same} of {len(fidelity)} published values indistinguishable** (Welch's t-test, p > "
+            f"{statistics.FIDELITY_ALPHA}); ")
+    if claims.empty:
+        return line + "no claims declared"
+    reproduced, untestable = (int((claims.verdict == v).sum()) for v in ("reproduced", "not testable"))
+    return line + (f"**{reproduced} of {len(claims)} claims reproduced**"
+                   + (f" ({untestable} not testable)" if untestable else ""))
+
+
+def fidelity_markdown(f: pd.DataFrame) -> str:
+    if f.empty:
+        return "This run covers none of the paper's published values."
+    lines = [f"Each published value against ours: Welch's t-test from the two summaries (ours over the non-diverged "
+             f"repetitions, the paper's n = {statistics.PAPER_REPETITIONS}); indistinguishable at p > "
+             f"{statistics.FIDELITY_ALPHA}.", "",
+             "| pad | cell | measure | ours | paper | diff | t | p | verdict |", "|---|---|---|---|---|---|---|---|---|"]
+    for _, r in f.iterrows():
+        stats = ["-", "-"] if pd.isna(r.p) else [f"{r.t:.2f}", f"{r.p:.2g}"]
+        lines.append(f"| {r.gesture_pad} | {r.cell} | {r.measure} | {_ms(r['mean'], r.sd)} (n = {r.n}) | "
+                     f"{_ms(r.paper_mean, r.paper_sd)} | {r['diff']:+.1f} | " + " | ".join(stats) + f" | {r.verdict} |")
+    return "\n".join(lines)
 
 
 def table_markdown(s: pd.DataFrame) -> str:
@@ -219,87 +273,149 @@ def errors_markdown(e: pd.DataFrame) -> str:
 
 # ----------------------------------------------------------------------------- the report
 
-def build(paths: list[Path], out_dir: Path) -> None:
-    """report.md, stats.csv and figures/ for the given runs, written into out_dir."""
-    runs = find_runs(paths)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    fig_dir = out_dir / "figures"
-    fig_dir.mkdir(exist_ok=True)
+@dataclass
+class Analysis:
+    """Everything a report states about some runs, computed before anything is written."""
+
+    runs: list[Run]
+    frame: pd.DataFrame  # all their results.csv rows
+    summary: pd.DataFrame  # per (gesture_pad, cell): ours and the paper's
+    claims: pd.DataFrame  # the paper's claims tested
+    fidelity: pd.DataFrame  # every published value covered, with Welch's test
+
+    @property
+    def pads(self) -> list[str]:
+        return list(dict.fromkeys(self.summary.gesture_pad))
+
+    def labelled(self, cells: pd.Series, pads: pd.Series) -> pd.Series:
+        """Cell names, prefixed by the padding's initial where the runs cover both."""
+        return cells if len(self.pads) == 1 else pads.str[0].str.upper() + ":" + cells
+
+
+def analyse(runs: list[Run]) -> Analysis:
     frame = pd.concat([r.frame for r in runs], ignore_index=True)
     frame["gesture_pad"] = frame["gesture_pad"].astype(str)
     s = summary(runs)
     claims_list = {c["id"]: c for run in runs for c in run.claims}
     claims = statistics.test_claims(frame, list(claims_list.values()))
+    return Analysis(runs, frame, s, claims, statistics.fidelity(published(s)))
 
-    stats_rows = [claims.assign(kind="claim")]
-    omnibus_lines = []
-    for (pad, stage), part in frame.assign(_stage=frame.get("stage", pd.Series("", index=frame.index))
-                                           .astype(str)).groupby(["gesture_pad", "_stage"], sort=False):
+
+def omnibus(frame: pd.DataFrame) -> tuple[list[pd.DataFrame], list[str]]:
+    """Per padding and stage, the omnibus ANOVA over the cells: stats.csv rows and report lines."""
+    rows, lines = [], []
+    stage = frame.get("stage", pd.Series("", index=frame.index)).astype(str)
+    for (pad, _), part in frame.assign(_stage=stage).groupby(["gesture_pad", "_stage"], sort=False):
         for m in MEASURES:
             result = statistics.omnibus(part, m)
             if result is None:
                 continue
             summ, pairs = result
-            stats_rows.append(pd.DataFrame([{**summ, "kind": "omnibus", "gesture_pad": pad}]))
-            stats_rows.append(pairs.assign(kind="posthoc", gesture_pad=pad))
+            rows += [pd.DataFrame([{**summ, "kind": "omnibus", "gesture_pad": pad}]),
+                     pairs.assign(kind="posthoc", gesture_pad=pad)]
             significant = pairs[pairs.p < 0.05]
-            omnibus_lines.append(f"| {pad} | {m} | {summ['groups']} | {summ['F']:.2f} | {summ['p']:.2g} | "
-                                 f"{summ['np2']:.2f} | {summ['posthoc']} | {len(significant)} of {len(pairs)} |")
-    errors = errors_table(frame)
-    if not errors.empty:
-        stats_rows.append(errors.assign(kind="errors"))
-    stats = pd.concat(stats_rows, ignore_index=True)
-    write_atomic(out_dir / "stats.csv", lambda tmp: stats.to_csv(tmp, index=False))
+            lines.append(f"| {pad} | {m} | {summ['groups']} | {summ['anova']} | {summ['F']:.2f} | {summ['p']:.2g} | "
+                         f"{summ['np2']:.2f} | {summ['posthoc']} | {len(significant)} of {len(pairs)} |")
+    return rows, lines
 
-    title = runs[0].info.get("title") or f"cell {runs[0].cells[0].name}"
-    pads = list(dict.fromkeys(s.gesture_pad))
-    label = s.cell if len(pads) == 1 else s.gesture_pad.str[0].str.upper() + ":" + s.cell
-    figures.bars(s.set_index(label), fig_dir / "results.png", title)
-    frame_label = frame.cell.astype(str)
-    if len(pads) > 1:
-        frame_label = frame.gesture_pad.str[0].str.upper() + ":" + frame_label
-    figures.by_objects(frame, frame_label, fig_dir / "by_objects.png")
+
+def loss_groups(a: Analysis) -> dict[str, list[np.ndarray]]:
+    """Stage 2 (or plain) cells' loss curves, grouped as the paper's Fig. 4 groups them."""
     curves: dict[str, list[np.ndarray]] = {}
-    for run in runs:
+    for run in a.runs:
         with np.load(run.path / "losses.npz") as losses:
             for _, row in run.frame.iterrows():
                 if str(row.get("stage", "2")) not in ("2", "nan"):
                     continue
                 group = (f"{row.pretrain}" if "pretrain" in row and not pd.isna(row.pretrain) else str(row.cell))
-                if len(pads) > 1:
+                if len(a.pads) > 1:
                     group = f"{str(row.gesture_pad)[0].upper()}:{group}"
                 if "loop" in row and "pretrain" in row and not pd.isna(row.pretrain):
                     group += " L" if row.loop else " NL"
                 curves.setdefault(group, []).append(losses[f"{row.cell}/{row.repetition}"])
-    figures.loss_curves(curves, fig_dir / "loss_curves.png", "counting loss per " +
-                        ("pre-training option (cf. the paper's Fig. 4)" if "pretrain" in frame else "cell"))
+    return curves
+
+
+def draw(a: Analysis, fig_dir: Path, title: str) -> None:
+    fig_dir.mkdir(exist_ok=True)
+    s = a.summary
+    figures.bars(s.set_index(a.labelled(s.cell, s.gesture_pad)), fig_dir / "results.png", title)
+    figures.by_objects(a.frame, a.labelled(a.frame.cell.astype(str), a.frame.gesture_pad), fig_dir / "by_objects.png")
+    figures.loss_curves(loss_groups(a), fig_dir / "loss_curves.png", "counting loss per " +
+                        ("pre-training option (cf. the paper's Fig. 4)" if "pretrain" in a.frame else "cell"))
     figures.robot_picture(fig_dir / "robot_pointing.png")
 
-    lines = [f"# countgrid report: {title}", ""]
-    for run in runs:
+
+def reading_line(info: dict) -> str:
+    reading = info["reading"]
+    keys = ", ".join(f"{k}={v}" for k, v in reading["keys"].items())
+    return f"reading {reading['name']} ({keys})"
+
+
+def write_report(a: Analysis, out_dir: Path) -> None:
+    """report.md, fidelity.csv, stats.csv and figures/ for one analysis."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    stats_rows, omnibus_lines = omnibus(a.frame)
+    errors = errors_table(a.frame)
+    stats = pd.concat([a.claims.assign(kind="claim"), *stats_rows]
+                      + ([errors.assign(kind="errors")] if not errors.empty else []), ignore_index=True)
+    write_atomic(out_dir / "stats.csv", lambda tmp: stats.to_csv(tmp, index=False))
+    write_atomic(out_dir / "fidelity.csv", lambda tmp: a.fidelity.to_csv(tmp, index=False))
+    title = a.runs[0].info.get("title") or f"cell {a.runs[0].cells[0].name}"
+    draw(a, out_dir / "figures", title)
+
+    lines = [f"# countgrid report: {title}", "", headline(a.fidelity, a.claims), ""]
+    for run in a.runs:
         i = run.info
         lines.append(f"- {run.path.name}: seed {i['seed']}, {i['repetitions']} repetitions x {i['test_sets']} test "
-                     f"sets, gesture_pad {i['gesture_pad']}, gesture table {i['gesture_table']} "
+                     f"sets, gesture_pad {i['gesture_pad']}, {reading_line(i)}, gesture table {i['gesture_table']} "
                      f"(sha256 {i['gesture_checksum']})"
                      + (f", {i['wall_seconds']:.0f} s wall" if i.get("wall_seconds") else ""))
-    lines += [f"- versions: {runs[0].info['versions']}",
+    windows = sorted({str(r.info["reading"]["keys"].get("scoring.gesture_window")) for r in a.runs})
+    lines += [f"- versions: {a.runs[0].info['versions']}",
               "- scores in percent over the test sets; mean (SD, ddof = 1) over non-diverged repetitions;",
-              "  gestures scored over the first n+1 elements of each sequence (SPEC section 4)", ""]
-    for pad in pads:
-        lines += [f"## Results, gesture_pad {pad}", "", table_markdown(s[s.gesture_pad == pad]), ""]
-    tables = pretraining_tables(s)
+              f"  gestures scored over the window {', '.join(windows)} (scoring.gesture_window; SPEC section 4: "
+              "n_plus_1, the first n+1 elements)", ""]
+    for pad in a.pads:
+        lines += [f"## Results, gesture_pad {pad}", "", table_markdown(a.summary[a.summary.gesture_pad == pad]), ""]
+    tables = pretraining_tables(a.summary)
     if tables:
         lines += ["## Pre-training (the paper's Tables II and III)", "", tables, ""]
-    lines += ["## The paper's claims (one-way ANOVA on the repetition scores)", "", claims_markdown(claims), ""]
+    lines += ["## Fidelity: each published value", "", fidelity_markdown(a.fidelity), ""]
+    lines += ["## The paper's claims (one-way ANOVA on the repetition scores)", "", claims_markdown(a.claims), ""]
     if omnibus_lines:
         lines += ["## Omnibus ANOVA over the cells, with post-hoc pairs", "",
-                  "| pad | measure | cells | F | p | np2 | post-hoc | pairs with p < 0.05 |",
-                  "|---|---|---|---|---|---|---|---|", *omnibus_lines, "", "All pairs are in stats.csv.", ""]
+                  "Welch's ANOVA and Games-Howell's pairs where Levene's test finds unequal variances; the classic "
+                  "ANOVA and Tukey's pairs otherwise.", "",
+                  "| pad | measure | cells | ANOVA | F | p | np2 | post-hoc | pairs with p < 0.05 |",
+                  "|---|---|---|---|---|---|---|---|---|", *omnibus_lines, "", "All pairs are in stats.csv.", ""]
     lines += ["## Counting errors", "", errors_markdown(errors), "",
               "## Figures", "", "![results beside the paper](figures/results.png)", "",
               "![accuracy by number of objects](figures/by_objects.png)", "",
               "![loss curves](figures/loss_curves.png)", "", "![the robot pointing](figures/robot_pointing.png)", ""]
     write_atomic(out_dir / "report.md", lambda tmp: tmp.write_text("\n".join(lines)))
+
+
+def build(paths: list[Path], out_dir: Path) -> list[Path]:
+    """The report of the given runs in out_dir; where their settings differ (a sweep), one report per
+    setting in out_dir/<setting>/ and sensitivity.md, .csv and figures/sensitivity.png in out_dir.
+    Returns the report files written."""
+    runs = find_runs(paths)
+    swept, groups = sensitivity.groups(runs)
+    if not swept:
+        write_report(analyse(runs), out_dir)
+        return [out_dir / "report.md"]
+    analyses = {}
+    for label, members in groups.items():
+        analyses[label] = analyse(members)
+        write_report(analyses[label], out_dir / sensitivity.folder(label))
+    table = sensitivity.table(analyses, swept, groups)
+    long = sensitivity.long_frame(analyses, swept, groups)
+    write_atomic(out_dir / "sensitivity.csv", lambda tmp: table.to_csv(tmp, index=False))
+    (out_dir / "figures").mkdir(exist_ok=True)
+    figures.sensitivity(long, out_dir / "figures" / "sensitivity.png", swept[0] if len(swept) == 1 else "setting")
+    write_atomic(out_dir / "sensitivity.md", lambda tmp: tmp.write_text(sensitivity.markdown(table, long, swept)))
+    return [out_dir / sensitivity.folder(label) / "report.md" for label in groups] + [out_dir / "sensitivity.md"]
 
 
 def main(argv=None) -> None:
@@ -308,8 +424,8 @@ def main(argv=None) -> None:
     parser.add_argument("--out", type=Path, default=None, help="where to write (default: the first run directory)")
     args = parser.parse_args(argv)
     out = args.out or args.runs[0]
-    build(args.runs, out)
-    print(f"wrote {out / 'report.md'}, {out / 'stats.csv'} and {out / 'figures'}/")
+    for written in build(args.runs, out):
+        print(f"wrote {written}")
 
 
 if __name__ == "__main__":

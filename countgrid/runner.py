@@ -21,6 +21,7 @@ from joblib import Parallel, delayed
 from tqdm import tqdm
 
 from countgrid import scoring
+from countgrid.config import scoring_rules
 from countgrid.data import GestureTable
 from countgrid.grid import Cell
 from countgrid.stages import transplant
@@ -62,17 +63,20 @@ def describe(cell: Cell, job: Job, k: int) -> dict:
     }
 
 
-def repetition_key(cell: Cell, job: Job, k: int, test_sets: int, threshold: float, table: GestureTable,
+def repetition_key(cell: Cell, job: Job, k: int, test_sets: int, rules: scoring.Rules, table: GestureTable,
                    init: str = "glorot") -> str:
-    """Everything that determines repetition k's numbers (not how the population was split)."""
+    """Everything that determines repetition k's numbers (not how the population was split). The spec
+    reading's keys are those of the results stored before readings existed (same arithmetic), so those
+    stay in use; another gesture window is part of the key."""
+    window = {} if rules.gesture_window == "n_plus_1" else {"gesture_window": rules.gesture_window}
     return record_key(
         cell=cell.name, arch=job.arch, layout=job.layout, optimiser=job.optimiser, sub_epochs=job.sub_epochs,
         seed=job.seed, dtype=job.dtype, engine=job.engine, repetition=k, test_sets=test_sets,
-        threshold=threshold, gestures=table.checksum, init=init,
+        threshold=rules.word_threshold, gestures=table.checksum, init=init, **window,
     )
 
 
-def run_job(cell: Cell, job: Job, table: GestureTable, test_sets: int, threshold: float,
+def run_job(cell: Cell, job: Job, table: GestureTable, test_sets: int, rules: scoring.Rules,
             progress_queue=None, weights=None) -> list[RepetitionResult]:
     """Train one population and score it on its test sets (runs inside a worker).
 
@@ -85,7 +89,7 @@ def run_job(cell: Cell, job: Job, table: GestureTable, test_sets: int, threshold
         def report(count):
             progress_queue.put(count * len(job.repetitions))
     trained = train_population(job, table, weights=weights, progress=report)
-    scores = evaluate(trained.params, job, table, test_sets, "test", threshold)
+    scores = evaluate(trained.params, job, table, test_sets, "test", rules)
     results = []
     for i, k in enumerate(job.repetitions):
         diverged = bool(trained.diverged_at[i] >= 0)
@@ -165,8 +169,8 @@ def run_units(cfg, units: list[Unit], table: GestureTable, store: Store | None,
 
     Returns the results of all units' repetitions, stored or new, in the units' order.
     """
-    test_sets, threshold = int(cfg.test_sets), float(cfg.scoring.word_threshold)
-    keys = {(u.cell.name, k): repetition_key(u.cell, u.job, k, test_sets, threshold, table, u.init(i))
+    test_sets, rules = int(cfg.test_sets), scoring_rules(cfg)
+    keys = {(u.cell.name, k): repetition_key(u.cell, u.job, k, test_sets, rules, table, u.init(i))
             for u in units for i, k in enumerate(u.job.repetitions)}
     found = store.finished(list(keys.values())) if store is not None else {}
     done: dict[str, RepetitionResult] = {}
@@ -204,7 +208,7 @@ def cost(unit: Unit) -> float:
 
 
 def _train(cfg, pending: list[Unit], table, store, keys, done, label) -> None:
-    test_sets, threshold = int(cfg.test_sets), float(cfg.scoring.word_threshold)
+    test_sets, rules = int(cfg.test_sets), scoring_rules(cfg)
     # Largest first, so that the last population to finish is a small one and no worker idles long.
     pending = sorted(pending, key=cost, reverse=True)
     log.info("%s: %d populations on %d workers", label, len(pending), cfg.n_jobs)
@@ -219,7 +223,7 @@ def _train(cfg, pending: list[Unit], table, store, keys, done, label) -> None:
         listener = threading.Thread(target=_follow, args=(queue, bar), daemon=True)
         listener.start()
         parallel = Parallel(n_jobs=int(cfg.n_jobs), return_as="generator_unordered")
-        calls = (delayed(run_job)(u.cell, u.job, table, test_sets, threshold, queue, u.weights) for u in pending)
+        calls = (delayed(run_job)(u.cell, u.job, table, test_sets, rules, queue, u.weights) for u in pending)
         for finished in parallel(calls):
             records = [(keys[(r.row["cell"], r.row["repetition"])], r) for r in finished]
             if store is not None:
@@ -238,7 +242,7 @@ def run_study(cfg, cells: list[Cell], table: GestureTable, store: Store | None) 
     stages = [c for c in cells if c.is_stage]
     stage_results = run_units(cfg, plan(cfg, stages, keep_weights=True), table, store, "stages") if stages else []
     networks = {(r.row["cell"], r.row["repetition"]): r.weights for r in stage_results}
-    test_sets, threshold = int(cfg.test_sets), float(cfg.scoring.word_threshold)
+    test_sets, rules = int(cfg.test_sets), scoring_rules(cfg)
     stage_jobs = {c.name: (c, c.job(cfg, ())) for c in stages}
     units = []
     for unit in plan(cfg, [c for c in cells if not c.is_stage]):
@@ -250,7 +254,7 @@ def run_study(cfg, cells: list[Cell], table: GestureTable, store: Store | None) 
                                                             for seg, name in zip(cell.pretrained, cell.stage_cells)]))
                 # Repetition k's record is keyed by the stage repetitions it was built from.
                 inits.append(record_key(transplanted=[
-                    repetition_key(*stage_jobs[name], k, test_sets, threshold, table) for name in cell.stage_cells]))
+                    repetition_key(*stage_jobs[name], k, test_sets, rules, table) for name in cell.stage_cells]))
             unit = Unit(cell, unit.job, weights, tuple(inits))
         units.append(unit)
     return stage_results + run_units(cfg, units, table, store, "training")

@@ -2,18 +2,39 @@
 
 Counting: the word at a step is the most active number unit if it exceeds the threshold, else
 silence; a response is correct only if all steps match. Gestures: each output is read as its nearest
-prototype (20 locations, base, zero); a sequence scores the share of its first n+1 elements that
-match. (The paper's example, 3 of 10 = 30 %, divides by n; SPEC fixes n+1, which includes the first
-padding step: the network must also stop pointing, or stay, correctly.) Both accuracies are taken
+prototype (20 locations, base, zero); a sequence scores the share of the elements in its window that
+match. SPEC's window is the first n+1 elements (the paper's example, 3 of 10 = 30 %, divides by n; n+1
+includes the first padding step: the network must also stop pointing, or stay, correctly); the
+readings of SPEC section 8 may choose another (`scoring.gesture_window`). Both accuracies are taken
 over trigger-on sequences with n = 1..max_objects.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 SILENCE = 0
 MEASURES = ("counting", "gestures")  # the two scores, one per output block
+# Which steps of a sequence with n objects its gesture score counts:
+#   n_plus_1: the first n+1 (SPEC section 4); n: the first n (the pointing steps only);
+#   pointing: those of the first n+1 whose target is a location (= n_plus_1 under stay, where the
+#     (n+1)-th target repeats the last location; = n under base, where it is the home posture);
+#   all: every step.
+GESTURE_WINDOWS = ("n_plus_1", "pointing", "n", "all")
+
+
+@dataclass(frozen=True)
+class Rules:
+    """How responses are scored: the config's `scoring` keys."""
+
+    word_threshold: float = 0.5
+    gesture_window: str = "n_plus_1"
+
+    def __post_init__(self):
+        if self.gesture_window not in GESTURE_WINDOWS:
+            raise ValueError(f"gesture_window {self.gesture_window!r}; allowed: {', '.join(GESTURE_WINDOWS)}")
 
 
 def decode_words(numbers: np.ndarray, threshold: float = 0.5) -> np.ndarray:
@@ -45,12 +66,24 @@ def nearest_prototype(gestures: np.ndarray, prototypes: np.ndarray) -> np.ndarra
     return d.argmin(axis=-1)
 
 
-def gesture_share(read: np.ndarray, target_index: np.ndarray, objects: np.ndarray) -> np.ndarray:
-    """[..., S, T] read and target prototype indices -> [..., S] share correct of the first n+1 steps."""
-    steps = np.arange(read.shape[-1])
-    window = steps[None, :] <= objects[:, None]  # [S, T]
-    hits = (read == target_index) & window
-    return hits.sum(axis=-1) / window.sum(axis=-1)
+def gesture_window(target_index: np.ndarray, objects: np.ndarray, locations: int, window: str) -> np.ndarray:
+    """[..., S, T] target prototype indices -> [..., S, T] which steps the gesture score counts."""
+    steps = np.arange(target_index.shape[-1])
+    if window == "all":
+        return np.ones(target_index.shape, dtype=bool)
+    first = steps < objects[:, None] + (0 if window == "n" else 1)  # [S, T]
+    if window == "pointing":
+        return first & (target_index < locations)  # prototypes 0..locations-1 are the locations
+    return np.broadcast_to(first, target_index.shape)
+
+
+def gesture_share(read: np.ndarray, target_index: np.ndarray, objects: np.ndarray, locations: int,
+                  window: str = "n_plus_1") -> np.ndarray:
+    """[..., S, T] read and target prototype indices -> [..., S] share correct of the steps in the window
+    (0 for a sequence with none, e.g. trigger off under `pointing`: such sequences are never scored)."""
+    counted_steps = gesture_window(target_index, objects, locations, window)
+    hits = (read == target_index) & counted_steps
+    return hits.sum(axis=-1) / np.maximum(counted_steps.sum(axis=-1), 1)
 
 
 def by_objects(per_sequence: np.ndarray, objects: np.ndarray, mask: np.ndarray, max_objects: int) -> np.ndarray:
@@ -106,7 +139,7 @@ def score(
     trigger: np.ndarray,
     prototypes: np.ndarray,
     max_objects: int,
-    threshold: float = 0.5,
+    rules: Rules = Rules(),
 ) -> dict[str, np.ndarray]:
     """Scores in percent, per network: counting, gestures [P] and their by-n profiles [P, max_objects].
 
@@ -116,7 +149,7 @@ def score(
     mask = counted(objects, trigger)
     result = {}
     if "numbers" in outputs:
-        words = decode_words(outputs["numbers"], threshold)
+        words = decode_words(outputs["numbers"], rules.word_threshold)
         correct = counting_correct(words, objects, trigger).astype(float)
         result["counting"] = 100 * correct[..., mask].mean(axis=-1)
         result["counting_by_n"] = 100 * by_objects(correct, objects, mask, max_objects)
@@ -124,7 +157,7 @@ def score(
         result["responses"] = int(mask.sum())
     if "gestures" in outputs:
         read = nearest_prototype(outputs["gestures"], prototypes)
-        share = gesture_share(read, gesture_index, objects)
+        share = gesture_share(read, gesture_index, objects, len(prototypes) - 2, rules.gesture_window)
         result["gestures"] = 100 * share[..., mask].mean(axis=-1)
         result["gestures_by_n"] = 100 * by_objects(share, objects, mask, max_objects)
     return result

@@ -5,7 +5,11 @@ output measure, and what the paper found: `greater` (a > b, significant at the p
 `differ` (significant, either way) or `same` (not significant). Each is a one-way ANOVA of the two
 groups' repetition scores (diverged repetitions left out): reproduced, not reproduced, or not
 testable when a group was not run. Per study and padding there is also the omnibus ANOVA over all
-cells, with post-hoc pairs: Tukey, or Games-Howell where Levene's test finds unequal variances.
+cells, with post-hoc pairs: the classic ANOVA and Tukey's pairs, or, where Levene's test finds unequal
+variances, Welch's ANOVA and Games-Howell's pairs.
+
+Fidelity compares each published value with ours from the two summaries alone (the paper gives a mean
+and an SD per cell, not its repetitions): Welch's t-test, which does not assume equal variances.
 """
 
 from __future__ import annotations
@@ -16,8 +20,11 @@ import warnings
 import numpy as np
 import pandas as pd
 import pingouin as pg
+from scipy import stats
 
 LEVELS = ("greater", "differ", "same")
+PAPER_REPETITIONS = 15  # the paper's n behind every published mean (SD): 15 repetitions per cell
+FIDELITY_ALPHA = 0.05   # a published value and ours are indistinguishable when Welch's p exceeds this
 
 
 def _quiet(function):
@@ -86,14 +93,45 @@ def omnibus(frame: pd.DataFrame, measure: str, by: str = "cell") -> tuple[dict, 
     if data[by].nunique() < 3 or data[measure].nunique() <= 1:
         return None
     data = data.assign(**{by: data[by].astype(str)})
-    table = pg.anova(data=data, dv=measure, between=by, detailed=False, effsize="np2")
     equal = bool(pg.homoscedasticity(data=data, dv=measure, group=by)["equal_var"].iloc[0])
+    # pingouin's pairing: the classic ANOVA with Tukey's pairs when variances are equal, Welch's ANOVA
+    # with Games-Howell's pairs when Levene's test rejects equal variances
+    # (Welch's weights are 1 / variance: with a cell whose repetitions all scored alike it is undefined,
+    # and the classic ANOVA is reported, saying so)
     if equal:
+        table = pg.anova(data=data, dv=measure, between=by, detailed=False, effsize="np2")
         pairs = pg.pairwise_tukey(data=data, dv=measure, between=by).rename(columns={"p_tukey": "p"})
-        method = "tukey"
+        test, method = "anova", "tukey"
     else:
+        if (data.groupby(by)[measure].var() > 0).all():
+            table, test = pg.welch_anova(data=data, dv=measure, between=by), "welch"
+        else:
+            table = pg.anova(data=data, dv=measure, between=by, detailed=False, effsize="np2")
+            test = "anova (Welch undefined: a cell without variance)"
         pairs = pg.pairwise_gameshowell(data=data, dv=measure, between=by).rename(columns={"pval": "p"})
         method = "games-howell"
-    summary = {"measure": measure, "F": float(table["F"].iloc[0]), "p": float(table["p_unc"].iloc[0]),
+    summary = {"measure": measure, "anova": test, "F": float(table["F"].iloc[0]), "p": float(table["p_unc"].iloc[0]),
                "np2": float(table["np2"].iloc[0]), "groups": int(data[by].nunique()), "posthoc": method}
     return summary, pairs[["A", "B", "mean_A", "mean_B", "diff", "p"]].assign(measure=measure, method=method)
+
+
+def welch(mean_a: float, sd_a: float, n_a: int, mean_b: float, sd_b: float, n_b: int) -> tuple[float, float]:
+    """Welch's t and two-sided p from two summaries (mean, SD with ddof = 1, n); NaN where untestable
+    (fewer than two repetitions, or no variance on either side)."""
+    if min(n_a, n_b) < 2 or not (sd_a > 0 or sd_b > 0):
+        return np.nan, np.nan
+    t, p = stats.ttest_ind_from_stats(mean_a, sd_a, n_a, mean_b, sd_b, n_b, equal_var=False)
+    return float(t), float(p)
+
+
+def fidelity(values: pd.DataFrame) -> pd.DataFrame:
+    """One row per published value: `values` has gesture_pad, cell, measure, mean, sd, n (ours, over the
+    non-diverged repetitions) and paper_mean, paper_sd; adds diff, Welch's t and p and the verdict."""
+    rows = []
+    for _, v in values.iterrows():
+        t, p = welch(v["mean"], v["sd"], int(v["n"]), v.paper_mean, v.paper_sd, PAPER_REPETITIONS)
+        verdict = "not testable" if np.isnan(p) else ("indistinguishable" if p > FIDELITY_ALPHA else "differs")
+        rows.append({**v.to_dict(), "paper_n": PAPER_REPETITIONS, "diff": v["mean"] - v.paper_mean, "t": t, "p": p,
+                     "verdict": verdict})
+    columns = list(values.columns) + ["paper_n", "diff", "t", "p", "verdict"]
+    return pd.DataFrame(rows, columns=columns)

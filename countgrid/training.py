@@ -7,6 +7,7 @@ Adam is elementwise, so one Adam over the stacked tensors is exactly P independe
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -53,11 +54,49 @@ class Job:
 
 
 @dataclass
+class State:
+    """A population's training state after `done` sub-epochs: its weights and Adam's moments, which with
+    the repetitions' streams (advanced by `done` sub-epochs) continue the training exactly."""
+
+    done: int
+    params: dict[str, torch.Tensor]
+    exp_avg: dict[str, torch.Tensor]
+    exp_avg_sq: dict[str, torch.Tensor]
+
+    def network(self, i: int) -> State:
+        """Network i's own state (every tensor without the population axis), for the reference trainer."""
+        def pick(tensors):
+            return {k: v[i].clone() for k, v in tensors.items()}
+
+        return State(self.done, pick(self.params), pick(self.exp_avg), pick(self.exp_avg_sq))
+
+
+@dataclass
 class Trained:
     params: dict[str, torch.Tensor]
-    losses: np.ndarray  # [sub_epochs, P, 2]: SSE of the number and the gesture outputs per sub-epoch
+    losses: np.ndarray  # [sub-epochs trained, P, 2]: SSE of the number and the gesture outputs per sub-epoch
     diverged_at: np.ndarray  # [P]: first sub-epoch with a non-finite loss, -1 if none
     extras: dict = field(default_factory=dict)
+    state: State | None = None  # where the training stopped (to continue it: train_population(resume=...))
+
+
+def flushing_denormals(function):
+    """Run with denormal floats flushed to zero (torch.set_flush_denormal: FTZ and DAZ in this thread).
+
+    Late in training small gradients and Adam's moments fall below the smallest normal float, and x86
+    arithmetic on denormals is many times slower; TensorFlow, the paper's framework, flushes them in its
+    own threads. torch has no getter for the mode, so it is set off again after (torch's default). The
+    compiled core sets the same mode itself around every call.
+    """
+    @functools.wraps(function)
+    def wrapper(*args, **kwargs):
+        torch.set_flush_denormal(True)
+        try:
+            return function(*args, **kwargs)
+        finally:
+            torch.set_flush_denormal(False)
+
+    return wrapper
 
 
 def make_batch(
@@ -112,33 +151,75 @@ class CompiledSteps:
         return losses
 
 
+class Moments:
+    """Adam's first and second moments of either optimiser (compiled.Adam, torch.optim.Adam), by parameter
+    name, to read for a State and to set from one."""
+
+    def __init__(self, optimiser, params: dict[str, torch.Tensor]):
+        self.optimiser, self.params = optimiser, params
+
+    def get(self) -> tuple[dict, dict]:
+        names, opt = list(self.params), self.optimiser
+        if isinstance(opt, torch.optim.Optimizer):
+            state = [opt.state[p] for p in self.params.values()]
+            return ({n: s["exp_avg"].clone() for n, s in zip(names, state)},
+                    {n: s["exp_avg_sq"].clone() for n, s in zip(names, state)})
+        return dict(zip(names, (m.clone() for m in opt.m))), dict(zip(names, (v.clone() for v in opt.v)))
+
+    def set(self, state: State) -> None:
+        opt = self.optimiser
+        if isinstance(opt, torch.optim.Optimizer):
+            for name, p in self.params.items():
+                opt.state[p] = {"step": torch.tensor(float(state.done), dtype=torch.float32),
+                                "exp_avg": state.exp_avg[name].clone(), "exp_avg_sq": state.exp_avg_sq[name].clone()}
+            return
+        for i, name in enumerate(self.params):
+            opt.m[i].copy_(state.exp_avg[name])
+            opt.v[i].copy_(state.exp_avg_sq[name])
+        opt.step_count = state.done
+
+
+@flushing_denormals
 def train_population(
     job: Job, table: GestureTable, weights: list[dict[str, np.ndarray]] | None = None, progress=None,
-    on_chunk=None,
+    on_chunk=None, resume: State | None = None,
 ) -> Trained:
-    """Train the job's repetitions together; `progress(n)` is called with sub-epochs done since last call,
-    `on_chunk(done, params)` after every chunk of data (for intermediate validation)."""
+    """Train the job's repetitions together up to job.sub_epochs; `progress(n)` is called with sub-epochs
+    done since last call, `on_chunk(done, params)` after every chunk of data (for intermediate validation).
+    With `resume` (a Trained.state), training goes on from where it stopped, exactly as if it never had:
+    the streams are advanced past the sub-epochs already trained, and the losses cover the rest only."""
     dtype = DTYPES[job.dtype]
-    params = stack_population(weights or initial_weights(job), dtype)
+    if resume is not None:
+        params = {k: v.detach().clone().to(dtype) for k, v in resume.params.items()}
+    else:
+        params = stack_population(weights or initial_weights(job), dtype)
     manual = job.engine != "autograd"
     for p in params.values():
         p.requires_grad_(not manual)
     hyper = dict(lr=job.optimiser.lr, betas=job.optimiser.betas, eps=job.optimiser.eps)
     if job.engine == "compiled":
         steps = CompiledSteps(params, job.arch, **hyper)
+        moments = Moments(steps.adam, params)
     else:
         # fused: one kernel for the whole update (half the time of foreach here); the same Adam arithmetic.
         opt = torch.optim.Adam(list(params.values()), fused=True, **hyper)
+        moments = Moments(opt, params)
     streams = [
         SubEpochStream(repetition_rng(job.seed, job.cell, k, "train"), job.layout, job.chunk)
         for k in job.repetitions
     ]
+    start = 0
+    if resume is not None:
+        start = resume.done
+        moments.set(resume)
+        for s in streams:
+            s.skip(start)
     P = len(job.repetitions)
-    losses = torch.zeros(job.sub_epochs, P, len(LOSS_PARTS), dtype=torch.float64)
+    losses = torch.zeros(job.sub_epochs - start, P, len(LOSS_PARTS), dtype=torch.float64)
     finite = torch.ones(P, dtype=torch.bool)
     done = 0
-    while done < job.sub_epochs:
-        count = min(job.chunk, job.sub_epochs - done)
+    while done < job.sub_epochs - start:
+        count = min(job.chunk, job.sub_epochs - start - done)
         drawn = [s.take(count) for s in streams]
         if manual:  # laid out once per chunk, as the pass reads it
             inputs = Inputs.of_sub_epochs(job.arch, drawn, job.layout, table, dtype)
@@ -169,16 +250,20 @@ def train_population(
         if progress is not None:
             progress(count)
         if on_chunk is not None:
-            on_chunk(done, {k: v.detach() for k, v in params.items()})
+            on_chunk(start + done, {k: v.detach() for k, v in params.items()})
         # A diverged network stays NaN in its own slice (nothing is shared across the population); once
         # every network has diverged there is nothing left to train.
         finite &= torch.isfinite(losses[done - count : done]).all(dim=-1).all(dim=0)
         if not finite.any():
             losses[done:] = float("nan")
             if progress is not None:
-                progress(job.sub_epochs - done)
+                progress(job.sub_epochs - start - done)
             break
-    return Trained({k: v.detach() for k, v in params.items()}, losses.numpy(), first_divergence(losses.numpy()))
+    exp_avg, exp_avg_sq = moments.get() if job.sub_epochs > start else (resume.exp_avg, resume.exp_avg_sq)
+    final = {k: v.detach() for k, v in params.items()}
+    at = first_divergence(losses.numpy())
+    return Trained(final, losses.numpy(), np.where(at >= 0, at + start, -1),
+                   state=State(job.sub_epochs, {k: v.clone() for k, v in final.items()}, exp_avg, exp_avg_sq))
 
 
 def first_divergence(losses: np.ndarray) -> np.ndarray:
@@ -187,9 +272,10 @@ def first_divergence(losses: np.ndarray) -> np.ndarray:
     return np.where(bad.any(axis=0), bad.argmax(axis=0), -1)
 
 
+@flushing_denormals
 def evaluate(
     params: dict[str, torch.Tensor], job: Job, table: GestureTable, sets: int, stream: str = "test",
-    threshold: float = 0.5,
+    rules: scoring.Rules = scoring.Rules(),
 ) -> dict[str, np.ndarray]:
     """Score every repetition on its own `sets` sub-epochs from `stream` (test or validation)."""
     per_rep = [draw_sub_epochs(repetition_rng(job.seed, job.cell, k, stream), job.layout, sets)
@@ -204,18 +290,24 @@ def evaluate(
         outputs = {k: v.numpy() for k, v in Pass(params, job.arch, batch, job.core).outputs().items()}
     return scoring.score(
         outputs, flat.gesture_index, np.tile(job.layout.objects, sets), np.tile(job.layout.trigger, sets),
-        table.prototypes, job.layout.max_objects, threshold,
+        table.prototypes, job.layout.max_objects, rules,
     )
 
 
+@flushing_denormals
 def train_reference(
-    job: Job, table: GestureTable, weights: dict[str, np.ndarray], sub_epochs: SubEpochs
+    job: Job, table: GestureTable, weights: dict[str, np.ndarray], sub_epochs: SubEpochs, resume: State | None = None,
 ) -> tuple[ReferenceNetwork, np.ndarray]:
-    """Train one network the plain way on the given sub-epochs [C, S, ...]; returns it and its losses [C]."""
+    """Train one network the plain way on the given sub-epochs [C, S, ...]; returns it and its losses [C].
+    With `resume` (one network's State), from its weights and Adam moments instead of `weights`."""
     dtype = DTYPES[job.dtype]
+    if resume is not None:
+        weights = {k: v.numpy() for k, v in resume.params.items()}
     net = ReferenceNetwork(job.arch, weights, dtype)
     opt = torch.optim.Adam(net.parameters(), lr=job.optimiser.lr, betas=job.optimiser.betas,
                            eps=job.optimiser.eps)
+    if resume is not None:
+        Moments(opt, dict(net.weights.items())).set(resume)
     losses = []
     for c in range(len(sub_epochs.visual)):
         b = make_batch(sub_epochs[c : c + 1], job.layout, table, dtype)

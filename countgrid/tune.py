@@ -28,7 +28,7 @@ from joblib import Parallel, delayed
 from omegaconf import DictConfig, OmegaConf
 
 from countgrid import grid
-from countgrid.config import CONF_DIR, SWEEPS_DIR, ConfigError, command_line, validate
+from countgrid.config import CONF_DIR, SWEEPS_DIR, ConfigError, command_line, scoring_rules, validate
 from countgrid.data import GestureTable
 from countgrid.grid import Cell
 from countgrid.training import evaluate, train_population
@@ -50,7 +50,7 @@ def validation_score(cell: Cell, cfg, table, lr: float, hidden: int, sp: dict, t
     sets, every = int(sp["validation_sets"]), int(sp["report_every"])
 
     def score(params) -> float:
-        s = evaluate(params, job, table, sets, "validation", float(cfg.scoring.word_threshold))
+        s = evaluate(params, job, table, sets, "validation", scoring_rules(cfg))
         values = [np.nanmean(s[m]) for m in ("counting", "gestures") if m in s]
         return float(np.mean(values)) if values and np.isfinite(values).all() else 0.0
 
@@ -136,7 +136,7 @@ def search(cfg: DictConfig, out: Path, choices: dict) -> dict:
     if cfg.tune.rule not in ("per_cell", "shared"):
         raise ConfigError("tune.rule", cfg.tune.rule, "allowed values: per_cell, shared")
     sp = OmegaConf.to_container(cfg.search, resolve=True)
-    table = GestureTable.from_csv(cfg.gestures.table)
+    table = GestureTable.from_csv(cfg.gestures.table, float(cfg.gestures.scale))
     all_cells = [c for c in grid.cells(cfg, choices) if not c.is_stage and not c.pretrained]
     names = list(cfg.tune.cells) if cfg.tune.cells else [c.name for c in all_cells]
     by_name = {c.name: c for c in all_cells}

@@ -82,9 +82,41 @@ def test_multirun_over_both_paddings(tmp_path):
     assert "counting L, 1B: B > S" in report
 
 
-def test_the_benchmark_runs_and_ends_with_the_speedup_line(tmp_path):
-    proc = run_countgrid("--repetitions", "2", "--sub-epochs", "30", "--baseline-sub-epochs", "5", cwd=tmp_path,
-                         module="countgrid.bench")
-    lines = proc.stdout.strip().splitlines()
+def test_a_sweep_gets_a_report_per_setting_and_a_sensitivity_report(tmp_path):
+    run_countgrid("-m", "+study=1", "gestures.scale=0.5,1", "repetitions=2", "test_sets=1", "train.sub_epochs=60",
+                  "n_jobs=1", f"hydra.sweep.dir={tmp_path / 'multi'}", "store=null", cwd=tmp_path)
+    run_countgrid(str(tmp_path / "multi"), cwd=tmp_path, module="countgrid.report")
+    multi = tmp_path / "multi"
+    table = pd.read_csv(multi / "sensitivity.csv")
+    assert list(table.setting) == ["paper", "gestures.scale=0.5", "gestures.scale=1"]
+    assert list(table["gestures.scale"].iloc[1:]) == [0.5, 1.0]
+    values = [c for c in table.columns if c.startswith("stay c")]
+    assert len(values) == 12 and table.loc[0, "stay c1 counting"] == 90.3  # Table I, the paper's row first
+    assert (table.published.iloc[1:] == 12).all() and (table.claims.iloc[1:] == 5).all()
+    for setting in table.setting.iloc[1:]:
+        fidelity = pd.read_csv(multi / setting / "fidelity.csv")
+        row = table[table.setting == setting].iloc[0]
+        assert row.indistinguishable == (fidelity.verdict == "indistinguishable").sum()
+        assert row["stay c8 gestures"] == fidelity.set_index("value").loc["stay c8 gestures", "mean"]
+        assert (multi / setting / "report.md").read_text().count("reading spec") == 1
+    assert (multi / "figures" / "sensitivity.png").stat().st_size > 0
+    text = (multi / "sensitivity.md").read_text()
+    assert "gestures.scale=0.5" in text and "| stay c3 gestures | 34.2 (2.9) |" in text
+
+
+def test_the_benchmark_times_the_start_middle_and_end_and_ends_with_the_speedup_line(tmp_path):
+    args = ["--repetitions", "2", "--schedule", "120", "--sub-epochs", "20", "--baseline-sub-epochs", "4",
+            "--states", str(tmp_path / "states")]
+    first = run_countgrid(*args, cwd=tmp_path, module="countgrid.bench").stdout
+    lines = first.strip().splitlines()
     assert lines[-1].startswith("speedup: ") and float(lines[-1].split()[1]) > 0
-    assert "share of a 20000-sub-epoch population run" in proc.stdout
+    for condition in ("c8", "c4"):
+        block = first[first.index(f"\n{condition} "):]
+        for phase, position in (("start", 0), ("middle", 50), ("end", 100)):
+            assert f"  {phase:<6} (from sub-epoch {position:>5}): baseline " in block
+        assert "whole schedule (start + 2 middle + end) / 4" in block and "at the end / at the start" in block
+    assert "share of a 120-sub-epoch population run" in first
+    assert first.count("training the states at sub-epochs [50, 100] once") == 2
+    # the late states are trained once and reused by later runs
+    again = run_countgrid(*args, cwd=tmp_path, module="countgrid.bench").stdout
+    assert "training the states" not in again and again.strip().splitlines()[-1].startswith("speedup: ")

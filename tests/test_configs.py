@@ -1,5 +1,6 @@
 """conf/ is the interface: every config composes, Study 1 is the paper's, bad values are refused."""
 
+import numpy as np
 import pytest
 from hydra import compose, initialize_config_dir
 from hydra.core.global_hydra import GlobalHydra
@@ -18,7 +19,7 @@ def group_options(group):
     return GlobalHydra.instance().config_loader().get_group_options(group)
 
 
-@pytest.mark.parametrize("group", ["condition", "gesture_pad", "robot", "study"])
+@pytest.mark.parametrize("group", ["condition", "gesture_pad", "robot", "study", "reading"])
 def test_every_option_of_every_group_composes_and_validates(hydra_conf, group):
     options = group_options(group)
     assert options, f"no options in conf/{group}"
@@ -65,6 +66,61 @@ def test_model_overrides_reach_the_study_cells(hydra_conf):
     assert cells["c1"].lr == 0.01 and cells["c2"].lr == 0.02 and cells["c5"].arch.hidden == 30
 
 
+def keys_of(cfg) -> set[str]:
+    from omegaconf import OmegaConf
+
+    def walk(node, prefix):
+        for k, v in node.items():
+            yield from walk(v, f"{prefix}{k}.") if isinstance(v, dict) else [f"{prefix}{k}"]
+
+    return set(walk(OmegaConf.to_container(cfg, resolve=True), ""))
+
+
+@pytest.mark.parametrize("base", [["+study='1'"], ["+study='2'"], ["+study='2'", "gesture_pad=base"],
+                                  ["condition=c8"],
+                                  # what hparams=tuned adds (a search's sweeps/hparams/tuned.yaml)
+                                  ["+study='1'", "+tuned={study1: {cells: {c1: {lr: 0.1, hidden: 40}}}}"]])
+def test_a_reading_composes_without_adding_cells_or_keys(hydra_conf, base):
+    spec = compose(config_name="config", overrides=base)
+    for reading in group_options("reading"):
+        cfg = compose(config_name="config", overrides=base + [f"reading={reading}"])
+        validate(cfg)
+        assert keys_of(cfg) == keys_of(spec)
+        assert [c.name for c in grid.cells(cfg)] == [c.name for c in grid.cells(spec)]
+
+
+def test_the_spec_reading_is_the_documented_defaults(hydra_conf):
+    from omegaconf import OmegaConf
+
+    from countgrid.config import CONF_DIR, reading_keys
+
+    defaults = OmegaConf.load(f"{CONF_DIR}/config.yaml")
+    cfg = compose(config_name="config", overrides=["+study='2'"])
+    for key in reading_keys():
+        assert OmegaConf.select(cfg, key) == OmegaConf.select(defaults, key), key
+
+
+def test_the_inferred_reading_gives_1A_only_cells_the_no_cells_rate(hydra_conf):
+    spec = {c.name: c.lr for c in grid.cells(compose(config_name="config", overrides=["+study='2'"]))}
+    cfg = compose(config_name="config", overrides=["+study='2'", "reading=inferred"])
+    inferred = {c.name: c.lr for c in grid.cells(cfg)}
+    assert cfg.scoring.gesture_window == "pointing"
+    for loop in ("L", "NL"):
+        assert spec[f"{loop}_1A"] == spec[f"{loop}_1B"] == spec[f"{loop}_Both"] == 0.001
+        assert inferred[f"{loop}_1A"] == inferred[f"{loop}_No"] == 0.005
+        assert inferred[f"{loop}_1B"] == inferred[f"{loop}_Both"] == 0.001
+    assert {k: v for k, v in inferred.items() if "_1A" not in k} == {k: v for k, v in spec.items() if "_1A" not in k}
+
+
+def test_the_gesture_scale_multiplies_every_prototype_and_changes_the_checksum():
+    from countgrid.data import GestureTable
+
+    one, half = GestureTable.from_csv(), GestureTable.from_csv(scale=0.5)
+    assert np.allclose(half.prototypes, 0.5 * one.prototypes) and not half.prototypes[-1].any()
+    assert half.checksum != one.checksum
+    assert one.checksum == GestureTable.from_csv(scale=1.0).checksum
+
+
 def test_bare_study_numbers_are_quoted_for_hydra():
     assert quote_study_overrides(["x", "+study=2", "gesture_pad=base"]) == ["x", "+study='2'", "gesture_pad=base"]
     assert quote_study_overrides(["+study=1,2"]) == ["+study='1','2'"]
@@ -81,6 +137,9 @@ def test_bare_study_numbers_are_quoted_for_hydra():
     ("test_sets=-1", "test_sets"),
     ("train.sub_epochs=0", "train.sub_epochs"),
     ("gesture_pad.name=middle", "gesture_pad.name"),
+    ("scoring.gesture_window=first_two", "scoring.gesture_window"),
+    ("gestures.scale=0", "gestures.scale"),
+    ("gestures.scale=-1", "gestures.scale"),
 ])
 def test_bad_values_are_refused_naming_the_key(hydra_conf, override, key):
     overrides = [override] + (["condition=c4"] if key == "condition.loop" else [])

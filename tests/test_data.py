@@ -81,3 +81,16 @@ def test_streams_depend_on_seed_cell_repetition_and_stream(layout):
     others = [first(1, "c1", 0, "train"), first(0, "c2", 0, "train"), first(0, "c1", 1, "train"),
               first(0, "c1", 0, "test"), first(0, "c1", 0, "validation")]
     assert len(set(others + [reference])) == 6
+
+
+@pytest.mark.parametrize("skipped", [0, 3, 7, 14, 21, 30])
+def test_skipping_sub_epochs_leaves_the_stream_where_taking_them_would(layout, skipped):
+    taken = SubEpochStream(repetition_rng(0, "c", 1, "train"), layout, 7)
+    taken.take(2)
+    if skipped:
+        taken.take(skipped)
+    skipping = SubEpochStream(repetition_rng(0, "c", 1, "train"), layout, 7)
+    skipping.take(2)
+    skipping.skip(skipped)
+    a, b = taken.take(12), skipping.take(12)
+    assert (a.visual == b.visual).all() and (a.gesture_index == b.gesture_index).all()

@@ -3,6 +3,7 @@ the plain per-network trainer does, whatever the split."""
 
 import numpy as np
 import pytest
+import torch
 
 from countgrid.data import Layout, SubEpochStream, repetition_rng
 from countgrid.model import Architecture, glorot_init
@@ -33,6 +34,34 @@ def test_population_equals_reference_trainer_for_50_steps(condition, pad, engine
         sub_epochs = SubEpochStream(repetition_rng(job.seed, job.cell, k, "train"), job.layout, 16).take(50)
         _, reference = train_reference(job, table, weights, sub_epochs)
         np.testing.assert_allclose(population.losses[:, i].sum(-1), reference, rtol=1e-5)
+
+
+@pytest.mark.parametrize("engine", ["compiled", "backprop", "autograd"])
+@pytest.mark.parametrize("condition", ["V,G->N,G", "V->N,G loop"])
+def test_a_training_resumed_from_its_state_is_the_uninterrupted_training(condition, engine, table):
+    import dataclasses
+
+    whole = job_for(condition, sub_epochs=80, engine=engine)  # chunks of 16: 48 is a chunk boundary, 40 is not
+    straight = train_population(whole, table)
+    for stop in (48, 40):
+        first = train_population(dataclasses.replace(whole, sub_epochs=stop), table)
+        assert first.state.done == stop
+        rest = train_population(whole, table, resume=first.state)
+        np.testing.assert_array_equal(rest.losses, straight.losses[stop:])
+        for name in straight.params:
+            assert torch.equal(rest.params[name], straight.params[name]), name
+            assert torch.equal(rest.state.exp_avg_sq[name], straight.state.exp_avg_sq[name]), name
+
+
+def test_the_reference_trainer_goes_on_from_a_population_state(table):
+    job = job_for("V,G->N,G", sub_epochs=60)
+    half = train_population(job_for("V,G->N,G", sub_epochs=30), table)
+    rest = train_population(job, table, resume=half.state)
+    for i, k in enumerate(job.repetitions):
+        stream = SubEpochStream(repetition_rng(job.seed, job.cell, k, "train"), job.layout, 16)
+        stream.skip(30)
+        _, reference = train_reference(job, table, None, stream.take(30), resume=half.state.network(i))
+        np.testing.assert_allclose(rest.losses[:, i].sum(-1), reference, rtol=1e-5)
 
 
 def test_teacher_forced_loop_equals_reference(table):

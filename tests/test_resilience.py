@@ -100,6 +100,11 @@ BAD = {
     "non-positive sub-epochs": ("train.sub_epochs=-5", "train.sub_epochs", "positive"),
     "unknown engine": ("train.engine=turbo", "train.engine", "compiled, backprop, autograd"),
     "compiled engine in float64": ("train.dtype=float64", "train.dtype", "train.engine=backprop"),
+    "unknown reading": ("reading=loose", "reading", "inferred"),
+    "unknown gesture window": ("scoring.gesture_window=first", "scoring.gesture_window", "n_plus_1, pointing, n, all"),
+    "non-positive gesture scale": ("gestures.scale=0", "gestures.scale", "positive"),
+    "unknown pre-trained rate": ("+study=2 pretrained_lr.recite=fast", "pretrained_lr.recite",
+                                 "stage2, no_pretraining"),
 }
 
 

@@ -64,8 +64,50 @@ def test_gestures_score_the_first_n_plus_one_elements():
     read = target.copy()
     read[1] = 4  # one wrong of the first four
     read[6] = 0  # wrong, but outside the first n+1: not scored
-    share = scoring.gesture_share(read[None, None], target[None, None], np.array([n]))
+    share = scoring.gesture_share(read[None, None], target[None, None], np.array([n]), 20)
     assert share[0, 0] == pytest.approx(3 / 4)
+
+
+BASE = 20  # PROTOTYPES' base row
+
+
+def hand_made(pad):
+    """One trigger-on sequence with n = 3 under a padding, the network reading every step right except the
+    first padding step (the (n+1)-th), and the last step."""
+    target = np.array([2, 5, 9] + ([9] * 9 if pad == "stay" else [BASE] * 9))
+    read = target.copy()
+    read[3] = 0  # the (n+1)-th element: the first padding step
+    read[11] = 0
+    return read[None, None], target[None, None], np.array([3])
+
+
+@pytest.mark.parametrize("pad", ["stay", "base"])
+def test_the_gesture_windows_on_hand_made_outputs(pad):
+    read, target, n = hand_made(pad)
+    share = {w: scoring.gesture_share(read, target, n, 20, w)[0, 0] for w in scoring.GESTURE_WINDOWS}
+    assert share["n_plus_1"] == pytest.approx(3 / 4)
+    assert share["n"] == pytest.approx(1.0)
+    assert share["all"] == pytest.approx(10 / 12)
+    # pointing: the steps of the first n+1 whose target is a location
+    assert share["pointing"] == share["n_plus_1" if pad == "stay" else "n"]
+
+
+def test_pointing_equals_n_plus_1_under_stay_and_n_under_base_for_every_n():
+    rng = np.random.default_rng(1)
+    for pad in ("stay", "base"):
+        for n in range(1, 11):
+            locs = np.sort(rng.choice(20, n, replace=False))
+            pad_value = locs[-1] if pad == "stay" else BASE
+            target = np.concatenate([locs, np.full(T - n, pad_value)])[None, None]
+            read = np.where(rng.random(T) < 0.5, target, 21)  # half the steps read as the zero gesture
+            same = "n_plus_1" if pad == "stay" else "n"
+            assert scoring.gesture_share(read, target, np.array([n]), 20, "pointing") == \
+                scoring.gesture_share(read, target, np.array([n]), 20, same)
+
+
+def test_an_unknown_gesture_window_is_refused():
+    with pytest.raises(ValueError, match="gesture_window"):
+        scoring.Rules(gesture_window="first_two")
 
 
 def test_score_averages_trigger_on_sequences_with_one_to_ten_objects():

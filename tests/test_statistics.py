@@ -64,10 +64,59 @@ def test_omnibus_uses_games_howell_when_variances_differ():
     assert statistics.omnibus(equal, "counting")[0]["posthoc"] == "tukey"
     summary, pairs = statistics.omnibus(unequal, "counting")
     assert summary["posthoc"] == "games-howell" and len(pairs) == 3
+    assert statistics.omnibus(equal, "counting")[0]["anova"] == "anova" and summary["anova"] == "welch"
+
+
+def test_an_omnibus_with_a_cell_without_variance_falls_back_to_the_classic_anova_and_says_so():
+    rng = np.random.default_rng(5)
+    frame = frame_of({"a": np.full(15, 100.0), "b": rng.normal(85, 8, 15), "c": rng.normal(90, 2, 15)})
+    summary, pairs = statistics.omnibus(frame, "counting")
+    assert summary["anova"].startswith("anova (Welch undefined") and summary["posthoc"] == "games-howell"
+    assert np.isfinite(summary["F"]) and len(pairs) == 3
+
+
+def test_the_welch_omnibus_follows_welchs_formula():
+    # Welch (1951): F = [sum w (m - m')^2 / (k - 1)] / [1 + 2 (k - 2) / (k^2 - 1) L], w = n / s^2,
+    # m' = sum w m / sum w, L = sum (1 - w / sum w)^2 / (n - 1); denominator df (k^2 - 1) / (3 L)
+    rng = np.random.default_rng(4)
+    groups = {"a": rng.normal(80, 0.3, 15), "b": rng.normal(84, 9, 12), "c": rng.normal(90, 3, 15)}
+    summary, _ = statistics.omnibus(frame_of(groups), "counting")
+    n = np.array([len(v) for v in groups.values()])
+    m = np.array([v.mean() for v in groups.values()])
+    w = n / np.array([v.var(ddof=1) for v in groups.values()])
+    k, mw = len(n), (w * m).sum() / w.sum()
+    lam = ((1 - w / w.sum()) ** 2 / (n - 1)).sum()
+    F = ((w * (m - mw) ** 2).sum() / (k - 1)) / (1 + 2 * (k - 2) / (k**2 - 1) * lam)
+    assert summary["anova"] == "welch"
+    assert summary["F"] == pytest.approx(F, rel=1e-9)
+    assert summary["p"] == pytest.approx(scipy_stats.f.sf(F, k - 1, (k**2 - 1) / (3 * lam)), rel=1e-6)
+
+
+def test_welch_from_summaries_follows_the_textbook_formula():
+    # Welch (1947): t = (m1 - m2) / sqrt(s1^2/n1 + s2^2/n2), Welch-Satterthwaite degrees of freedom
+    m1, s1, n1, m2, s2, n2 = 88.5, 7.0, 15, 90.3, 4.9, 15
+    se2 = s1**2 / n1 + s2**2 / n2
+    t = (m1 - m2) / np.sqrt(se2)
+    df = se2**2 / ((s1**2 / n1) ** 2 / (n1 - 1) + (s2**2 / n2) ** 2 / (n2 - 1))
+    assert statistics.welch(m1, s1, n1, m2, s2, n2) == pytest.approx((t, 2 * scipy_stats.t.sf(abs(t), df)), rel=1e-9)
+
+
+def test_welch_is_untestable_without_variance_or_repetitions():
+    assert np.isnan(statistics.welch(100, 0, 15, 100, 0, 15)[1])
+    assert np.isnan(statistics.welch(90, 3, 1, 90, 3, 15)[1])
+
+
+def test_fidelity_verdicts():
+    values = pd.DataFrame([{"value": "close", "mean": 90.0, "sd": 5.0, "n": 15, "paper_mean": 90.3, "paper_sd": 4.9},
+                           {"value": "far", "mean": 46.2, "sd": 8.9, "n": 15, "paper_mean": 87.9, "paper_sd": 5.9},
+                           {"value": "flat", "mean": 100.0, "sd": 0.0, "n": 15, "paper_mean": 100.0, "paper_sd": 0.0}])
+    f = statistics.fidelity(values)
+    assert list(f.verdict) == ["indistinguishable", "differs", "not testable"]
+    assert f["diff"].iloc[1] == pytest.approx(46.2 - 87.9) and (f.paper_n == 15).all()
 
 
 def digest(folder):
-    files = ["report.md", "stats.csv"] + [f"figures/{p.name}" for p in sorted((folder / "figures").iterdir())]
+    files = ["report.md", "stats.csv", "fidelity.csv"] + [f"figures/{p.name}" for p in sorted((folder / "figures").iterdir())]
     return {f: hashlib.sha256((folder / f).read_bytes()).hexdigest() for f in files}
 
 
@@ -78,11 +127,43 @@ def test_the_report_command_regenerates_identical_files(tmp_path):
     before = digest(run)
     assert {"figures/results.png", "figures/by_objects.png", "figures/loss_curves.png",
             "figures/robot_pointing.png"} <= set(before)
-    for f in ["report.md", "stats.csv"]:
+    for f in ["report.md", "stats.csv", "fidelity.csv"]:
         (run / f).unlink()
     run_countgrid(str(run), cwd=tmp_path, module="countgrid.report")
     assert digest(run) == before
     report = (run / "report.md").read_text()
+    fidelity = pd.read_csv(run / "fidelity.csv")
+    assert len(fidelity) == 12  # Table I: 7 counting and 5 gesture values
+    for _, r in fidelity.iterrows():
+        welch = scipy_stats.ttest_ind_from_stats(r["mean"], r.sd, r.n, r.paper_mean, r.paper_sd, r.paper_n,
+                                                 equal_var=False)
+        assert r.p == pytest.approx(welch.pvalue, rel=1e-12) and r.n == 3
+    same = int((fidelity.verdict == "indistinguishable").sum())
+    assert report.splitlines()[2].startswith(f"**{same} of 12 published values indistinguishable**")
+    assert "claims reproduced**" in report.splitlines()[2]
     assert "counting: 7 > 1" in report and "![results beside the paper](figures/results.png)" in report
     stats = pd.read_csv(run / "stats.csv")
     assert {"claim", "omnibus", "posthoc", "errors"} <= set(stats.kind)
+
+
+class FakeRun:
+    def __init__(self, **settings):
+        self.settings = settings
+        self.overrides = [f"{k}={v}" for k, v in settings.items()]
+
+    def setting(self, key):
+        return self.settings.get(key)
+
+
+def test_jobs_differing_only_in_padding_and_study_are_one_group():
+    from countgrid import sensitivity
+
+    runs = [FakeRun(**{"+study": s, "gesture_pad": p, "reading": r})
+            for s, p, r in [("1", "stay", "spec"), ("2", "stay", "spec"), ("2", "base", "spec"),
+                            ("1", "stay", "inferred"), ("2", "stay", "inferred"), ("2", "base", "inferred")]]
+    for run in runs:  # the study is read back as Hydra's choice `study`
+        run.settings["study"] = run.settings.pop("+study")
+    swept, groups = sensitivity.groups(runs)
+    assert swept == ["reading"] and list(groups) == ["reading=spec", "reading=inferred"]
+    assert [len(g) for g in groups.values()] == [3, 3]
+    assert sensitivity.groups(runs[:3]) == ([], {"": runs[:3]})

@@ -2,7 +2,9 @@
 # Study 2 (the paper's Tables II and III): conditions 4 (L, gesture loop) and 3 (NL, no loop), each with
 # pre-training No / 1A (recite) / 1B (point) / Both, under the chosen gesture_pad (stay or base).
 # Pre-trained Stage 2 networks have the hidden units of the stages in `stage2.order` concatenated
-# ([20 from 1A | 68 from 1B] = 88), lr 0.001; 'No' uses the Study 1 settings (68 hidden, lr 0.005).
+# ([20 from 1A | 68 from 1B] = 88) and take one of `stage2.rates` by what they were pre-trained with
+# (the root key pretrained_lr: 0.001 for all under the spec reading); 'No' uses the Study 1 settings
+# (68 hidden, lr 0.005).
 # Paper values are given per gesture_pad; the report shows those of the run's padding.
 defaults:
   - /condition@study.cells.L_No.condition: c4
@@ -22,6 +24,9 @@ study:
   stage2:
     order: [recite, point]   # hidden units of a pre-trained network, block by block, in this order
     lr: 0.001
+    # the rates a pre-trained cell can take; which one each cell takes is the root key pretrained_lr
+    # (conf/config.yaml), which a reading may set (conf/reading/)
+    rates: {stage2: "${study.stage2.lr}", no_pretraining: "${model.lr}"}
   stages:
     point:
       paper: {counting: null, gestures: {stay: [60.4, 8.7], base: [45.3, 4.0]}}
@@ -34,17 +39,17 @@ study:
               gestures: {stay: [32.5, 4.0], base: [24.2, 2.2]}}
     L_1A:
       pretrain: [recite]
-      lr: ${study.stage2.lr}
+      lr: ${study.stage2.rates[${pretrained_lr.recite}]}
       paper: {counting: {stay: [87.9, 5.9], base: [89.7, 5.4]},
               gestures: {stay: [33.0, 2.9], base: [25.2, 2.5]}}
     L_1B:
       pretrain: [point]
-      lr: ${study.stage2.lr}
+      lr: ${study.stage2.rates[${pretrained_lr.point}]}
       paper: {counting: {stay: [95.0, 2.4], base: [99.1, 1.4]},
               gestures: {stay: [43.0, 2.9], base: [44.2, 2.4]}}
     L_Both:
       pretrain: [recite, point]
-      lr: ${study.stage2.lr}
+      lr: ${study.stage2.rates[${pretrained_lr.both}]}
       paper: {counting: {stay: [97.5, 1.3], base: [99.6, 0.4]},
               gestures: {stay: [64.8, 2.3], base: [56.5, 2.3]}}
     NL_No:
@@ -55,17 +60,17 @@ study:
               gestures: {stay: [34.2, 2.9], base: [26.7, 2.8]}}
     NL_1A:
       pretrain: [recite]
-      lr: ${study.stage2.lr}
+      lr: ${study.stage2.rates[${pretrained_lr.recite}]}
       paper: {counting: {stay: [88.5, 5.2], base: [87.4, 6.4]},
               gestures: {stay: [34.8, 2.1], base: [25.4, 1.8]}}
     NL_1B:
       pretrain: [point]
-      lr: ${study.stage2.lr}
+      lr: ${study.stage2.rates[${pretrained_lr.point}]}
       paper: {counting: {stay: [95.9, 2.6], base: [99.0, 0.9]},
               gestures: {stay: [45.3, 2.4], base: [45.2, 2.8]}}
     NL_Both:
       pretrain: [recite, point]
-      lr: ${study.stage2.lr}
+      lr: ${study.stage2.rates[${pretrained_lr.both}]}
       paper: {counting: {stay: [97.8, 1.0], base: [99.5, 0.6]},
               gestures: {stay: [65.1, 3.1], base: [56.9, 2.2]}}
   claims:   # SPEC section 7; expect: greater (a > b at p < alpha) | differ | same (p >= alpha)
