@@ -1,4 +1,6 @@
-"""nox sessions: tests (the default suite), slow (tests marked slow), lint, bench."""
+"""nox sessions: tests (the default suite), slow (tests marked slow), lint, bench, wheel."""
+
+import glob
 
 import nox
 
@@ -26,7 +28,7 @@ def slow(session):
 @nox.session
 def lint(session):
     session.install("ruff>=0.5")
-    session.run("ruff", "check", "countgrid", "tests", "noxfile.py")
+    session.run("ruff", "check", "countgrid", "tests", "noxfile.py", "hydra_plugins")
 
 
 @nox.session
@@ -34,3 +36,26 @@ def bench(session):
     """countgrid's trainer against the plain reference trainer (prints `speedup:` last)."""
     _install(session)
     session.run("python", "-m", "countgrid.bench", *session.posargs)
+
+
+@nox.session
+def wheel(session):
+    """The package as a user installs it: build the wheel, install it (not editable) into this fresh venv,
+    and run the smoke command, a report, a search and the help from an empty folder."""
+    tmp = session.create_tmp()
+    session.run("python", "-m", "pip", "wheel", "--quiet", "--no-deps", "-w", f"{tmp}/dist", ".")
+    (built,) = glob.glob(f"{tmp}/dist/countgrid-*.whl")
+    session.install(built, "-c", "constraints.txt")
+    with session.chdir(tmp):
+        session.run("rm", "-rf", "run", "search", "sweeps", external=True)
+        session.run("countgrid", "+study=1", "repetitions=2", "test_sets=2", "train.sub_epochs=300",
+                    "hydra.run.dir=run", "store=null")
+        session.run("countgrid-report", "run")
+        session.run("python", "-m", "countgrid.tune", "+study=1", "tune.cells=[c1]", "search.trials=1",
+                    "search.repetitions=1", "search.validation_sets=1", "train.sub_epochs=50", "n_jobs=1",
+                    "hydra.run.dir=search")
+        session.run("python", "-c", "import pandas as pd, pathlib; "
+                    "assert len(pd.read_csv('run/results.csv')) == 16; "
+                    "assert pathlib.Path('run/countgrid.log').exists(); "
+                    "assert pathlib.Path('sweeps/hparams/tuned.yaml').exists(); print('wheel: ok')")
+        session.run("countgrid", "--help")

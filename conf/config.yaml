@@ -1,11 +1,11 @@
 # countgrid's root config. Every key here is a documented default (see README.md, "Configuration").
 # A run without +study trains one cell: the selected condition with model.hidden and model.lr.
+# (`python -m countgrid.tune` adds its search space, conf/tune.yaml; `python -m countgrid.robot` has
+# its own root, conf/robot_gestures.yaml.)
 defaults:
   - condition: c1
   - gesture_pad: stay
-  - robot: icub
   - optional hparams: null   # hparams=tuned | tuned_shared: what `python -m countgrid.tune` found (sweeps/hparams/)
-  - search: lr_hidden        # the search space of `python -m countgrid.tune` (sweeps/search/)
   - _self_
   # reading=spec | inferred: how the paper's open questions (SPEC section 8) are answered; after _self_
   # so that a reading's keys replace the defaults below (command-line overrides still win)
@@ -14,7 +14,8 @@ defaults:
 seed: 0               # master seed: repetition k of cell c draws everything from (seed, c, k)
 repetitions: 15       # independent trainings per cell
 test_sets: 50         # test sub-epochs per repetition (their own seeded stream)
-n_jobs: 2             # joblib worker processes; each runs with one torch thread
+n_jobs: ${countgrid_cpus:}   # joblib worker processes, one torch thread each: 2, or inside a SLURM job
+                             # (the SLURM launcher) its allocation, $SLURM_CPUS_PER_TASK
 store: outputs/store.sqlite   # results store (relative to where you run): finished repetitions are
                               # reused by any later run with the same settings; null = keep nothing
 
@@ -58,22 +59,38 @@ pretrained_lr:
   point: stage2       # cells pre-trained with Stage 1B only
   both: stage2        # cells pre-trained with both stages
 
-# `python -m countgrid.tune`: Optuna search of learning rate and hidden size per cell (see README).
-tune:
-  cells: null         # cells of the study to search; null = all (cells with pre-training are skipped)
-  rule: per_cell      # per_cell: one Optuna study per cell | shared: one study, the mean over cells (the paper's rule)
-  storage: null       # an Optuna storage URL (e.g. postgresql://... on a cluster); null = a JournalStorage
-                      # file outputs/optuna/study<name>.journal (several processes on one machine)
-  n_jobs: ${n_jobs}   # worker processes sharing the storage
-  output: null        # folder for the best values (hparams/tuned*.yaml); null = the project's sweeps/hparams
-
 hydra:
-  searchpath:
-    - file://${countgrid_root:}/sweeps   # the searches' results (sweeps/hparams/) are config options
+  # (the folder of the searches' results, sweeps/, is on the search path through countgrid's Hydra plugin,
+  # hydra_plugins/countgrid_searchpath: a user's hydra.searchpath=[...] adds to it)
   job:
+    name: countgrid
     chdir: false
   run:
     dir: outputs/${now:%Y-%m-%d}/${now:%H-%M-%S}
   sweep:
     dir: outputs/multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}
     subdir: ${hydra.job.num}
+  help:
+    app_name: countgrid
+    header: |
+      countgrid: Pecyna & Cangelosi's model of learning to count with gestures, as a grid of cells.
+      python -m countgrid [+study=1|2] [key=value ...]    (-m: a sweep over comma-separated values)
+    footer: |
+      Overrides a user reaches for (all keys and their documentation: conf/config.yaml, README.md):
+        +study=1 | +study=2 gesture_pad=stay|base   the paper's studies (Table I; Tables II and III)
+        condition=c1..c8                            one cell (a file of conf/condition/)
+        reading=spec|inferred                       the answers to the paper's open questions (SPEC section 8)
+        repetitions=15 test_sets=50 seed=0          repetitions per cell, test sets per repetition, seed
+        train.sub_epochs=20000                      Adam steps of one fresh sub-epoch each
+        model.hidden=68 model.lr=0.005              hidden units, learning rate
+        scoring.gesture_window=n_plus_1|pointing|n|all   gesture steps scored
+        gestures.scale=1.0 gestures.table=FILE      gesture table: scale, a CSV of your own
+        store=outputs/store.sqlite | store=DIR/ | store=null   results store (SQLite, a folder of records, none)
+        n_jobs=2 train.engine=compiled|backprop|autograd
+      Other commands: python -m countgrid.report RUN_DIR..., python -m countgrid.tune,
+      python -m countgrid.robot, python -m countgrid.bench
+    template: |
+      ${hydra.help.header}
+      == Config groups ==
+      $APP_CONFIG_GROUPS
+      ${hydra.help.footer}

@@ -9,6 +9,7 @@ output: null
 
 hydra:
   job:
+    name: countgrid-robot
     chdir: false
   run:
     dir: outputs/robot/${now:%Y-%m-%d}/${now:%H-%M-%S}

@@ -12,9 +12,9 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
 from countgrid import grid, report, runner
-from countgrid.config import CONF_DIR, ConfigError, command_line, malformed_yaml, reading_settings, validate
+from countgrid.config import CONF_DIR, ConfigError, malformed_yaml, quote_study_overrides, reading_settings, validate
 from countgrid.data import GestureTable
-from countgrid.store import Store
+from countgrid.store import open_store
 
 log = logging.getLogger("countgrid")
 
@@ -27,7 +27,7 @@ def run(cfg: DictConfig, out_dir: Path, choices: dict) -> None:
                           f"its {table.locations} locations must match train.locations = {cfg.train.locations}")
     cells = grid.cells(cfg, choices)
     started = time.perf_counter()
-    store = Store(cfg.store) if cfg.store else None
+    store = open_store(cfg.store) if cfg.store else None
     try:
         results = runner.run_study(cfg, cells, table, store)
     finally:
@@ -63,9 +63,14 @@ def main(cfg: DictConfig) -> None:
         sys.exit(130)
 
 
-if __name__ == "__main__":
-    sys.argv = command_line(sys.argv)
+def cli() -> None:
+    """The `countgrid` command (and `python -m countgrid`)."""
+    sys.argv = quote_study_overrides(sys.argv)
     if (problem := malformed_yaml(sys.argv[1:])) is not None:
         print(problem, file=sys.stderr)
         sys.exit(2)
     main()
+
+
+if __name__ == "__main__":
+    cli()

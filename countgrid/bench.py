@@ -33,7 +33,7 @@ from countgrid.backprop import Inputs
 from countgrid.compiled import cache_dir, library
 from countgrid.data import GestureTable, Layout, SubEpochStream, draw_sub_epochs, repetition_rng
 from countgrid.model import Architecture
-from countgrid.runner import populations, split
+from countgrid.runner import populations
 from countgrid.store import record_key
 from countgrid.training import Job, Optimiser, State, evaluate, initial_weights, train_population, train_reference
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import re
 from pathlib import Path
 
@@ -14,10 +15,25 @@ from countgrid.training import ENGINES
 
 _PACKAGE = Path(__file__).resolve().parent
 # A wheel carries the configs inside the package; a source checkout (editable install) has them at ./conf.
-CONF_DIR = str(_PACKAGE / "conf") if (_PACKAGE / "conf").is_dir() else str(_PACKAGE.parent / "conf")
+INSTALLED = (_PACKAGE / "conf").is_dir()
+CONF_DIR = str(_PACKAGE / "conf") if INSTALLED else str(_PACKAGE.parent / "conf")
 
-# Lets conf/config.yaml put the project's sweeps/ folder on Hydra's search path wherever a run starts.
-OmegaConf.register_new_resolver("countgrid_root", lambda: str(Path(CONF_DIR).parent), replace=True)
+
+def sweeps_dir() -> str:
+    """Where searches write what they found (hparams/tuned*.yaml), a folder on Hydra's search path:
+    $COUNTGRID_SWEEPS, else the project's sweeps/ in a source checkout, else ./sweeps where the command
+    runs (an installed package is no place to write)."""
+    if os.environ.get("COUNTGRID_SWEEPS"):
+        return str(Path(os.environ["COUNTGRID_SWEEPS"]).resolve())
+    return str(Path.cwd() / "sweeps") if INSTALLED else str(_PACKAGE.parent / "sweeps")
+
+
+def default_workers() -> int:
+    """n_jobs' default: 2 (the machines this was built on), or a SLURM job's allocation."""
+    return int(os.environ.get("SLURM_CPUS_PER_TASK") or 2)
+
+
+OmegaConf.register_new_resolver("countgrid_cpus", default_workers, replace=True)
 
 
 GESTURE_PADS = ("stay", "base")
@@ -86,22 +102,6 @@ def quote_study_overrides(argv: list[str]) -> list[str]:
             arg = f"{m.group(1)}={values}"
         fixed.append(arg)
     return fixed
-
-
-SWEEPS_DIR = str(Path(CONF_DIR).parent / "sweeps")
-
-
-def command_line(argv: list[str]) -> list[str]:
-    """The command line as Hydra should see it: `+study=1` quoted, and the project's sweeps/ kept on the
-    search path when a user gives a search path of their own (Hydra replaces the list otherwise, and
-    the searches' config groups would be lost)."""
-    out = []
-    for arg in quote_study_overrides(argv):
-        if arg.startswith("hydra.searchpath=[") and arg.endswith("]") and SWEEPS_DIR not in arg:
-            inner = arg[len("hydra.searchpath=["):-1]
-            arg = f"hydra.searchpath=[{inner + ',' if inner else ''}file://{SWEEPS_DIR}]"
-        out.append(arg)
-    return out
 
 
 def malformed_yaml(argv: list[str]) -> str | None:

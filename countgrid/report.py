@@ -180,11 +180,12 @@ def fidelity_markdown(f: pd.DataFrame) -> str:
     lines = [f"Each published value against ours: Welch's t-test from the two summaries (ours over the non-diverged "
              f"repetitions, the paper's n = {statistics.PAPER_REPETITIONS}); indistinguishable at p > "
              f"{statistics.FIDELITY_ALPHA}.", "",
-             "| pad | cell | measure | ours | paper | diff | t | p | verdict |", "|---|---|---|---|---|---|---|---|---|"]
+             "| pad | cell | measure | ours | paper | diff | t | p | verdict |", "|" + "---|" * 9]
     for _, r in f.iterrows():
         stats = ["-", "-"] if pd.isna(r.p) else [f"{r.t:.2f}", f"{r.p:.2g}"]
-        lines.append(f"| {r.gesture_pad} | {r.cell} | {r.measure} | {_ms(r['mean'], r.sd)} (n = {r.n}) | "
-                     f"{_ms(r.paper_mean, r.paper_sd)} | {r['diff']:+.1f} | " + " | ".join(stats) + f" | {r.verdict} |")
+        ours, paper = f"{_ms(r['mean'], r.sd)} (n = {r.n})", _ms(r.paper_mean, r.paper_sd)
+        lines.append(f"| {r.gesture_pad} | {r.cell} | {r.measure} | {ours} | {paper} | {r['diff']:+.1f} | "
+                     + " | ".join(stats) + f" | {r.verdict} |")
     return "\n".join(lines)
 
 

@@ -19,6 +19,7 @@ import numpy as np
 import torch
 from joblib import Parallel, delayed
 from tqdm import tqdm
+from tqdm.contrib.logging import logging_redirect_tqdm
 
 from countgrid import scoring
 from countgrid.config import scoring_rules
@@ -214,8 +215,10 @@ def _train(cfg, pending: list[Unit], table, store, keys, done, label) -> None:
     log.info("%s: %d populations on %d workers", label, len(pending), cfg.n_jobs)
     keep = {u.cell.name for u in pending if u.keep_weights}
     total = sum(len(u.job.repetitions) * u.job.sub_epochs for u in pending)
-    with multiprocessing.Manager() as manager, tqdm(
-        total=total, desc=label, unit="net-sub-epoch", unit_scale=True, dynamic_ncols=True
+    # The bar only where a terminal shows it (disable=None: not into a SLURM log file), and log lines
+    # written through it so they do not break it.
+    with multiprocessing.Manager() as manager, logging_redirect_tqdm(), tqdm(
+        total=total, desc=label, unit="net-sub-epoch", unit_scale=True, dynamic_ncols=True, disable=None
     ) as bar:
         # Workers report sub-epochs through a manager queue so the bar moves during long
         # populations, not only when one finishes.

@@ -12,6 +12,7 @@ setting, the paper's mean and SD as a band).
 from __future__ import annotations
 
 import re
+
 import pandas as pd
 
 COMBINED = ("gesture_pad", "study")  # jobs differing only in these are one group

@@ -1,7 +1,14 @@
 """The results store: every finished repetition, kept as soon as it finishes, reused by any later run.
 
-SQLite (standard library): one transaction per finished population, so a crash never leaves a
-half-written record; several processes (a multirun's jobs) can share one file; nothing to install.
+Two kinds, one interface (`finished`, `add`), chosen by the path (`open_store`):
+- a file (the default, outputs/store.sqlite): SQLite from the standard library, one transaction per
+  finished population, so a crash never leaves a half-written record; the processes of one machine (a
+  multirun's jobs) can share it. SQLite's write-ahead log needs every process on one host, so it is not
+  for a file system shared between hosts.
+- a folder (a path ending in '/', or an existing folder): one file per repetition, written beside its
+  final name and renamed into place, which is atomic on a local or network file system (NFS included)
+  and needs no locks: jobs on any number of hosts write into one shared folder, and a record is either
+  whole or absent. Two jobs finishing the same repetition write the same record; either one stands.
 A record's key is a hash of everything that determines it (the cell's model, data and optimiser
 settings, the seed, the repetition, the number of test sets, the scoring threshold and the gesture
 table's checksum), so a changed config never picks up a stale result.
@@ -14,6 +21,8 @@ import dataclasses
 import hashlib
 import io
 import json
+import os
+import socket
 import sqlite3
 from pathlib import Path
 
@@ -58,6 +67,8 @@ def _array_load(blob: bytes) -> dict[str, np.ndarray]:
 
 
 class Store:
+    """The SQLite store."""
+
     def __init__(self, path: str | Path):
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
@@ -96,3 +107,53 @@ class Store:
                   _array_bytes({"losses": losses}), None if weights is None else _array_bytes(weights))
                  for key, row, losses, weights in records],
             )
+
+
+class FolderStore:
+    """The folder store: <folder>/<key[:2]>/<key>.npz per repetition (row as JSON, losses, weights)."""
+
+    def __init__(self, path: str | Path):
+        self.path = Path(path)
+        self.path.mkdir(parents=True, exist_ok=True)
+
+    def close(self) -> None:
+        pass
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def _file(self, key: str) -> Path:
+        return self.path / key[:2] / f"{key}.npz"
+
+    def finished(self, keys: list[str]) -> dict[str, tuple[dict, np.ndarray, dict | None]]:
+        found = {}
+        for key in keys:
+            file = self._file(key)
+            if file.exists():
+                with np.load(file) as data:
+                    weights = {name[2:]: data[name] for name in data.files if name.startswith("w/")}
+                    found[key] = (json.loads(bytes(data["row"]).decode()), data["losses"], weights or None)
+        return found
+
+    def add(self, records: list[tuple[str, dict, np.ndarray, dict | None]]) -> None:
+        for key, row, losses, weights in records:
+            file = self._file(key)
+            file.parent.mkdir(exist_ok=True)
+            arrays = {"row": np.frombuffer(json.dumps(_plain(row)).encode(), dtype=np.uint8), "losses": losses,
+                      **{f"w/{name}": w for name, w in (weights or {}).items()}}
+            # a name of its own per writer (host and process), so concurrent writers never share a temporary
+            tmp = file.with_name(f".{file.name}.{socket.gethostname()}.{os.getpid()}.tmp")
+            with open(tmp, "wb") as f:
+                np.savez(f, **arrays)
+                f.flush()
+                os.fsync(f.fileno())
+            os.replace(tmp, file)
+
+
+def open_store(path: str | Path) -> Store | FolderStore:
+    """A folder store for a path ending in '/' or naming a folder; the SQLite store otherwise."""
+    text = str(path)
+    return FolderStore(path) if text.endswith(("/", os.sep)) or Path(text).is_dir() else Store(path)

@@ -6,8 +6,8 @@ its repetitions as one population and is scored on the validation stream, never 
 intermediate validation scores are reported so the pruner can stop poor trials early. Studies live
 in one storage (a JournalStorage file by default, any Optuna storage URL otherwise), so rerunning
 the command adds trials to the same studies, and several worker processes, on one machine or on a
-cluster, can share them. The best values are written to sweeps/hparams/, where a study run picks them
-up with `hparams=tuned` (per cell) or `hparams=tuned_shared` (shared).
+cluster, can share them. The best values are written to sweeps/hparams/ (config.sweeps_dir), where a
+study run picks them up with `hparams=tuned` (per cell) or `hparams=tuned_shared` (shared).
 """
 
 from __future__ import annotations
@@ -28,7 +28,15 @@ from joblib import Parallel, delayed
 from omegaconf import DictConfig, OmegaConf
 
 from countgrid import grid
-from countgrid.config import CONF_DIR, SWEEPS_DIR, ConfigError, command_line, scoring_rules, validate
+from countgrid.config import (
+    CONF_DIR,
+    ConfigError,
+    malformed_yaml,
+    quote_study_overrides,
+    scoring_rules,
+    sweeps_dir,
+    validate,
+)
 from countgrid.data import GestureTable
 from countgrid.grid import Cell
 from countgrid.training import evaluate, train_population
@@ -206,7 +214,7 @@ def write_results(cfg: DictConfig, best: dict, out: Path) -> Path:
     for name in best:
         lines += ["", f"![optimisation history of {name}](history_{name}.png)"]
     (out / "tuning.md").write_text("\n".join(lines) + "\n")
-    folder = Path(cfg.tune.output) if cfg.tune.output else Path(SWEEPS_DIR) / "hparams"
+    folder = Path(cfg.tune.output) if cfg.tune.output else Path(sweeps_dir()) / "hparams"
     target = folder / ("tuned.yaml" if cfg.tune.rule == "per_cell" else "tuned_shared.yaml")
     target.parent.mkdir(parents=True, exist_ok=True)
     existing = yaml.safe_load(target.read_text()) if target.exists() else None
@@ -220,7 +228,7 @@ def write_results(cfg: DictConfig, best: dict, out: Path) -> Path:
     return target
 
 
-@hydra.main(version_base=None, config_path=CONF_DIR, config_name="config")
+@hydra.main(version_base=None, config_path=CONF_DIR, config_name="tune")
 def main(cfg: DictConfig) -> None:
     hc = HydraConfig.get()
     out = Path(hc.runtime.output_dir)
@@ -232,6 +240,14 @@ def main(cfg: DictConfig) -> None:
     write_results(cfg, best, out)
 
 
-if __name__ == "__main__":
-    sys.argv = command_line(sys.argv)
+def cli() -> None:
+    """The `countgrid-tune` command (and `python -m countgrid.tune`)."""
+    sys.argv = quote_study_overrides(sys.argv)
+    if (problem := malformed_yaml(sys.argv[1:])) is not None:
+        print(problem, file=sys.stderr)
+        sys.exit(2)
     main()
+
+
+if __name__ == "__main__":
+    cli()

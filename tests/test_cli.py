@@ -22,6 +22,14 @@ def test_study_1_smoke_run_writes_results_and_report(tmp_path):
     report = (run / "report.md").read_text()
     assert "90.3 (4.9)" in report and "| c8 |" in report
     assert (run / ".hydra" / "config.yaml").exists()
+    assert (run / "countgrid.log").exists()  # the Hydra job is named countgrid, not __main__
+
+
+def test_the_help_names_countgrid_and_the_overrides_a_user_reaches_for(tmp_path):
+    text = run_countgrid("--help", cwd=tmp_path).stdout
+    assert text.startswith("countgrid: ") and "__main__" not in text
+    for override in ("+study=1", "reading=spec|inferred", "scoring.gesture_window", "gestures.scale", "store=DIR/"):
+        assert override in text
 
 
 def test_a_new_condition_is_one_yaml_file_on_the_search_path(tmp_path):

@@ -19,7 +19,7 @@ def group_options(group):
     return GlobalHydra.instance().config_loader().get_group_options(group)
 
 
-@pytest.mark.parametrize("group", ["condition", "gesture_pad", "robot", "study", "reading"])
+@pytest.mark.parametrize("group", ["condition", "gesture_pad", "study", "reading"])
 def test_every_option_of_every_group_composes_and_validates(hydra_conf, group):
     options = group_options(group)
     assert options, f"no options in conf/{group}"
@@ -30,22 +30,35 @@ def test_every_option_of_every_group_composes_and_validates(hydra_conf, group):
         assert grid.cells(cfg)
 
 
-@pytest.mark.parametrize("group", ["pretrain", "search"])
-def test_every_stage_and_search_space_composes(hydra_conf, group):
+@pytest.mark.parametrize("group, root", [("pretrain", "config"), ("search", "tune"), ("robot", "robot_gestures")])
+def test_every_stage_search_space_and_robot_composes_under_its_command(hydra_conf, group, root):
     from countgrid.config import STAGE_KEYS, validate_condition
 
     for option in group_options(group):
-        cfg = compose(config_name="config", overrides=[f"+{group}@probe={option}"] if group == "pretrain"
+        cfg = compose(config_name=root, overrides=[f"+{group}@probe={option}"] if group == "pretrain"
                       else [f"{group}={option}"])
         if group == "pretrain":
             validate_condition("probe", cfg.probe, STAGE_KEYS)
-        else:
+        elif group == "search":
             assert cfg.search.lr.low < cfg.search.lr.high and cfg.search.trials > 0
+        else:
+            assert len(cfg.robot) > 0
 
 
 def test_every_root_config_composes(hydra_conf):
-    for name in ("config", "robot_gestures"):
+    for name in ("config", "tune", "robot_gestures"):
         assert compose(config_name=name)
+
+
+def test_the_training_config_carries_neither_the_robot_nor_the_search_space(hydra_conf):
+    cfg = compose(config_name="config", overrides=["+study='2'"])
+    assert "robot" not in cfg and "search" not in cfg and "tune" not in cfg
+
+
+def test_n_jobs_follows_a_slurm_allocation(hydra_conf, monkeypatch):
+    assert compose(config_name="config").n_jobs == 2
+    monkeypatch.setenv("SLURM_CPUS_PER_TASK", "16")
+    assert compose(config_name="config").n_jobs == 16
 
 
 def test_study_1_is_table_one_of_the_paper(hydra_conf):
@@ -149,9 +162,14 @@ def test_bad_values_are_refused_naming_the_key(hydra_conf, override, key):
     assert error.value.key == key and key in str(error.value)
 
 
-def test_a_users_search_path_keeps_the_projects_sweeps():
-    from countgrid.config import SWEEPS_DIR, command_line
-
-    fixed = command_line(["+study=1", "hydra.searchpath=[file:///my/conf]"])
-    assert fixed == ["+study='1'", f"hydra.searchpath=[file:///my/conf,file://{SWEEPS_DIR}]"]
-    assert command_line(["condition=c1"]) == ["condition=c1"]
+def test_the_searches_folder_is_on_the_search_path_beside_a_users_own(hydra_conf, tmp_path, monkeypatch):
+    hparams = tmp_path / "sweeps" / "hparams"
+    hparams.mkdir(parents=True)
+    (hparams / "mine.yaml").write_text("# @package _global_\ntuned: {study1: {cells: {c1: {lr: 0.125}}}}\n")
+    monkeypatch.setenv("COUNTGRID_SWEEPS", str(tmp_path / "sweeps"))
+    (tmp_path / "elsewhere").mkdir()
+    GlobalHydra.instance().clear()
+    with initialize_config_dir(config_dir=CONF_DIR, version_base=None):
+        cfg = compose(config_name="config", overrides=["+study='1'", "hparams=mine",
+                                                       f"hydra.searchpath=[file://{tmp_path}/elsewhere]"])
+        assert {c.name: c.lr for c in grid.cells(cfg)}["c1"] == 0.125

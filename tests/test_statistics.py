@@ -116,7 +116,8 @@ def test_fidelity_verdicts():
 
 
 def digest(folder):
-    files = ["report.md", "stats.csv", "fidelity.csv"] + [f"figures/{p.name}" for p in sorted((folder / "figures").iterdir())]
+    figures = [f"figures/{p.name}" for p in sorted((folder / "figures").iterdir())]
+    files = ["report.md", "stats.csv", "fidelity.csv"] + figures
     return {f: hashlib.sha256((folder / f).read_bytes()).hexdigest() for f in files}
 
 

@@ -1,0 +1,19 @@
+# Root config of `python -m countgrid.tune`: the training config, the search space (conf/search/) and
+# the search's own keys. Optuna search of learning rate and hidden size per cell (see README).
+defaults:
+  - config
+  - search: lr_hidden        # the search space (conf/search/lr_hidden.yaml; search.trials=50 etc.)
+  - _self_
+
+tune:
+  cells: null         # cells of the study to search; null = all (cells with pre-training are skipped)
+  rule: per_cell      # per_cell: one Optuna study per cell | shared: one study, the mean over cells (the paper's rule)
+  storage: null       # an Optuna storage URL (e.g. postgresql://... on a cluster); null = a JournalStorage
+                      # file outputs/optuna/study<name>.journal (several processes on one machine)
+  n_jobs: ${n_jobs}   # worker processes sharing the storage
+  output: null        # folder for the best values (tuned*.yaml); null = sweeps/hparams: $COUNTGRID_SWEEPS, the
+                      # project's sweeps/ in a source checkout, or ./sweeps where an installed countgrid runs
+
+hydra:
+  job:
+    name: countgrid-tune
