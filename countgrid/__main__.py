@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+import sqlite3
 import sys
 import time
 from pathlib import Path
@@ -12,22 +13,29 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
 from countgrid import grid, report, runner
-from countgrid.config import CONF_DIR, ConfigError, malformed_yaml, quote_study_overrides, reading_settings, validate
-from countgrid.data import GestureTable
-from countgrid.store import open_store
+from countgrid.config import (
+    CONF_DIR,
+    ConfigError,
+    gesture_table,
+    preflight,
+    quote_study_overrides,
+    reading_settings,
+    validate,
+)
+from countgrid.store import StoreError, open_store
 
 log = logging.getLogger("countgrid")
 
 
 def run(cfg: DictConfig, out_dir: Path, choices: dict) -> None:
     validate(cfg)
-    table = GestureTable.from_csv(cfg.gestures.table, float(cfg.gestures.scale))
-    if table.locations != cfg.train.locations:
-        raise ConfigError("gestures.table", cfg.gestures.table,
-                          f"its {table.locations} locations must match train.locations = {cfg.train.locations}")
+    table = gesture_table(cfg)
     cells = grid.cells(cfg, choices)
     started = time.perf_counter()
-    store = open_store(cfg.store) if cfg.store else None
+    try:
+        store = open_store(cfg.store) if cfg.store else None
+    except (StoreError, OSError, sqlite3.Error) as error:
+        raise ConfigError("store", cfg.store, f"cannot be opened: {error}") from None
     try:
         results = runner.run_study(cfg, cells, table, store)
     finally:
@@ -61,12 +69,18 @@ def main(cfg: DictConfig) -> None:
     except runner.Interrupted as stop:
         print(stop, file=sys.stderr)
         sys.exit(130)
+    except (OSError, sqlite3.Error) as error:
+        # e.g. a disk that filled up while writing: every file is written whole or not at all, and the
+        # finished repetitions are in the store
+        print(f"error: {error}; finished repetitions are kept in the store (store={cfg.store}): free the space "
+              "or choose another place and rerun the same command", file=sys.stderr)
+        sys.exit(1)
 
 
 def cli() -> None:
     """The `countgrid` command (and `python -m countgrid`)."""
     sys.argv = quote_study_overrides(sys.argv)
-    if (problem := malformed_yaml(sys.argv[1:])) is not None:
+    if (problem := preflight(sys.argv[1:])) is not None:
         print(problem, file=sys.stderr)
         sys.exit(2)
     main()

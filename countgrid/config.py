@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import os
 import re
+import sys
 from pathlib import Path
 
 from omegaconf import DictConfig, ListConfig, OmegaConf
 
+from countgrid.data import GestureTable, TableError
 from countgrid.model import ACTIVATIONS, INPUT_BLOCKS, LOOP_FEEDS, OUTPUT_BLOCKS
 from countgrid.scoring import GESTURE_WINDOWS, MEASURES, Rules
 from countgrid.statistics import LEVELS
@@ -104,38 +106,88 @@ def quote_study_overrides(argv: list[str]) -> list[str]:
     return fixed
 
 
-def malformed_yaml(argv: list[str]) -> str | None:
-    """The first YAML file on the config search path (conf/ and any hydra.searchpath=[file://...])
-    that does not parse, as one message; None if all parse.
-
-    Hydra would report it as a long traceback of its own internals; this names the file and line.
-    """
+def _yaml_problem(path: Path) -> str | None:
     import yaml
 
+    try:
+        yaml.safe_load(path.read_text())
+    except yaml.YAMLError as error:
+        where = getattr(error, "problem_mark", None)
+        line = f", line {where.line + 1}" if where is not None else ""
+        return f"{path}{line}: malformed YAML ({getattr(error, 'problem', None) or error})"
+    return None
+
+
+def _roots(argv: list[str]) -> list[Path]:
     roots = [Path(CONF_DIR)]
     for arg in argv:
         if arg.startswith("hydra.searchpath="):
             roots += [Path(p.strip().strip("'\"")[len("file://"):]) for p in arg.split("=", 1)[1].strip("[]").split(",")
                       if p.strip().strip("'\"").startswith("file://")]
-    for root in roots:
-        for path in sorted(root.rglob("*.yaml")):
-            try:
-                yaml.safe_load(path.read_text())
-            except yaml.YAMLError as error:
-                where = getattr(error, "problem_mark", None)
-                line = f", line {where.line + 1}" if where is not None else ""
-                problem = getattr(error, "problem", None) or str(error)
-                return f"config error: {path}{line}: malformed YAML ({problem})"
+    return roots
+
+
+def _writable(folder: Path) -> bool:
+    """Whether a folder could be made and written: its nearest existing ancestor is writable."""
+    while not folder.exists() and folder != folder.parent:
+        folder = folder.parent
+    return folder.is_dir() and os.access(folder, os.W_OK)
+
+
+def preflight(argv: list[str], config_name: str = "config") -> str | None:
+    """What would stop the command inside Hydra with a traceback, as one message; None if nothing does:
+    the first malformed YAML file it composes (named with its line), or an output folder it cannot
+    write. A malformed file on the search path that the command does not compose is only warned about.
+
+    Each job of a sweep composes its own files, so every value of every swept config group is composed
+    once (with the first value of the other sweeps); Hydra's own composition does the rest.
+    """
+    import warnings
+
+    import yaml
+    from hydra import compose, initialize_config_dir
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    args = [a for a in argv if not a.startswith("-")]
+    try:
+        overrides = OverridesParser.create().parse_overrides(args)
+    except Exception:  # noqa: BLE001 - not ours to word: Hydra reports a malformed override itself
+        return None
+    fixed = [o.input_line for o in overrides if not o.is_sweep_override()]
+    sweeps = [[f"{o.get_key_element()}={v}" for v in o.sweep_string_iterator()]
+              for o in overrides if o.is_sweep_override()]
+    firsts = [values[0] for values in sweeps]
+    jobs = [firsts] + [firsts[:i] + [v] + firsts[i + 1:] for i, values in enumerate(sweeps) for v in values[1:]]
+    broken = {str(path): problem for root in _roots(argv) for path in sorted(root.rglob("*.yaml"))
+              if (problem := _yaml_problem(path))}
+    multirun = any(a in ("-m", "--multirun") for a in argv)
+    for job in (jobs if broken else jobs[:1]):
+        try:
+            with initialize_config_dir(config_dir=CONF_DIR, version_base=None), warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                cfg = compose(config_name=config_name, overrides=fixed + list(job), return_hydra_config=True)
+                out = Path(str(cfg.hydra.sweep.dir if multirun else cfg.hydra.run.dir))
+            if not _writable(out):
+                return f"config error: hydra.{'sweep' if multirun else 'run'}.dir = {str(out)!r} cannot be written " \
+                       "(a read-only or missing place); choose another folder"
+        except yaml.YAMLError as error:
+            mark = getattr(error, "problem_mark", None)
+            name = getattr(mark, "name", None)
+            return f"config error: {broken.get(name) or error}"
+        except Exception:  # noqa: BLE001 - any other composition error is Hydra's to report, as it does
+            continue
+    for problem in broken.values():
+        print(f"warning: {problem}; this run does not use it", file=sys.stderr)
     return None
 
 
 def require_positive(cfg: DictConfig, key: str, integer: bool) -> None:
     value = OmegaConf.select(cfg, key)
-    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and value > 0
+    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and 0 < value < float("inf")
     if integer:
         ok = ok and float(value).is_integer()
     if not ok:
-        raise ConfigError(key, value, f"it must be a positive {'integer' if integer else 'number'}")
+        raise ConfigError(key, value, f"it must be a positive {'integer' if integer else 'finite number'}")
 
 
 def require_choice(key: str, value, allowed) -> None:
@@ -165,6 +217,18 @@ def validate_condition(key: str, condition, keys=CONDITION_KEYS) -> None:
         raise ConfigError(f"{key}.loop", loop, "the gesture loop needs the gestures output block")
 
 
+def gesture_table(cfg: DictConfig) -> GestureTable:
+    """The run's gesture table, checked: readable, well-formed and with train.locations locations."""
+    try:
+        table = GestureTable.from_csv(cfg.gestures.table, float(cfg.gestures.scale))
+    except TableError as error:
+        raise ConfigError("gestures.table", cfg.gestures.table, str(error)) from None
+    if table.locations != cfg.train.locations:
+        raise ConfigError("gestures.table", cfg.gestures.table,
+                          f"its {table.locations} locations must match train.locations = {cfg.train.locations}")
+    return table
+
+
 def validate(cfg: DictConfig) -> None:
     """Check everything a run uses, before anything is trained or written."""
     for key in ("repetitions", "test_sets", "n_jobs", "model.hidden", "train.sub_epochs", "train.steps",
@@ -186,6 +250,10 @@ def validate(cfg: DictConfig) -> None:
     require_choice("train.dtype", cfg.train.dtype, DTYPES)
     require_choice("train.engine", cfg.train.engine, ENGINES)
     require_choice("scoring.gesture_window", cfg.scoring.gesture_window, GESTURE_WINDOWS)
+    threshold = cfg.scoring.word_threshold
+    if not (isinstance(threshold, (int, float)) and not isinstance(threshold, bool) and 0 < threshold < 1):
+        raise ConfigError("scoring.word_threshold", threshold,
+                          "it must lie in (0, 1): a number unit's sigmoid output exceeds it to count as a word")
     scale = cfg.gestures.scale
     if not (isinstance(scale, (int, float)) and not isinstance(scale, bool) and 0 < scale < float("inf")):
         raise ConfigError("gestures.scale", scale, "it must be a positive finite number")

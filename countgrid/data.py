@@ -33,6 +33,10 @@ def repetition_rng(seed: int, cell: str, repetition: int, stream: str) -> np.ran
     return np.random.Generator(np.random.PCG64(sequence))
 
 
+class TableError(ValueError):
+    """A gesture table that cannot serve as the prototypes; the message says what is wrong."""
+
+
 @dataclass(frozen=True)
 class GestureTable:
     """Gesture prototypes in PCA space: rows 0..L-1 the locations (left to right), L the base, L+1 zero."""
@@ -61,21 +65,37 @@ class GestureTable:
         """Read a postures table (rows loc00.., base; columns pc1..pc3); None reads the shipped robot table.
 
         `scale` multiplies every PCA score (the zero prototype stays zero); the checksum, which keys stored
-        results, covers it, and is the file's own checksum at scale 1.
+        results, covers it, and is the file's own checksum at scale 1. A table that cannot serve as
+        prototypes raises TableError saying what is wrong.
         """
+        name = str(path) if path is not None else "postures.csv"
         if path is None:
             text = resources.files("countgrid.robot").joinpath("postures.csv").read_text()
         else:
-            text = Path(path).read_text()
-        frame = pd.read_csv(pd.io.common.StringIO(text), comment="#", index_col=0)
-        pcs = [c for c in frame.columns if c.startswith("pc")][:GESTURE_DIMS]
-        if len(pcs) != GESTURE_DIMS or "base" not in frame.index:
-            raise ValueError(
-                f"gestures.table: {path or 'postures.csv'} needs a 'base' row and columns pc1..pc{GESTURE_DIMS}"
-            )
-        locations = frame.drop(index="base")[pcs].to_numpy(float)
-        base = frame.loc[["base"], pcs].to_numpy(float)
+            try:
+                text = Path(path).read_text()
+            except (OSError, UnicodeDecodeError) as error:
+                raise TableError(f"cannot read {name}: {getattr(error, 'strerror', None) or error}") from None
+        try:
+            frame = pd.read_csv(pd.io.common.StringIO(text), comment="#", index_col=0)
+        except (pd.errors.ParserError, pd.errors.EmptyDataError, ValueError) as error:
+            raise TableError(f"{name} is not a CSV table ({str(error).splitlines()[0]})") from None
+        pcs = [f"pc{i}" for i in range(1, GESTURE_DIMS + 1)]
+        if missing := [c for c in pcs if c not in frame.columns]:
+            raise TableError(f"{name} lacks the column(s) {', '.join(missing)} (it needs pc1..pc{GESTURE_DIMS}, "
+                             "one row per location and a 'base' row)")
+        if "base" not in frame.index:
+            raise TableError(f"{name} has no 'base' row (the home posture's gesture)")
+        values = frame[pcs].apply(pd.to_numeric, errors="coerce")
+        if not np.isfinite(values.to_numpy(float)).all():
+            row = values.index[~np.isfinite(values.to_numpy(float)).all(axis=1)][0]
+            raise TableError(f"{name}: row {row!r} has a value that is not a finite number")
+        locations = values.drop(index="base").to_numpy(float)
+        base = values.loc[["base"]].to_numpy(float)
         prototypes = scale * np.vstack([locations, base, np.zeros((1, GESTURE_DIMS))])
+        if len(np.unique(prototypes, axis=0)) < len(prototypes):
+            raise TableError(f"{name}: two prototypes coincide (the locations, the base and the zero gesture "
+                             "must all differ, or a gesture cannot be read back)")
         identity = text if scale == 1 else f"{text}\nscale={float(scale)!r}"
         return cls(prototypes, hashlib.sha256(identity.encode()).hexdigest()[:16])
 

@@ -48,7 +48,11 @@ def results_frame(rows: list[dict]) -> pd.DataFrame:
 def write_atomic(path: Path, write) -> None:
     """Write through a temporary file and rename, so a crash never leaves a half-written file."""
     tmp = path.with_name(path.name + ".tmp")
-    write(tmp)
+    try:
+        write(tmp)
+    except BaseException:
+        tmp.unlink(missing_ok=True)  # e.g. the disk filled up: no partial file is left either
+        raise
     tmp.replace(path)
 
 

@@ -66,11 +66,43 @@ def _array_load(blob: bytes) -> dict[str, np.ndarray]:
         return {k: data[k] for k in data.files}
 
 
+class StoreError(ValueError):
+    """A store path that holds something other than a countgrid results store; never written to."""
+
+
+COLUMNS = ["key", "cell", "repetition", "row", "losses", "weights", "created"]
+
+
+def _check_existing(path: Path) -> None:
+    """Refuse, without writing to it, a file that is not a countgrid SQLite store."""
+    if not path.exists() or path.stat().st_size == 0:
+        return
+    with open(path, "rb") as f:
+        if f.read(16) != b"SQLite format 3\x00":
+            raise StoreError(f"{path} is not a countgrid results store (not an SQLite file); point store= at a "
+                             "new file, or at a folder (a path ending in '/') for a folder store")
+    db = sqlite3.connect(f"file:{path}?mode=ro", uri=True, timeout=120)
+    try:
+        tables = [r[0] for r in db.execute("SELECT name FROM sqlite_master WHERE type = 'table'")]
+        columns = [r[1] for r in db.execute("PRAGMA table_info(repetitions)")]
+    except sqlite3.DatabaseError as error:
+        raise StoreError(f"{path} is not a readable SQLite database ({error})") from None
+    finally:
+        db.close()
+    if tables and "repetitions" not in tables:
+        raise StoreError(f"{path} is an SQLite database but not a countgrid results store (its tables: "
+                         f"{', '.join(tables)}); point store= elsewhere")
+    if tables and columns != COLUMNS:
+        raise StoreError(f"{path} holds a repetitions table of another layout ({', '.join(columns)}): not a store "
+                         "this countgrid can read; point store= elsewhere")
+
+
 class Store:
     """The SQLite store."""
 
     def __init__(self, path: str | Path):
         self.path = Path(path)
+        _check_existing(self.path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.db = sqlite3.connect(self.path, timeout=120)
         self.db.execute("PRAGMA journal_mode=WAL")
@@ -114,6 +146,8 @@ class FolderStore:
 
     def __init__(self, path: str | Path):
         self.path = Path(path)
+        if self.path.exists() and not self.path.is_dir():
+            raise StoreError(f"{path} is a file, not a folder: a folder store needs a folder")
         self.path.mkdir(parents=True, exist_ok=True)
 
     def close(self) -> None:

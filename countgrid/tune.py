@@ -31,13 +31,13 @@ from countgrid import grid
 from countgrid.config import (
     CONF_DIR,
     ConfigError,
-    malformed_yaml,
+    gesture_table,
+    preflight,
     quote_study_overrides,
     scoring_rules,
     sweeps_dir,
     validate,
 )
-from countgrid.data import GestureTable
 from countgrid.grid import Cell
 from countgrid.training import evaluate, train_population
 
@@ -144,7 +144,7 @@ def search(cfg: DictConfig, out: Path, choices: dict) -> dict:
     if cfg.tune.rule not in ("per_cell", "shared"):
         raise ConfigError("tune.rule", cfg.tune.rule, "allowed values: per_cell, shared")
     sp = OmegaConf.to_container(cfg.search, resolve=True)
-    table = GestureTable.from_csv(cfg.gestures.table, float(cfg.gestures.scale))
+    table = gesture_table(cfg)
     all_cells = [c for c in grid.cells(cfg, choices) if not c.is_stage and not c.pretrained]
     names = list(cfg.tune.cells) if cfg.tune.cells else [c.name for c in all_cells]
     by_name = {c.name: c for c in all_cells}
@@ -243,7 +243,7 @@ def main(cfg: DictConfig) -> None:
 def cli() -> None:
     """The `countgrid-tune` command (and `python -m countgrid.tune`)."""
     sys.argv = quote_study_overrides(sys.argv)
-    if (problem := malformed_yaml(sys.argv[1:])) is not None:
+    if (problem := preflight(sys.argv[1:], "tune")) is not None:
         print(problem, file=sys.stderr)
         sys.exit(2)
     main()

@@ -153,6 +153,9 @@ def test_bare_study_numbers_are_quoted_for_hydra():
     ("scoring.gesture_window=first_two", "scoring.gesture_window"),
     ("gestures.scale=0", "gestures.scale"),
     ("gestures.scale=-1", "gestures.scale"),
+    ("scoring.word_threshold=2", "scoring.word_threshold"),
+    ("scoring.word_threshold=0", "scoring.word_threshold"),
+    ("model.lr=inf", "model.lr"),
 ])
 def test_bad_values_are_refused_naming_the_key(hydra_conf, override, key):
     overrides = [override] + (["condition=c4"] if key == "condition.loop" else [])

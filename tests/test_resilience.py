@@ -134,6 +134,27 @@ def test_a_malformed_yaml_condition_is_named_with_its_line(tmp_path):
     assert "Traceback" not in proc.stderr and not (tmp_path / "run").exists()
 
 
+def test_a_malformed_yaml_file_the_run_does_not_compose_is_only_a_warning(tmp_path):
+    conf = tmp_path / "myconf" / "condition"
+    conf.mkdir(parents=True)
+    (conf / "broken.yaml").write_text("inputs: [trigger, visual\noutputs: [numbers]\n")
+    run = tmp_path / "run"
+    proc = run_countgrid("condition=c1", f"hydra.searchpath=[file://{tmp_path / 'myconf'}]", "repetitions=1",
+                         "test_sets=1", "train.sub_epochs=20", "store=null", f"hydra.run.dir={run}", cwd=tmp_path)
+    assert (run / "results.csv").exists()
+    assert "warning:" in proc.stderr and "broken.yaml, line 2" in proc.stderr and "does not use it" in proc.stderr
+
+
+def test_a_sweep_that_composes_a_malformed_yaml_file_is_refused_before_any_job(tmp_path):
+    conf = tmp_path / "myconf" / "condition"
+    conf.mkdir(parents=True)
+    (conf / "broken.yaml").write_text("inputs: [trigger, visual\noutputs: [numbers]\n")
+    proc = run_countgrid("-m", "condition=c1,broken", f"hydra.searchpath=[file://{tmp_path / 'myconf'}]",
+                         f"hydra.sweep.dir={tmp_path / 'multi'}", cwd=tmp_path, check=False)
+    assert proc.returncode == 2 and "broken.yaml, line 2: malformed YAML" in proc.stderr
+    assert "Traceback" not in proc.stderr and not (tmp_path / "multi").exists()
+
+
 def test_the_compiled_engine_without_a_compiler_names_the_way_out(tmp_path):
     run = tmp_path / "run"
     proc = run_countgrid(f"hydra.run.dir={run}", f"store={tmp_path / 's.sqlite'}", cwd=tmp_path, check=False,
