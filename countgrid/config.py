@@ -298,5 +298,14 @@ def validate(cfg: DictConfig) -> None:
             if not cell.get("pretrain"):
                 require_positive(cfg, f"study.cells.{name}.hidden", integer=True)
             require_positive(cfg, f"study.cells.{name}.lr", integer=False)
+        # hparams=tuned: what a search wrote (sweeps/hparams/), for cells of this study
+        tuned_key = f"tuned.study{cfg.study.name}.cells"
+        for name, found in (OmegaConf.select(cfg, tuned_key) or {}).items():
+            require_choice(f"{tuned_key}", name, tuple(cells))
+            if not isinstance(found, DictConfig) or set(found) - {"lr", "hidden"}:
+                raise ConfigError(f"{tuned_key}.{name}", found, "a mapping with lr and/or hidden")
+            for part, integer in (("lr", False), ("hidden", True)):
+                if part in found:
+                    require_positive(cfg, f"{tuned_key}.{name}.{part}", integer)
     else:
         validate_condition("condition", cfg.condition)

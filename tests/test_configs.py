@@ -165,6 +165,20 @@ def test_bad_values_are_refused_naming_the_key(hydra_conf, override, key):
     assert error.value.key == key and key in str(error.value)
 
 
+@pytest.mark.parametrize("tuned, key", [
+    ("{study1: {cells: {c1: {lr: -0.1}}}}", "tuned.study1.cells.c1.lr"),
+    ("{study1: {cells: {c1: {hidden: 0}}}}", "tuned.study1.cells.c1.hidden"),
+    ("{study1: {cells: {c9: {lr: 0.01}}}}", "tuned.study1.cells"),
+    ("{study1: {cells: {c1: {rate: 0.01}}}}", "tuned.study1.cells.c1"),
+])
+def test_a_bad_tuned_file_is_refused_naming_the_key(hydra_conf, tuned, key):
+    cfg = compose(config_name="config", overrides=["+study='1'", f"+tuned={tuned}"])
+    with pytest.raises(ConfigError) as error:
+        validate(cfg)
+    assert error.value.key == key
+
+
+
 def test_the_searches_folder_is_on_the_search_path_beside_a_users_own(hydra_conf, tmp_path, monkeypatch):
     hparams = tmp_path / "sweeps" / "hparams"
     hparams.mkdir(parents=True)
