@@ -10,7 +10,10 @@ from hydra.plugins.search_path_plugin import SearchPathPlugin
 
 class CountgridSweeps(SearchPathPlugin):
     def manipulate_search_path(self, search_path: ConfigSearchPath) -> None:
-        from countgrid.config import CONF_DIR, sweeps_dir
+        try:
+            from countgrid.config import CONF_DIR, sweeps_dir
+        except ImportError:  # a countgrid that cannot be imported must not stop other Hydra apps
+            return
 
         # only for countgrid's own configs: other Hydra apps in the same environment are left alone
         ours = Path(CONF_DIR).resolve()
