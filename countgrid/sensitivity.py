@@ -70,7 +70,9 @@ def markdown(t: pd.DataFrame, long: pd.DataFrame, swept: list[str]) -> str:
              "paper's when Welch's p > 0.05 (see any report's fidelity table).", "",
              "| setting | published values indistinguishable | claims reproduced | report |", "|---|---|---|---|"]
     for _, r in groups_.iterrows():
-        lines.append(f"| {r.setting} | {r.indistinguishable} of {r.published} | {r.claims_reproduced} of {r.claims} | "
+        counts = {k: int(r[k]) for k in ("indistinguishable", "published", "claims_reproduced", "claims")}
+        lines.append(f"| {r.setting} | {counts['indistinguishable']} of {counts['published']} | "
+                     f"{counts['claims_reproduced']} of {counts['claims']} | "
                      f"[{folder(r.setting)}/report.md]({folder(r.setting)}/report.md) |")
     settings = list(groups_.setting)
     lines += ["", "Our mean (SD) of each published value under each setting; * marks a value indistinguishable "
