@@ -32,6 +32,9 @@ def groups(runs: list) -> tuple[list[str], dict[str, list]]:
     grouped: dict[str, list] = {}
     for run in runs:
         grouped.setdefault(", ".join(f"{k}={run.setting(k)}" for k in swept), []).append(run)
+    values = [g[0].setting(swept[0]) for g in grouped.values()] if len(swept) == 1 else []
+    if values and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values):
+        grouped = dict(sorted(grouped.items(), key=lambda item: item[1][0].setting(swept[0])))  # by the value
     return swept, grouped
 
 

@@ -168,3 +168,10 @@ def test_jobs_differing_only_in_padding_and_study_are_one_group():
     assert swept == ["reading"] and list(groups) == ["reading=spec", "reading=inferred"]
     assert [len(g) for g in groups.values()] == [3, 3]
     assert sensitivity.groups(runs[:3]) == ([], {"": runs[:3]})
+
+
+def test_groups_of_a_numeric_sweep_are_ordered_by_its_value():
+    from countgrid import sensitivity
+
+    runs = [FakeRun(**{"gestures.scale": v}) for v in (1.0, 0.5, 0.75)]
+    assert list(sensitivity.groups(runs)[1]) == ["gestures.scale=0.5", "gestures.scale=0.75", "gestures.scale=1.0"]
