@@ -1,4 +1,5 @@
-"""Where the configs live, the command-line fix for `+study=1`, and validation before any training."""
+"""Where the configs live, the command-line fix for `+study=1`, the readings' keys, and every check made
+before anything is trained: the command's files (preflight), the values (validate), the gesture table."""
 
 from __future__ import annotations
 
