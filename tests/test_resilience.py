@@ -12,7 +12,9 @@ import pandas as pd
 import pytest
 from conftest import run_countgrid
 
-SMALL = ["+study=1", "repetitions=2", "test_sets=2", "train.sub_epochs=400", "train.max_population=1"]
+# long enough populations that the window between the 3rd and the 16th stored repetition is seconds
+# wide, so the signal lands in training even on a loaded machine
+SMALL = ["+study=1", "repetitions=2", "test_sets=2", "train.sub_epochs=2000", "train.max_population=1"]
 
 
 def stored(store) -> int:
