@@ -236,6 +236,11 @@ def validate(cfg: DictConfig) -> None:
                 "train.max_objects", "train.locations", "train.chunk", "train.max_population"):
         require_positive(cfg, key, integer=True)
     require_positive(cfg, "model.lr", integer=False)
+    require_positive(cfg, "train.adam_eps", integer=False)
+    betas = cfg.train.adam_betas
+    if not (isinstance(betas, ListConfig) and len(betas) == 2
+            and all(isinstance(b, (int, float)) and not isinstance(b, bool) and 0 <= b < 1 for b in betas)):
+        raise ConfigError("train.adam_betas", betas, "two numbers in [0, 1): Adam's beta1 and beta2")
     if cfg.store is not None and not (isinstance(cfg.store, str) and cfg.store.strip()):
         raise ConfigError("store", cfg.store, "a file path for the results store, or null")
     if not isinstance(cfg.seed, int) or cfg.seed < 0:

@@ -156,6 +156,9 @@ def test_bare_study_numbers_are_quoted_for_hydra():
     ("scoring.word_threshold=2", "scoring.word_threshold"),
     ("scoring.word_threshold=0", "scoring.word_threshold"),
     ("model.lr=inf", "model.lr"),
+    ("train.adam_betas=[0.9,1.0]", "train.adam_betas"),
+    ("train.adam_betas=[0.9]", "train.adam_betas"),
+    ("train.adam_eps=0", "train.adam_eps"),
 ])
 def test_bad_values_are_refused_naming_the_key(hydra_conf, override, key):
     overrides = [override] + (["condition=c4"] if key == "condition.loop" else [])
