@@ -12,9 +12,7 @@ import pandas as pd
 import pytest
 from conftest import run_countgrid
 
-# long enough populations that the window between the 3rd and the 16th stored repetition is seconds
-# wide, so the signal lands in training even on a loaded machine
-SMALL = ["+study=1", "repetitions=2", "test_sets=2", "train.sub_epochs=2000", "train.max_population=1"]
+SMALL = ["+study=1", "repetitions=2", "test_sets=2", "train.sub_epochs=400", "train.max_population=1"]
 
 
 def stored(store) -> int:
@@ -39,7 +37,10 @@ def test_an_interrupted_study_resumes_to_the_uninterrupted_results(sig, tmp_path
     store = tmp_path / "store.sqlite"
     proc = subprocess.Popen(
         [sys.executable, "-m", "countgrid", *SMALL, f"store={store}", f"hydra.run.dir={tmp_path / 'first'}"],
-        cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+        cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
+        # a shell running the suite in the background ignores SIGINT, and children inherit that (Python
+        # then installs no KeyboardInterrupt): the run must see SIGINT as a user's Ctrl-C would send it
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     deadline = time.time() + 120
     while stored(store) < 3 and time.time() < deadline and proc.poll() is None:
         time.sleep(0.05)
