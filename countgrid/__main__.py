@@ -17,9 +17,8 @@ from countgrid.config import (
     CONF_DIR,
     ConfigError,
     gesture_table,
-    preflight,
-    quote_study_overrides,
     reading_settings,
+    run_command,
     validate,
 )
 from countgrid.store import StoreError, open_store
@@ -79,11 +78,7 @@ def main(cfg: DictConfig) -> None:
 
 def cli() -> None:
     """The `countgrid` command (and `python -m countgrid`)."""
-    sys.argv = quote_study_overrides(sys.argv)
-    if (problem := preflight(sys.argv[1:])) is not None:
-        print(problem, file=sys.stderr)
-        sys.exit(2)
-    main()
+    run_command(main)
 
 
 if __name__ == "__main__":

@@ -182,6 +182,15 @@ def preflight(argv: list[str], config_name: str = "config") -> str | None:
     return None
 
 
+def run_command(main, config_name: str = "config") -> None:
+    """How every Hydra entry point starts: `+study=1` quoted, then the preflight (one message, exit 2)."""
+    sys.argv = quote_study_overrides(sys.argv)
+    if (problem := preflight(sys.argv[1:], config_name)) is not None:
+        print(problem, file=sys.stderr)
+        sys.exit(2)
+    main()
+
+
 def require_positive(cfg: DictConfig, key: str, integer: bool) -> None:
     value = OmegaConf.select(cfg, key)
     ok = isinstance(value, (int, float)) and not isinstance(value, bool) and 0 < value < float("inf")
@@ -260,9 +269,7 @@ def validate(cfg: DictConfig) -> None:
     if not (isinstance(threshold, (int, float)) and not isinstance(threshold, bool) and 0 < threshold < 1):
         raise ConfigError("scoring.word_threshold", threshold,
                           "it must lie in (0, 1): a number unit's sigmoid output exceeds it to count as a word")
-    scale = cfg.gestures.scale
-    if not (isinstance(scale, (int, float)) and not isinstance(scale, bool) and 0 < scale < float("inf")):
-        raise ConfigError("gestures.scale", scale, "it must be a positive finite number")
+    require_positive(cfg, "gestures.scale", integer=False)
     if cfg.train.engine == "compiled":
         if cfg.train.dtype != "float32":
             raise ConfigError("train.dtype", cfg.train.dtype,

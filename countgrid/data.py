@@ -87,9 +87,9 @@ class GestureTable:
         if "base" not in frame.index:
             raise TableError(f"{name} has no 'base' row (the home posture's gesture)")
         values = frame[pcs].apply(pd.to_numeric, errors="coerce")
-        if not np.isfinite(values.to_numpy(float)).all():
-            row = values.index[~np.isfinite(values.to_numpy(float)).all(axis=1)][0]
-            raise TableError(f"{name}: row {row!r} has a value that is not a finite number")
+        finite = np.isfinite(values.to_numpy(float)).all(axis=1)
+        if not finite.all():
+            raise TableError(f"{name}: row {values.index[~finite][0]!r} has a value that is not a finite number")
         locations = values.drop(index="base").to_numpy(float)
         base = values.loc[["base"]].to_numpy(float)
         prototypes = scale * np.vstack([locations, base, np.zeros((1, GESTURE_DIMS))])

@@ -97,7 +97,18 @@ def _check_existing(path: Path) -> None:
                          "this countgrid can read; point store= elsewhere")
 
 
-class Store:
+class _Closing:
+    def close(self) -> None:
+        pass
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+class Store(_Closing):
     """The SQLite store."""
 
     def __init__(self, path: str | Path):
@@ -110,12 +121,6 @@ class Store:
 
     def close(self) -> None:
         self.db.close()
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
 
     def finished(self, keys: list[str]) -> dict[str, tuple[dict, np.ndarray, dict | None]]:
         """The stored (row, losses, weights or None) of those keys that are finished."""
@@ -141,7 +146,7 @@ class Store:
             )
 
 
-class FolderStore:
+class FolderStore(_Closing):
     """The folder store: <folder>/<key[:2]>/<key>.npz per repetition (row as JSON, losses, weights)."""
 
     def __init__(self, path: str | Path):
@@ -149,15 +154,6 @@ class FolderStore:
         if self.path.exists() and not self.path.is_dir():
             raise StoreError(f"{path} is a file, not a folder: a folder store needs a folder")
         self.path.mkdir(parents=True, exist_ok=True)
-
-    def close(self) -> None:
-        pass
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
 
     def _file(self, key: str) -> Path:
         return self.path / key[:2] / f"{key}.npz"

@@ -32,8 +32,7 @@ from countgrid.config import (
     CONF_DIR,
     ConfigError,
     gesture_table,
-    preflight,
-    quote_study_overrides,
+    run_command,
     scoring_rules,
     sweeps_dir,
     validate,
@@ -242,11 +241,7 @@ def main(cfg: DictConfig) -> None:
 
 def cli() -> None:
     """The `countgrid-tune` command (and `python -m countgrid.tune`)."""
-    sys.argv = quote_study_overrides(sys.argv)
-    if (problem := preflight(sys.argv[1:], "tune")) is not None:
-        print(problem, file=sys.stderr)
-        sys.exit(2)
-    main()
+    run_command(main, "tune")
 
 
 if __name__ == "__main__":
