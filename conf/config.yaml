@@ -10,6 +10,8 @@ defaults:
   # reading=spec | inferred: how the paper's open questions (SPEC section 8) are answered; after _self_
   # so that a reading's keys replace the defaults below (command-line overrides still win)
   - reading: spec
+  # debug=smoke: a run of seconds (conf/debug/smoke.yaml), to check a config or the install
+  - debug: null
 
 seed: 0               # master seed: repetition k of cell c draws everything from (seed, c, k)
 repetitions: 15       # independent trainings per cell

@@ -4,23 +4,15 @@ from __future__ import annotations
 
 import logging
 import sqlite3
-import sys
 import time
 from pathlib import Path
 
-import hydra
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
 from countgrid import grid, report, runner
-from countgrid.config import (
-    CONF_DIR,
-    ConfigError,
-    gesture_table,
-    reading_settings,
-    run_command,
-    validate,
-)
+from countgrid.cli import command
+from countgrid.config import ConfigError, gesture_table, reading_settings, validate
 from countgrid.store import StoreError, open_store
 
 log = logging.getLogger("countgrid")
@@ -36,7 +28,7 @@ def run(cfg: DictConfig, out_dir: Path, choices: dict) -> None:
     except (StoreError, OSError, sqlite3.Error) as error:
         raise ConfigError("store", cfg.store, f"cannot be opened: {error}") from None
     try:
-        results = runner.run_study(cfg, cells, table, store)
+        results = runner.run_study(grid.settings(cfg), cells, table, store)
     finally:
         if store is not None:
             store.close()
@@ -56,30 +48,12 @@ def run(cfg: DictConfig, out_dir: Path, choices: dict) -> None:
     log.info("report:  %s", out_dir / "report.md")
 
 
-@hydra.main(version_base=None, config_path=CONF_DIR, config_name="config")
+@command("config")
 def main(cfg: DictConfig) -> None:
-    hc = HydraConfig.get()
-    try:
-        run(cfg, Path(hc.runtime.output_dir), dict(hc.runtime.choices))
-    except ConfigError as error:
-        # One clear line and a non-zero exit, not a traceback: the config is the user's interface.
-        print(error, file=sys.stderr)
-        sys.exit(2)
-    except runner.Interrupted as stop:
-        print(stop, file=sys.stderr)
-        sys.exit(130)
-    except (OSError, sqlite3.Error) as error:
-        # e.g. a disk that filled up while writing: every file is written whole or not at all, and the
-        # finished repetitions are in the store
-        print(f"error: {error}; finished repetitions are kept in the store (store={cfg.store}): free the space "
-              "or choose another place and rerun the same command", file=sys.stderr)
-        sys.exit(1)
-
-
-def cli() -> None:
     """The `countgrid` command (and `python -m countgrid`)."""
-    run_command(main)
+    hc = HydraConfig.get()
+    run(cfg, Path(hc.runtime.output_dir), dict(hc.runtime.choices))
 
 
 if __name__ == "__main__":
-    cli()
+    main()

@@ -29,9 +29,9 @@ from pathlib import Path
 import torch
 from joblib import Parallel, delayed
 
-from countgrid.backprop import Inputs
-from countgrid.compiled import cache_dir, library
 from countgrid.data import GestureTable, Layout, SubEpochStream, draw_sub_epochs, repetition_rng
+from countgrid.engines.backprop import Inputs
+from countgrid.engines.compiled import cache_dir, library
 from countgrid.model import Architecture
 from countgrid.runner import populations
 from countgrid.store import record_key

@@ -1,20 +1,20 @@
-"""Where the configs live, the command-line fix for `+study=1`, the readings' keys, and every check made
-before anything is trained: the command's files (preflight), the values (validate), the gesture table."""
+"""Where the configs live, the readings' keys, and every check of the values made before anything is
+trained (validate, the gesture table). The command line itself (`+study=1`, the files a command
+composes, exit codes) is countgrid.cli's."""
 
 from __future__ import annotations
 
 import os
-import re
-import sys
 from pathlib import Path
 
 from omegaconf import DictConfig, ListConfig, OmegaConf
 
 from countgrid.data import GestureTable, TableError
+from countgrid.engines import ENGINES
 from countgrid.model import ACTIVATIONS, INPUT_BLOCKS, LOOP_FEEDS, OUTPUT_BLOCKS
 from countgrid.scoring import GESTURE_WINDOWS, MEASURES, Rules
 from countgrid.statistics import LEVELS
-from countgrid.training import ENGINES
+from countgrid.training import DTYPES
 
 _PACKAGE = Path(__file__).resolve().parent
 # A wheel carries the configs inside the package; a source checkout (editable install) has them at ./conf.
@@ -40,7 +40,6 @@ OmegaConf.register_new_resolver("countgrid_cpus", default_workers, replace=True)
 
 
 GESTURE_PADS = ("stay", "base")
-DTYPES = ("float32", "float64")
 CONDITION_KEYS = ("description", "inputs", "outputs", "loop")
 STAGE_KEYS = CONDITION_KEYS + ("name", "data", "hidden", "lr", "length", "paper")
 STAGE_DATA = ("recitation", "sub_epochs")
@@ -85,110 +84,6 @@ class ConfigError(ValueError):
     def __init__(self, key: str, value, allowed: str):
         super().__init__(f"config error: {key} = {value!r} is not allowed; {allowed}")
         self.key = key
-
-
-_GROUP_OVERRIDE = re.compile(r"^(\+{0,2}study)=([0-9][0-9,]*)$")
-
-
-def quote_study_overrides(argv: list[str]) -> list[str]:
-    """Turn `+study=1` into `+study='1'`.
-
-    Hydra's override grammar reads a bare 1 as an int and refuses it as a config-group choice
-    ("Config group override must be a string or a list. Got int"); quoting keeps the documented
-    command working as typed. Comma lists (multirun) are quoted element by element.
-    """
-    fixed = []
-    for arg in argv:
-        m = _GROUP_OVERRIDE.match(arg)
-        if m:
-            values = ",".join(f"'{v}'" for v in m.group(2).split(",") if v)
-            arg = f"{m.group(1)}={values}"
-        fixed.append(arg)
-    return fixed
-
-
-def _yaml_problem(path: Path) -> str | None:
-    import yaml
-
-    try:
-        yaml.safe_load(path.read_text())
-    except yaml.YAMLError as error:
-        where = getattr(error, "problem_mark", None)
-        line = f", line {where.line + 1}" if where is not None else ""
-        return f"{path}{line}: malformed YAML ({getattr(error, 'problem', None) or error})"
-    return None
-
-
-def _roots(argv: list[str]) -> list[Path]:
-    roots = [Path(CONF_DIR)]
-    for arg in argv:
-        if arg.startswith("hydra.searchpath="):
-            roots += [Path(p.strip().strip("'\"")[len("file://"):]) for p in arg.split("=", 1)[1].strip("[]").split(",")
-                      if p.strip().strip("'\"").startswith("file://")]
-    return roots
-
-
-def _writable(folder: Path) -> bool:
-    """Whether a folder could be made and written: its nearest existing ancestor is writable."""
-    while not folder.exists() and folder != folder.parent:
-        folder = folder.parent
-    return folder.is_dir() and os.access(folder, os.W_OK)
-
-
-def preflight(argv: list[str], config_name: str = "config") -> str | None:
-    """What would stop the command inside Hydra with a traceback, as one message; None if nothing does:
-    the first malformed YAML file it composes (named with its line), or an output folder it cannot
-    write. A malformed file on the search path that the command does not compose is only warned about.
-
-    Each job of a sweep composes its own files, so every value of every swept config group is composed
-    once (with the first value of the other sweeps); Hydra's own composition does the rest.
-    """
-    import warnings
-
-    import yaml
-    from hydra import compose, initialize_config_dir
-    from hydra.core.override_parser.overrides_parser import OverridesParser
-
-    args = [a for a in argv if not a.startswith("-")]
-    try:
-        overrides = OverridesParser.create().parse_overrides(args)
-    except Exception:  # noqa: BLE001 - not ours to word: Hydra reports a malformed override itself
-        return None
-    fixed = [o.input_line for o in overrides if not o.is_sweep_override()]
-    sweeps = [[f"{o.get_key_element()}={v}" for v in o.sweep_string_iterator()]
-              for o in overrides if o.is_sweep_override()]
-    firsts = [values[0] for values in sweeps]
-    jobs = [firsts] + [firsts[:i] + [v] + firsts[i + 1:] for i, values in enumerate(sweeps) for v in values[1:]]
-    broken = {str(path): problem for root in _roots(argv) for path in sorted(root.rglob("*.yaml"))
-              if (problem := _yaml_problem(path))}
-    multirun = any(a in ("-m", "--multirun") for a in argv)
-    for job in (jobs if broken else jobs[:1]):
-        try:
-            with initialize_config_dir(config_dir=CONF_DIR, version_base=None), warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                cfg = compose(config_name=config_name, overrides=fixed + list(job), return_hydra_config=True)
-                out = Path(str(cfg.hydra.sweep.dir if multirun else cfg.hydra.run.dir))
-            if not _writable(out):
-                return f"config error: hydra.{'sweep' if multirun else 'run'}.dir = {str(out)!r} cannot be written " \
-                       "(a read-only or missing place); choose another folder"
-        except yaml.YAMLError as error:
-            mark = getattr(error, "problem_mark", None)
-            name = getattr(mark, "name", None)
-            return f"config error: {broken.get(name) or error}"
-        except Exception:  # noqa: BLE001 - any other composition error is Hydra's to report, as it does
-            continue
-    for problem in broken.values():
-        print(f"warning: {problem}; this run does not use it", file=sys.stderr)
-    return None
-
-
-def run_command(main, config_name: str = "config") -> None:
-    """How every Hydra entry point starts: `+study=1` quoted, then the preflight (one message, exit 2)."""
-    sys.argv = quote_study_overrides(sys.argv)
-    if (problem := preflight(sys.argv[1:], config_name)) is not None:
-        print(problem, file=sys.stderr)
-        sys.exit(2)
-    main()
 
 
 def require_positive(cfg: DictConfig, key: str, integer: bool) -> None:
@@ -262,7 +157,7 @@ def validate(cfg: DictConfig) -> None:
     require_choice("gesture_pad.name", cfg.gesture_pad.name, GESTURE_PADS)
     require_choice("model.hidden_activation", cfg.model.hidden_activation, tuple(ACTIVATIONS))
     require_choice("model.loop_feed", cfg.model.loop_feed, LOOP_FEEDS)
-    require_choice("train.dtype", cfg.train.dtype, DTYPES)
+    require_choice("train.dtype", cfg.train.dtype, tuple(DTYPES))
     require_choice("train.engine", cfg.train.engine, ENGINES)
     require_choice("scoring.gesture_window", cfg.scoring.gesture_window, GESTURE_WINDOWS)
     threshold = cfg.scoring.word_threshold
@@ -274,51 +169,56 @@ def validate(cfg: DictConfig) -> None:
         if cfg.train.dtype != "float32":
             raise ConfigError("train.dtype", cfg.train.dtype,
                               "train.engine=compiled computes in float32; for float64 choose train.engine=backprop")
-        from countgrid.compiled import CompileError, library
+        from countgrid.engines.compiled import CompileError, library
 
         try:
             library()  # built once per machine; a missing compiler stops the run here, before anything is written
         except CompileError as err:
             raise ConfigError("train.engine", "compiled", str(err)) from None
     if "study" in cfg and cfg.study is not None:
-        cells = cfg.study.get("cells")
-        if not isinstance(cells, DictConfig) or len(cells) == 0:
-            raise ConfigError("study.cells", cells, "a non-empty mapping of cell name -> cell")
-        stages = cfg.study.get("stages") or {}
-        rates = OmegaConf.select(cfg, "study.stage2.rates")
-        if rates is not None:  # checked before any cell's lr reads it
-            for key, choice in (cfg.get("pretrained_lr") or {}).items():
-                require_choice(f"pretrained_lr.{key}", choice, tuple(rates))
-        for name, stage in stages.items():
-            key = f"study.stages.{name}"
-            validate_condition(key, stage, STAGE_KEYS)
-            require_choice(f"{key}.data", stage.get("data"), STAGE_DATA)
-            for part, integer in (("hidden", True), ("lr", False), ("length", True)):
-                require_positive(cfg, f"{key}.{part}", integer)
-        for i, claim in enumerate(cfg.study.get("claims") or []):
-            key = f"study.claims[{i}]"
-            require_choice(f"{key}.measure", claim.get("measure"), MEASURES)
-            require_choice(f"{key}.expect", claim.get("expect"), LEVELS)
-            if not (isinstance(claim.get("alpha"), float) and 0 < claim.alpha < 1):
-                raise ConfigError(f"{key}.alpha", claim.get("alpha"), "a significance level between 0 and 1")
-            for group in ("a", "b"):
-                if not isinstance(claim.get(group), DictConfig) or "cell" not in claim[group]:
-                    raise ConfigError(f"{key}.{group}", claim.get(group), "a mapping naming at least a cell")
-        for name, cell in cells.items():
-            validate_condition(f"study.cells.{name}.condition", cell.get("condition"))
-            for stage in cell.get("pretrain") or []:
-                require_choice(f"study.cells.{name}.pretrain", stage, tuple(stages) or ("(no stages declared)",))
-            if not cell.get("pretrain"):
-                require_positive(cfg, f"study.cells.{name}.hidden", integer=True)
-            require_positive(cfg, f"study.cells.{name}.lr", integer=False)
-        # hparams=tuned: what a search wrote (sweeps/hparams/), for cells of this study
-        tuned_key = f"tuned.study{cfg.study.name}.cells"
-        for name, found in (OmegaConf.select(cfg, tuned_key) or {}).items():
-            require_choice(f"{tuned_key}", name, tuple(cells))
-            if not isinstance(found, DictConfig) or set(found) - {"lr", "hidden"}:
-                raise ConfigError(f"{tuned_key}.{name}", found, "a mapping with lr and/or hidden")
-            for part, integer in (("lr", False), ("hidden", True)):
-                if part in found:
-                    require_positive(cfg, f"{tuned_key}.{name}.{part}", integer)
+        validate_study(cfg)
     else:
         validate_condition("condition", cfg.condition)
+
+
+def validate_study(cfg: DictConfig) -> None:
+    """A study's stages, claims, cells and the values a search found for them."""
+    cells = cfg.study.get("cells")
+    if not isinstance(cells, DictConfig) or len(cells) == 0:
+        raise ConfigError("study.cells", cells, "a non-empty mapping of cell name -> cell")
+    stages = cfg.study.get("stages") or {}
+    rates = OmegaConf.select(cfg, "study.stage2.rates")
+    if rates is not None:  # checked before any cell's lr reads it
+        for key, choice in (cfg.get("pretrained_lr") or {}).items():
+            require_choice(f"pretrained_lr.{key}", choice, tuple(rates))
+    for name, stage in stages.items():
+        key = f"study.stages.{name}"
+        validate_condition(key, stage, STAGE_KEYS)
+        require_choice(f"{key}.data", stage.get("data"), STAGE_DATA)
+        for part, integer in (("hidden", True), ("lr", False), ("length", True)):
+            require_positive(cfg, f"{key}.{part}", integer)
+    for i, claim in enumerate(cfg.study.get("claims") or []):
+        key = f"study.claims[{i}]"
+        require_choice(f"{key}.measure", claim.get("measure"), MEASURES)
+        require_choice(f"{key}.expect", claim.get("expect"), LEVELS)
+        if not (isinstance(claim.get("alpha"), float) and 0 < claim.alpha < 1):
+            raise ConfigError(f"{key}.alpha", claim.get("alpha"), "a significance level between 0 and 1")
+        for group in ("a", "b"):
+            if not isinstance(claim.get(group), DictConfig) or "cell" not in claim[group]:
+                raise ConfigError(f"{key}.{group}", claim.get(group), "a mapping naming at least a cell")
+    for name, cell in cells.items():
+        validate_condition(f"study.cells.{name}.condition", cell.get("condition"))
+        for stage in cell.get("pretrain") or []:
+            require_choice(f"study.cells.{name}.pretrain", stage, tuple(stages) or ("(no stages declared)",))
+        if not cell.get("pretrain"):
+            require_positive(cfg, f"study.cells.{name}.hidden", integer=True)
+        require_positive(cfg, f"study.cells.{name}.lr", integer=False)
+    # hparams=tuned: what a search wrote (sweeps/hparams/), for cells of this study
+    tuned_key = f"tuned.study{cfg.study.name}.cells"
+    for name, found in (OmegaConf.select(cfg, tuned_key) or {}).items():
+        require_choice(f"{tuned_key}", name, tuple(cells))
+        if not isinstance(found, DictConfig) or set(found) - {"lr", "hidden"}:
+            raise ConfigError(f"{tuned_key}.{name}", found, "a mapping with lr and/or hidden")
+        for part, integer in (("lr", False), ("hidden", True)):
+            if part in found:
+                require_positive(cfg, f"{tuned_key}.{name}.{part}", integer)

@@ -71,18 +71,24 @@ def loss_curves(curves: dict[str, list[np.ndarray]], path: Path, title: str, lim
     """Mean counting part of the loss per group over the first `limit` sub-epochs (the paper's Fig. 4)."""
     fig, ax = plt.subplots(figsize=(8, 4.2))
     window = 25
+    drawn = 0
     for name, runs in curves.items():
         mean = np.mean([c[:limit, 0] for c in runs], axis=0)
         if not np.isfinite(mean).any() or not mean.any():
-            continue
+            continue  # diverged, or no number output
         smooth = np.convolve(mean, np.ones(window) / window, mode="valid") if len(mean) > window else mean
         ax.plot(np.arange(len(smooth)), smooth, label=name, lw=1.2)
+        drawn += 1
+    if not drawn:
+        ax.text(0.5, 0.5, "no cell with a finite counting loss (none has the number output, or all diverged)",
+                ha="center", va="center", transform=ax.transAxes, fontsize=9)
     ax.set_yscale("log")
     ax.set_xlabel("sub-epoch")
     ax.set_ylabel("counting loss (SSE, moving mean)")
     ax.set_title(title, fontsize=10)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
+    if drawn:
+        ax.legend(fontsize=8)
     _save(fig, path)
 
 

@@ -1,21 +1,58 @@
-"""From a composed config to the grid of cells a run trains.
+"""From a composed config to the grid of cells a run trains, and the settings that train them.
 
 A study lists cells (a condition, hidden size, learning rate, and optionally pre-training stages);
 each pre-training stage a cell names becomes a cell of its own, trained first and reported like any
-cell, and the cells built on it start from its networks (stages.transplant).
+cell, and the cells built on it start from its networks (stages.transplant). The raw config stops
+here: the runner, the search and the report take the cells and a frozen `Settings`.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 from omegaconf import DictConfig, OmegaConf
 
-from countgrid.config import ConfigError
+from countgrid.config import ConfigError, scoring_rules
 from countgrid.data import Layout
 from countgrid.model import Architecture
+from countgrid.scoring import Rules
 from countgrid.stages import Segment, fits, segments
 from countgrid.training import Job, Optimiser
+
+# The stage label of a study's own cells (those built on pre-training stages, or without any); a stage
+# cell's label is its stage's name (1A, 1B).
+STAGE_2 = "2"
+
+
+@dataclass(frozen=True)
+class Settings:
+    """Everything of a run's config that is not a cell: how repetitions are trained, split and scored."""
+
+    seed: int
+    repetitions: int
+    test_sets: int
+    rules: Rules
+    n_jobs: int
+    max_population: int
+    layout: Layout  # the sub-epochs' layout (a recitation stage's own is derived from it)
+    betas: tuple[float, float]
+    eps: float
+    dtype: str
+    chunk: int
+    engine: str
+
+
+def settings(cfg: DictConfig) -> Settings:
+    """The run's settings, read once from its (validated) config."""
+    t = cfg.train
+    return Settings(
+        seed=int(cfg.seed), repetitions=int(cfg.repetitions), test_sets=int(cfg.test_sets), rules=scoring_rules(cfg),
+        n_jobs=int(cfg.n_jobs), max_population=int(t.max_population),
+        layout=Layout(int(t.steps), int(t.max_objects), int(t.locations), str(cfg.gesture_pad.name)),
+        betas=tuple(float(b) for b in t.adam_betas), eps=float(t.adam_eps), dtype=str(t.dtype), chunk=int(t.chunk),
+        engine=str(t.engine),
+    )
 
 
 @dataclass(frozen=True)
@@ -37,25 +74,19 @@ class Cell:
     stage_cells: tuple[str, ...] = ()  # names of the stage cells, one per pretrained segment
     is_stage: bool = False
 
-    def job(self, cfg: DictConfig, repetitions: tuple[int, ...]) -> Job:
-        t = cfg.train
+    def job(self, settings: Settings, repetitions: tuple[int, ...]) -> Job:
         return Job(
             cell=self.name,
             arch=self.arch,
-            layout=layout(cfg, self.recitation),
-            optimiser=Optimiser(self.lr, tuple(t.adam_betas), float(t.adam_eps)),
+            layout=dataclasses.replace(settings.layout, recitation=self.recitation),
+            optimiser=Optimiser(self.lr, settings.betas, settings.eps),
             sub_epochs=self.sub_epochs,
-            seed=int(cfg.seed),
+            seed=settings.seed,
             repetitions=repetitions,
-            dtype=t.dtype,
-            chunk=int(t.chunk),
-            engine=t.engine,
+            dtype=settings.dtype,
+            chunk=settings.chunk,
+            engine=settings.engine,
         )
-
-
-def layout(cfg: DictConfig, recitation: bool = False) -> Layout:
-    t = cfg.train
-    return Layout(int(t.steps), int(t.max_objects), int(t.locations), cfg.gesture_pad.name, recitation)
 
 
 def architecture(cfg: DictConfig, condition: DictConfig, hidden: int) -> Architecture:
@@ -122,7 +153,7 @@ def cells(cfg: DictConfig, choices: dict | None = None) -> list[Cell]:
         labels = {}
         pretrained = ()
         if stages:
-            labels = {"stage": "2", "pretrain": pretrain_label(pretrain, order, stages)}
+            labels = {"stage": STAGE_2, "pretrain": pretrain_label(pretrain, order, stages)}
         if pretrain:
             total = sum(seg.arch.hidden for seg in layout_segments)
             if hidden is not None and int(hidden) != total:

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from countgrid.data import GESTURE_DIMS, NUMBER_WORDS
+from countgrid.data import GESTURE_DIMS, NUMBER_WORDS, GestureTable, Layout, SubEpochs
 
 INPUT_BLOCKS = ("trigger", "visual", "gesture")
 OUTPUT_BLOCKS = ("numbers", "gestures")
@@ -199,3 +199,17 @@ class ReferenceNetwork(torch.nn.Module):
         if gestures:
             out["gestures"] = torch.stack(gestures, dim=1)
         return out
+
+
+def make_batch(
+    sub: SubEpochs, layout: Layout, table: GestureTable, dtype: torch.dtype, repeat: int = 1
+) -> Batch:
+    """Tensors for P networks from stacked sub-epochs [P, S', ...] (S' = repeat x the layout's S)."""
+    prototypes = torch.tensor(table.prototypes, dtype=dtype)
+    return Batch(
+        trigger=torch.tensor(np.tile(layout.trigger, repeat), dtype=dtype),
+        visual=torch.as_tensor(sub.visual, dtype=dtype),
+        gesture=prototypes[torch.as_tensor(sub.gesture_index)],
+        numbers=torch.tensor(np.tile(layout.number_targets(), (repeat, 1, 1)), dtype=dtype),
+        loop_start=prototypes[table.loop_start_index(layout.gesture_pad)],
+    )

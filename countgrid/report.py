@@ -12,15 +12,14 @@ from __future__ import annotations
 
 import argparse
 import json
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from omegaconf import OmegaConf
 
-from countgrid import figures, grid, sensitivity, statistics
-from countgrid.config import CONF_DIR, reading_settings
+from countgrid import figures, sensitivity, statistics
+from countgrid.analysis import Analysis, analyse, find_runs, loss_groups
+from countgrid.grid import STAGE_2
 from countgrid.scoring import ERRORS, MEASURES
 
 FIRST = ["study", "cell", "condition", "repetition", "seed", "counting", "gestures", "diverged", "final_loss"]
@@ -73,97 +72,12 @@ def write_run(out_dir: Path, results, info: dict) -> None:
     build([out_dir], out_dir)
 
 
-# ----------------------------------------------------------------------------- loading saved runs
-
-class Run:
-    """A saved run directory: its config, cells, results and what was recorded about it."""
-
-    def __init__(self, path: Path):
-        self.path = path
-        cfg = OmegaConf.load(path / ".hydra" / "config.yaml")
-        hydra_cfg = OmegaConf.load(path / ".hydra" / "hydra.yaml")
-        choices = OmegaConf.to_container(hydra_cfg.hydra.runtime.choices)
-        self.cfg, self.choices = cfg, choices
-        overrides = path / ".hydra" / "overrides.yaml"
-        self.overrides = [str(o) for o in OmegaConf.load(overrides)] if overrides.exists() else []
-        self.cells = grid.cells(cfg, choices)
-        self.frame = pd.read_csv(path / "results.csv", keep_default_na=True)
-        info = path / "run.json"
-        # run.json records what the config does not (checksum, versions, wall time); older runs lack it.
-        self.info = json.loads(info.read_text()) if info.exists() else {
-            "title": cfg.study.title if cfg.get("study") else None, "seed": cfg.seed,
-            "repetitions": cfg.repetitions, "test_sets": cfg.test_sets, "gesture_pad": cfg.gesture_pad.name,
-            "gesture_table": cfg.gestures.table or "robot table", "gesture_checksum": "not recorded",
-            "versions": "not recorded"}
-        self.info.setdefault("reading", reading_settings(cfg, choices))
-        claims = cfg.study.get("claims") if cfg.get("study") else None
-        if cfg.get("study") and claims is None:  # a run saved before its study declared claims
-            declared = Path(CONF_DIR) / "study" / f"{cfg.study.name}.yaml"
-            claims = OmegaConf.load(declared).study.get("claims") if declared.exists() else None
-        self.claims = OmegaConf.to_container(claims) if claims else []
-
-    def setting(self, key: str):
-        """A setting of this run by its override key: a config group's choice, or a config value."""
-        return self.choices[key] if key in self.choices else OmegaConf.select(self.cfg, key, default=None)
-
-
-def find_runs(paths: list[Path]) -> list[Run]:
-    runs = []
-    for path in paths:
-        if (path / "results.csv").exists():
-            runs.append(Run(path))
-        else:
-            subs = sorted((p for p in path.iterdir() if (p / "results.csv").exists()),
-                          key=lambda p: (not p.name.isdigit(), int(p.name) if p.name.isdigit() else 0, p.name))
-            if not subs:
-                raise SystemExit(f"no results.csv in {path} or its job folders")
-            runs += [Run(p) for p in subs]
-    return runs
-
-
 # ----------------------------------------------------------------------------- tables
 
 def _ms(mean, sd) -> str:
     if mean is None or pd.isna(mean):
         return "-"
     return f"{mean:.1f} ({sd:.1f})" if not pd.isna(sd) else f"{mean:.1f}"
-
-
-def summary(runs: list[Run]) -> pd.DataFrame:
-    """Per (gesture_pad, cell): mean and SD (ddof = 1) over non-diverged repetitions, the paper's values."""
-    rows = []
-    for run in runs:
-        f = run.frame
-        for cell in run.cells:
-            mine = f[f.cell.astype(str) == cell.name]
-            ok = mine[~mine.diverged.astype(bool)]
-            row = {"gesture_pad": cell.gesture_pad, "cell": cell.name,
-                   "description": cell.description or cell.condition, "loop": cell.arch.loop,
-                   "pretrain": cell.labels.get("pretrain", ""), "stage": cell.labels.get("stage", ""),
-                   "repetitions": len(mine), "diverged": int(mine.diverged.astype(bool).sum())}
-            for m in MEASURES:
-                row[f"{m}_n"] = int(ok[m].notna().sum())
-                row[f"{m}_mean"] = ok[m].mean() if ok[m].notna().any() else np.nan
-                row[f"{m}_sd"] = ok[m].std(ddof=1) if ok[m].notna().sum() > 1 else np.nan
-                paper = cell.paper.get(m)
-                row[f"{m}_paper"] = paper[0] if paper else np.nan
-                row[f"{m}_paper_sd"] = paper[1] if paper else np.nan
-            rows.append(row)
-    return pd.DataFrame(rows)
-
-
-def published(s: pd.DataFrame) -> pd.DataFrame:
-    """The published values a summary covers, one row each: ours (mean, SD, n) beside the paper's."""
-    rows = []
-    for _, r in s.iterrows():
-        for m in MEASURES:
-            if pd.isna(r[f"{m}_paper"]):
-                continue
-            rows.append({"value": f"{r.gesture_pad} {r.cell} {m}", "gesture_pad": r.gesture_pad, "cell": r.cell,
-                         "measure": m, "mean": r[f"{m}_mean"], "sd": r[f"{m}_sd"], "n": r[f"{m}_n"],
-                         "paper_mean": r[f"{m}_paper"], "paper_sd": r[f"{m}_paper_sd"]})
-    return pd.DataFrame(rows, columns=["value", "gesture_pad", "cell", "measure", "mean", "sd", "n", "paper_mean",
-                                       "paper_sd"])
 
 
 def headline(fidelity: pd.DataFrame, claims: pd.DataFrame) -> str:
@@ -212,7 +126,7 @@ def table_markdown(s: pd.DataFrame) -> str:
 
 def pretraining_tables(s: pd.DataFrame) -> str:
     """Tables II and III: rows padding x loop, columns pre-training, 'ours (paper)'."""
-    stage2 = s[s.stage.astype(str) == "2"]
+    stage2 = s[s.stage.astype(str) == STAGE_2]
     if stage2.empty:
         return ""
     out = []
@@ -250,20 +164,6 @@ def claims_markdown(claims: pd.DataFrame) -> str:
     return "\n".join(lines)
 
 
-def errors_table(frame: pd.DataFrame) -> pd.DataFrame:
-    """Per (gesture_pad, cell): the share of incorrect counting responses of each kind, in percent."""
-    cols = [f"errors_{k}" for k in ERRORS]
-    if not set(cols) <= set(frame.columns):
-        return pd.DataFrame()
-    ok = frame[~frame.diverged.astype(bool) & frame[cols[0]].notna()]
-    sums = ok.groupby(["gesture_pad", "cell"], sort=False)[cols + ["responses"]].sum()
-    wrong = sums[cols].sum(axis=1)
-    shares = sums[cols].div(wrong.where(wrong > 0), axis=0) * 100
-    shares.columns = list(ERRORS)
-    shares.insert(0, "incorrect_%", 100 * wrong / sums["responses"])
-    return shares.reset_index()
-
-
 def errors_markdown(e: pd.DataFrame) -> str:
     if e.empty:
         return "No counting output in this run."
@@ -277,69 +177,6 @@ def errors_markdown(e: pd.DataFrame) -> str:
 
 
 # ----------------------------------------------------------------------------- the report
-
-@dataclass
-class Analysis:
-    """Everything a report states about some runs, computed before anything is written."""
-
-    runs: list[Run]
-    frame: pd.DataFrame  # all their results.csv rows
-    summary: pd.DataFrame  # per (gesture_pad, cell): ours and the paper's
-    claims: pd.DataFrame  # the paper's claims tested
-    fidelity: pd.DataFrame  # every published value covered, with Welch's test
-
-    @property
-    def pads(self) -> list[str]:
-        return list(dict.fromkeys(self.summary.gesture_pad))
-
-    def labelled(self, cells: pd.Series, pads: pd.Series) -> pd.Series:
-        """Cell names, prefixed by the padding's initial where the runs cover both."""
-        return cells if len(self.pads) == 1 else pads.str[0].str.upper() + ":" + cells
-
-
-def analyse(runs: list[Run]) -> Analysis:
-    frame = pd.concat([r.frame for r in runs], ignore_index=True)
-    frame["gesture_pad"] = frame["gesture_pad"].astype(str)
-    s = summary(runs)
-    claims_list = {c["id"]: c for run in runs for c in run.claims}
-    claims = statistics.test_claims(frame, list(claims_list.values()))
-    return Analysis(runs, frame, s, claims, statistics.fidelity(published(s)))
-
-
-def omnibus(frame: pd.DataFrame) -> tuple[list[pd.DataFrame], list[str]]:
-    """Per padding and stage, the omnibus ANOVA over the cells: stats.csv rows and report lines."""
-    rows, lines = [], []
-    stage = frame.get("stage", pd.Series("", index=frame.index)).astype(str)
-    for (pad, _), part in frame.assign(_stage=stage).groupby(["gesture_pad", "_stage"], sort=False):
-        for m in MEASURES:
-            result = statistics.omnibus(part, m)
-            if result is None:
-                continue
-            summ, pairs = result
-            rows += [pd.DataFrame([{**summ, "kind": "omnibus", "gesture_pad": pad}]),
-                     pairs.assign(kind="posthoc", gesture_pad=pad)]
-            significant = pairs[pairs.p < 0.05]
-            lines.append(f"| {pad} | {m} | {summ['groups']} | {summ['anova']} | {summ['F']:.2f} | {summ['p']:.2g} | "
-                         f"{summ['np2']:.2f} | {summ['posthoc']} | {len(significant)} of {len(pairs)} |")
-    return rows, lines
-
-
-def loss_groups(a: Analysis) -> dict[str, list[np.ndarray]]:
-    """Stage 2 (or plain) cells' loss curves, grouped as the paper's Fig. 4 groups them."""
-    curves: dict[str, list[np.ndarray]] = {}
-    for run in a.runs:
-        with np.load(run.path / "losses.npz") as losses:
-            for _, row in run.frame.iterrows():
-                if str(row.get("stage", "2")) not in ("2", "nan"):
-                    continue
-                group = (f"{row.pretrain}" if "pretrain" in row and not pd.isna(row.pretrain) else str(row.cell))
-                if len(a.pads) > 1:
-                    group = f"{str(row.gesture_pad)[0].upper()}:{group}"
-                if "loop" in row and "pretrain" in row and not pd.isna(row.pretrain):
-                    group += " L" if row.loop else " NL"
-                curves.setdefault(group, []).append(losses[f"{row.cell}/{row.repetition}"])
-    return curves
-
 
 def draw(a: Analysis, fig_dir: Path, title: str) -> None:
     fig_dir.mkdir(exist_ok=True)
@@ -357,13 +194,19 @@ def reading_line(info: dict) -> str:
     return f"reading {reading['name']} ({keys})"
 
 
+def omnibus_lines(a: Analysis) -> list[str]:
+    lines = []
+    for pad, summ, pairs in a.omnibus:
+        significant = pairs[pairs.p < 0.05]
+        lines.append(f"| {pad} | {summ['measure']} | {summ['groups']} | {summ['anova']} | {summ['F']:.2f} | "
+                     f"{summ['p']:.2g} | {summ['np2']:.2f} | {summ['posthoc']} | {len(significant)} of {len(pairs)} |")
+    return lines
+
+
 def write_report(a: Analysis, out_dir: Path) -> None:
     """report.md, fidelity.csv, stats.csv and figures/ for one analysis."""
     out_dir.mkdir(parents=True, exist_ok=True)
-    stats_rows, omnibus_lines = omnibus(a.frame)
-    errors = errors_table(a.frame)
-    stats = pd.concat([a.claims.assign(kind="claim"), *stats_rows]
-                      + ([errors.assign(kind="errors")] if not errors.empty else []), ignore_index=True)
+    stats = a.stats()
     write_atomic(out_dir / "stats.csv", lambda tmp: stats.to_csv(tmp, index=False))
     write_atomic(out_dir / "fidelity.csv", lambda tmp: a.fidelity.to_csv(tmp, index=False))
     title = a.runs[0].info.get("title") or f"cell {a.runs[0].cells[0].name}"
@@ -388,13 +231,13 @@ def write_report(a: Analysis, out_dir: Path) -> None:
         lines += ["## Pre-training (the paper's Tables II and III)", "", tables, ""]
     lines += ["## Fidelity: each published value", "", fidelity_markdown(a.fidelity), ""]
     lines += ["## The paper's claims (one-way ANOVA on the repetition scores)", "", claims_markdown(a.claims), ""]
-    if omnibus_lines:
+    if a.omnibus:
         lines += ["## Omnibus ANOVA over the cells, with post-hoc pairs", "",
                   "Welch's ANOVA and Games-Howell's pairs where Levene's test finds unequal variances; the classic "
                   "ANOVA and Tukey's pairs otherwise.", "",
                   "| pad | measure | cells | ANOVA | F | p | np2 | post-hoc | pairs with p < 0.05 |",
-                  "|---|---|---|---|---|---|---|---|---|", *omnibus_lines, "", "All pairs are in stats.csv.", ""]
-    lines += ["## Counting errors", "", errors_markdown(errors), "",
+                  "|---|---|---|---|---|---|---|---|---|", *omnibus_lines(a), "", "All pairs are in stats.csv.", ""]
+    lines += ["## Counting errors", "", errors_markdown(a.errors), "",
               "## Figures", "", "![results beside the paper](figures/results.png)", "",
               "![accuracy by number of objects](figures/by_objects.png)", "",
               "![loss curves](figures/loss_curves.png)", "", "![the robot pointing](figures/robot_pointing.png)", ""]

@@ -22,9 +22,8 @@ from tqdm import tqdm
 from tqdm.contrib.logging import logging_redirect_tqdm
 
 from countgrid import scoring
-from countgrid.config import scoring_rules
 from countgrid.data import GestureTable
-from countgrid.grid import Cell
+from countgrid.grid import Cell, Settings
 from countgrid.stages import transplant
 from countgrid.store import Store, record_key
 from countgrid.training import Job, evaluate, initial_weights, train_population
@@ -68,12 +67,15 @@ def repetition_key(cell: Cell, job: Job, k: int, test_sets: int, rules: scoring.
                    init: str = "glorot") -> str:
     """Everything that determines repetition k's numbers (not how the population was split). The spec
     reading's keys are those of the results stored before readings existed (same arithmetic), so those
-    stay in use; another gesture window is part of the key."""
-    window = {} if rules.gesture_window == "n_plus_1" else {"gesture_window": rules.gesture_window}
+    stay in use; another gesture window is part of the key. So is the compiled core's own fold of an
+    output-fed gesture loop (new arithmetic for those cells only, which the other cells' records outlive)."""
+    extra = {} if rules.gesture_window == "n_plus_1" else {"gesture_window": rules.gesture_window}
+    if job.engine == "compiled" and job.arch.loop and job.arch.loop_feed == "output":
+        extra["loop_fold"] = "core"
     return record_key(
         cell=cell.name, arch=job.arch, layout=job.layout, optimiser=job.optimiser, sub_epochs=job.sub_epochs,
         seed=job.seed, dtype=job.dtype, engine=job.engine, repetition=k, test_sets=test_sets,
-        threshold=rules.word_threshold, gestures=table.checksum, init=init, **window,
+        threshold=rules.word_threshold, gestures=table.checksum, init=init, **extra,
     )
 
 
@@ -157,21 +159,19 @@ class Unit:
         return Unit(self.cell, job, pick(self.weights), None if inits is None else tuple(inits), self.keep_weights)
 
 
-def plan(cfg, cells: list[Cell], keep_weights: bool = False) -> list[Unit]:
+def plan(settings: Settings, cells: list[Cell], keep_weights: bool = False) -> list[Unit]:
     """The populations of a grid of cells trained from their own Glorot draws."""
-    return [Unit(cell, cell.job(cfg, reps), keep_weights=keep_weights) for cell in cells
-            for reps in populations(int(cfg.repetitions), int(cfg.train.max_population), int(cfg.n_jobs),
-                                    len(cells))]
+    return [Unit(cell, cell.job(settings, reps), keep_weights=keep_weights) for cell in cells
+            for reps in populations(settings.repetitions, settings.max_population, settings.n_jobs, len(cells))]
 
 
-def run_units(cfg, units: list[Unit], table: GestureTable, store: Store | None,
+def run_units(settings: Settings, units: list[Unit], table: GestureTable, store: Store | None,
               label: str = "training") -> list[RepetitionResult]:
     """Train every unit's repetitions not already in the store, storing each population as it finishes.
 
     Returns the results of all units' repetitions, stored or new, in the units' order.
     """
-    test_sets, rules = int(cfg.test_sets), scoring_rules(cfg)
-    keys = {(u.cell.name, k): repetition_key(u.cell, u.job, k, test_sets, rules, table, u.init(i))
+    keys = {(u.cell.name, k): repetition_key(u.cell, u.job, k, settings.test_sets, settings.rules, table, u.init(i))
             for u in units for i, k in enumerate(u.job.repetitions)}
     found = store.finished(list(keys.values())) if store is not None else {}
     done: dict[str, RepetitionResult] = {}
@@ -194,7 +194,7 @@ def run_units(cfg, units: list[Unit], table: GestureTable, store: Store | None,
     if pending:
         try:
             with stop_on_signals():
-                _train(cfg, pending, table, store, keys, done, label)
+                _train(settings, pending, table, store, keys, done, label)
         except KeyboardInterrupt as stop:
             stored = f"; {len(done)} finished repetitions are in {store.path}" if store is not None else ""
             raise Interrupted(f"interrupted ({stop or 'SIGINT'}){stored}; rerun the same command to resume") \
@@ -208,11 +208,10 @@ def cost(unit: Unit) -> float:
     return len(unit.job.repetitions) * unit.job.sub_epochs * a.hidden * (a.hidden + a.input_size)
 
 
-def _train(cfg, pending: list[Unit], table, store, keys, done, label) -> None:
-    test_sets, rules = int(cfg.test_sets), scoring_rules(cfg)
+def _train(settings: Settings, pending: list[Unit], table, store, keys, done, label) -> None:
     # Largest first, so that the last population to finish is a small one and no worker idles long.
     pending = sorted(pending, key=cost, reverse=True)
-    log.info("%s: %d populations on %d workers", label, len(pending), cfg.n_jobs)
+    log.info("%s: %d populations on %d workers", label, len(pending), settings.n_jobs)
     keep = {u.cell.name for u in pending if u.keep_weights}
     total = sum(len(u.job.repetitions) * u.job.sub_epochs for u in pending)
     # The bar only where a terminal shows it (disable=None: not into a SLURM log file), and log lines
@@ -225,8 +224,9 @@ def _train(cfg, pending: list[Unit], table, store, keys, done, label) -> None:
         queue = manager.Queue()
         listener = threading.Thread(target=_follow, args=(queue, bar), daemon=True)
         listener.start()
-        parallel = Parallel(n_jobs=int(cfg.n_jobs), return_as="generator_unordered")
-        calls = (delayed(run_job)(u.cell, u.job, table, test_sets, rules, queue, u.weights) for u in pending)
+        parallel = Parallel(n_jobs=settings.n_jobs, return_as="generator_unordered")
+        calls = (delayed(run_job)(u.cell, u.job, table, settings.test_sets, settings.rules, queue, u.weights)
+                 for u in pending)
         for finished in parallel(calls):
             records = [(keys[(r.row["cell"], r.row["repetition"])], r) for r in finished]
             if store is not None:
@@ -239,16 +239,17 @@ def _train(cfg, pending: list[Unit], table, store, keys, done, label) -> None:
         listener.join()
 
 
-def run_study(cfg, cells: list[Cell], table: GestureTable, store: Store | None) -> list[RepetitionResult]:
+def run_study(settings: Settings, cells: list[Cell], table: GestureTable,
+              store: Store | None) -> list[RepetitionResult]:
     """Train a grid: its pre-training stages first (once each, whichever cells use them), then its cells,
     repetition k of a cell starting from repetition k's stage networks."""
     stages = [c for c in cells if c.is_stage]
-    stage_results = run_units(cfg, plan(cfg, stages, keep_weights=True), table, store, "stages") if stages else []
+    stage_results = run_units(settings, plan(settings, stages, keep_weights=True), table, store, "stages") \
+        if stages else []
     networks = {(r.row["cell"], r.row["repetition"]): r.weights for r in stage_results}
-    test_sets, rules = int(cfg.test_sets), scoring_rules(cfg)
-    stage_jobs = {c.name: (c, c.job(cfg, ())) for c in stages}
+    stage_jobs = {c.name: (c, c.job(settings, ())) for c in stages}
     units = []
-    for unit in plan(cfg, [c for c in cells if not c.is_stage]):
+    for unit in plan(settings, [c for c in cells if not c.is_stage]):
         cell = unit.cell
         if cell.pretrained:
             weights, inits = [], []
@@ -257,10 +258,11 @@ def run_study(cfg, cells: list[Cell], table: GestureTable, store: Store | None) 
                                                             for seg, name in zip(cell.pretrained, cell.stage_cells)]))
                 # Repetition k's record is keyed by the stage repetitions it was built from.
                 inits.append(record_key(transplanted=[
-                    repetition_key(*stage_jobs[name], k, test_sets, rules, table) for name in cell.stage_cells]))
+                    repetition_key(*stage_jobs[name], k, settings.test_sets, settings.rules, table)
+                    for name in cell.stage_cells]))
             unit = Unit(cell, unit.job, weights, tuple(inits))
         units.append(unit)
-    return stage_results + run_units(cfg, units, table, store, "training")
+    return stage_results + run_units(settings, units, table, store, "training")
 
 
 def _follow(queue, bar) -> None:

@@ -19,12 +19,18 @@ import warnings
 
 import numpy as np
 import pandas as pd
-import pingouin as pg
-from scipy import stats
 
 LEVELS = ("greater", "differ", "same")
 PAPER_REPETITIONS = 15  # the paper's n behind every published mean (SD): 15 repetitions per cell
 FIDELITY_ALPHA = 0.05   # a published value and ours are indistinguishable when Welch's p exceeds this
+
+
+def _pingouin():
+    """pingouin on first use: importing it loads matplotlib and much of scipy (about 1.7 s here), which
+    every training worker (they import the package that imports this module) would pay for nothing."""
+    import pingouin
+
+    return pingouin
 
 
 def _quiet(function):
@@ -34,6 +40,9 @@ def _quiet(function):
         with warnings.catch_warnings():
             warnings.filterwarnings("ignore", module="pingouin")
             warnings.filterwarnings("ignore", category=FutureWarning)
+            # Levene's test on a cell whose repetitions all scored alike divides by zero; omnibus handles
+            # that case itself
+            warnings.filterwarnings("ignore", category=RuntimeWarning, module="scipy")
             return function(*args, **kwargs)
 
     return wrapper
@@ -55,7 +64,7 @@ def anova(a: pd.Series, b: pd.Series) -> dict:
     data = pd.DataFrame({"score": np.concatenate([a, b]), "group": ["a"] * len(a) + ["b"] * len(b)})
     if data.score.nunique() <= 1:  # identical scores: no variance, no test
         return {"F": np.nan, "p": 1.0, "np2": np.nan}
-    out = pg.anova(data=data, dv="score", between="group", detailed=False, effsize="np2")
+    out = _pingouin().anova(data=data, dv="score", between="group", detailed=False, effsize="np2")
     return {"F": float(out["F"].iloc[0]), "p": float(out["p_unc"].iloc[0]), "np2": float(out["np2"].iloc[0])}
 
 
@@ -93,6 +102,7 @@ def omnibus(frame: pd.DataFrame, measure: str, by: str = "cell") -> tuple[dict, 
     if data[by].nunique() < 3 or data[measure].nunique() <= 1:
         return None
     data = data.assign(**{by: data[by].astype(str)})
+    pg = _pingouin()
     equal = bool(pg.homoscedasticity(data=data, dv=measure, group=by)["equal_var"].iloc[0])
     # pingouin's pairing: the classic ANOVA with Tukey's pairs when variances are equal, Welch's ANOVA
     # with Games-Howell's pairs when Levene's test rejects equal variances
@@ -120,6 +130,8 @@ def welch(mean_a: float, sd_a: float, n_a: int, mean_b: float, sd_b: float, n_b:
     (fewer than two repetitions, or no variance on either side)."""
     if min(n_a, n_b) < 2 or not (sd_a > 0 or sd_b > 0):
         return np.nan, np.nan
+    from scipy import stats  # on first use, as pingouin
+
     t, p = stats.ttest_ind_from_stats(mean_a, sd_a, n_a, mean_b, sd_b, n_b, equal_var=False)
     return float(t), float(p)
 

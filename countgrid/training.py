@@ -14,15 +14,12 @@ import numpy as np
 import torch
 
 from countgrid import scoring
-from countgrid.backprop import Inputs, Pass, fold_loop, unfold_loop
 from countgrid.data import GestureTable, Layout, SubEpochs, SubEpochStream, draw_sub_epochs, repetition_rng
-from countgrid.model import Architecture, Batch, ReferenceNetwork, forward, glorot_init, sse, stack_population
+from countgrid.engines import LOSS_PARTS, engine_class, set_torch_moments
+from countgrid.engines.backprop import Pass
+from countgrid.model import Architecture, ReferenceNetwork, glorot_init, make_batch, stack_population
 
 DTYPES = {"float32": torch.float32, "float64": torch.float64}
-# compiled: the hand-written pass with its recurrent core compiled (fastest, float32); backprop: the same
-# pass all in torch; autograd: model.forward + torch.autograd (the check on both).
-ENGINES = ("compiled", "backprop", "autograd")
-LOSS_PARTS = ("numbers", "gestures")
 
 
 @dataclass(frozen=True)
@@ -49,8 +46,8 @@ class Job:
 
     @property
     def core(self) -> str:
-        """The recurrent core of the hand-written pass (backprop.CORES)."""
-        return "compiled" if self.engine == "compiled" else "torch"
+        """The recurrent core of the engine's forward pass (backprop.CORES), which evaluation runs."""
+        return engine_class(self.engine).core
 
 
 @dataclass
@@ -99,84 +96,8 @@ def flushing_denormals(function):
     return wrapper
 
 
-def make_batch(
-    sub: SubEpochs, layout: Layout, table: GestureTable, dtype: torch.dtype, repeat: int = 1
-) -> Batch:
-    """Tensors for P networks from stacked sub-epochs [P, S', ...] (S' = repeat x the layout's S)."""
-    prototypes = torch.tensor(table.prototypes, dtype=dtype)
-    return Batch(
-        trigger=torch.tensor(np.tile(layout.trigger, repeat), dtype=dtype),
-        visual=torch.as_tensor(sub.visual, dtype=dtype),
-        gesture=prototypes[torch.as_tensor(sub.gesture_index)],
-        numbers=torch.tensor(np.tile(layout.number_targets(), (repeat, 1, 1)), dtype=dtype),
-        loop_start=prototypes[table.loop_start_index(layout.gesture_pad)],
-    )
-
-
 def initial_weights(job: Job) -> list[dict[str, np.ndarray]]:
     return [glorot_init(job.arch, repetition_rng(job.seed, job.cell, k, "init")) for k in job.repetitions]
-
-
-class CompiledSteps:
-    """train.engine=compiled's inner loop over a chunk: per sub-epoch two compiled calls (the core, Adam),
-    the inputs' addresses moved on by one sub-epoch, the folded loop refolded in place, and nothing else
-    rebuilt; building a Pass each step costs a tenth of the step. Sub-epoch 0 of each chunk goes through
-    the checked path (Pass and Core check every shape), the rest reuse what it set up."""
-
-    def __init__(self, params: dict[str, torch.Tensor], arch: Architecture, lr: float, betas, eps: float):
-        from countgrid.compiled import Adam, Core
-
-        self.params, self.arch = params, arch
-        self.core = Core(reuse=True)  # its results are consumed within the step
-        self.adam = Adam(list(params.values()), lr, betas, eps)
-
-    def run(self, inputs: Inputs, count: int) -> torch.Tensor:
-        """Train on sub-epochs 0..count-1 of `inputs` ([P, C, ...]) in turn; their losses [count, P, 2]."""
-        first = Pass(self.params, self.arch, inputs[0], self.core)
-        losses = torch.empty(count, first.sizes["P"], len(LOSS_PARTS))
-        _, grads = first.backward()
-        # the gradients are the core's result tensors, rewritten in place by every call
-        pointers = self.adam.pointers([grads[name] for name in self.params])
-        chunk = inputs.tensors()
-        for c in range(count):
-            if c > 0:
-                if first.folded:
-                    fold_loop(self.params, self.arch, inputs.loop_start, out=first.core_params)
-                self.core.move_to(chunk, c)
-                results = self.core.call()
-                if first.folded:
-                    unfold_loop(self.params, self.arch, inputs.loop_start, results, grads)
-            losses[c] = self.core.results["loss"]
-            self.adam.step_pointers(pointers)
-        return losses
-
-
-class Moments:
-    """Adam's first and second moments of either optimiser (compiled.Adam, torch.optim.Adam), by parameter
-    name, to read for a State and to set from one."""
-
-    def __init__(self, optimiser, params: dict[str, torch.Tensor]):
-        self.optimiser, self.params = optimiser, params
-
-    def get(self) -> tuple[dict, dict]:
-        names, opt = list(self.params), self.optimiser
-        if isinstance(opt, torch.optim.Optimizer):
-            state = [opt.state[p] for p in self.params.values()]
-            return ({n: s["exp_avg"].clone() for n, s in zip(names, state)},
-                    {n: s["exp_avg_sq"].clone() for n, s in zip(names, state)})
-        return dict(zip(names, (m.clone() for m in opt.m))), dict(zip(names, (v.clone() for v in opt.v)))
-
-    def set(self, state: State) -> None:
-        opt = self.optimiser
-        if isinstance(opt, torch.optim.Optimizer):
-            for name, p in self.params.items():
-                opt.state[p] = {"step": torch.tensor(float(state.done), dtype=torch.float32),
-                                "exp_avg": state.exp_avg[name].clone(), "exp_avg_sq": state.exp_avg_sq[name].clone()}
-            return
-        for i, name in enumerate(self.params):
-            opt.m[i].copy_(state.exp_avg[name])
-            opt.v[i].copy_(state.exp_avg_sq[name])
-        opt.step_count = state.done
 
 
 @flushing_denormals
@@ -193,59 +114,24 @@ def train_population(
         params = {k: v.detach().clone().to(dtype) for k, v in resume.params.items()}
     else:
         params = stack_population(weights or initial_weights(job), dtype)
-    manual = job.engine != "autograd"
-    for p in params.values():
-        p.requires_grad_(not manual)
-    hyper = dict(lr=job.optimiser.lr, betas=job.optimiser.betas, eps=job.optimiser.eps)
-    if job.engine == "compiled":
-        steps = CompiledSteps(params, job.arch, **hyper)
-        moments = Moments(steps.adam, params)
-    else:
-        # fused: one kernel for the whole update (half the time of foreach here); the same Adam arithmetic.
-        opt = torch.optim.Adam(list(params.values()), fused=True, **hyper)
-        moments = Moments(opt, params)
+    opt = job.optimiser
+    engine = engine_class(job.engine)(params, job.arch, lr=opt.lr, betas=opt.betas, eps=opt.eps)
     streams = [
         SubEpochStream(repetition_rng(job.seed, job.cell, k, "train"), job.layout, job.chunk)
         for k in job.repetitions
     ]
-    start = 0
+    start = 0 if resume is None else resume.done
     if resume is not None:
-        start = resume.done
-        moments.set(resume)
+        engine.set_moments(start, resume.exp_avg, resume.exp_avg_sq)
         for s in streams:
             s.skip(start)
-    P = len(job.repetitions)
-    losses = torch.zeros(job.sub_epochs - start, P, len(LOSS_PARTS), dtype=torch.float64)
-    finite = torch.ones(P, dtype=torch.bool)
+    losses = torch.zeros(job.sub_epochs - start, len(job.repetitions), len(LOSS_PARTS), dtype=torch.float64)
+    finite = torch.ones(len(job.repetitions), dtype=torch.bool)
     done = 0
     while done < job.sub_epochs - start:
         count = min(job.chunk, job.sub_epochs - start - done)
-        drawn = [s.take(count) for s in streams]
-        if manual:  # laid out once per chunk, as the pass reads it
-            inputs = Inputs.of_sub_epochs(job.arch, drawn, job.layout, table, dtype)
-        else:
-            batches = make_batch(SubEpochs.stack(drawn, axis=1), job.layout, table, dtype)  # [C, P, ...]
-        if job.engine == "compiled":
-            losses[done : done + count] = steps.run(inputs, count)
-        else:
-            for c in range(count):
-                if manual:
-                    with torch.no_grad():
-                        parts, grads = Pass(params, job.arch, inputs[c], job.core).backward()
-                    for name, p in params.items():
-                        p.grad = grads[name]
-                    opt.step()
-                else:
-                    batch = Batch(batches.trigger, batches.visual[c], batches.gesture[c], batches.numbers,
-                                  batches.loop_start)
-                    parts = sse(forward(params, job.arch, batch), batch)
-                    opt.zero_grad(set_to_none=True)
-                    sum(parts.values()).sum().backward()
-                    opt.step()
-                with torch.no_grad():
-                    for i, name in enumerate(LOSS_PARTS):
-                        if name in parts:
-                            losses[done + c, :, i] = parts[name].detach()
+        chunk = engine.lay_out([s.take(count) for s in streams], job.layout, table, dtype)
+        losses[done : done + count] = engine.train_chunk(chunk, count)
         done += count
         if progress is not None:
             progress(count)
@@ -259,7 +145,7 @@ def train_population(
             if progress is not None:
                 progress(job.sub_epochs - start - done)
             break
-    exp_avg, exp_avg_sq = moments.get() if job.sub_epochs > start else (resume.exp_avg, resume.exp_avg_sq)
+    exp_avg, exp_avg_sq = engine.moments() if job.sub_epochs > start else (resume.exp_avg, resume.exp_avg_sq)
     final = {k: v.detach() for k, v in params.items()}
     at = first_divergence(losses.numpy())
     return Trained(final, losses.numpy(), np.where(at >= 0, at + start, -1),
@@ -307,7 +193,7 @@ def train_reference(
     opt = torch.optim.Adam(net.parameters(), lr=job.optimiser.lr, betas=job.optimiser.betas,
                            eps=job.optimiser.eps)
     if resume is not None:
-        Moments(opt, dict(net.weights.items())).set(resume)
+        set_torch_moments(opt, dict(net.weights.items()), resume.done, resume.exp_avg, resume.exp_avg_sq)
     losses = []
     for c in range(len(sub_epochs.visual)):
         b = make_batch(sub_epochs[c : c + 1], job.layout, table, dtype)

@@ -14,10 +14,8 @@ from __future__ import annotations
 
 import dataclasses
 import logging
-import sys
 from pathlib import Path
 
-import hydra
 import numpy as np
 import optuna
 import pandas as pd
@@ -28,16 +26,9 @@ from joblib import Parallel, delayed
 from omegaconf import DictConfig, OmegaConf
 
 from countgrid import grid
-from countgrid.config import (
-    CONF_DIR,
-    ConfigError,
-    gesture_table,
-    run_command,
-    scoring_rules,
-    sweeps_dir,
-    validate,
-)
-from countgrid.grid import Cell
+from countgrid.cli import command
+from countgrid.config import ConfigError, gesture_table, sweeps_dir, validate
+from countgrid.grid import Cell, Settings
 from countgrid.training import evaluate, train_population
 
 log = logging.getLogger("countgrid.tune")
@@ -47,17 +38,17 @@ class Stop(Exception):
     """Raised from the training callback when the pruner stops a trial."""
 
 
-def validation_score(cell: Cell, cfg, table, lr: float, hidden: int, sp: dict, trial=None) -> float:
+def validation_score(cell: Cell, settings: Settings, table, lr: float, hidden: int, sp: dict, trial=None) -> float:
     """Mean validation score (percent; the mean of counting and gestures where both exist) of a trial's
     repetitions, reporting intermediate scores to the trial for pruning."""
     arch = dataclasses.replace(cell.arch, hidden=hidden)
     trial_cell = dataclasses.replace(cell, arch=arch, lr=lr)
-    job = trial_cell.job(cfg, tuple(range(int(sp["repetitions"]))))
-    job = dataclasses.replace(job, sub_epochs=int(sp.get("sub_epochs") or cfg.train.sub_epochs))
+    job = trial_cell.job(settings, tuple(range(int(sp["repetitions"]))))
+    job = dataclasses.replace(job, sub_epochs=int(sp.get("sub_epochs") or job.sub_epochs))
     sets, every = int(sp["validation_sets"]), int(sp["report_every"])
 
     def score(params) -> float:
-        s = evaluate(params, job, table, sets, "validation", scoring_rules(cfg))
+        s = evaluate(params, job, table, sets, "validation", settings.rules)
         values = [np.nanmean(s[m]) for m in ("counting", "gestures") if m in s]
         return float(np.mean(values)) if values and np.isfinite(values).all() else 0.0
 
@@ -80,7 +71,7 @@ def _suggest(trial, sp: dict, tune_hidden: bool) -> tuple[float, int | None]:
     return lr, hidden
 
 
-def objective(cells: list[Cell], cfg, table, sp: dict):
+def objective(cells: list[Cell], settings: Settings, table, sp: dict):
     """Per-cell study: one cell; shared study: the mean over cells of one (lr, hidden)."""
     tune_hidden = all(not c.pretrained for c in cells)
 
@@ -90,7 +81,7 @@ def objective(cells: list[Cell], cfg, table, sp: dict):
         for cell in cells:
             h = hidden if hidden is not None else cell.arch.hidden
             try:
-                scores.append(validation_score(cell, cfg, table, lr, h, sp, trial if len(cells) == 1 else None))
+                scores.append(validation_score(cell, settings, table, lr, h, sp, trial if len(cells) == 1 else None))
             except Stop:
                 raise optuna.TrialPruned() from None
             trial.set_user_attr(f"score_{cell.name}", scores[-1])
@@ -104,15 +95,23 @@ def _component(spec: dict, module):
     return getattr(module, spec.pop("name"))(**spec)
 
 
-def _storage(cfg: DictConfig):
+def _storage(cfg: DictConfig) -> str:
+    """tune.storage (an Optuna storage URL), or the study's JournalStorage file under outputs/optuna/."""
     if cfg.tune.storage:
-        return cfg.tune.storage
+        return str(cfg.tune.storage)
     path = Path("outputs") / "optuna" / f"study{cfg.study.name}.journal"
     path.parent.mkdir(parents=True, exist_ok=True)
-    return optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(str(path)))
+    return str(path)
 
 
-def _worker(name: str, cells, cfg_yaml: str, table, sp: dict, trials: int, storage_url, worker: int) -> None:
+def _open(storage: str):
+    """An Optuna storage URL as it is; a journal file path as its JournalStorage."""
+    if "://" in storage:
+        return storage
+    return optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(storage))
+
+
+def _worker(name: str, cells, settings: Settings, table, sp: dict, trials: int, storage: str, worker: int) -> None:
     """One search worker: load the shared study and add `trials` trials to it.
 
     A seeded sampler is seeded per worker and per number of trials already in the study: identically
@@ -120,8 +119,7 @@ def _worker(name: str, cells, cfg_yaml: str, table, sp: dict, trials: int, stora
     """
     torch.set_num_threads(1)
     optuna.logging.set_verbosity(optuna.logging.WARNING)
-    cfg = OmegaConf.create(cfg_yaml)
-    storage = storage_url if isinstance(storage_url, str) else _storage(cfg)
+    storage = _open(storage)
     sampler = dict(sp["sampler"])
     existing = len(optuna.load_study(study_name=name, storage=storage).trials)
     if sampler.get("seed") is not None:
@@ -133,7 +131,7 @@ def _worker(name: str, cells, cfg_yaml: str, table, sp: dict, trials: int, stora
         value = "" if trial.value is None else f" {trial.value:.2f}"
         print(f"{name}: trial {trial.number} {trial.state.name.lower()}{value} {trial.params}", flush=True)
 
-    study.optimize(objective(cells, cfg, table, sp), n_trials=trials, callbacks=[progress])
+    study.optimize(objective(cells, settings, table, sp), n_trials=trials, callbacks=[progress])
 
 
 def search(cfg: DictConfig, out: Path, choices: dict) -> dict:
@@ -151,19 +149,19 @@ def search(cfg: DictConfig, out: Path, choices: dict) -> dict:
         if n not in by_name:
             raise ConfigError("tune.cells", n, f"cells of study {cfg.study.name} without pre-training: "
                               + ", ".join(by_name))
-    storage = _storage(cfg)
+    where = _storage(cfg)
+    storage = _open(where)
     groups = ({f"countgrid-study{cfg.study.name}-{n}": [by_name[n]] for n in names}
               if cfg.tune.rule == "per_cell" else
               {f"countgrid-study{cfg.study.name}-shared-" + "-".join(names): [by_name[n] for n in names]})
     n_jobs, trials = int(cfg.tune.n_jobs), int(sp["trials"])
-    cfg_yaml = OmegaConf.to_yaml(cfg, resolve=True)
+    settings = grid.settings(cfg)
     best = {}
     for name, cells in groups.items():
         study = optuna.create_study(study_name=name, storage=storage, direction="maximize", load_if_exists=True)
         before = len(study.trials)
         shares = [trials // n_jobs + (1 if i < trials % n_jobs else 0) for i in range(n_jobs)]
-        url = storage if isinstance(storage, str) else None
-        Parallel(n_jobs=n_jobs)(delayed(_worker)(name, cells, cfg_yaml, table, sp, k, url, i)
+        Parallel(n_jobs=n_jobs)(delayed(_worker)(name, cells, settings, table, sp, k, where, i)
                                 for i, k in enumerate(shares) if k)
         study = optuna.load_study(study_name=name, storage=storage)
         log.info("%s: %d trials before this run, %d now; best %.2f with %s", name, before, len(study.trials),
@@ -227,22 +225,13 @@ def write_results(cfg: DictConfig, best: dict, out: Path) -> Path:
     return target
 
 
-@hydra.main(version_base=None, config_path=CONF_DIR, config_name="tune")
+@command("tune")
 def main(cfg: DictConfig) -> None:
+    """The `countgrid-tune` command (and `python -m countgrid.tune`)."""
     hc = HydraConfig.get()
     out = Path(hc.runtime.output_dir)
-    try:
-        best = search(cfg, out, dict(hc.runtime.choices))
-    except ConfigError as error:
-        print(error, file=sys.stderr)
-        sys.exit(2)
-    write_results(cfg, best, out)
-
-
-def cli() -> None:
-    """The `countgrid-tune` command (and `python -m countgrid.tune`)."""
-    run_command(main, "tune")
+    write_results(cfg, search(cfg, out, dict(hc.runtime.choices)), out)
 
 
 if __name__ == "__main__":
-    cli()
+    main()

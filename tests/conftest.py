@@ -32,3 +32,19 @@ def run_countgrid(*args: str, cwd: Path, module: str = "countgrid", check: bool 
     if check and proc.returncode != 0:
         raise AssertionError(f"exit {proc.returncode}\nstdout:\n{proc.stdout}\nstderr:\n{proc.stderr}")
     return proc
+
+
+@pytest.fixture
+def app(tmp_path, monkeypatch):
+    """A command run inside the test's process, as `python -m <module> ...` runs it (the preflight,
+    Hydra, the task), from tmp_path: for tests that check what a run writes, without a process to start.
+    Exit codes and signals are run_countgrid's to test; here a non-zero exit raises SystemExit."""
+    import importlib
+
+    def run(*args: str, module: str = "countgrid") -> None:
+        command = importlib.import_module("countgrid.__main__" if module == "countgrid" else module).main
+        monkeypatch.chdir(tmp_path)
+        monkeypatch.setattr(sys, "argv", [module, *args])
+        command()
+
+    return run

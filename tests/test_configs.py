@@ -6,7 +6,8 @@ from hydra import compose, initialize_config_dir
 from hydra.core.global_hydra import GlobalHydra
 
 from countgrid import grid
-from countgrid.config import CONF_DIR, ConfigError, quote_study_overrides, validate
+from countgrid.cli import quote_study_overrides
+from countgrid.config import CONF_DIR, ConfigError, validate
 
 
 @pytest.fixture

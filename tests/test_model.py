@@ -110,10 +110,9 @@ def test_input_rows_follow_the_declared_blocks():
 def test_hand_written_backward_equals_autograd(condition, loop_feed, activation, table):
     import torch
 
-    from countgrid.backprop import Pass
     from countgrid.data import draw_sub_epochs
-    from countgrid.model import forward, sse, stack_population
-    from countgrid.training import make_batch
+    from countgrid.engines.backprop import Pass
+    from countgrid.model import forward, make_batch, sse, stack_population
 
     inputs, outputs, loop = CONDITIONS[condition]
     arch = Architecture(inputs, outputs, loop, 17, activation=activation, loop_feed=loop_feed)
@@ -140,8 +139,7 @@ def _autograd_truth(arch, table, pad="base", networks=3):
     import torch
 
     from countgrid.data import draw_sub_epochs
-    from countgrid.model import forward, sse, stack_population
-    from countgrid.training import make_batch
+    from countgrid.model import forward, make_batch, sse, stack_population
 
     layout = Layout(12, 10, 20, pad)
     weights = [glorot_init(arch, np.random.default_rng(k)) for k in range(networks)]
@@ -163,9 +161,8 @@ def test_compiled_backward_equals_autograd(condition, loop_feed, activation, hid
     """The compiled core in float32 against float64 autograd: relative 1e-5 of each gradient's scale."""
     import torch
 
-    from countgrid.backprop import Pass
-    from countgrid.model import stack_population
-    from countgrid.training import make_batch
+    from countgrid.engines.backprop import Pass
+    from countgrid.model import make_batch, stack_population
 
     inputs, outputs, loop = CONDITIONS[condition]
     arch = Architecture(inputs, outputs, loop, hidden, activation=activation, loop_feed=loop_feed)
@@ -185,10 +182,9 @@ def test_compiled_outputs_equal_the_torch_core(hidden, table):
     """Forward only (the evaluation's path), on a batch of many sub-epochs as the test sets are."""
     import torch
 
-    from countgrid.backprop import Pass
     from countgrid.data import draw_sub_epochs
-    from countgrid.model import stack_population
-    from countgrid.training import make_batch
+    from countgrid.engines.backprop import Pass
+    from countgrid.model import make_batch, stack_population
 
     for condition in CONDITIONS:
         inputs, outputs, loop = CONDITIONS[condition]
@@ -207,7 +203,7 @@ def test_compiled_outputs_equal_the_torch_core(hidden, table):
 def test_compiled_adam_follows_torch_adam_over_many_steps():
     import torch
 
-    from countgrid.compiled import Adam
+    from countgrid.engines.compiled import Adam
 
     rng = torch.Generator().manual_seed(0)
     ours = [torch.randn(4, 30, 7, generator=rng), torch.randn(4, 7, generator=rng)]
@@ -226,7 +222,7 @@ def test_compiled_adam_follows_torch_adam_over_many_steps():
 
 
 def test_the_compiled_core_is_built_once_per_machine_and_says_when_it_cannot_be(tmp_path, monkeypatch):
-    from countgrid import compiled
+    from countgrid.engines import compiled
 
     monkeypatch.setenv("COUNTGRID_CACHE", str(tmp_path))
     compiled.library.cache_clear()
@@ -249,7 +245,7 @@ def test_the_compiled_core_is_built_once_per_machine_and_says_when_it_cannot_be(
 def test_avx2_and_avx512_builds_train_the_same_networks(tmp_path, monkeypatch, table):
     """Padding and vector width differ between builds, each element's arithmetic does not: the same
     parameters to the bit (on a machine without AVX-512 both builds are AVX2 and this holds trivially)."""
-    from countgrid import compiled
+    from countgrid.engines import compiled
 
     narrow = tmp_path / "cxx-avx2"
     narrow.write_text('#!/bin/sh\nexec g++ "$@" -mno-avx512f\n')
@@ -272,10 +268,9 @@ def test_avx2_and_avx512_builds_train_the_same_networks(tmp_path, monkeypatch, t
 def test_the_compiled_core_refuses_inconsistent_shapes_instead_of_reading_past_them(table):
     import torch
 
-    from countgrid.backprop import Inputs, Pass
     from countgrid.data import draw_sub_epochs
-    from countgrid.model import stack_population
-    from countgrid.training import make_batch
+    from countgrid.engines.backprop import Inputs, Pass
+    from countgrid.model import make_batch, stack_population
 
     arch = Architecture(("trigger", "visual", "gesture"), ("numbers", "gestures"), False, 17)
     layout = Layout(12, 10, 20, "stay")
@@ -290,12 +285,12 @@ def test_the_compiled_core_refuses_inconsistent_shapes_instead_of_reading_past_t
 
 @pytest.mark.parametrize("condition", ["V->N,G loop", "V,G->N,G"])
 def test_the_compiled_inner_loop_equals_a_pass_and_an_adam_step_per_sub_epoch(condition, table):
-    """CompiledSteps moves the core's input addresses along a chunk and refolds the loop in place; a
+    """CompiledEngine moves the core's input addresses along a chunk (the core refolds the loop); a
     fresh Pass each sub-epoch must give the very same networks, across chunk boundaries."""
     import torch
 
-    from countgrid.backprop import Inputs, Pass
-    from countgrid.compiled import Adam
+    from countgrid.engines.backprop import Inputs, Pass
+    from countgrid.engines.compiled import Adam
     from countgrid.model import stack_population
 
     job = job_for(condition, reps=(0, 1), sub_epochs=20)

@@ -8,9 +8,8 @@ from hydra import compose, initialize_config_dir
 from countgrid import grid
 from countgrid.config import CONF_DIR, ConfigError, validate
 from countgrid.data import Layout, draw_sub_epochs
-from countgrid.model import Architecture, forward, glorot_init, stack_population
+from countgrid.model import Architecture, forward, glorot_init, make_batch, stack_population
 from countgrid.stages import segments, transplant
-from countgrid.training import make_batch
 
 RECITE = Architecture(("trigger",), ("numbers",), False, 20)
 POINT = Architecture(("trigger", "visual"), ("gestures",), False, 68)

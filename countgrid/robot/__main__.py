@@ -5,7 +5,6 @@ from __future__ import annotations
 import logging
 from pathlib import Path
 
-import hydra
 import matplotlib
 
 matplotlib.use("Agg")
@@ -13,14 +12,15 @@ import matplotlib.pyplot as plt
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
-from countgrid.config import CONF_DIR
+from countgrid.cli import command
 from countgrid.robot.gestures import point, write_table
 
 log = logging.getLogger("countgrid.robot")
 
 
-@hydra.main(version_base=None, config_path=CONF_DIR, config_name="robot_gestures")
+@command("robot_gestures")
 def main(cfg: DictConfig) -> None:
+    """The `countgrid-robot` command (and `python -m countgrid.robot`)."""
     out = Path(cfg.output) if cfg.output else Path(HydraConfig.get().runtime.output_dir)
     out.mkdir(parents=True, exist_ok=True)
     pointing = point(cfg.robot)

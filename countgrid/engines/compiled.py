@@ -23,6 +23,11 @@ from pathlib import Path
 
 import torch
 
+from countgrid.data import GestureTable, Layout, SubEpochs
+from countgrid.engines import LOSS_PARTS
+from countgrid.engines.backprop import Inputs, Pass
+from countgrid.model import Architecture
+
 # -fno-math-errno: sqrt need not set errno, so it vectorises (the results are the same)
 FLAGS = ("-O3", "-march=native", "-fno-math-errno", "-std=c++17", "-shared", "-fPIC")
 ACTIVATIONS = {"sigmoid": 0, "tanh": 1}
@@ -50,17 +55,17 @@ class Matrix(ctypes.Structure):
     _fields_ = [("data", ctypes.c_void_p), ("stride", ctypes.c_long)]
 
 
-SIZES = ("P", "T", "S", "H", "Ic", "Iv", "Kn", "Kg", "activation", "backward")
-INPUTS = ("constant", "varying", "number_targets", "gesture_targets")
-PARAMETERS = ("input", "hidden_bias", "first", "later", "recurrent", "numbers", "numbers_bias", "gestures",
-              "gestures_bias")
+SIZES = ("P", "T", "S", "H", "Ic", "Iv", "Kn", "Kg", "activation", "backward", "loop_row")
+INPUTS = ("constant", "varying", "number_targets", "gesture_targets", "loop_start")
+SHARED = ("number_targets", "loop_start")  # the same for every network: a plain pointer, not a Matrix
+PARAMETERS = ("input", "hidden_bias", "recurrent", "numbers", "numbers_bias", "gestures", "gestures_bias")
 
 
 class Args(ctypes.Structure):
     """The C struct Args of core.cpp, field for field."""
 
     _fields_ = ([(n, ctypes.c_int) for n in SIZES]
-                + [(n, ctypes.c_void_p if n == "number_targets" else Matrix) for n in INPUTS]
+                + [(n, ctypes.c_void_p if n in SHARED else Matrix) for n in INPUTS]
                 + [(n, Matrix) for n in PARAMETERS] + [("outputs", ctypes.c_void_p), ("loss", ctypes.c_void_p)]
                 + [(f"d_{n}", Matrix) for n in PARAMETERS])
 
@@ -68,7 +73,7 @@ class Args(ctypes.Structure):
 @functools.cache
 def library() -> ctypes.CDLL:
     """Build (once per machine and source) and load the core; CompileError says what to do if it can't."""
-    source = resources.files("countgrid").joinpath("core.cpp").read_text()
+    source = resources.files("countgrid.engines").joinpath("core.cpp").read_text()
     compiler = os.environ.get("CXX", "g++")
     key = hashlib.sha256("\n".join([source, compiler, *FLAGS, _cpu()]).encode()).hexdigest()[:16]
     target = cache_dir() / f"core-{key}.so"
@@ -113,17 +118,19 @@ class Core:
         """What the core reads, by name: it trusts these shapes, so every call checks them first."""
         P, T, S, H, Ic, Iv, Kn, Kg = (sizes[k] for k in ("P", "T", "S", "H", "Ic", "Iv", "Kn", "Kg"))
         return {"constant": (P, S, Ic), "varying": (P, T, S, Iv), "number_targets": (T, S, Kn),
-                "gesture_targets": (P, T, S, Kg), "input": (P, params["input"].shape[1], H), "hidden_bias": (P, H),
-                "first": (P, H), "later": (P, H), "recurrent": (P, H, H), "numbers": (P, H, Kn),
-                "numbers_bias": (P, Kn), "gestures": (P, H, Kg), "gestures_bias": (P, Kg)}
+                "gesture_targets": (P, T, S, Kg), "loop_start": (Kg,), "input": (P, params["input"].shape[1], H),
+                "hidden_bias": (P, H), "recurrent": (P, H, H), "numbers": (P, H, Kn), "numbers_bias": (P, Kn),
+                "gestures": (P, H, Kg), "gestures_bias": (P, Kg)}
 
     def _allocate(self, sizes: dict, params: dict, backward: bool) -> None:
         P, T, S, H = (sizes[k] for k in "PTSH")
         self.expected = self.shapes(sizes, params)
-        if self.expected["input"][1] < sizes["Ic"] + sizes["Iv"]:
-            raise ValueError(f"input weights have {self.expected['input'][1]} rows, fewer than the inputs")
-        self.args = args = Args(**{k: sizes[k] for k in SIZES[:-2]}, activation=ACTIVATIONS[sizes["activation"]],
-                                backward=int(backward))
+        rows = sizes["Ic"] + sizes["Iv"] + (sizes["Kg"] if sizes["loop_row"] >= 0 else 0)
+        if self.expected["input"][1] < rows or 0 <= sizes["loop_row"] < sizes["Ic"] + sizes["Iv"]:
+            raise ValueError(f"input weights have {self.expected['input'][1]} rows; the inputs and the loop "
+                             f"(from row {sizes['loop_row']}) need {rows}")
+        self.args = args = Args(**{k: sizes[k] for k in SIZES if k not in ("activation", "backward")},
+                                activation=ACTIVATIONS[sizes["activation"]], backward=int(backward))
         self.results = results = {}
         if not backward:
             results["outputs"] = torch.empty(P, T, S, sizes["Kn"] + sizes["Kg"])
@@ -133,9 +140,8 @@ class Core:
             args.loss = results["loss"].data_ptr()
             for name in PARAMETERS:
                 if params.get(name) is not None:
-                    shape = (P, H) if name in ("first", "later") else params[name].shape
-                    # the core writes the input rows it reads (constant, varying); the folded loop's rows
-                    # are the caller's (Pass.backward)
+                    shape = params[name].shape
+                    # the core writes the input rows it reads (constant, varying, a folded loop's)
                     grad = torch.zeros(shape) if name == "input" else torch.empty(shape)
                     results[name] = grad
                     setattr(args, f"d_{name}", _matrix(grad))
@@ -157,7 +163,7 @@ class Core:
                 keep.append(t := t.contiguous())
             where = (t.data_ptr(), t.stride(0))
             if self.pointers.get(name) != where:  # between steps, most tensors stay where they are
-                setattr(self.args, name, where[0] if name == "number_targets" else Matrix(*where))
+                setattr(self.args, name, where[0] if name in SHARED else Matrix(*where))
                 self.pointers[name] = where
         return self.call()
 
@@ -166,6 +172,8 @@ class Core:
         status = library().countgrid_core(ctypes.byref(self.args))
         if status == 1:
             raise MemoryError("the compiled core could not allocate its scratch buffers")
+        if status == 3:
+            raise ValueError("the compiled core folds a gesture loop only with the gestures output")
         if status:
             raise ValueError("the compiled core takes at most 16 output units; use train.engine=backprop")
         return self.results
@@ -219,3 +227,46 @@ class Adam:
         p, m, v = self._pointers
         library().countgrid_adam(len(self.params), p, grads, m, v, self._sizes, step_size, bc2_sqrt, beta2,
                                  1 - beta1, 1 - beta2, self.eps)
+
+
+class CompiledEngine:
+    """train.engine=compiled: per sub-epoch two compiled calls (the core, Adam), the inputs' addresses
+    moved on by one sub-epoch, and nothing else rebuilt (the core folds a gesture loop itself); building
+    a Pass each step costs a tenth of the step. Sub-epoch 0 of each chunk goes through the checked path
+    (Pass and Core check every shape), the rest reuse what it set up."""
+
+    core = "compiled"
+
+    def __init__(self, params: dict[str, torch.Tensor], arch: Architecture, lr: float, betas, eps: float):
+        self.params, self.arch = params, arch
+        self.steps = Core(reuse=True)  # its results are consumed within the step
+        self.adam = Adam(list(params.values()), lr, betas, eps)
+
+    def lay_out(self, drawn: list[SubEpochs], layout: Layout, table: GestureTable, dtype: torch.dtype) -> Inputs:
+        return Inputs.of_sub_epochs(self.arch, drawn, layout, table, dtype)
+
+    def train_chunk(self, inputs: Inputs, count: int) -> torch.Tensor:
+        first = Pass(self.params, self.arch, inputs[0], self.steps)
+        losses = torch.empty(count, first.sizes["P"], len(LOSS_PARTS))
+        _, grads = first.backward()
+        # the gradients are the core's result tensors, rewritten in place by every call
+        pointers = self.adam.pointers([grads[name] for name in self.params])
+        chunk = inputs.tensors(first.folded)
+        for c in range(count):
+            if c > 0:
+                self.steps.move_to(chunk, c)
+                self.steps.call()
+            losses[c] = self.steps.results["loss"]
+            self.adam.step_pointers(pointers)
+        return losses
+
+    def moments(self) -> tuple[dict, dict]:
+        names = list(self.params)
+        return (dict(zip(names, (m.clone() for m in self.adam.m))),
+                dict(zip(names, (v.clone() for v in self.adam.v))))
+
+    def set_moments(self, done: int, exp_avg: dict, exp_avg_sq: dict) -> None:
+        for i, name in enumerate(self.params):
+            self.adam.m[i].copy_(exp_avg[name])
+            self.adam.v[i].copy_(exp_avg_sq[name])
+        self.adam.step_count = done

@@ -1,10 +1,15 @@
-// The recurrent core of the population pass, compiled (see countgrid/compiled.py for why and how).
+// The recurrent core of the population pass, compiled (see countgrid/engines/compiled.py for why and how).
 //
-// For each network p of a population it computes what countgrid.backprop.torch_core computes:
-//   D_t = b_h + constant W_c + varying_t W_v (+ first at t = 0, later after: the folded loop),
+// For each network p of a population it computes what countgrid.engines.backprop.torch_core computes:
+//   D_t = b_h + constant W_c + varying_t W_v,
 //   h_0 = f(D_0),  h_t = f(D_t + h_{t-1} R),  o_t = g(h_t W + b)   (g: sigmoid on the number words,
 //   identity on the gestures)
-// and, with backward, the SSE losses and the gradient of every parameter.
+// and, with backward, the SSE losses and the gradient of every parameter. A Jordan loop fed by the
+// network's own (linear) gesture output is folded into the recurrence here, as backprop.fold_loop
+// does in torch: R + W_g W_loop, with loop_start W_loop added to D_0 and b_g W_loop to every later D_t;
+// its gradients are unfolded at the end. Its reductions run in a fixed order in scalar code, so the
+// loop cells, like the others, train the same networks on any x86 CPU (in torch the fold's products
+// take whichever kernel the CPU selects).
 //
 // The matrices are tiny (22 x 68 @ 68 x 68): in torch the time goes into call overhead and passes over
 // temporaries, not arithmetic. Here each product is a register-blocked kernel whose epilogue applies the
@@ -178,6 +183,42 @@ struct Matrix {
   float* of(int p) const { return data ? data + p * stride : nullptr; }
 };
 
+// The output-fed loop: h_t = f(D_t + h_{t-1} R + y_{t-1} W_loop) with y_{t-1} = h_{t-1} W_g + b_g is
+// h_t = f(D_t + b_g W_loop + h_{t-1} (R + W_g W_loop)). M = R + W_g W_loop (the product first, as
+// torch.baddbmm); every sum in order, in scalar code, so no CPU's vector width changes a bit.
+void fold_loop(int H, int Kg, const float* R, const float* Wg, const float* Wl, float* M) {
+  for (int i = 0; i < H; ++i)
+    for (int j = 0; j < H; ++j) {
+      float product = 0;
+      for (int k = 0; k < Kg; ++k) product += Wg[i * Kg + k] * Wl[k * H + j];
+      M[i * H + j] = R[i * H + j] + product;
+    }
+}
+
+// The fold undone in the gradients, given dM = dL/dM (rows of stride ldm) and the sums of delta over
+// t = 0 (first) and t >= 1 (later): dW_g += dM W_loop^T, db_g += W_loop later, and
+// dW_loop = W_g^T dM + b_g later^T + loop_start first^T (dR = dM is the caller's).
+void unfold_loop(int H, int Kg, const float* dM, long ldm, const float* first, const float* later,
+                 const float* Wg, const float* bg, const float* Wl, const float* loop_start, float* dWg, float* dbg,
+                 float* dWl) {
+  for (int i = 0; i < H; ++i)
+    for (int k = 0; k < Kg; ++k) {
+      float sum = 0;
+      for (int j = 0; j < H; ++j) sum += dM[i * ldm + j] * Wl[k * H + j];
+      dWg[i * Kg + k] += sum;
+    }
+  for (int k = 0; k < Kg; ++k) {
+    float sum = 0;
+    for (int j = 0; j < H; ++j) sum += Wl[k * H + j] * later[j];
+    dbg[k] += sum;
+    float* row = dWl + long(k) * H;  // j innermost: each element's sum over i still runs in order
+    for (int j = 0; j < H; ++j) row[j] = 0;
+    for (int i = 0; i < H; ++i)
+      for (int j = 0; j < H; ++j) row[j] += Wg[i * Kg + k] * dM[i * ldm + j];
+    for (int j = 0; j < H; ++j) row[j] = row[j] + bg[k] * later[j] + loop_start[k] * first[j];
+  }
+}
+
 // Denormal floats flushed to zero (FTZ) and read as zero (DAZ) for the length of a call, the caller's
 // mode restored after. Late in training small gradients and Adam's second moments fall below FLT_MIN,
 // and x86 arithmetic on denormals is many times slower (a run slowed about 6x in its last third).
@@ -196,23 +237,24 @@ struct FlushDenormals {
 
 extern "C" {
 
-// Everything one call reads and writes; mirrored by countgrid.compiled.Args. Each network's part of an
+// Everything one call reads and writes; mirrored by countgrid.engines.compiled.Args. Each network's part of an
 // input is contiguous (Matrix: network p at data + p * stride): constant [P,S,Ic] (trigger, visual: one
 // value per sequence), varying [P,T,S,Iv] (gesture input, teacher-forced loop), number targets [T,S,Kn] (the same for every network), gesture targets
-// [P,T,S,Kg]. Parameters: input [Ic+Iv (+ rows the core ignores), H], hidden_bias [H],
-// first/later [H] (added to the drive at t = 0 / t >= 1: the folded loop), recurrent [H,H],
+// [P,T,S,Kg]; with loop_row >= 0, loop_start [Kg] (the loop's input at t = 0, the same for every network).
+// Parameters: input [Ic+Iv (+ the loop's Kg rows from loop_row), H], hidden_bias [H], recurrent [H,H],
 // numbers [H,Kn] and gestures [H,Kg] with their biases. Without backward, outputs [P,T,S,Kn+Kg]; with, loss
-// [P,2] (number, gesture SSE) and the gradient of every parameter, d_first = sum_s delta_0 and
-// d_later = sum_{t>=1, s} delta_t (for unfolding the loop). Returns 0; 1 if memory ran out; 2 if the
-// outputs exceed MAX_OUTPUTS columns.
+// [P,2] (number, gesture SSE) and the gradient of every parameter (d_input's rows beyond those the core
+// reads stay as the caller set them). Returns 0; 1 if memory ran out; 2 if the outputs exceed MAX_OUTPUTS
+// columns; 3 if a folded loop has no gesture output.
 struct Args {
-  int P, T, S, H, Ic, Iv, Kn, Kg, activation, backward;
+  int P, T, S, H, Ic, Iv, Kn, Kg, activation, backward, loop_row;
   Matrix constant, varying;
   const float* number_targets;
   Matrix gesture_targets;
-  Matrix input, hidden_bias, first, later, recurrent, numbers, numbers_bias, gestures, gestures_bias;
+  const float* loop_start;
+  Matrix input, hidden_bias, recurrent, numbers, numbers_bias, gestures, gestures_bias;
   float *outputs, *loss;
-  Matrix d_input, d_hidden_bias, d_first, d_later, d_recurrent, d_numbers, d_numbers_bias, d_gestures,
+  Matrix d_input, d_hidden_bias, d_recurrent, d_numbers, d_numbers_bias, d_gestures,
       d_gestures_bias;  // the order of the parameters above
 };
 
@@ -221,12 +263,14 @@ int countgrid_core(const Args* a) {
   const int T = a->T, S = a->S, H = a->H, Ic = a->Ic, Iv = a->Iv, Kn = a->Kn, Kg = a->Kg, K = Kn + Kg;
   const int Hp = padded(H), Kp = padded(K);
   if (Kp > MAX_OUTPUTS) return 2;
+  const bool fold = a->loop_row >= 0;
+  if (fold && Kg == 0) return 3;
   // Row layouts: forward F[t] = [h_t | y_{t-1}] (T+1 blocks of S rows), so that one product
   // h_t [R | W] gives the next pre-activation and this step's outputs; backward G[t] = [dz_t | delta_{t+1}],
   // so that one product G[t] [W^T ; R^T] gives delta_t, and one product h^T G all of dW and dR.
   const long ldF = Hp + Kp, ldG = Kp + Hp, rows = long(T) * S;
   long sizes[] = {long(Hp) * ldF, long(ldG) * Hp, (rows + S) * ldF, rows * ldG, long(S) * Hp, long(Hp) * ldG,
-                  long(Ic) * Hp, long(Iv) * Hp, long(S) * Hp, long(Kp), 3L * Hp, rows * Kp};
+                  long(Ic) * Hp, long(Iv) * Hp, long(S) * Hp, long(Kp), 3L * Hp, rows * Kp, long(H) * H, 2L * Hp};
   const int n_buffers = sizeof sizes / sizeof sizes[0];
   long total = 0;
   for (long n : sizes) total += padded(n);
@@ -237,7 +281,7 @@ int countgrid_core(const Args* a) {
   for (int i = 0; i < n_buffers; ++i) { buffers[i] = next; next += padded(sizes[i]); }
   float *Bf = buffers[0], *Bb = buffers[1], *F = buffers[2], *G = buffers[3], *d0 = buffers[4], *gcat = buffers[5],
         *Wc = buffers[6], *Wv = buffers[7], *base = buffers[8], *row = buffers[9], *sums = buffers[10],
-        *Y = buffers[11];
+        *Y = buffers[11], *M = buffers[12], *loop_drive = buffers[13];
   const int fwd = a->activation == 0 ? SIGMOID : TANH, slope = a->activation == 0 ? SLOPE_SIGMOID : SLOPE_TANH;
   vi column;  // column indices of an output vector, to pick the sigmoid (number) columns
   for (int j = 0; j < L; ++j) column[j] = j;
@@ -252,6 +296,20 @@ int countgrid_core(const Args* a) {
   for (int p = 0; p < a->P; ++p) {
     const float* Win = a->input.of(p);
     const float *R = a->recurrent.of(p), *Wn = a->numbers.of(p), *Wg = a->gestures.of(p);
+    const float* Wl = fold ? Win + long(a->loop_row) * H : nullptr;
+    if (fold) {  // R + W_g W_loop; loop_start W_loop (t = 0) and b_g W_loop (t >= 1) into loop_drive
+      fold_loop(H, Kg, R, Wg, Wl, M);
+      for (int j = 0; j < H; ++j) {
+        float first = 0, later = 0;
+        for (int k = 0; k < Kg; ++k) {
+          first += a->loop_start[k] * Wl[k * H + j];
+          later += a->gestures_bias.of(p)[k] * Wl[k * H + j];
+        }
+        loop_drive[j] = first;
+        loop_drive[Hp + j] = later;
+      }
+      R = M;
+    }
     copy_in(Wc, Hp, Win, H, Ic, H);
     copy_in(Wv, Hp, Win + long(Ic) * H, H, Iv, H);
     for (int i = 0; i < H; ++i) {  // Bf = [R | W] and Bb = [W^T ; 0 ; R^T], padding zero (set once)
@@ -272,13 +330,12 @@ int countgrid_core(const Args* a) {
     if (Kg) std::memcpy(row + Kn, a->gestures_bias.of(p), Kg * sizeof(float));
     for (int t = 0; t <= T; ++t) {
       float* ft = Ft(t);
-      const float* add = t == 0 ? a->first.of(p) : a->later.of(p);
-      if (add) copy_in(sums, Hp, add, H, 1, H);
+      const float* add = fold ? loop_drive + (t == 0 ? 0 : Hp) : nullptr;
       for (int s = 0; s < S; ++s) {
         for (int j = 0; j < Kp; j += L) store(ft + s * ldF + Hp + j, load(row + j));
         if (t == T) continue;
         for (int j = 0; j < Hp; j += L)
-          store(ft + s * ldF + j, add ? load(base + s * Hp + j) + load(sums + j) : load(base + s * Hp + j));
+          store(ft + s * ldF + j, add ? load(base + s * Hp + j) + load(add + j) : load(base + s * Hp + j));
       }
       if (Iv && t < T) gemm(S, Hp, Iv, a->varying.of(p) + long(t) * S * Iv, Iv, 1, Wv, Hp, ft, ldF, true, NONE);
     }
@@ -359,8 +416,9 @@ int countgrid_core(const Args* a) {
       store(sums + 2 * Hp + j, later);
     }
     std::memcpy(a->d_hidden_bias.of(p), sums, H * sizeof(float));
-    if (a->d_first.data) std::memcpy(a->d_first.of(p), sums + Hp, H * sizeof(float));
-    if (a->d_later.data) std::memcpy(a->d_later.of(p), sums + 2 * Hp, H * sizeof(float));
+    if (fold)
+      unfold_loop(H, Kg, gcat + Kp, ldG, sums + Hp, sums + 2 * Hp, Wg, a->gestures_bias.of(p), Wl, a->loop_start,
+                  a->d_gestures.of(p), a->d_gestures_bias.of(p), d_input + long(a->loop_row) * H);
     for (long i = 0; i < S * Hp; i += L) store(base + i, load(base + i) + load(d0 + i));
     if (Ic) {
       gemm(Ic, Hp, S, a->constant.of(p), 1, Ic, base, Hp, gcat, Hp, false, NONE);

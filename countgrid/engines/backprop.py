@@ -9,8 +9,9 @@ the plain reference trainer), arranged for small matrices on few cores:
   h_t = f(drive_t + h_{t-1} W_hh + y_{t-1} W_loop) with y_{t-1} = h_{t-1} W_g + b_g is
   h_t = f(drive_t + b_g W_loop + h_{t-1} (W_hh + W_g W_loop)): one product per step; its gradients
   are unfolded afterwards;
-- the recurrent core (drive, recurrence, outputs, losses, deltas, gradients) is `torch_core` below or
-  the same in compiled code (countgrid.compiled, train.engine=compiled: one call per sub-epoch).
+- the recurrent core (fold, drive, recurrence, outputs, losses, deltas, gradients, unfold) is
+  `torch_core` below or the same in compiled code (countgrid.engines.compiled, train.engine=compiled: one call
+  per sub-epoch).
 Tensors are network-major, [P, T, S, units], so that products over all steps are single bmm calls.
 """
 
@@ -22,6 +23,7 @@ import numpy as np
 import torch
 
 from countgrid.data import GESTURE_DIMS, NUMBER_WORDS, GestureTable, Layout, SubEpochs
+from countgrid.engines import LOSS_PARTS, TorchAdam
 from countgrid.model import Architecture, Batch
 
 CORES = ("torch", "compiled")
@@ -83,6 +85,11 @@ class Inputs:
             loop_start,
         )
 
+    @property
+    def networks(self) -> int:
+        """P, the population's size (the number targets are shared, so not from them)."""
+        return next(t for t in (self.constant, self.varying, self.gesture_targets) if t is not None).shape[0]
+
     def __getitem__(self, c: int) -> Inputs:
         def pick(t):
             return None if t is None else t[:, c]
@@ -90,14 +97,19 @@ class Inputs:
         return Inputs(pick(self.constant), pick(self.varying), self.number_targets, pick(self.gesture_targets),
                       self.loop_start)
 
-    def tensors(self) -> dict[str, torch.Tensor | None]:
+    def tensors(self, folded: bool) -> dict[str, torch.Tensor | None]:
+        """What the core reads; the loop's start only when the core folds the loop."""
         return {"constant": self.constant, "varying": self.varying, "number_targets": self.number_targets,
-                "gesture_targets": self.gesture_targets}
+                "gesture_targets": self.gesture_targets, **({"loop_start": self.loop_start} if folded else {})}
 
 
 def torch_core(sizes: dict, inputs: dict, params: dict, backward: bool) -> dict:
-    """The recurrent core in torch; countgrid.compiled.core computes the same (see core.cpp for the contract)."""
+    """The recurrent core in torch; compiled.core computes the same (see core.cpp for the contract)."""
     P, T, S, H, Ic, Iv, Kn = (sizes[k] for k in ("P", "T", "S", "H", "Ic", "Iv", "Kn"))
+    loop = slice(sizes["loop_row"], sizes["loop_row"] + sizes["Kg"]) if sizes["loop_row"] >= 0 else None
+    if loop is not None:
+        folded = fold_loop(params, loop, inputs["loop_start"])
+        params = {**params, **folded}
     act = torch.sigmoid if sizes["activation"] == "sigmoid" else torch.tanh
     W_in, constant, varying = params["input"], inputs["constant"], inputs["varying"]
     base = params["hidden_bias"][:, None, :]
@@ -156,8 +168,10 @@ def torch_core(sizes: dict, inputs: dict, params: dict, backward: bool) -> dict:
         d_input[:, Ic : Ic + Iv] = torch.bmm(varying.reshape(P, T * S, Iv).transpose(1, 2), delta.view(P, T * S, H))
     result["input"] = d_input
     result["hidden_bias"] = per_sequence.sum(dim=1)
-    if params.get("first") is not None:
-        result["first"], result["later"] = delta[:, 0].sum(dim=1), delta[:, 1:].sum(dim=(1, 2))
+    if loop is not None:
+        result["gestures"] = result["gestures"].contiguous()
+        unfold_loop(params, loop, inputs["loop_start"], delta[:, 0].sum(dim=1), delta[:, 1:].sum(dim=(1, 2)),
+                    result)
     return result
 
 
@@ -166,7 +180,7 @@ def run_core(core, *args) -> dict:
     if callable(core):
         return core(*args)
     if core == "compiled":
-        from countgrid.compiled import core as compiled_core
+        from countgrid.engines.compiled import core as compiled_core
 
         return compiled_core(*args)
     return torch_core(*args)
@@ -180,30 +194,28 @@ class Pass:
         self.params, self.arch, self.core = params, arch, core
         self.inputs = inputs if isinstance(inputs, Inputs) else Inputs.of(arch, inputs)
         rows = arch.input_rows()
+        self.folded = arch.loop and arch.loop_feed == "output"
         varying = self.inputs.varying
-        P = next(t for t in (self.inputs.constant, varying, self.inputs.gesture_targets) if t is not None).shape[0]
         targets = self.inputs.gesture_targets
         T, S = targets.shape[1:3] if targets is not None else self.inputs.number_targets.shape[:2]
         self.sizes = {
-            "P": P, "T": T, "S": S, "H": arch.hidden,
+            "P": self.inputs.networks, "T": T, "S": S, "H": arch.hidden,
             "Ic": sum(rows[b].stop - rows[b].start for b in ("trigger", "visual") if b in rows),
             "Iv": 0 if varying is None else varying.shape[-1],
             "Kn": NUMBER_WORDS if "numbers" in arch.outputs else 0,
             "Kg": GESTURE_DIMS if "gestures" in arch.outputs else 0,
             "activation": arch.activation,
+            "loop_row": rows["loop"].start if self.folded else -1,
         }
         core_params = {"input": params["input"], "hidden_bias": params["hidden_bias"],
                        "recurrent": params["context"]}
         for b in ("numbers", "gestures"):
             if b in arch.outputs:
                 core_params[b], core_params[f"{b}_bias"] = params[b], params[f"{b}_bias"]
-        self.folded = arch.loop and arch.loop_feed == "output"
-        if self.folded:
-            core_params.update(fold_loop(params, arch, self.inputs.loop_start))
         self.core_params = core_params
 
     def _run(self, backward: bool) -> dict:
-        return run_core(self.core, self.sizes, self.inputs.tensors(), self.core_params, backward)
+        return run_core(self.core, self.sizes, self.inputs.tensors(self.folded), self.core_params, backward)
 
     def outputs(self) -> dict[str, torch.Tensor]:
         """Outputs per block as [P, S, T, units] (the layout of model.forward)."""
@@ -222,36 +234,55 @@ class Pass:
         losses = {b: core["loss"][:, i] for i, b in enumerate(("numbers", "gestures")) if b in arch.outputs}
         grads = {name: core[name].contiguous() for name in params if name in core and name != "context"}
         grads["context"] = core["recurrent"]
-        if self.folded:
-            unfold_loop(params, arch, self.inputs.loop_start, core, grads)
         return losses, grads
 
 
-def fold_loop(params: dict, arch: Architecture, loop_start: torch.Tensor, out: dict | None = None) -> dict:
-    """The output-fed loop folded into the recurrence: recurrent W_hh + W_g W_loop, and the loop's
-    drive at t = 0 (loop_start W_loop) and after (b_g W_loop). With `out`, written into its tensors (the
-    compiled trainer keeps them where the core reads them)."""
-    W_loop = params["input"][:, arch.input_rows()["loop"]]
-    if out is None:
-        return {"recurrent": torch.baddbmm(params["context"], params["gestures"], W_loop),
-                "first": (loop_start @ W_loop).contiguous(),
-                "later": torch.bmm(params["gestures_bias"][:, None, :], W_loop)[:, 0]}
-    torch.baddbmm(params["context"], params["gestures"], W_loop, out=out["recurrent"])
-    torch.matmul(loop_start, W_loop, out=out["first"])
-    torch.bmm(params["gestures_bias"][:, None, :], W_loop, out=out["later"][:, None, :])
-    return out
-
-
-def unfold_loop(params: dict, arch: Architecture, loop_start: torch.Tensor, core: dict, grads: dict) -> None:
-    """Undo the fold in the gradients, in place: M = W_hh + W_g W_loop, and b_g W_loop feeds every step
-    after the first (core: the core's results, with d_recurrent = dL/dM and the first/later delta sums)."""
-    loop = arch.input_rows()["loop"]
+def fold_loop(params: dict, loop: slice, loop_start: torch.Tensor) -> dict:
+    """The output-fed loop (input rows `loop`) folded into the recurrence: recurrent W_hh + W_g W_loop,
+    and the loop's drive at t = 0 (loop_start W_loop) and after (b_g W_loop)."""
     W_loop = params["input"][:, loop]
-    d_recurrent, later = core["recurrent"], core["later"]
+    return {"recurrent": torch.baddbmm(params["recurrent"], params["gestures"], W_loop),
+            "first": (loop_start @ W_loop).contiguous(),
+            "later": torch.bmm(params["gestures_bias"][:, None, :], W_loop)[:, 0]}
+
+
+def unfold_loop(params: dict, loop: slice, loop_start: torch.Tensor, first: torch.Tensor, later: torch.Tensor,
+                grads: dict) -> None:
+    """Undo the fold in the gradients, in place: M = W_hh + W_g W_loop (grads["recurrent"] is dL/dM,
+    which is dL/dW_hh), and b_g W_loop feeds every step after the first (first, later: the sums of the
+    deltas at t = 0 and over t >= 1)."""
+    W_loop = params["input"][:, loop]
+    d_recurrent = grads["recurrent"]
     grads["gestures"].baddbmm_(d_recurrent, W_loop.transpose(1, 2))
     grads["gestures_bias"].add_(torch.bmm(W_loop, later[:, :, None])[..., 0])
     grads["input"][:, loop] = (
         torch.bmm(params["gestures"].transpose(1, 2), d_recurrent)
         + params["gestures_bias"][:, :, None] * later[:, None, :]
-        + loop_start[None, :, None] * core["first"][:, None, :]
+        + loop_start[None, :, None] * first[:, None, :]
     )
+
+
+class BackpropEngine(TorchAdam):
+    """train.engine=backprop: a Pass with the torch core per sub-epoch, torch's Adam."""
+
+    core = "torch"
+
+    def __init__(self, params: dict[str, torch.Tensor], arch: Architecture, lr: float, betas, eps: float):
+        super().__init__(params, lr, betas, eps)
+        self.arch = arch
+
+    def lay_out(self, drawn: list[SubEpochs], layout: Layout, table: GestureTable, dtype: torch.dtype) -> Inputs:
+        return Inputs.of_sub_epochs(self.arch, drawn, layout, table, dtype)
+
+    def train_chunk(self, inputs: Inputs, count: int) -> torch.Tensor:
+        losses = torch.zeros(count, inputs.networks, len(LOSS_PARTS), dtype=torch.float64)
+        for c in range(count):
+            with torch.no_grad():
+                parts, grads = Pass(self.params, self.arch, inputs[c], self.core).backward()
+            for name, p in self.params.items():
+                p.grad = grads[name]
+            self.optimiser.step()
+            for i, name in enumerate(LOSS_PARTS):
+                if name in parts:
+                    losses[c, :, i] = parts[name]
+        return losses

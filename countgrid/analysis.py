@@ -1,0 +1,185 @@
+"""What the report states, computed from saved runs before anything is written: each cell's summary
+beside the paper, the published values with Welch's test, the claims, the omnibus ANOVAs, the counting
+errors, the loss curves by group (countgrid.report writes them)."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from omegaconf import OmegaConf
+
+from countgrid import grid, statistics
+from countgrid.config import CONF_DIR, reading_settings
+from countgrid.grid import STAGE_2
+from countgrid.scoring import ERRORS, MEASURES
+
+
+class Run:
+    """A saved run directory: its config, cells, results and what was recorded about it."""
+
+    def __init__(self, path: Path):
+        self.path = path
+        cfg = OmegaConf.load(path / ".hydra" / "config.yaml")
+        hydra_cfg = OmegaConf.load(path / ".hydra" / "hydra.yaml")
+        choices = OmegaConf.to_container(hydra_cfg.hydra.runtime.choices)
+        self.cfg, self.choices = cfg, choices
+        overrides = path / ".hydra" / "overrides.yaml"
+        self.overrides = [str(o) for o in OmegaConf.load(overrides)] if overrides.exists() else []
+        self.cells = grid.cells(cfg, choices)
+        self.frame = pd.read_csv(path / "results.csv", keep_default_na=True)
+        info = path / "run.json"
+        # run.json records what the config does not (checksum, versions, wall time); older runs lack it.
+        self.info = json.loads(info.read_text()) if info.exists() else {
+            "title": cfg.study.title if cfg.get("study") else None, "seed": cfg.seed,
+            "repetitions": cfg.repetitions, "test_sets": cfg.test_sets, "gesture_pad": cfg.gesture_pad.name,
+            "gesture_table": cfg.gestures.table or "robot table", "gesture_checksum": "not recorded",
+            "versions": "not recorded"}
+        self.info.setdefault("reading", reading_settings(cfg, choices))
+        claims = cfg.study.get("claims") if cfg.get("study") else None
+        if cfg.get("study") and claims is None:  # a run saved before its study declared claims
+            declared = Path(CONF_DIR) / "study" / f"{cfg.study.name}.yaml"
+            claims = OmegaConf.load(declared).study.get("claims") if declared.exists() else None
+        self.claims = OmegaConf.to_container(claims) if claims else []
+
+    def setting(self, key: str):
+        """A setting of this run by its override key: a config group's choice, or a config value."""
+        return self.choices[key] if key in self.choices else OmegaConf.select(self.cfg, key, default=None)
+
+
+def find_runs(paths: list[Path]) -> list[Run]:
+    runs = []
+    for path in paths:
+        if (path / "results.csv").exists():
+            runs.append(Run(path))
+        else:
+            subs = sorted((p for p in path.iterdir() if (p / "results.csv").exists()),
+                          key=lambda p: (not p.name.isdigit(), int(p.name) if p.name.isdigit() else 0, p.name))
+            if not subs:
+                raise SystemExit(f"no results.csv in {path} or its job folders")
+            runs += [Run(p) for p in subs]
+    return runs
+
+
+def summary(runs: list[Run]) -> pd.DataFrame:
+    """Per (gesture_pad, cell): mean and SD (ddof = 1) over non-diverged repetitions, the paper's values."""
+    rows = []
+    for run in runs:
+        f = run.frame
+        for cell in run.cells:
+            mine = f[f.cell.astype(str) == cell.name]
+            ok = mine[~mine.diverged.astype(bool)]
+            row = {"gesture_pad": cell.gesture_pad, "cell": cell.name,
+                   "description": cell.description or cell.condition, "loop": cell.arch.loop,
+                   "pretrain": cell.labels.get("pretrain", ""), "stage": cell.labels.get("stage", ""),
+                   "repetitions": len(mine), "diverged": int(mine.diverged.astype(bool).sum())}
+            for m in MEASURES:
+                row[f"{m}_n"] = int(ok[m].notna().sum())
+                row[f"{m}_mean"] = ok[m].mean() if ok[m].notna().any() else np.nan
+                row[f"{m}_sd"] = ok[m].std(ddof=1) if ok[m].notna().sum() > 1 else np.nan
+                paper = cell.paper.get(m)
+                row[f"{m}_paper"] = paper[0] if paper else np.nan
+                row[f"{m}_paper_sd"] = paper[1] if paper else np.nan
+            rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def published(s: pd.DataFrame) -> pd.DataFrame:
+    """The published values a summary covers, one row each: ours (mean, SD, n) beside the paper's."""
+    rows = []
+    for _, r in s.iterrows():
+        for m in MEASURES:
+            if pd.isna(r[f"{m}_paper"]):
+                continue
+            rows.append({"value": f"{r.gesture_pad} {r.cell} {m}", "gesture_pad": r.gesture_pad, "cell": r.cell,
+                         "measure": m, "mean": r[f"{m}_mean"], "sd": r[f"{m}_sd"], "n": r[f"{m}_n"],
+                         "paper_mean": r[f"{m}_paper"], "paper_sd": r[f"{m}_paper_sd"]})
+    return pd.DataFrame(rows, columns=["value", "gesture_pad", "cell", "measure", "mean", "sd", "n", "paper_mean",
+                                       "paper_sd"])
+
+
+def errors_table(frame: pd.DataFrame) -> pd.DataFrame:
+    """Per (gesture_pad, cell): the share of incorrect counting responses of each kind, in percent."""
+    cols = [f"errors_{k}" for k in ERRORS]
+    if not set(cols) <= set(frame.columns):
+        return pd.DataFrame()
+    ok = frame[~frame.diverged.astype(bool) & frame[cols[0]].notna()]
+    sums = ok.groupby(["gesture_pad", "cell"], sort=False)[cols + ["responses"]].sum()
+    wrong = sums[cols].sum(axis=1)
+    shares = sums[cols].div(wrong.where(wrong > 0), axis=0) * 100
+    shares.columns = list(ERRORS)
+    shares.insert(0, "incorrect_%", 100 * wrong / sums["responses"])
+    return shares.reset_index()
+
+
+@dataclass
+class Analysis:
+    """Everything a report states about some runs, computed before anything is written."""
+
+    runs: list[Run]
+    frame: pd.DataFrame  # all their results.csv rows
+    summary: pd.DataFrame  # per (gesture_pad, cell): ours and the paper's
+    claims: pd.DataFrame  # the paper's claims tested
+    fidelity: pd.DataFrame  # every published value covered, with Welch's test
+    omnibus: list[tuple[str, dict, pd.DataFrame]]  # per padding and stage: (padding, ANOVA, post-hoc pairs)
+    errors: pd.DataFrame  # the counting errors' kinds per cell
+
+    def stats(self) -> pd.DataFrame:
+        """stats.csv: the claims, the omnibus tests and their pairs, the error shares."""
+        rows = [self.claims.assign(kind="claim")]
+        for pad, summary, pairs in self.omnibus:
+            rows += [pd.DataFrame([{**summary, "kind": "omnibus", "gesture_pad": pad}]),
+                     pairs.assign(kind="posthoc", gesture_pad=pad)]
+        if not self.errors.empty:
+            rows.append(self.errors.assign(kind="errors"))
+        return pd.concat(rows, ignore_index=True)
+
+    @property
+    def pads(self) -> list[str]:
+        return list(dict.fromkeys(self.summary.gesture_pad))
+
+    def labelled(self, cells: pd.Series, pads: pd.Series) -> pd.Series:
+        """Cell names, prefixed by the padding's initial where the runs cover both."""
+        return cells if len(self.pads) == 1 else pads.str[0].str.upper() + ":" + cells
+
+
+def analyse(runs: list[Run]) -> Analysis:
+    frame = pd.concat([r.frame for r in runs], ignore_index=True)
+    frame["gesture_pad"] = frame["gesture_pad"].astype(str)
+    s = summary(runs)
+    claims_list = {c["id"]: c for run in runs for c in run.claims}
+    claims = statistics.test_claims(frame, list(claims_list.values()))
+    return Analysis(runs, frame, s, claims, statistics.fidelity(published(s)), omnibus(frame), errors_table(frame))
+
+
+def omnibus(frame: pd.DataFrame) -> list[tuple[str, dict, pd.DataFrame]]:
+    """Per padding and stage, the omnibus ANOVA over the cells of each measure: (padding, its summary,
+    the post-hoc pairs)."""
+    out = []
+    stage = frame.get("stage", pd.Series("", index=frame.index)).astype(str)
+    for (pad, _), part in frame.assign(_stage=stage).groupby(["gesture_pad", "_stage"], sort=False):
+        for m in MEASURES:
+            result = statistics.omnibus(part, m)
+            if result is not None:
+                out.append((pad, *result))
+    return out
+
+
+def loss_groups(a: Analysis) -> dict[str, list[np.ndarray]]:
+    """Stage 2 (or plain) cells' loss curves, grouped as the paper's Fig. 4 groups them."""
+    curves: dict[str, list[np.ndarray]] = {}
+    for run in a.runs:
+        with np.load(run.path / "losses.npz") as losses:
+            for _, row in run.frame.iterrows():
+                if str(row.get("stage", STAGE_2)) not in (STAGE_2, "nan"):
+                    continue  # a pre-training stage's own curve
+                group = (f"{row.pretrain}" if "pretrain" in row and not pd.isna(row.pretrain) else str(row.cell))
+                if len(a.pads) > 1:
+                    group = f"{str(row.gesture_pad)[0].upper()}:{group}"
+                if "loop" in row and "pretrain" in row and not pd.isna(row.pretrain):
+                    group += " L" if row.loop else " NL"
+                curves.setdefault(group, []).append(losses[f"{row.cell}/{row.repetition}"])
+    return curves

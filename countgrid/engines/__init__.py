@@ -1,0 +1,62 @@
+"""The engines that train a population (train.engine), behind one interface.
+
+An engine trains a population's stacked parameters in place, one chunk of sub-epochs at a time:
+
+    engine = engine_class(name)(params, arch, lr=..., betas=..., eps=...)
+    chunk = engine.lay_out(drawn, layout, table, dtype)  # each network's sub-epochs, as this engine reads them
+    losses = engine.train_chunk(chunk, count)            # [count, P, 2]: per sub-epoch, SSE of numbers, gestures
+    exp_avg, exp_avg_sq = engine.moments()               # Adam's state by parameter name (to stop and resume)
+    engine.set_moments(done, exp_avg, exp_avg_sq)
+
+and `engine.core` names the recurrent core of its forward pass (evaluation runs the same arithmetic).
+- compiled: the hand-written pass with its recurrent core compiled (engines/core.cpp), float32, fastest;
+- backprop: the same pass all in torch (float32 or float64);
+- autograd: model.forward and torch.autograd, the check on both.
+"""
+
+from __future__ import annotations
+
+import torch
+
+ENGINES = ("compiled", "backprop", "autograd")
+LOSS_PARTS = ("numbers", "gestures")
+
+
+def engine_class(name: str):
+    """The class of engine `name` (one of ENGINES)."""
+    if name == "compiled":
+        from countgrid.engines.compiled import CompiledEngine
+
+        return CompiledEngine
+    if name == "backprop":
+        from countgrid.engines.backprop import BackpropEngine
+
+        return BackpropEngine
+    from countgrid.engines.autograd import AutogradEngine
+
+    return AutogradEngine
+
+
+class TorchAdam:
+    """torch's Adam over the stacked parameters (the torch engines), fused: one kernel for the whole
+    update (half the time of foreach here), the same arithmetic."""
+
+    def __init__(self, params: dict[str, torch.Tensor], lr: float, betas, eps: float):
+        self.params = params
+        self.optimiser = torch.optim.Adam(list(params.values()), fused=True, lr=lr, betas=betas, eps=eps)
+
+    def moments(self) -> tuple[dict, dict]:
+        state = {name: self.optimiser.state[p] for name, p in self.params.items()}
+        return ({n: s["exp_avg"].clone() for n, s in state.items()},
+                {n: s["exp_avg_sq"].clone() for n, s in state.items()})
+
+    def set_moments(self, done: int, exp_avg: dict, exp_avg_sq: dict) -> None:
+        set_torch_moments(self.optimiser, self.params, done, exp_avg, exp_avg_sq)
+
+
+def set_torch_moments(optimiser: torch.optim.Adam, params: dict[str, torch.Tensor], done: int, exp_avg: dict,
+                      exp_avg_sq: dict) -> None:
+    """A torch Adam's state as after `done` steps with these moments (also the reference trainer's)."""
+    for name, p in params.items():
+        optimiser.state[p] = {"step": torch.tensor(float(done), dtype=torch.float32),
+                              "exp_avg": exp_avg[name].clone(), "exp_avg_sq": exp_avg_sq[name].clone()}

@@ -1,0 +1,36 @@
+"""train.engine=autograd: model.forward and torch.autograd, the check on the hand-written engines."""
+
+from __future__ import annotations
+
+import torch
+
+from countgrid.data import GestureTable, Layout, SubEpochs
+from countgrid.engines import LOSS_PARTS, TorchAdam
+from countgrid.model import Architecture, Batch, forward, make_batch, sse
+
+
+class AutogradEngine(TorchAdam):
+    core = "torch"  # evaluation's forward pass
+
+    def __init__(self, params: dict[str, torch.Tensor], arch: Architecture, lr: float, betas, eps: float):
+        for p in params.values():
+            p.requires_grad_(True)
+        super().__init__(params, lr, betas, eps)
+        self.arch = arch
+
+    @staticmethod
+    def lay_out(drawn: list[SubEpochs], layout: Layout, table: GestureTable, dtype: torch.dtype) -> Batch:
+        return make_batch(SubEpochs.stack(drawn, axis=1), layout, table, dtype)  # [C, P, ...]
+
+    def train_chunk(self, chunk: Batch, count: int) -> torch.Tensor:
+        losses = torch.empty(count, chunk.visual.shape[1], len(LOSS_PARTS), dtype=torch.float64)
+        for c in range(count):
+            batch = Batch(chunk.trigger, chunk.visual[c], chunk.gesture[c], chunk.numbers, chunk.loop_start)
+            parts = sse(forward(self.params, self.arch, batch), batch)
+            self.optimiser.zero_grad(set_to_none=True)
+            sum(parts.values()).sum().backward()
+            self.optimiser.step()
+            with torch.no_grad():
+                for i, name in enumerate(LOSS_PARTS):
+                    losses[c, :, i] = parts[name].detach() if name in parts else 0.0
+        return losses
