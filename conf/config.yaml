@@ -3,6 +3,7 @@
 # (`python -m countgrid.tune` adds its search space, conf/tune.yaml; `python -m countgrid.robot` has
 # its own root, conf/robot_gestures.yaml.)
 defaults:
+  - countgrid_schema         # the typed schema (countgrid/schema.py): unknown keys and wrong types are refused
   - condition: c1
   - gesture_pad: stay
   - optional hparams: null   # hparams=tuned | tuned_shared: what `python -m countgrid.tune` found (sweeps/hparams/)

@@ -6,6 +6,7 @@ in the store), a failing disk or store exit 1, never a traceback."""
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import os
 import re
@@ -16,6 +17,7 @@ from pathlib import Path
 import hydra
 from omegaconf import DictConfig, OmegaConf
 
+from countgrid import schema
 from countgrid.config import CONF_DIR, ConfigError
 from countgrid.runner import Interrupted
 
@@ -67,6 +69,31 @@ def _writable(folder: Path) -> bool:
     return folder.is_dir() and os.access(folder, os.W_OK)
 
 
+_IN_FILE = re.compile(r"^In '([^']+)': \w+ raised while composing config:\n")
+
+
+def schema_problem(error: Exception) -> str | None:
+    """A value or key the schema (countgrid.schema) refused while composing, as one line naming the key
+    (and the file it came from); None for any other composition error."""
+    from omegaconf.errors import OmegaConfBaseException
+
+    cause = error.__cause__ if isinstance(error.__cause__, OmegaConfBaseException) else None
+    text = str(cause) if cause is not None else str(error)
+    found = _IN_FILE.match(text)
+    text = text[found.end():] if found else text
+    key = re.search(r"^\s*full_key: (\S+)$", text, re.M)
+    if key is None:
+        return None
+    where = f" (in {found.group(1)}.yaml)" if found else ""
+    problem = text.splitlines()[0].rstrip(".").replace(
+        "Invalid value assigned: AnyNode is not a ListConfig, list or tuple", "a list is expected, e.g. [a, b]")
+    known = re.search(r"^\s*(?:reference_type|object_type)=(\w+)", text, re.M)
+    allowed = ""
+    if "not in" in problem and known and dataclasses.is_dataclass(node := getattr(schema, known.group(1), None)):
+        allowed = "; allowed keys: " + ", ".join(f.name for f in dataclasses.fields(node))
+    return f"config error: {key.group(1)}{where}: {problem}{allowed}"
+
+
 def preflight(argv: list[str], config_name: str = "config") -> str | None:
     """What would stop the command inside Hydra with a traceback, as one message; None if nothing does:
     the first malformed YAML file it composes (named with its line), or an output folder it cannot
@@ -80,6 +107,7 @@ def preflight(argv: list[str], config_name: str = "config") -> str | None:
     import yaml
     from hydra import compose, initialize_config_dir
     from hydra.core.override_parser.overrides_parser import OverridesParser
+    from hydra.errors import ConfigCompositionException
 
     args = [a for a in argv if not a.startswith("-")]
     try:
@@ -94,7 +122,7 @@ def preflight(argv: list[str], config_name: str = "config") -> str | None:
     broken = {str(path): problem for root in _roots(argv) for path in sorted(root.rglob("*.yaml"))
               if (problem := _yaml_problem(path))}
     multirun = any(a in ("-m", "--multirun") for a in argv)
-    for job in (jobs if broken else jobs[:1]):
+    for job in jobs:
         try:
             with initialize_config_dir(config_dir=CONF_DIR, version_base=None), warnings.catch_warnings():
                 warnings.simplefilter("ignore")
@@ -107,6 +135,9 @@ def preflight(argv: list[str], config_name: str = "config") -> str | None:
             mark = getattr(error, "problem_mark", None)
             name = getattr(mark, "name", None)
             return f"config error: {broken.get(name) or error}"
+        except ConfigCompositionException as error:
+            if (problem := schema_problem(error)) is not None:
+                return problem
         except Exception:  # noqa: BLE001 - any other composition error is Hydra's to report, as it does
             continue
     for problem in broken.values():

@@ -9,6 +9,7 @@ from pathlib import Path
 
 from omegaconf import DictConfig, ListConfig, OmegaConf
 
+from countgrid import schema  # noqa: F401 - registers the config schema with Hydra's ConfigStore
 from countgrid.data import GestureTable, TableError
 from countgrid.engines import ENGINES
 from countgrid.model import ACTIVATIONS, INPUT_BLOCKS, LOOP_FEEDS, OUTPUT_BLOCKS

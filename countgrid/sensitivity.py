@@ -23,6 +23,14 @@ def override_key(override: str) -> str:
     return override.split("=", 1)[0].lstrip("+~")
 
 
+def shown(run, key: str) -> str:
+    """A run's setting as the command gave it (`gestures.scale=1`, not the schema's 1.0), else its value."""
+    for o in run.overrides:
+        if override_key(o) == key:
+            return o.split("=", 1)[1].strip("'\"")
+    return str(run.setting(key))
+
+
 def groups(runs: list) -> tuple[list[str], dict[str, list]]:
     """The override keys whose values differ between the runs (the padding and the study aside), and the
     runs grouped by those values, labelled `key=value, ...` (one group labelled '' when nothing differs)."""
@@ -31,7 +39,7 @@ def groups(runs: list) -> tuple[list[str], dict[str, list]]:
              and len({str(run.setting(k)) for run in runs}) > 1]
     grouped: dict[str, list] = {}
     for run in runs:
-        grouped.setdefault(", ".join(f"{k}={run.setting(k)}" for k in swept), []).append(run)
+        grouped.setdefault(", ".join(f"{k}={shown(run, k)}" for k in swept), []).append(run)
     values = [g[0].setting(swept[0]) for g in grouped.values()] if len(swept) == 1 else []
     if values and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values):
         grouped = dict(sorted(grouped.items(), key=lambda item: item[1][0].setting(swept[0])))  # by the value

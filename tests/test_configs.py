@@ -36,10 +36,11 @@ def test_every_stage_search_space_and_robot_composes_under_its_command(hydra_con
     from countgrid.config import STAGE_KEYS, validate_condition
 
     for option in group_options(group):
-        cfg = compose(config_name=root, overrides=[f"+{group}@probe={option}"] if group == "pretrain"
-                      else [f"{group}={option}"])
+        # a stage is checked against the stage schema where a study mounts it
+        cfg = compose(config_name=root, overrides=["+study='2'", f"pretrain@study.stages.recite={option}"]
+                      if group == "pretrain" else [f"{group}={option}"])
         if group == "pretrain":
-            validate_condition("probe", cfg.probe, STAGE_KEYS)
+            validate_condition("study.stages.recite", cfg.study.stages.recite, STAGE_KEYS)
         elif group == "search":
             assert cfg.search.lr.low < cfg.search.lr.high and cfg.search.trials > 0
         else:

@@ -1,0 +1,157 @@
+"""The config's typed schema, registered with Hydra's ConfigStore (Hydra's structured-config schema
+pattern): conf/config.yaml and conf/tune.yaml name it first in their defaults lists, so every file and
+override composed into them is checked against it. A key the schema does not know, or a value of the
+wrong type (`model.hidden=abc`, `loop: maybe`), is refused while composing; countgrid.cli turns that
+into one line naming the key. Values keep their defaults and documentation in the YAML files (fields
+here are MISSING unless a key may be left out); ranges and choices between keys are config.validate's.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Optional
+
+from hydra.core.config_store import ConfigStore
+from omegaconf import MISSING
+
+
+@dataclass
+class Condition:
+    """A condition (conf/condition/): its input and output blocks and whether the gesture loop exists."""
+
+    inputs: list[str] = MISSING
+    outputs: list[str] = MISSING
+    loop: bool = False
+    description: str = ""
+
+
+@dataclass
+class Stage(Condition):
+    """A pre-training stage of a study (conf/pretrain/): a condition trained on its own data first."""
+
+    name: str = MISSING
+    data: str = MISSING
+    hidden: int = MISSING
+    lr: float = MISSING
+    length: int = MISSING
+    paper: Any = None
+
+
+@dataclass
+class Cell:
+    """A cell of a study: a condition, its hidden size and learning rate, optionally pre-training stages."""
+
+    condition: Condition = MISSING
+    lr: float = MISSING
+    hidden: Optional[int] = None  # a pre-trained cell's is the stages' side by side
+    pretrain: list[str] = field(default_factory=list)
+    sub_epochs: Optional[int] = None  # train.sub_epochs unless set
+    paper: Any = None  # measure -> [mean, SD] (or per gesture_pad)
+
+
+@dataclass
+class Claim:
+    """One of the paper's statistical claims: groups a and b, a measure, what the paper found."""
+
+    id: str = MISSING
+    text: str = ""
+    measure: str = MISSING
+    a: dict[str, Any] = MISSING
+    b: dict[str, Any] = MISSING
+    expect: str = MISSING
+    alpha: float = MISSING
+    paper_p: Optional[float] = None
+
+
+@dataclass
+class Study:
+    name: str = MISSING
+    title: str = ""
+    cells: dict[str, Cell] = MISSING
+    stages: dict[str, Stage] = field(default_factory=dict)
+    stage2: Any = None  # Study 2: the order of the stages' hidden units and the rates a cell can take
+    claims: list[Claim] = field(default_factory=list)
+
+
+@dataclass
+class Model:
+    hidden: int = MISSING
+    lr: float = MISSING
+    hidden_activation: str = MISSING
+    loop_feed: str = MISSING
+
+
+@dataclass
+class Train:
+    sub_epochs: int = MISSING
+    steps: int = MISSING
+    max_objects: int = MISSING
+    locations: int = MISSING
+    adam_betas: list[float] = MISSING
+    adam_eps: float = MISSING
+    dtype: str = MISSING
+    engine: str = MISSING
+    chunk: int = MISSING
+    max_population: int = MISSING
+
+
+@dataclass
+class Scoring:
+    word_threshold: float = MISSING
+    gesture_window: str = MISSING
+
+
+@dataclass
+class Gestures:
+    table: Optional[str] = None
+    scale: float = MISSING
+
+
+@dataclass
+class GesturePad:
+    name: str = MISSING
+
+
+@dataclass
+class PretrainedLr:
+    recite: str = MISSING
+    point: str = MISSING
+    both: str = MISSING
+
+
+@dataclass
+class Root:
+    """conf/config.yaml: a run of one condition, or of a study (+study=...)."""
+
+    seed: int = MISSING
+    repetitions: int = MISSING
+    test_sets: int = MISSING
+    n_jobs: int = MISSING
+    store: Optional[str] = MISSING
+    model: Model = field(default_factory=Model)
+    train: Train = field(default_factory=Train)
+    scoring: Scoring = field(default_factory=Scoring)
+    gestures: Gestures = field(default_factory=Gestures)
+    pretrained_lr: PretrainedLr = field(default_factory=PretrainedLr)
+    gesture_pad: GesturePad = field(default_factory=GesturePad)
+    condition: Condition = field(default_factory=Condition)
+    study: Optional[Study] = None
+    tuned: Any = None  # hparams=tuned | tuned_shared: what a search found, per study and cell
+
+
+@dataclass
+class TuneRoot(Root):
+    """conf/tune.yaml: the run's config, the search space (conf/search/) and the search's own keys."""
+
+    search: Any = None
+    tune: Any = None
+
+
+def register() -> None:
+    """Put the schemas where the YAML defaults lists find them (idempotent: the store is keyed by name)."""
+    store = ConfigStore.instance()
+    store.store(name="countgrid_schema", node=Root, provider="countgrid")
+    store.store(name="countgrid_tune_schema", node=TuneRoot, provider="countgrid")
+
+
+register()
