@@ -12,7 +12,7 @@ from omegaconf import DictConfig
 
 from countgrid import grid, report, runner
 from countgrid.cli import command
-from countgrid.config import ConfigError, gesture_table, reading_settings, validate
+from countgrid.config import ConfigError, gesture_table, prepare_engine, reading_settings, validate
 from countgrid.store import StoreError, open_store
 
 log = logging.getLogger("countgrid")
@@ -20,6 +20,7 @@ log = logging.getLogger("countgrid")
 
 def run(cfg: DictConfig, out_dir: Path, choices: dict) -> None:
     validate(cfg)
+    prepare_engine(cfg)
     table = gesture_table(cfg)
     cells = grid.cells(cfg, choices)
     started = time.perf_counter()

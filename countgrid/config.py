@@ -166,20 +166,26 @@ def validate(cfg: DictConfig) -> None:
         raise ConfigError("scoring.word_threshold", threshold,
                           "it must lie in (0, 1): a number unit's sigmoid output exceeds it to count as a word")
     require_positive(cfg, "gestures.scale", integer=False)
-    if cfg.train.engine == "compiled":
-        if cfg.train.dtype != "float32":
-            raise ConfigError("train.dtype", cfg.train.dtype,
-                              "train.engine=compiled computes in float32; for float64 choose train.engine=backprop")
-        from countgrid.engines.compiled import CompileError, library
-
-        try:
-            library()  # built once per machine; a missing compiler stops the run here, before anything is written
-        except CompileError as err:
-            raise ConfigError("train.engine", "compiled", str(err)) from None
+    if cfg.train.engine == "compiled" and cfg.train.dtype != "float32":
+        raise ConfigError("train.dtype", cfg.train.dtype,
+                          "train.engine=compiled computes in float32; for float64 choose train.engine=backprop")
     if "study" in cfg and cfg.study is not None:
         validate_study(cfg)
     else:
         validate_condition("condition", cfg.condition)
+
+
+def prepare_engine(cfg: DictConfig) -> None:
+    """Build what the chosen engine needs (the compiled core, once per machine), after validate and
+    before anything is trained or written: a missing compiler is a config error naming the way out."""
+    if cfg.train.engine != "compiled":
+        return
+    from countgrid.engines.compiled import CompileError, library
+
+    try:
+        library()
+    except CompileError as err:
+        raise ConfigError("train.engine", "compiled", str(err)) from None
 
 
 def validate_study(cfg: DictConfig) -> None:

@@ -137,7 +137,7 @@ def stop_on_signals():
 
 
 @dataclass
-class Unit:
+class Population:
     """A population to train: a cell, the job, and, for a cell built on pre-trained stages, each
     repetition's initial weights and what they were made from (part of the repetitions' keys)."""
 
@@ -150,22 +150,23 @@ class Unit:
     def init(self, i: int) -> str:
         return "glorot" if self.inits is None else self.inits[i]
 
-    def subset(self, indices: list[int]) -> Unit:
+    def subset(self, indices: list[int]) -> Population:
         def pick(seq):
             return None if seq is None else [seq[i] for i in indices]
 
         job = dataclasses.replace(self.job, repetitions=tuple(self.job.repetitions[i] for i in indices))
         inits = pick(self.inits)
-        return Unit(self.cell, job, pick(self.weights), None if inits is None else tuple(inits), self.keep_weights)
+        return Population(self.cell, job, pick(self.weights), None if inits is None else tuple(inits),
+                          self.keep_weights)
 
 
-def plan(settings: Settings, cells: list[Cell], keep_weights: bool = False) -> list[Unit]:
+def plan(settings: Settings, cells: list[Cell], keep_weights: bool = False) -> list[Population]:
     """The populations of a grid of cells trained from their own Glorot draws."""
-    return [Unit(cell, cell.job(settings, reps), keep_weights=keep_weights) for cell in cells
+    return [Population(cell, cell.job(settings, reps), keep_weights=keep_weights) for cell in cells
             for reps in populations(settings.repetitions, settings.max_population, settings.n_jobs, len(cells))]
 
 
-def run_units(settings: Settings, units: list[Unit], table: GestureTable, store: Store | None,
+def run_populations(settings: Settings, units: list[Population], table: GestureTable, store: Store | None,
               label: str = "training") -> list[RepetitionResult]:
     """Train every unit's repetitions not already in the store, storing each population as it finishes.
 
@@ -202,13 +203,13 @@ def run_units(settings: Settings, units: list[Unit], table: GestureTable, store:
     return [done[keys[(u.cell.name, k)]] for u in units for k in u.job.repetitions]
 
 
-def cost(unit: Unit) -> float:
+def cost(unit: Population) -> float:
     """Rough work of a population: repetitions x sub-epochs x the recurrent and input products."""
     a = unit.job.arch
     return len(unit.job.repetitions) * unit.job.sub_epochs * a.hidden * (a.hidden + a.input_size)
 
 
-def _train(settings: Settings, pending: list[Unit], table, store, keys, done, label) -> None:
+def _train(settings: Settings, pending: list[Population], table, store, keys, done, label) -> None:
     # Largest first, so that the last population to finish is a small one and no worker idles long.
     pending = sorted(pending, key=cost, reverse=True)
     log.info("%s: %d populations on %d workers", label, len(pending), settings.n_jobs)
@@ -244,7 +245,7 @@ def run_study(settings: Settings, cells: list[Cell], table: GestureTable,
     """Train a grid: its pre-training stages first (once each, whichever cells use them), then its cells,
     repetition k of a cell starting from repetition k's stage networks."""
     stages = [c for c in cells if c.is_stage]
-    stage_results = run_units(settings, plan(settings, stages, keep_weights=True), table, store, "stages") \
+    stage_results = run_populations(settings, plan(settings, stages, keep_weights=True), table, store, "stages") \
         if stages else []
     networks = {(r.row["cell"], r.row["repetition"]): r.weights for r in stage_results}
     stage_jobs = {c.name: (c, c.job(settings, ())) for c in stages}
@@ -260,9 +261,9 @@ def run_study(settings: Settings, cells: list[Cell], table: GestureTable,
                 inits.append(record_key(transplanted=[
                     repetition_key(*stage_jobs[name], k, settings.test_sets, settings.rules, table)
                     for name in cell.stage_cells]))
-            unit = Unit(cell, unit.job, weights, tuple(inits))
+            unit = Population(cell, unit.job, weights, tuple(inits))
         units.append(unit)
-    return stage_results + run_units(settings, units, table, store, "training")
+    return stage_results + run_populations(settings, units, table, store, "training")
 
 
 def _follow(queue, bar) -> None:

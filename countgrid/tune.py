@@ -27,7 +27,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from countgrid import grid
 from countgrid.cli import command
-from countgrid.config import ConfigError, gesture_table, sweeps_dir, validate
+from countgrid.config import ConfigError, gesture_table, prepare_engine, sweeps_dir, validate
 from countgrid.grid import Cell, Settings
 from countgrid.training import evaluate, train_population
 
@@ -136,6 +136,7 @@ def _worker(name: str, cells, settings: Settings, table, sp: dict, trials: int, 
 
 def search(cfg: DictConfig, out: Path, choices: dict) -> dict:
     validate(cfg)
+    prepare_engine(cfg)
     if cfg.get("study") is None:
         raise ConfigError("study", None, "name a study to tune, e.g. +study=1")
     if cfg.tune.rule not in ("per_cell", "shared"):

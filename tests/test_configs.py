@@ -195,3 +195,20 @@ def test_the_searches_folder_is_on_the_search_path_beside_a_users_own(hydra_conf
         cfg = compose(config_name="config", overrides=["+study='1'", "hparams=mine",
                                                        f"hydra.searchpath=[file://{tmp_path}/elsewhere]"])
         assert {c.name: c.lr for c in grid.cells(cfg)}["c1"] == 0.125
+
+
+def test_checking_a_config_builds_nothing_the_engine_is_prepared_after(hydra_conf, tmp_path, monkeypatch):
+    from countgrid.config import prepare_engine
+    from countgrid.engines import compiled
+
+    monkeypatch.setenv("COUNTGRID_CACHE", str(tmp_path))
+    monkeypatch.setenv("CXX", str(tmp_path / "no-such-compiler"))
+    compiled.library.cache_clear()
+    try:
+        cfg = compose(config_name="config", overrides=["+study='1'"])
+        validate(cfg)  # no compiler here: checking must not need one
+        assert not list(tmp_path.rglob("core-*.so"))
+        with pytest.raises(ConfigError, match="C\\+\\+ compiler"):
+            prepare_engine(cfg)
+    finally:
+        compiled.library.cache_clear()

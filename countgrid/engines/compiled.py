@@ -30,7 +30,7 @@ from countgrid.model import Architecture
 
 # -fno-math-errno: sqrt need not set errno, so it vectorises (the results are the same)
 FLAGS = ("-O3", "-march=native", "-fno-math-errno", "-std=c++17", "-shared", "-fPIC")
-ACTIVATIONS = {"sigmoid": 0, "tanh": 1}
+ACTIVATION_CODES = {"sigmoid": 0, "tanh": 1}
 
 
 class CompileError(RuntimeError):
@@ -130,7 +130,7 @@ class Core:
             raise ValueError(f"input weights have {self.expected['input'][1]} rows; the inputs and the loop "
                              f"(from row {sizes['loop_row']}) need {rows}")
         self.args = args = Args(**{k: sizes[k] for k in SIZES if k not in ("activation", "backward")},
-                                activation=ACTIVATIONS[sizes["activation"]], backward=int(backward))
+                                activation=ACTIVATION_CODES[sizes["activation"]], backward=int(backward))
         self.results = results = {}
         if not backward:
             results["outputs"] = torch.empty(P, T, S, sizes["Kn"] + sizes["Kg"])
