@@ -19,10 +19,10 @@ def journal_trials(path):
     return len(optuna.load_study(study_name="countgrid-study1-c1", storage=storage).trials)
 
 
-def test_a_smoke_search_writes_journal_and_best_values_and_a_rerun_adds_trials(tmp_path):
+def test_a_smoke_search_writes_journal_and_best_values_and_a_rerun_adds_trials(tmp_path, app):
     out = tmp_path / "hparams"
     args = [*SMOKE, f"tune.output={out}"]
-    run_countgrid(*args, f"hydra.run.dir={tmp_path / 'first'}", cwd=tmp_path, module="countgrid.tune")
+    app(*args, f"hydra.run.dir={tmp_path / 'first'}", module="countgrid.tune")
     journal = tmp_path / "outputs" / "optuna" / "study1.journal"
     assert journal.exists() and journal_trials(journal) == 3
     best = yaml.safe_load((out / "tuned.yaml").read_text())["tuned"]["study1"]["cells"]["c1"]
@@ -30,14 +30,14 @@ def test_a_smoke_search_writes_journal_and_best_values_and_a_rerun_adds_trials(t
     assert (tmp_path / "first" / "tuning.md").exists()
     assert any(p.name.startswith("history_") for p in (tmp_path / "first").iterdir())
 
-    run_countgrid(*args, f"hydra.run.dir={tmp_path / 'second'}", cwd=tmp_path, module="countgrid.tune")
+    app(*args, f"hydra.run.dir={tmp_path / 'second'}", module="countgrid.tune")
     assert journal_trials(journal) == 6
 
     # A study run picks the values up with one override, and shows them in its composed config.
     run = tmp_path / "run"
     best = yaml.safe_load((out / "tuned.yaml").read_text())["tuned"]["study1"]["cells"]["c1"]
-    run_countgrid("+study=1", "hparams=tuned", f"hydra.searchpath=[file://{tmp_path}]", "repetitions=1",
-                  "test_sets=1", "train.sub_epochs=50", "store=null", f"hydra.run.dir={run}", cwd=tmp_path)
+    app("+study=1", "hparams=tuned", f"hydra.searchpath=[file://{tmp_path}]", "repetitions=1", "test_sets=1",
+        "train.sub_epochs=50", "store=null", f"hydra.run.dir={run}")
     composed = yaml.safe_load((run / ".hydra" / "config.yaml").read_text())
     assert composed["tuned"]["study1"]["cells"]["c1"] == best
     results = pd.read_csv(run / "results.csv")
@@ -46,11 +46,11 @@ def test_a_smoke_search_writes_journal_and_best_values_and_a_rerun_adds_trials(t
     assert results[results.cell == "c2"].iloc[0].lr == 0.02  # cells not searched keep their values
 
 
-def test_the_shared_rule_writes_one_choice_for_all_searched_cells(tmp_path):
+def test_the_shared_rule_writes_one_choice_for_all_searched_cells(tmp_path, app):
     out = tmp_path / "hparams"
     args = [a if a != "tune.cells=[c1]" else "tune.cells=[c1,c5]" for a in SMOKE]
-    run_countgrid(*args, "search.trials=2", "tune.rule=shared", f"tune.output={out}",
-                  f"hydra.run.dir={tmp_path / 'run'}", cwd=tmp_path, module="countgrid.tune")
+    app(*args, "search.trials=2", "tune.rule=shared", f"tune.output={out}", f"hydra.run.dir={tmp_path / 'run'}",
+        module="countgrid.tune")
     cells = yaml.safe_load((out / "tuned_shared.yaml").read_text())["tuned"]["study1"]["cells"]
     assert set(cells) == {"c1", "c5"} and cells["c1"] == cells["c5"]
 

@@ -125,8 +125,9 @@ class Core:
     def _allocate(self, sizes: dict, params: dict, backward: bool) -> None:
         P, T, S, H = (sizes[k] for k in "PTSH")
         self.expected = self.shapes(sizes, params)
-        rows = sizes["Ic"] + sizes["Iv"] + (sizes["Kg"] if sizes["loop_row"] >= 0 else 0)
-        if self.expected["input"][1] < rows or 0 <= sizes["loop_row"] < sizes["Ic"] + sizes["Iv"]:
+        read = sizes["Ic"] + sizes["Iv"]
+        rows = max(read, sizes["loop_row"] + sizes["Kg"])  # the loop's rows follow the inputs'
+        if self.expected["input"][1] < rows or 0 <= sizes["loop_row"] < read:
             raise ValueError(f"input weights have {self.expected['input'][1]} rows; the inputs and the loop "
                              f"(from row {sizes['loop_row']}) need {rows}")
         self.args = args = Args(**{k: sizes[k] for k in SIZES if k not in ("activation", "backward")},
@@ -151,6 +152,8 @@ class Core:
         if not self.reuse or key != self.key:
             self._allocate(sizes, params, backward)
             self.key, self.pointers = key, {}
+        if sizes["loop_row"] >= 0 and inputs.get("loop_start") is None:
+            raise ValueError("a folded loop needs loop_start, the loop's input at t = 0")
         keep = []  # contiguous copies, alive through the call
         for name, t in (*inputs.items(), *params.items()):
             if t is None:
