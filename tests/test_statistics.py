@@ -5,7 +5,6 @@ import hashlib
 import numpy as np
 import pandas as pd
 import pytest
-from conftest import run_countgrid
 from scipy import stats as scipy_stats
 
 from countgrid import statistics
@@ -121,16 +120,17 @@ def digest(folder):
     return {f: hashlib.sha256((folder / f).read_bytes()).hexdigest() for f in files}
 
 
-def test_the_report_command_regenerates_identical_files(tmp_path):
+def test_the_report_command_regenerates_identical_files(tmp_path, app):
+    from countgrid.report import main as report_main
+
     run = tmp_path / "run"
-    run_countgrid("+study=1", "repetitions=3", "test_sets=2", "train.sub_epochs=200", "store=null",
-                  f"hydra.run.dir={run}", cwd=tmp_path)
+    app("+study=1", "repetitions=3", "test_sets=2", "train.sub_epochs=200", "store=null", f"hydra.run.dir={run}")
     before = digest(run)
     assert {"figures/results.png", "figures/by_objects.png", "figures/loss_curves.png",
             "figures/robot_pointing.png"} <= set(before)
     for f in ["report.md", "stats.csv", "fidelity.csv"]:
         (run / f).unlink()
-    run_countgrid(str(run), cwd=tmp_path, module="countgrid.report")
+    report_main([str(run)])
     assert digest(run) == before
     report = (run / "report.md").read_text()
     fidelity = pd.read_csv(run / "fidelity.csv")
