@@ -175,3 +175,12 @@ def test_groups_of_a_numeric_sweep_are_ordered_by_its_value():
 
     runs = [FakeRun(**{"gestures.scale": v}) for v in (1.0, 0.5, 0.75)]
     assert list(sensitivity.groups(runs)[1]) == ["gestures.scale=0.5", "gestures.scale=0.75", "gestures.scale=1.0"]
+
+
+def test_where_results_are_stored_or_how_many_workers_ran_them_is_no_setting_to_compare():
+    from countgrid import sensitivity
+
+    runs = [FakeRun(**{"store": store, "n_jobs": n, "reading": r})
+            for store, n, r in [("a.sqlite", 2, "spec"), ("b/", 4, "spec"), ("a.sqlite", 2, "inferred")]]
+    swept, groups = sensitivity.groups(runs)
+    assert swept == ["reading"] and [len(g) for g in groups.values()] == [2, 1]
