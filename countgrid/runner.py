@@ -68,10 +68,11 @@ def repetition_key(cell: Cell, job: Job, k: int, test_sets: int, rules: scoring.
     """Everything that determines repetition k's numbers (not how the population was split). The spec
     reading's keys are those of the results stored before readings existed (same arithmetic), so those
     stay in use; another gesture window is part of the key. So is the compiled core's own fold of an
-    output-fed gesture loop (new arithmetic for those cells only, which the other cells' records outlive)."""
+    output-fed gesture loop (new arithmetic for those cells only, which the other cells' records outlive;
+    "core_fma" since its multiply-adds are explicit, which changed their rounding)."""
     extra = {} if rules.gesture_window == "n_plus_1" else {"gesture_window": rules.gesture_window}
     if job.engine == "compiled" and job.arch.loop and job.arch.loop_feed == "output":
-        extra["loop_fold"] = "core"
+        extra["loop_fold"] = "core_fma"
     return record_key(
         cell=cell.name, arch=job.arch, layout=job.layout, optimiser=job.optimiser, sub_epochs=job.sub_epochs,
         seed=job.seed, dtype=job.dtype, engine=job.engine, repetition=k, test_sets=test_sets,
@@ -250,7 +251,7 @@ def run_study(settings: Settings, cells: list[Cell], table: GestureTable,
     networks = {(r.row["cell"], r.row["repetition"]): r.weights for r in stage_results}
     stage_jobs = {c.name: (c, c.job(settings, ())) for c in stages}
     units = []
-    for unit in plan(settings, [c for c in cells if not c.is_stage]):
+    for unit in plan(settings, [c for c in cells if not c.is_stage], keep_weights=settings.keep_weights):
         cell = unit.cell
         if cell.pretrained:
             weights, inits = [], []
@@ -261,7 +262,7 @@ def run_study(settings: Settings, cells: list[Cell], table: GestureTable,
                 inits.append(record_key(transplanted=[
                     repetition_key(*stage_jobs[name], k, settings.test_sets, settings.rules, table)
                     for name in cell.stage_cells]))
-            unit = Population(cell, unit.job, weights, tuple(inits))
+            unit = Population(cell, unit.job, weights, tuple(inits), settings.keep_weights)
         units.append(unit)
     return stage_results + run_populations(settings, units, table, store, "training")
 

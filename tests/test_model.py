@@ -242,18 +242,21 @@ def test_the_compiled_core_is_built_once_per_machine_and_says_when_it_cannot_be(
         compiled.library.cache_clear()
 
 
-def test_avx2_and_avx512_builds_train_the_same_networks(tmp_path, monkeypatch, table):
-    """Padding and vector width differ between builds, each element's arithmetic does not: the same
-    parameters to the bit (on a machine without AVX-512 both builds are AVX2 and this holds trivially)."""
+@pytest.mark.parametrize("flags", ["-mno-avx512f", "-mtune=znver2", "-mtune=generic"])
+def test_builds_for_other_cpus_train_the_same_networks(flags, tmp_path, monkeypatch, table):
+    """The core is built with -march=native: the vector width (AVX-512 or AVX2, -mno-avx512f) and the
+    compiler's tuning for the CPU (an AMD Zen 2's, a generic one) differ between machines, each element's
+    arithmetic must not (the gesture loop's fold once rounded differently under Zen tuning). The same
+    parameters to the bit; where the machine has no AVX-512, -mno-avx512f changes nothing."""
     from countgrid.engines import compiled
 
-    narrow = tmp_path / "cxx-avx2"
-    narrow.write_text('#!/bin/sh\nexec g++ "$@" -mno-avx512f\n')
-    narrow.chmod(0o755)
+    other = tmp_path / "cxx-other"
+    other.write_text(f'#!/bin/sh\nexec g++ "$@" {flags}\n')
+    other.chmod(0o755)
     job = job_for("V->N,G loop", reps=(0, 1), sub_epochs=30)
     trained = {}
     try:
-        for name, cxx in (("native", None), ("avx2", str(narrow))):
+        for name, cxx in (("native", None), ("other", str(other))):
             monkeypatch.setenv("COUNTGRID_CACHE", str(tmp_path / name))
             if cxx:
                 monkeypatch.setenv("CXX", cxx)
@@ -262,7 +265,7 @@ def test_avx2_and_avx512_builds_train_the_same_networks(tmp_path, monkeypatch, t
     finally:
         compiled.library.cache_clear()
     for key, value in trained["native"].items():
-        assert np.array_equal(value.numpy(), trained["avx2"][key].numpy()), key
+        assert np.array_equal(value.numpy(), trained["other"][key].numpy()), key
 
 
 def test_the_compiled_core_refuses_inconsistent_shapes_instead_of_reading_past_them(table):

@@ -16,6 +16,7 @@
 // activation (forward) or its slope (backward) while the block is still in registers. Column counts
 // are padded to whole vectors; the padding rows of R and W are zero, so padded hidden units
 // feed nothing forward and receive zero deltas.
+#include <cmath>
 #include <cstdlib>
 #include <cstring>
 #if defined(__SSE__)
@@ -185,12 +186,15 @@ struct Matrix {
 
 // The output-fed loop: h_t = f(D_t + h_{t-1} R + y_{t-1} W_loop) with y_{t-1} = h_{t-1} W_g + b_g is
 // h_t = f(D_t + b_g W_loop + h_{t-1} (R + W_g W_loop)). M = R + W_g W_loop (the product first, as
-// torch.baddbmm); every sum in order, in scalar code, so no CPU's vector width changes a bit.
+// torch.baddbmm); every sum in order, in scalar code, so no CPU's vector width changes a bit, and every
+// multiply-add an explicit std::fma: left as a * b + c, whether the compiler fuses it depends on the CPU
+// it tunes for (-march=native: GCC 12 fused these differently with -mtune=znver2 than on an Intel CPU, and
+// condition 4 trained other networks on an AMD machine), std::fma is one rounding everywhere.
 void fold_loop(int H, int Kg, const float* R, const float* Wg, const float* Wl, float* M) {
   for (int i = 0; i < H; ++i)
     for (int j = 0; j < H; ++j) {
       float product = 0;
-      for (int k = 0; k < Kg; ++k) product += Wg[i * Kg + k] * Wl[k * H + j];
+      for (int k = 0; k < Kg; ++k) product = std::fma(Wg[i * Kg + k], Wl[k * H + j], product);
       M[i * H + j] = R[i * H + j] + product;
     }
 }
@@ -204,18 +208,18 @@ void unfold_loop(int H, int Kg, const float* dM, long ldm, const float* first, c
   for (int i = 0; i < H; ++i)
     for (int k = 0; k < Kg; ++k) {
       float sum = 0;
-      for (int j = 0; j < H; ++j) sum += dM[i * ldm + j] * Wl[k * H + j];
+      for (int j = 0; j < H; ++j) sum = std::fma(dM[i * ldm + j], Wl[k * H + j], sum);
       dWg[i * Kg + k] += sum;
     }
   for (int k = 0; k < Kg; ++k) {
     float sum = 0;
-    for (int j = 0; j < H; ++j) sum += Wl[k * H + j] * later[j];
+    for (int j = 0; j < H; ++j) sum = std::fma(Wl[k * H + j], later[j], sum);
     dbg[k] += sum;
     float* row = dWl + long(k) * H;  // j innermost: each element's sum over i still runs in order
     for (int j = 0; j < H; ++j) row[j] = 0;
     for (int i = 0; i < H; ++i)
-      for (int j = 0; j < H; ++j) row[j] += Wg[i * Kg + k] * dM[i * ldm + j];
-    for (int j = 0; j < H; ++j) row[j] = row[j] + bg[k] * later[j] + loop_start[k] * first[j];
+      for (int j = 0; j < H; ++j) row[j] = std::fma(Wg[i * Kg + k], dM[i * ldm + j], row[j]);
+    for (int j = 0; j < H; ++j) row[j] = std::fma(loop_start[k], first[j], std::fma(bg[k], later[j], row[j]));
   }
 }
 
@@ -302,8 +306,8 @@ int countgrid_core(const Args* a) {
       for (int j = 0; j < H; ++j) {
         float first = 0, later = 0;
         for (int k = 0; k < Kg; ++k) {
-          first += a->loop_start[k] * Wl[k * H + j];
-          later += a->gestures_bias.of(p)[k] * Wl[k * H + j];
+          first = std::fma(a->loop_start[k], Wl[k * H + j], first);
+          later = std::fma(a->gestures_bias.of(p)[k], Wl[k * H + j], later);
         }
         loop_drive[j] = first;
         loop_drive[Hp + j] = later;
