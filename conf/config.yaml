@@ -21,6 +21,9 @@ n_jobs: ${countgrid_cpus:}   # joblib worker processes, one torch thread each: 2
                              # (the SLURM launcher) its allocation, $SLURM_CPUS_PER_TASK
 store: outputs/store.sqlite   # results store (relative to where you run): finished repetitions are
                               # reused by any later run with the same settings; null = keep nothing
+keep_weights: false   # also write every repetition's trained network to networks.npz in the run directory,
+                      # for `python -m countgrid.inspect` (stored in the store too; records stored without
+                      # their networks are trained again once)
 
 model:
   hidden: 68          # hidden units (cells of a study may set their own)

@@ -44,7 +44,7 @@ def run(cfg: DictConfig, out_dir: Path, choices: dict) -> None:
         "versions": report.versions(),
         "wall_seconds": time.perf_counter() - started,
     }
-    report.write_run(out_dir, results, info)
+    report.write_run(out_dir, results, info, networks=bool(cfg.keep_weights))
     log.info("results: %s", out_dir / "results.csv")
     log.info("report:  %s", out_dir / "report.md")
 

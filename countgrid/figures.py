@@ -1,4 +1,5 @@
-"""The report's figures (matplotlib, PNG): results beside the paper's, accuracy by n, loss curves."""
+"""The figures (matplotlib, PNG): the report's (results beside the paper's, accuracy by n, loss curves,
+sensitivity) and countgrid.inspect's (hidden-state trajectories, the count read out by step)."""
 
 from __future__ import annotations
 
@@ -117,6 +118,50 @@ def sensitivity(long: pd.DataFrame, path: Path, setting: str) -> None:
         ax.axis("off")
     fig.supxlabel(setting, fontsize=8)
     fig.supylabel("accuracy (%): ours (blue), paper mean and SD (red)", fontsize=8)
+    _save(fig, path)
+
+
+def hidden_trajectories(projections: list[np.ndarray], objects: np.ndarray, trigger: np.ndarray,
+                        repetitions: list[int], path: Path, title: str) -> None:
+    """A row per repetition: its hidden states on one test sub-epoch on its first two principal components
+    (projections: one [S, T, 2] per repetition), the trigger-on sequences' points coloured by step (left)
+    and their trajectories coloured by n (right); trigger-off sequences in grey."""
+    fig, axes = plt.subplots(len(projections), 2, figsize=(9, 3.4 * len(projections)), squeeze=False)
+    steps = projections[0].shape[1]
+    on = trigger == 1
+    n_colours = plt.get_cmap("viridis", int(objects.max()) + 1)
+    for (by_step, by_n), xy, k in zip(axes, projections, repetitions):
+        for ax in (by_step, by_n):
+            ax.scatter(xy[~on, :, 0].ravel(), xy[~on, :, 1].ravel(), s=6, color="0.8", label="trigger off")
+            ax.set_xlabel("PC1")
+            ax.set_ylabel("PC2")
+            ax.grid(alpha=0.3)
+        points = by_step.scatter(xy[on, :, 0].ravel(), xy[on, :, 1].ravel(), s=10, cmap="plasma",
+                                 c=np.broadcast_to(np.arange(steps), xy[on, :, 0].shape).ravel())
+        fig.colorbar(points, ax=by_step, label="step t")
+        for s in np.flatnonzero(on):
+            by_n.plot(xy[s, :, 0], xy[s, :, 1], marker="o", ms=2.5, lw=1, color=n_colours(objects[s]))
+        fig.colorbar(plt.cm.ScalarMappable(cmap=n_colours, norm=plt.Normalize(-0.5, objects.max() + 0.5)),
+                     ax=by_n, label="n (objects)")
+        by_step.set_title(f"repetition {k}: by step", fontsize=9)
+        by_n.set_title(f"repetition {k}: by n", fontsize=9)
+    fig.suptitle(title, fontsize=10)
+    _save(fig, path)
+
+
+def readout(curves: dict[str, np.ndarray], path: Path) -> None:
+    """Held-out accuracy of the linear read-out of the count per step, mean and SD over repetitions
+    (curves: cell -> [repetitions, T])."""
+    fig, ax = plt.subplots(figsize=(8, 4.2))
+    for name, accuracy in curves.items():
+        mean, sd = 100 * accuracy.mean(axis=0), 100 * accuracy.std(axis=0)
+        (line,) = ax.plot(np.arange(len(mean)), mean, marker="o", ms=3, lw=1.2, label=name)
+        ax.fill_between(np.arange(len(mean)), mean - sd, mean + sd, color=line.get_color(), alpha=0.12, lw=0)
+    ax.set_xlabel("step t")
+    ax.set_ylabel("count read out from the hidden state (%)")
+    ax.set_ylim(-2, 102)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
     _save(fig, path)
 
 

@@ -41,6 +41,7 @@ class Settings:
     dtype: str
     chunk: int
     engine: str
+    keep_weights: bool = False  # keep every repetition's trained network (countgrid.inspect reads them)
 
 
 def settings(cfg: DictConfig) -> Settings:
@@ -51,7 +52,7 @@ def settings(cfg: DictConfig) -> Settings:
         n_jobs=int(cfg.n_jobs), max_population=int(t.max_population),
         layout=Layout(int(t.steps), int(t.max_objects), int(t.locations), str(cfg.gesture_pad.name)),
         betas=tuple(float(b) for b in t.adam_betas), eps=float(t.adam_eps), dtype=str(t.dtype), chunk=int(t.chunk),
-        engine=str(t.engine),
+        engine=str(t.engine), keep_weights=bool(cfg.get("keep_weights", False)),
     )
 
 

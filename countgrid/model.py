@@ -103,8 +103,10 @@ class Batch:
         return self.gesture.shape[2]
 
 
-def forward(params: dict[str, torch.Tensor], arch: Architecture, batch: Batch) -> dict[str, torch.Tensor]:
-    """Run every network of the population over the batch: output block -> [P, S, T, units]."""
+def forward(params: dict[str, torch.Tensor], arch: Architecture, batch: Batch,
+            keep_hidden: bool = False) -> dict[str, torch.Tensor]:
+    """Run every network of the population over the batch: output block -> [P, S, T, units]; with
+    keep_hidden, also "hidden" -> [P, S, T, hidden], the hidden state after each step."""
     act = ACTIVATIONS[arch.activation]
     rows = arch.input_rows()
     W = params["input"]
@@ -136,7 +138,7 @@ def forward(params: dict[str, torch.Tensor], arch: Architecture, batch: Batch) -
             gestures.append(y)
             looped = y if arch.loop_feed == "output" else batch.gesture[:, :, t]
     states = torch.stack(hidden, dim=2)  # [P, S, T, H]
-    out = {}
+    out = {"hidden": states} if keep_hidden else {}
     flat = states.reshape(P, S * T, arch.hidden)
     if "numbers" in arch.outputs:
         out["numbers"] = torch.sigmoid(

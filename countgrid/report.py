@@ -55,18 +55,25 @@ def write_atomic(path: Path, write) -> None:
     tmp.replace(path)
 
 
-def write_run(out_dir: Path, results, info: dict) -> None:
-    """results.csv, losses.npz (per sub-epoch: numbers part, gestures part) and run.json, then the report."""
+def save_arrays(path: Path, arrays: dict[str, np.ndarray]) -> None:
+    """A compressed .npz of named arrays, written whole or not at all."""
+    def save(tmp):
+        with open(tmp, "wb") as f:
+            np.savez_compressed(f, **arrays)
+
+    write_atomic(path, save)
+
+
+def write_run(out_dir: Path, results, info: dict, networks: bool = False) -> None:
+    """results.csv, losses.npz (per sub-epoch: numbers part, gestures part) and run.json, then the report;
+    with `networks`, networks.npz too: every repetition's trained weights, as `cell/repetition/parameter`."""
     out_dir.mkdir(parents=True, exist_ok=True)
     reading = info["reading"]
     frame = results_frame([{**r.row, "reading": reading["name"], **reading["keys"]} for r in results])
-    curves = {f"{r.row['cell']}/{r.row['repetition']}": r.losses for r in results}
-
-    def save_losses(tmp):
-        with open(tmp, "wb") as f:
-            np.savez_compressed(f, **curves)
-
-    write_atomic(out_dir / "losses.npz", save_losses)
+    save_arrays(out_dir / "losses.npz", {f"{r.row['cell']}/{r.row['repetition']}": r.losses for r in results})
+    if networks:
+        save_arrays(out_dir / "networks.npz", {f"{r.row['cell']}/{r.row['repetition']}/{name}": w
+                                               for r in results for name, w in r.weights.items()})
     write_atomic(out_dir / "run.json", lambda tmp: tmp.write_text(json.dumps(info, indent=1)))
     write_atomic(out_dir / "results.csv", lambda tmp: frame.to_csv(tmp, index=False))
     build([out_dir], out_dir)

@@ -128,6 +128,7 @@ class Root:
     test_sets: int = MISSING
     n_jobs: int = MISSING
     store: Optional[str] = MISSING
+    keep_weights: bool = MISSING
     model: Model = field(default_factory=Model)
     train: Train = field(default_factory=Train)
     scoring: Scoring = field(default_factory=Scoring)

@@ -17,8 +17,9 @@ import pandas as pd
 
 COMBINED = ("gesture_pad", "study")  # jobs differing only in these are one group
 # Settings that change no number (where results are stored, how many workers, how repetitions are split
-# into populations and sub-epochs into chunks: tests hold each to that), so never a setting to compare.
-NEUTRAL = ("store", "n_jobs", "train.max_population", "train.chunk")
+# into populations and sub-epochs into chunks: tests hold each to that; whether the trained networks are
+# kept), so never a setting to compare.
+NEUTRAL = ("store", "n_jobs", "train.max_population", "train.chunk", "keep_weights")
 
 
 def override_key(override: str) -> str:

@@ -158,19 +158,22 @@ def first_divergence(losses: np.ndarray) -> np.ndarray:
     return np.where(bad.any(axis=0), bad.argmax(axis=0), -1)
 
 
+def scored_sub_epochs(job: Job, sets: int, stream: str = "test") -> SubEpochs:
+    """Each repetition's own `sets` sub-epochs from `stream`, as one long sub-epoch [P, sets x S, ...]."""
+    per_rep = [draw_sub_epochs(repetition_rng(job.seed, job.cell, k, stream), job.layout, sets)
+               for k in job.repetitions]
+    S = job.layout.sequences
+    return SubEpochs(np.stack([d.visual.reshape(sets * S, -1) for d in per_rep]),
+                     np.stack([d.gesture_index.reshape(sets * S, -1) for d in per_rep]))
+
+
 @flushing_denormals
 def evaluate(
     params: dict[str, torch.Tensor], job: Job, table: GestureTable, sets: int, stream: str = "test",
     rules: scoring.Rules = scoring.Rules(),
 ) -> dict[str, np.ndarray]:
     """Score every repetition on its own `sets` sub-epochs from `stream` (test or validation)."""
-    per_rep = [draw_sub_epochs(repetition_rng(job.seed, job.cell, k, stream), job.layout, sets)
-               for k in job.repetitions]
-    S = job.layout.sequences
-    flat = SubEpochs(
-        np.stack([d.visual.reshape(sets * S, -1) for d in per_rep]),
-        np.stack([d.gesture_index.reshape(sets * S, -1) for d in per_rep]),
-    )
+    flat = scored_sub_epochs(job, sets, stream)
     batch = make_batch(flat, job.layout, table, params["input"].dtype, repeat=sets)
     with torch.no_grad():
         outputs = {k: v.numpy() for k, v in Pass(params, job.arch, batch, job.core).outputs().items()}
