@@ -31,6 +31,10 @@ model:
   hidden_activation: sigmoid   # sigmoid (SPEC) | tanh
   loop_feed: output   # Jordan loop input at step t: the network's own gesture output at t-1 (output),
                       # or the gesture target at t-1 (target: teacher forcing)
+  tau: 1.0            # hidden units' time constant (>= 1): h_t = (1 - 1/tau) h_{t-1} + (1/tau) f(...), leaky
+                      # integrators in continuous time (the paper's future work); 1 = discrete-time units.
+                      # A study's cell may set its own (study.cells.<name>.tau). Above 1: train.engine=backprop
+                      # or autograd (the compiled core has discrete-time units only)
 
 train:
   sub_epochs: 20000   # Adam steps; one fresh 22-sequence sub-epoch each
@@ -45,6 +49,9 @@ train:
                       # pass in torch (any dtype) | autograd: model.forward + torch.autograd (the check)
   chunk: 500          # sub-epochs of data drawn per vectorised draw (does not change the numbers)
   max_population: 15  # repetitions trained together as one batched population per joblib task
+  substeps: 1         # network steps per step of a sequence: inputs held, targets on every substep, each step
+                      # scored at its last substep; above 1 (with both outputs) results.csv gets `synchrony`,
+                      # the lag in substeps from the gesture reaching its target to the word (any engine)
 
 scoring:
   word_threshold: 0.5 # a number unit must exceed this to count as a spoken word

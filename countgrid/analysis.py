@@ -115,6 +115,16 @@ def errors_table(frame: pd.DataFrame) -> pd.DataFrame:
     return shares.reset_index()
 
 
+def synchrony_table(frame: pd.DataFrame) -> pd.DataFrame:
+    """Per (gesture_pad, cell) with `train.substeps` > 1 and both outputs: the lag from gesture to word, in
+    substeps, mean and SD (ddof = 1) over the repetitions that have one."""
+    if "synchrony" not in frame.columns:
+        return pd.DataFrame()
+    ok = frame[~frame.diverged.astype(bool) & frame.synchrony.notna()]
+    table = ok.groupby(["gesture_pad", "cell"], sort=False).synchrony.agg(["mean", "std", "count"])
+    return table.rename(columns={"std": "sd", "count": "n"}).reset_index()
+
+
 @dataclass
 class Analysis:
     """Everything a report states about some runs, computed before anything is written."""
@@ -126,6 +136,7 @@ class Analysis:
     fidelity: pd.DataFrame  # every published value covered, with Welch's test
     omnibus: list[tuple[str, dict, pd.DataFrame]]  # per padding and stage: (padding, ANOVA, post-hoc pairs)
     errors: pd.DataFrame  # the counting errors' kinds per cell
+    synchrony: pd.DataFrame  # the gesture-to-word lag per cell (runs with train.substeps > 1)
 
     def stats(self) -> pd.DataFrame:
         """stats.csv: the claims, the omnibus tests and their pairs, the error shares."""
@@ -152,7 +163,8 @@ def analyse(runs: list[Run]) -> Analysis:
     s = summary(runs)
     claims_list = {c["id"]: c for run in runs for c in run.claims}
     claims = statistics.test_claims(frame, list(claims_list.values()))
-    return Analysis(runs, frame, s, claims, statistics.fidelity(published(s)), omnibus(frame), errors_table(frame))
+    return Analysis(runs, frame, s, claims, statistics.fidelity(published(s)), omnibus(frame), errors_table(frame),
+                    synchrony_table(frame))
 
 
 def omnibus(frame: pd.DataFrame) -> list[tuple[str, dict, pd.DataFrame]]:

@@ -12,7 +12,7 @@ from __future__ import annotations
 import functools
 import hashlib
 import zlib
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 
@@ -116,6 +116,9 @@ class Layout:
     # Recitation (Stage 1A): only the pair with n = max_objects, i.e. silence, and the trigger-on
     # sequence saying 1..max_objects then silence.
     recitation: bool = False
+    # Network steps per step of a sequence (train.substeps): inputs held and targets repeated over them,
+    # a step scored at its last. Not keyed at 1: records from before it existed stay valid.
+    substeps: int = field(default=1, metadata={"unkeyed_default": True})
 
     @property
     def counts(self) -> np.ndarray:

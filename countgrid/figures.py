@@ -121,6 +121,18 @@ def sensitivity(long: pd.DataFrame, path: Path, setting: str) -> None:
     _save(fig, path)
 
 
+def synchrony(table: pd.DataFrame, path: Path) -> None:
+    """The gesture-to-word lag per cell, mean +/- SD over repetitions (table: rows per cell label)."""
+    fig, ax = plt.subplots(figsize=(max(6, 0.7 * len(table) + 2), 4))
+    x = np.arange(len(table))
+    ax.bar(x, table["mean"], yerr=table["sd"].fillna(0), capsize=3, color="#5b84c4")
+    ax.axhline(0, color="0.3", lw=0.8)
+    ax.set_xticks(x, table.index, rotation=45, ha="right", fontsize=8)
+    ax.set_ylabel("word after gesture (substeps)")
+    ax.grid(axis="y", alpha=0.3)
+    _save(fig, path)
+
+
 def hidden_trajectories(projections: list[np.ndarray], objects: np.ndarray, trigger: np.ndarray,
                         repetitions: list[int], path: Path, title: str) -> None:
     """A row per repetition: its hidden states on one test sub-epoch on its first two principal components

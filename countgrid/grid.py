@@ -50,7 +50,8 @@ def settings(cfg: DictConfig) -> Settings:
     return Settings(
         seed=int(cfg.seed), repetitions=int(cfg.repetitions), test_sets=int(cfg.test_sets), rules=scoring_rules(cfg),
         n_jobs=int(cfg.n_jobs), max_population=int(t.max_population),
-        layout=Layout(int(t.steps), int(t.max_objects), int(t.locations), str(cfg.gesture_pad.name)),
+        layout=Layout(int(t.steps), int(t.max_objects), int(t.locations), str(cfg.gesture_pad.name),
+                      substeps=int(t.get("substeps", 1))),
         betas=tuple(float(b) for b in t.adam_betas), eps=float(t.adam_eps), dtype=str(t.dtype), chunk=int(t.chunk),
         engine=str(t.engine), keep_weights=bool(cfg.get("keep_weights", False)),
     )
@@ -90,7 +91,8 @@ class Cell:
         )
 
 
-def architecture(cfg: DictConfig, condition: DictConfig, hidden: int) -> Architecture:
+def architecture(cfg: DictConfig, condition: DictConfig, hidden: int, tau=None) -> Architecture:
+    """A cell's network; tau is the cell's own time constant, else model.tau (1 in runs made before it)."""
     return Architecture(
         inputs=tuple(condition.inputs),
         outputs=tuple(condition.outputs),
@@ -99,6 +101,7 @@ def architecture(cfg: DictConfig, condition: DictConfig, hidden: int) -> Archite
         locations=int(cfg.train.locations),
         activation=cfg.model.hidden_activation,
         loop_feed=cfg.model.loop_feed,
+        tau=float(tau if tau is not None else cfg.model.get("tau", 1.0)),
     )
 
 
@@ -162,7 +165,7 @@ def cells(cfg: DictConfig, choices: dict | None = None) -> list[Cell]:
                                   f"a pre-trained cell has the stages' hidden units side by side: {total}")
             hidden = total
             pretrained = tuple(seg for seg in layout_segments if seg.stage in pretrain)
-        arch = architecture(cfg, cell.condition, hidden)
+        arch = architecture(cfg, cell.condition, hidden, cell.get("tau"))
         for seg in pretrained:
             problem = fits(seg.arch, arch)
             if problem:

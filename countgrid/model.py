@@ -10,7 +10,7 @@ use each whole matrix's fan-in and fan-out, and blocks are row/column slices of 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import torch
@@ -34,6 +34,9 @@ class Architecture:
     locations: int = 20
     activation: str = "sigmoid"
     loop_feed: str = "output"
+    # model.tau: leaky-integrator (continuous-time) hidden units, h_t = (1 - 1/tau) h_{t-1} + (1/tau) f(...);
+    # 1 is the discrete-time network. Not keyed at 1: records from before it existed stay valid.
+    tau: float = field(default=1.0, metadata={"unkeyed_default": True})
 
     def block_sizes(self) -> dict[str, int]:
         sizes = {"trigger": 1, "visual": self.locations, "gesture": GESTURE_DIMS}
@@ -131,7 +134,7 @@ def forward(params: dict[str, torch.Tensor], arch: Architecture, batch: Batch,
         pre = drive[:, :, t] + torch.bmm(h, params["context"])
         if arch.loop:
             pre = pre + torch.bmm(looped, W[:, rows["loop"]])
-        h = act(pre)
+        h = act(pre) if arch.tau == 1 else (1 - 1 / arch.tau) * h + (1 / arch.tau) * act(pre)
         hidden.append(h)
         if arch.loop:
             y = torch.baddbmm(params["gestures_bias"][:, None, :], h, params["gestures"])
@@ -188,7 +191,8 @@ class ReferenceNetwork(torch.nn.Module):
         for t in range(T):
             parts = {"trigger": trigger[:, None], "visual": visual, "gesture": gesture[:, t], "loop": looped}
             x = torch.cat([parts[b] for b in arch.block_sizes()], dim=1)
-            h = act(x @ w["input"] + h @ w["context"] + w["hidden_bias"])
+            pre = x @ w["input"] + h @ w["context"] + w["hidden_bias"]
+            h = act(pre) if arch.tau == 1 else (1 - 1 / arch.tau) * h + (1 / arch.tau) * act(pre)
             if "numbers" in arch.outputs:
                 numbers.append(torch.sigmoid(h @ w["numbers"] + w["numbers_bias"]))
             if "gestures" in arch.outputs:
@@ -206,12 +210,14 @@ class ReferenceNetwork(torch.nn.Module):
 def make_batch(
     sub: SubEpochs, layout: Layout, table: GestureTable, dtype: torch.dtype, repeat: int = 1
 ) -> Batch:
-    """Tensors for P networks from stacked sub-epochs [P, S', ...] (S' = repeat x the layout's S)."""
+    """Tensors for P networks from stacked sub-epochs [P, S', ...] (S' = repeat x the layout's S); with
+    layout.substeps k, every step held for k network steps (inputs and targets repeated: T x k steps)."""
     prototypes = torch.tensor(table.prototypes, dtype=dtype)
+    held = np.repeat(layout.number_targets(), layout.substeps, axis=-2)
     return Batch(
         trigger=torch.tensor(np.tile(layout.trigger, repeat), dtype=dtype),
         visual=torch.as_tensor(sub.visual, dtype=dtype),
-        gesture=prototypes[torch.as_tensor(sub.gesture_index)],
-        numbers=torch.tensor(np.tile(layout.number_targets(), (repeat, 1, 1)), dtype=dtype),
+        gesture=prototypes[torch.as_tensor(np.repeat(sub.gesture_index, layout.substeps, axis=-1))],
+        numbers=torch.tensor(np.tile(held, (repeat, 1, 1)), dtype=dtype),
         loop_start=prototypes[table.loop_start_index(layout.gesture_pad)],
     )

@@ -23,8 +23,8 @@ from countgrid.grid import STAGE_2
 from countgrid.scoring import ERRORS, MEASURES
 
 FIRST = ["study", "cell", "condition", "repetition", "seed", "counting", "gestures", "diverged", "final_loss"]
-DETAILS = ["stage", "pretrain", "gesture_pad", "loop", "hidden", "lr", "sub_epochs", "diverged_at",
-           "final_loss_numbers", "final_loss_gestures", "reading"]
+DETAILS = ["stage", "pretrain", "gesture_pad", "loop", "hidden", "lr", "tau", "substeps", "sub_epochs", "synchrony",
+           "diverged_at", "final_loss_numbers", "final_loss_gestures", "reading"]
 PRETRAIN_ORDER = ["No", "1A", "1B", "Both"]
 
 
@@ -193,6 +193,9 @@ def draw(a: Analysis, fig_dir: Path, title: str) -> None:
     figures.loss_curves(loss_groups(a), fig_dir / "loss_curves.png", "counting loss per " +
                         ("pre-training option (cf. the paper's Fig. 4)" if "pretrain" in a.frame else "cell"))
     figures.robot_picture(fig_dir / "robot_pointing.png")
+    if not a.synchrony.empty:
+        figures.synchrony(a.synchrony.set_index(a.labelled(a.synchrony.cell, a.synchrony.gesture_pad)),
+                          fig_dir / "synchrony.png")
 
 
 def reading_line(info: dict) -> str:
@@ -244,6 +247,14 @@ def write_report(a: Analysis, out_dir: Path) -> None:
                   "ANOVA and Tukey's pairs otherwise.", "",
                   "| pad | measure | cells | ANOVA | F | p | np2 | post-hoc | pairs with p < 0.05 |",
                   "|---|---|---|---|---|---|---|---|---|", *omnibus_lines(a), "", "All pairs are in stats.csv.", ""]
+    if not a.synchrony.empty:
+        lines += ["## Synchrony of gestures and words (train.substeps > 1)", "",
+                  "The lag, in substeps, from the gesture output reaching a pointing step's target to that step's "
+                  "number word being said (positive: the word comes after the gesture), per repetition the mean "
+                  "over the steps where both happen; mean (SD) over the repetitions.", "",
+                  "| pad | cell | lag (substeps) | repetitions |", "|---|---|---|---|"]
+        lines += [f"| {r.gesture_pad} | {r.cell} | {_ms(r.mean, r.sd)} | {r.n} |" for r in a.synchrony.itertuples()]
+        lines += ["", "![synchrony](figures/synchrony.png)", ""]
     lines += ["## Counting errors", "", errors_markdown(a.errors), "",
               "## Figures", "", "![results beside the paper](figures/results.png)", "",
               "![accuracy by number of objects](figures/by_objects.png)", "",

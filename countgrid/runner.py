@@ -58,7 +58,8 @@ def describe(cell: Cell, job: Job, k: int) -> dict:
     return {
         "study": cell.study, "cell": cell.name, "condition": cell.condition,
         "gesture_pad": cell.gesture_pad, "loop": cell.arch.loop, **cell.labels,
-        "hidden": cell.arch.hidden, "lr": cell.lr, "sub_epochs": job.sub_epochs,
+        "hidden": cell.arch.hidden, "lr": cell.lr, "tau": cell.arch.tau, "substeps": job.layout.substeps,
+        "sub_epochs": job.sub_epochs,
         "repetition": k, "seed": job.seed,
     }
 
@@ -110,6 +111,8 @@ def run_job(cell: Cell, job: Job, table: GestureTable, test_sets: int, rules: sc
             row["responses"] = int(scores["responses"])
             for kind, count in zip(scoring.ERRORS, scores["errors"][i]):
                 row[f"errors_{kind}"] = int(count)
+        if "synchrony" in scores and not diverged:
+            row["synchrony"] = float(scores["synchrony"][i])
         for measure in ("counting", "gestures"):
             if measure in scores and not diverged:
                 row[measure] = float(scores[measure][i])

@@ -46,6 +46,7 @@ class Cell:
     hidden: Optional[int] = None  # a pre-trained cell's is the stages' side by side
     pretrain: list[str] = field(default_factory=list)
     sub_epochs: Optional[int] = None  # train.sub_epochs unless set
+    tau: Optional[float] = None  # model.tau unless set
     paper: Any = None  # measure -> [mean, SD] (or per gesture_pad)
 
 
@@ -79,6 +80,7 @@ class Model:
     lr: float = MISSING
     hidden_activation: str = MISSING
     loop_feed: str = MISSING
+    tau: float = MISSING
 
 
 @dataclass
@@ -93,6 +95,7 @@ class Train:
     engine: str = MISSING
     chunk: int = MISSING
     max_population: int = MISSING
+    substeps: int = MISSING
 
 
 @dataclass

@@ -132,6 +132,26 @@ def error_counts(words: np.ndarray, objects: np.ndarray, trigger: np.ndarray) ->
     return counts
 
 
+def synchrony(outputs: dict[str, np.ndarray], gesture_index: np.ndarray, objects: np.ndarray, trigger: np.ndarray,
+              prototypes: np.ndarray, substeps: int, threshold: float = 0.5) -> np.ndarray:
+    """[P] the mean lag, in substeps, from the gesture output reaching a pointing step's target to the
+    number word of that step being said (positive: the word comes after the gesture), over the pointing
+    steps (trigger on, t < n) where both happen within the step; NaN for a network with no such step.
+
+    outputs: both blocks at every substep [P, S, T x substeps, units]; gesture_index [P, S, T] per step."""
+    P, S = gesture_index.shape[:2]
+    T = gesture_index.shape[2]
+    words = decode_words(outputs["numbers"], threshold).reshape(P, S, T, substeps)
+    read = nearest_prototype(outputs["gestures"], prototypes).reshape(P, S, T, substeps)
+    target = target_words(objects, trigger, T)  # [S, T]
+    said = words == target[None, :, :, None]
+    reached = read == gesture_index[..., None]
+    both = (target != SILENCE)[None] & said.any(axis=-1) & reached.any(axis=-1)
+    lag = np.where(both, said.argmax(axis=-1) - reached.argmax(axis=-1), 0).sum(axis=(1, 2))
+    pairs = both.sum(axis=(1, 2))
+    return np.where(pairs > 0, lag / np.maximum(pairs, 1), np.nan)
+
+
 def score(
     outputs: dict[str, np.ndarray],
     gesture_index: np.ndarray,

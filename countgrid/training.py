@@ -177,10 +177,15 @@ def evaluate(
     batch = make_batch(flat, job.layout, table, params["input"].dtype, repeat=sets)
     with torch.no_grad():
         outputs = {k: v.numpy() for k, v in Pass(params, job.arch, batch, job.core).outputs().items()}
-    return scoring.score(
-        outputs, flat.gesture_index, np.tile(job.layout.objects, sets), np.tile(job.layout.trigger, sets),
-        table.prototypes, job.layout.max_objects, rules,
-    )
+    k = job.layout.substeps
+    objects, trigger = np.tile(job.layout.objects, sets), np.tile(job.layout.trigger, sets)
+    scores = scoring.score({b: o[:, :, k - 1 :: k] for b, o in outputs.items()}, flat.gesture_index, objects,
+                           trigger, table.prototypes, job.layout.max_objects, rules)
+    if k > 1 and len(outputs) == 2:
+        scores["synchrony"] = scoring.synchrony(outputs, flat.gesture_index, objects, trigger, table.prototypes,
+                                                k, rules.word_threshold)
+    return scores
+
 
 
 @flushing_denormals

@@ -161,6 +161,10 @@ def test_bare_study_numbers_are_quoted_for_hydra():
     ("train.adam_betas=[0.9,1.0]", "train.adam_betas"),
     ("train.adam_betas=[0.9]", "train.adam_betas"),
     ("train.adam_eps=0", "train.adam_eps"),
+    ("model.tau=0.5", "model.tau"),
+    ("model.tau=inf", "model.tau"),
+    ("train.substeps=0", "train.substeps"),
+    ("train.substeps=-2", "train.substeps"),
 ])
 def test_bad_values_are_refused_naming_the_key(hydra_conf, override, key):
     overrides = [override] + (["condition=c4"] if key == "condition.loop" else [])

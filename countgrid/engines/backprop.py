@@ -56,6 +56,9 @@ class Inputs:
         model.forward would read, by make_batch, without the sequence-major copies on the way)."""
         np_dtype = np.float32 if dtype == torch.float32 else np.float64
         prototypes = table.prototypes.astype(np_dtype)
+        k = layout.substeps  # each step held for k network steps, as make_batch holds it
+        if k > 1:
+            parts = [SubEpochs(p.visual, np.repeat(p.gesture_index, k, axis=-1)) for p in parts]
         C, S, T = parts[0].gesture_index.shape
         gesture = np.empty((len(parts), C, T, S, prototypes.shape[1]), np_dtype)
         visual = np.empty((len(parts), *parts[0].visual.shape), np_dtype)
@@ -64,8 +67,9 @@ class Inputs:
             np.take(prototypes, np.swapaxes(part.gesture_index, -1, -2), axis=0, out=gesture[p])
             visual[p] = part.visual
         trigger = torch.tensor(layout.trigger, dtype=dtype)[:, None].expand(*visual.shape[:-1], 1)
+        numbers = layout.number_targets() if k == 1 else np.repeat(layout.number_targets(), k, axis=-2)
         return cls._assemble(arch, trigger, torch.from_numpy(visual), torch.from_numpy(gesture),
-                             torch.tensor(np.swapaxes(layout.number_targets(), 0, 1), dtype=dtype),
+                             torch.tensor(np.swapaxes(numbers, 0, 1), dtype=dtype),
                              torch.from_numpy(prototypes[table.loop_start_index(layout.gesture_pad)]))
 
     @classmethod
@@ -124,9 +128,20 @@ def torch_core(sizes: dict, inputs: dict, params: dict, backward: bool) -> dict:
         drive[:, 1:] += params["later"][:, None, None]
     recurrent = params["recurrent"]
     states = torch.empty(P, T, S, H, dtype=W_in.dtype)
-    states[:, 0] = act(drive[:, 0])
-    for t in range(1, T):
-        states[:, t] = act(torch.baddbmm(drive[:, t], states[:, t - 1], recurrent))
+    tau = sizes.get("tau", 1.0)
+    if tau == 1:
+        states[:, 0] = act(drive[:, 0])
+        for t in range(1, T):
+            states[:, t] = act(torch.baddbmm(drive[:, t], states[:, t - 1], recurrent))
+        acts = states
+    else:  # leaky units: h_t = (1 - 1/tau) h_{t-1} + (1/tau) f(z_t), as model.forward (h_{-1} = 0)
+        keep, take = 1 - 1 / tau, 1 / tau
+        acts = torch.empty_like(states)
+        acts[:, 0] = act(drive[:, 0])
+        states[:, 0] = take * acts[:, 0]
+        for t in range(1, T):
+            acts[:, t] = act(torch.baddbmm(drive[:, t], states[:, t - 1], recurrent))
+            states[:, t] = keep * states[:, t - 1] + take * acts[:, t]
     blocks = [b for b in ("numbers", "gestures") if params.get(b) is not None]
     weights = torch.cat([params[b] for b in blocks], dim=2)
     bias = torch.cat([params[f"{b}_bias"] for b in blocks], dim=1)
@@ -144,15 +159,24 @@ def torch_core(sizes: dict, inputs: dict, params: dict, backward: bool) -> dict:
     result["loss"] = torch.stack([(err[..., :Kn] ** 2).sum(dim=(1, 2, 3)), (err[..., Kn:] ** 2).sum(dim=(1, 2, 3))], 1)
     dz = 2 * err
     dz[..., :Kn] *= outputs[..., :Kn] * (1 - outputs[..., :Kn])
-    slope = states - states * states if sizes["activation"] == "sigmoid" else 1 - states * states
+    slope = acts - acts * acts if sizes["activation"] == "sigmoid" else 1 - acts * acts
     from_outputs = torch.bmm(dz.view(P, T * S, -1), weights.transpose(1, 2)).view(P, T, S, H)
     back = recurrent.transpose(1, 2).contiguous()
-    delta = torch.empty_like(states)
-    d = from_outputs[:, T - 1] * slope[:, T - 1]
-    delta[:, T - 1] = d
-    for t in range(T - 2, -1, -1):
-        d = torch.baddbmm(from_outputs[:, t], d, back) * slope[:, t]
-        delta[:, t] = d
+    delta = torch.empty_like(states)  # dL/dz_t, the pre-activations' gradient
+    if tau == 1:
+        d = from_outputs[:, T - 1] * slope[:, T - 1]
+        delta[:, T - 1] = d
+        for t in range(T - 2, -1, -1):
+            d = torch.baddbmm(from_outputs[:, t], d, back) * slope[:, t]
+            delta[:, t] = d
+    else:  # dL/dh_t = its outputs' + (1 - 1/tau) dL/dh_{t+1} + dL/dz_{t+1} R^T; dL/dz_t = dL/dh_t f'(z_t) / tau
+        dh = from_outputs[:, T - 1]
+        d = dh * slope[:, T - 1] * take
+        delta[:, T - 1] = d
+        for t in range(T - 2, -1, -1):
+            dh = torch.baddbmm(from_outputs[:, t], d, back) + keep * dh
+            d = dh * slope[:, t] * take
+            delta[:, t] = d
     result["recurrent"] = torch.bmm(states[:, :-1].reshape(P, -1, H).transpose(1, 2), delta[:, 1:].reshape(P, -1, H))
     d_weights = torch.bmm(states.view(P, T * S, H).transpose(1, 2), dz.view(P, T * S, -1))
     d_bias = dz.sum(dim=(1, 2))
@@ -206,6 +230,7 @@ class Pass:
             "Kg": GESTURE_DIMS if "gestures" in arch.outputs else 0,
             "activation": arch.activation,
             "loop_row": rows["loop"].start if self.folded else -1,
+            "tau": arch.tau,
         }
         core_params = {"input": params["input"], "hidden_bias": params["hidden_bias"],
                        "recurrent": params["context"]}

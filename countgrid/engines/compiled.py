@@ -154,6 +154,8 @@ class Core:
             self.key, self.pointers = key, {}
         if sizes["loop_row"] >= 0 and inputs.get("loop_start") is None:
             raise ValueError("a folded loop needs loop_start, the loop's input at t = 0")
+        if sizes.get("tau", 1.0) != 1:  # config.validate refuses it first, naming the engines that have it
+            raise ValueError("the compiled core has discrete-time units only (tau = 1)")
         keep = []  # contiguous copies, alive through the call
         for name, t in (*inputs.items(), *params.items()):
             if t is None:
