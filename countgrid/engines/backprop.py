@@ -127,21 +127,8 @@ def torch_core(sizes: dict, inputs: dict, params: dict, backward: bool) -> dict:
         drive[:, 0] += params["first"][:, None]
         drive[:, 1:] += params["later"][:, None, None]
     recurrent = params["recurrent"]
-    states = torch.empty(P, T, S, H, dtype=W_in.dtype)
     tau = sizes.get("tau", 1.0)
-    if tau == 1:
-        states[:, 0] = act(drive[:, 0])
-        for t in range(1, T):
-            states[:, t] = act(torch.baddbmm(drive[:, t], states[:, t - 1], recurrent))
-        acts = states
-    else:  # leaky units: h_t = (1 - 1/tau) h_{t-1} + (1/tau) f(z_t), as model.forward (h_{-1} = 0)
-        keep, take = 1 - 1 / tau, 1 / tau
-        acts = torch.empty_like(states)
-        acts[:, 0] = act(drive[:, 0])
-        states[:, 0] = take * acts[:, 0]
-        for t in range(1, T):
-            acts[:, t] = act(torch.baddbmm(drive[:, t], states[:, t - 1], recurrent))
-            states[:, t] = keep * states[:, t - 1] + take * acts[:, t]
+    states, acts = recur(drive, recurrent, act, tau)
     blocks = [b for b in ("numbers", "gestures") if params.get(b) is not None]
     weights = torch.cat([params[b] for b in blocks], dim=2)
     bias = torch.cat([params[f"{b}_bias"] for b in blocks], dim=1)
@@ -161,22 +148,7 @@ def torch_core(sizes: dict, inputs: dict, params: dict, backward: bool) -> dict:
     dz[..., :Kn] *= outputs[..., :Kn] * (1 - outputs[..., :Kn])
     slope = acts - acts * acts if sizes["activation"] == "sigmoid" else 1 - acts * acts
     from_outputs = torch.bmm(dz.view(P, T * S, -1), weights.transpose(1, 2)).view(P, T, S, H)
-    back = recurrent.transpose(1, 2).contiguous()
-    delta = torch.empty_like(states)  # dL/dz_t, the pre-activations' gradient
-    if tau == 1:
-        d = from_outputs[:, T - 1] * slope[:, T - 1]
-        delta[:, T - 1] = d
-        for t in range(T - 2, -1, -1):
-            d = torch.baddbmm(from_outputs[:, t], d, back) * slope[:, t]
-            delta[:, t] = d
-    else:  # dL/dh_t = its outputs' + (1 - 1/tau) dL/dh_{t+1} + dL/dz_{t+1} R^T; dL/dz_t = dL/dh_t f'(z_t) / tau
-        dh = from_outputs[:, T - 1]
-        d = dh * slope[:, T - 1] * take
-        delta[:, T - 1] = d
-        for t in range(T - 2, -1, -1):
-            dh = torch.baddbmm(from_outputs[:, t], d, back) + keep * dh
-            d = dh * slope[:, t] * take
-            delta[:, t] = d
+    delta = recur_back(from_outputs, slope, recurrent.transpose(1, 2).contiguous(), tau)
     result["recurrent"] = torch.bmm(states[:, :-1].reshape(P, -1, H).transpose(1, 2), delta[:, 1:].reshape(P, -1, H))
     d_weights = torch.bmm(states.view(P, T * S, H).transpose(1, 2), dz.view(P, T * S, -1))
     d_bias = dz.sum(dim=(1, 2))
@@ -197,6 +169,51 @@ def torch_core(sizes: dict, inputs: dict, params: dict, backward: bool) -> dict:
         unfold_loop(params, loop, inputs["loop_start"], delta[:, 0].sum(dim=1), delta[:, 1:].sum(dim=(1, 2)),
                     result)
     return result
+
+
+def recur(drive: torch.Tensor, recurrent: torch.Tensor, act, tau: float) -> tuple[torch.Tensor, torch.Tensor]:
+    """The hidden states h [P, T, S, H] from the drive (all but the recurrent term) and the activations
+    f(z_t) they are made of (the same tensor for discrete-time units, tau = 1). Leaky units:
+    h_t = (1 - 1/tau) h_{t-1} + (1/tau) f(z_t), h_{-1} = 0, in model.forward's order of operations."""
+    T = drive.shape[1]
+    states = torch.empty(drive.shape, dtype=drive.dtype)
+    if tau == 1:
+        states[:, 0] = act(drive[:, 0])
+        for t in range(1, T):
+            states[:, t] = act(torch.baddbmm(drive[:, t], states[:, t - 1], recurrent))
+        return states, states
+    keep, take = 1 - 1 / tau, 1 / tau
+    acts = torch.empty_like(states)
+    acts[:, 0] = act(drive[:, 0])
+    states[:, 0] = take * acts[:, 0]
+    for t in range(1, T):
+        acts[:, t] = act(torch.baddbmm(drive[:, t], states[:, t - 1], recurrent))
+        states[:, t] = keep * states[:, t - 1] + take * acts[:, t]
+    return states, acts
+
+
+def recur_back(from_outputs: torch.Tensor, slope: torch.Tensor, back: torch.Tensor, tau: float) -> torch.Tensor:
+    """dL/dz_t [P, T, S, H], the pre-activations' gradients, back through time from the outputs' share of
+    dL/dh_t (back = R^T). Leaky units: dL/dh_t = its outputs' + (1 - 1/tau) dL/dh_{t+1} + dL/dz_{t+1} R^T
+    and dL/dz_t = dL/dh_t f'(z_t) / tau."""
+    T = from_outputs.shape[1]
+    delta = torch.empty_like(from_outputs)
+    if tau == 1:
+        d = from_outputs[:, T - 1] * slope[:, T - 1]
+        delta[:, T - 1] = d
+        for t in range(T - 2, -1, -1):
+            d = torch.baddbmm(from_outputs[:, t], d, back) * slope[:, t]
+            delta[:, t] = d
+        return delta
+    keep, take = 1 - 1 / tau, 1 / tau
+    dh = from_outputs[:, T - 1]
+    d = dh * slope[:, T - 1] * take
+    delta[:, T - 1] = d
+    for t in range(T - 2, -1, -1):
+        dh = torch.baddbmm(from_outputs[:, t], d, back) + keep * dh
+        d = dh * slope[:, t] * take
+        delta[:, t] = d
+    return delta
 
 
 def run_core(core, *args) -> dict:
