@@ -59,12 +59,14 @@ def load_networks(path: Path) -> dict[tuple[str, int], dict[str, np.ndarray]]:
 
 def hidden_states(cell: grid.Cell, settings: grid.Settings, table, weights: list[dict], repetitions: list[int],
                   sets: int) -> np.ndarray:
-    """Hidden states [P, sets, S, T, H] of the given repetitions on their own test sets."""
+    """Hidden states [P, sets, S, T, H] of the given repetitions on their own test sets (with substeps,
+    each step's last, the one its outputs are scored at)."""
     job = cell.job(settings, tuple(repetitions))
     batch = make_batch(scored_sub_epochs(job, sets), job.layout, table, torch.float64, repeat=sets)
     with torch.no_grad():
         states = forward(stack_population(weights, torch.float64), job.arch, batch, keep_hidden=True)["hidden"]
-    return states.numpy().reshape(len(repetitions), sets, job.layout.sequences, job.layout.steps, -1)
+    k, layout = job.layout.substeps, job.layout
+    return states[:, :, k - 1 :: k].numpy().reshape(len(repetitions), sets, layout.sequences, layout.steps, -1)
 
 
 def principal_components(states: np.ndarray, k: int = 2) -> tuple[np.ndarray, np.ndarray]:

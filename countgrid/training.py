@@ -187,7 +187,6 @@ def evaluate(
     return scores
 
 
-
 @flushing_denormals
 def train_reference(
     job: Job, table: GestureTable, weights: dict[str, np.ndarray], sub_epochs: SubEpochs, resume: State | None = None,

@@ -126,9 +126,11 @@ def test_the_compiled_engine_refuses_leaky_units_naming_the_engines_that_have_th
             validate(compose(config_name="config", overrides=["+study=continuous", "study.cells.c3_tau2.tau=0.2"]))
 
 
-def test_the_continuous_study_runs_and_reports_its_synchrony(tmp_path, app):
+def test_the_continuous_study_runs_reports_its_synchrony_and_is_inspected_step_by_step(tmp_path, app):
+    from countgrid import inspect as look
+
     run = tmp_path / "run"
-    app("+study=continuous", "debug=smoke", "repetitions=2", "train.sub_epochs=60", "test_sets=2",
+    app("+study=continuous", "debug=smoke", "repetitions=2", "train.sub_epochs=60", "test_sets=2", "keep_weights=true",
         f"hydra.run.dir={run}")
     results = pd.read_csv(run / "results.csv")
     assert sorted(set(results.tau)) == [1.0, 2.0, 4.0] and set(results.substeps) == {3}
@@ -137,6 +139,9 @@ def test_the_continuous_study_runs_and_reports_its_synchrony(tmp_path, app):
     shown = "## Synchrony of gestures and words" in (run / "report.md").read_text()
     assert shown == bool(results.synchrony.notna().any())
     assert shown == (run / "figures" / "synchrony.png").exists()
+    look.main([str(run), "--repetitions", "1"])
+    inspected = pd.read_csv(run / "inspect.csv")
+    assert len(inspected) == 9 and f"t{12 - 1}" in inspected.columns and "t12" not in inspected.columns
 
 
 def test_discrete_time_given_explicitly_changes_no_number(tmp_path, app):
