@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+import yaml
 from omegaconf import OmegaConf
 
 from countgrid import grid, statistics
@@ -23,8 +24,14 @@ class Run:
 
     def __init__(self, path: Path):
         self.path = path
-        cfg = OmegaConf.load(path / ".hydra" / "config.yaml")
-        hydra_cfg = OmegaConf.load(path / ".hydra" / "hydra.yaml")
+        try:
+            cfg = OmegaConf.load(path / ".hydra" / "config.yaml")
+            hydra_cfg = OmegaConf.load(path / ".hydra" / "hydra.yaml")
+        except (OSError, yaml.YAMLError) as error:
+            # one line, not a traceback: a folder that only looks like a run (results.csv copied alone)
+            why = getattr(error, "strerror", None) or str(error).splitlines()[0]
+            raise SystemExit(f"{path} is not a whole run directory: its .hydra/config.yaml and hydra.yaml, which "
+                             f"python -m countgrid writes, cannot be read ({why})") from None
         choices = OmegaConf.to_container(hydra_cfg.hydra.runtime.choices)
         self.cfg, self.choices = cfg, choices
         overrides = path / ".hydra" / "overrides.yaml"

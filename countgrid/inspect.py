@@ -53,7 +53,7 @@ def load_networks(path: Path) -> dict[tuple[str, int], dict[str, np.ndarray]]:
                 cell, rep, name = key.rsplit("/", 2)
                 networks.setdefault((cell, int(rep)), {})[name] = arrays[key]
     except (OSError, ValueError) as error:
-        raise InspectError(f"{file} cannot be read ({error})") from None
+        raise InspectError(f"{file} is not a networks file countgrid wrote ({error})") from None
     return networks
 
 

@@ -137,3 +137,14 @@ def test_networks_that_are_not_the_cells_are_refused_naming_the_file(kept_run, c
     error = capsys.readouterr().err
     assert "networks.npz: c8/1 is not a network of this cell" in error
     assert not (kept_run / "inspect.md").exists()
+
+
+@pytest.mark.parametrize("module", ["countgrid.inspect", "countgrid.report"])
+def test_a_results_file_without_its_run_is_refused_in_one_line(module, kept_run, tmp_path):
+    alone = tmp_path / "alone"
+    alone.mkdir()
+    (alone / "results.csv").write_bytes((kept_run / "results.csv").read_bytes())
+    proc = subprocess.run([sys.executable, "-m", module, str(alone)], cwd=ROOT, capture_output=True, text=True,
+                          check=False)
+    assert proc.returncode != 0 and "Traceback" not in proc.stderr
+    assert f"{alone} is not a whole run directory" in proc.stderr and ".hydra/config.yaml" in proc.stderr
