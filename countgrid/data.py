@@ -139,6 +139,10 @@ class Layout:
         """Trigger of each sequence: off, on, off, on, ..."""
         return np.tile([0.0, 1.0], len(self.counts))
 
+    def held(self, per_step: np.ndarray, axis: int) -> np.ndarray:
+        """An array with one entry per step along `axis`, each held for the layout's substeps."""
+        return per_step if self.substeps == 1 else np.repeat(per_step, self.substeps, axis=axis)
+
     def number_targets(self) -> np.ndarray:
         """[S, T, 10]: word k (one-hot) at step k-1 for k = 1..n when the trigger is on; silence elsewhere."""
         return _number_targets(self).copy()

@@ -106,6 +106,12 @@ class Batch:
         return self.gesture.shape[2]
 
 
+def leaky(h: torch.Tensor, activated: torch.Tensor, tau: float) -> torch.Tensor:
+    """The next hidden state of leaky-integrator units, the Euler form of a continuous-time RNN:
+    (1 - 1/tau) h_{t-1} + (1/tau) f(z_t); at tau = 1 the discrete-time unit's f(z_t) itself."""
+    return activated if tau == 1 else (1 - 1 / tau) * h + (1 / tau) * activated
+
+
 def forward(params: dict[str, torch.Tensor], arch: Architecture, batch: Batch,
             keep_hidden: bool = False) -> dict[str, torch.Tensor]:
     """Run every network of the population over the batch: output block -> [P, S, T, units]; with
@@ -134,7 +140,7 @@ def forward(params: dict[str, torch.Tensor], arch: Architecture, batch: Batch,
         pre = drive[:, :, t] + torch.bmm(h, params["context"])
         if arch.loop:
             pre = pre + torch.bmm(looped, W[:, rows["loop"]])
-        h = act(pre) if arch.tau == 1 else (1 - 1 / arch.tau) * h + (1 / arch.tau) * act(pre)
+        h = leaky(h, act(pre), arch.tau)
         hidden.append(h)
         if arch.loop:
             y = torch.baddbmm(params["gestures_bias"][:, None, :], h, params["gestures"])
@@ -191,8 +197,7 @@ class ReferenceNetwork(torch.nn.Module):
         for t in range(T):
             parts = {"trigger": trigger[:, None], "visual": visual, "gesture": gesture[:, t], "loop": looped}
             x = torch.cat([parts[b] for b in arch.block_sizes()], dim=1)
-            pre = x @ w["input"] + h @ w["context"] + w["hidden_bias"]
-            h = act(pre) if arch.tau == 1 else (1 - 1 / arch.tau) * h + (1 / arch.tau) * act(pre)
+            h = leaky(h, act(x @ w["input"] + h @ w["context"] + w["hidden_bias"]), arch.tau)
             if "numbers" in arch.outputs:
                 numbers.append(torch.sigmoid(h @ w["numbers"] + w["numbers_bias"]))
             if "gestures" in arch.outputs:
@@ -213,11 +218,10 @@ def make_batch(
     """Tensors for P networks from stacked sub-epochs [P, S', ...] (S' = repeat x the layout's S); with
     layout.substeps k, every step held for k network steps (inputs and targets repeated: T x k steps)."""
     prototypes = torch.tensor(table.prototypes, dtype=dtype)
-    held = np.repeat(layout.number_targets(), layout.substeps, axis=-2)
     return Batch(
         trigger=torch.tensor(np.tile(layout.trigger, repeat), dtype=dtype),
         visual=torch.as_tensor(sub.visual, dtype=dtype),
-        gesture=prototypes[torch.as_tensor(np.repeat(sub.gesture_index, layout.substeps, axis=-1))],
-        numbers=torch.tensor(np.tile(held, (repeat, 1, 1)), dtype=dtype),
+        gesture=prototypes[torch.as_tensor(layout.held(sub.gesture_index, axis=-1))],
+        numbers=torch.tensor(np.tile(layout.held(layout.number_targets(), axis=-2), (repeat, 1, 1)), dtype=dtype),
         loop_start=prototypes[table.loop_start_index(layout.gesture_pad)],
     )

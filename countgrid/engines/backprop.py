@@ -24,7 +24,7 @@ import torch
 
 from countgrid.data import GESTURE_DIMS, NUMBER_WORDS, GestureTable, Layout, SubEpochs
 from countgrid.engines import LOSS_PARTS, TorchAdam
-from countgrid.model import Architecture, Batch
+from countgrid.model import Architecture, Batch, leaky
 
 CORES = ("torch", "compiled")
 
@@ -56,9 +56,7 @@ class Inputs:
         model.forward would read, by make_batch, without the sequence-major copies on the way)."""
         np_dtype = np.float32 if dtype == torch.float32 else np.float64
         prototypes = table.prototypes.astype(np_dtype)
-        k = layout.substeps  # each step held for k network steps, as make_batch holds it
-        if k > 1:
-            parts = [SubEpochs(p.visual, np.repeat(p.gesture_index, k, axis=-1)) for p in parts]
+        parts = [SubEpochs(p.visual, layout.held(p.gesture_index, axis=-1)) for p in parts]  # as make_batch
         C, S, T = parts[0].gesture_index.shape
         gesture = np.empty((len(parts), C, T, S, prototypes.shape[1]), np_dtype)
         visual = np.empty((len(parts), *parts[0].visual.shape), np_dtype)
@@ -67,7 +65,7 @@ class Inputs:
             np.take(prototypes, np.swapaxes(part.gesture_index, -1, -2), axis=0, out=gesture[p])
             visual[p] = part.visual
         trigger = torch.tensor(layout.trigger, dtype=dtype)[:, None].expand(*visual.shape[:-1], 1)
-        numbers = layout.number_targets() if k == 1 else np.repeat(layout.number_targets(), k, axis=-2)
+        numbers = layout.held(layout.number_targets(), axis=-2)
         return cls._assemble(arch, trigger, torch.from_numpy(visual), torch.from_numpy(gesture),
                              torch.tensor(np.swapaxes(numbers, 0, 1), dtype=dtype),
                              torch.from_numpy(prototypes[table.loop_start_index(layout.gesture_pad)]))
@@ -182,13 +180,12 @@ def recur(drive: torch.Tensor, recurrent: torch.Tensor, act, tau: float) -> tupl
         for t in range(1, T):
             states[:, t] = act(torch.baddbmm(drive[:, t], states[:, t - 1], recurrent))
         return states, states
-    keep, take = 1 - 1 / tau, 1 / tau
     acts = torch.empty_like(states)
     acts[:, 0] = act(drive[:, 0])
-    states[:, 0] = take * acts[:, 0]
+    states[:, 0] = leaky(torch.zeros_like(acts[:, 0]), acts[:, 0], tau)
     for t in range(1, T):
         acts[:, t] = act(torch.baddbmm(drive[:, t], states[:, t - 1], recurrent))
-        states[:, t] = keep * states[:, t - 1] + take * acts[:, t]
+        states[:, t] = leaky(states[:, t - 1], acts[:, t], tau)
     return states, acts
 
 
