@@ -43,8 +43,13 @@ class TableError(ValueError):
 class GestureTable:
     """Gesture prototypes in PCA space: rows 0..L-1 the locations (left to right), L the base, L+1 zero."""
 
-    prototypes: np.ndarray  # [L + 2, 3]
+    prototypes: np.ndarray  # [L + 2, 3], row-major
     checksum: str
+
+    def __post_init__(self):
+        # Row-major whatever the source: a table read by pandas comes column-major, and a prototype row
+        # must be contiguous where it is handed on by address (the loop's start, to the compiled core).
+        object.__setattr__(self, "prototypes", np.ascontiguousarray(self.prototypes, dtype=float))
 
     @property
     def locations(self) -> int:

@@ -34,7 +34,9 @@ CREATE TABLE IF NOT EXISTS repetitions (
 );
 """
 # Bump when a change alters what a stored record means (training arithmetic, scoring rules).
-FORMAT = 3
+# 4: the compiled core read the Jordan loop's input at t = 0 from the wrong addresses (a column-major
+# gesture table's prototype row taken as contiguous), so loop cells trained before it are wrong.
+FORMAT = 4
 
 
 def _plain(value):

@@ -36,6 +36,46 @@ def test_population_equals_reference_trainer_for_50_steps(condition, pad, engine
         np.testing.assert_allclose(population.losses[:, i].sum(-1), reference, rtol=1e-5)
 
 
+@pytest.mark.parametrize("pad", ["stay", "base"])
+def test_the_robots_own_gesture_table_trains_a_loop_cell_as_the_reference_trainer_does(pad):
+    """The shipped table as a run reads it (pandas hands its columns over column-major): the Jordan loop's
+    input at t = 0 is that padding's prototype row (the zero gesture with `stay`, the base with `base`).
+    The compiled core once took the row's first address as the whole row and read other values."""
+    from countgrid.data import GestureTable
+
+    table = GestureTable.from_csv()
+    job = job_for("V->N,G loop", pad, reps=(0, 1), sub_epochs=20)
+    population = train_population(job, table)
+    for i, k in enumerate(job.repetitions):
+        sub_epochs = SubEpochStream(repetition_rng(job.seed, job.cell, k, "train"), job.layout, 16).take(20)
+        _, reference = train_reference(job, table, initial_weights(job)[i], sub_epochs)
+        np.testing.assert_allclose(population.losses[:, i].sum(-1), reference, rtol=1e-5)
+
+
+def test_the_compiled_core_reads_a_strided_shared_input_by_its_values(table):
+    """A shared input (one address for every network) handed over as a strided view is copied, not read
+    past: the loop's start as a column of a matrix gives what its contiguous copy gives."""
+    import torch
+
+    from countgrid.data import draw_sub_epochs
+    from countgrid.engines.backprop import Inputs, Pass
+    from countgrid.model import make_batch, stack_population
+
+    inputs, outputs, loop = CONDITIONS["V->N,G loop"]
+    arch = Architecture(inputs, outputs, loop, 17)
+    layout = Layout(12, 10, 20, "base")
+    params = stack_population([glorot_init(arch, np.random.default_rng(k)) for k in range(2)], torch.float32)
+    batch = make_batch(draw_sub_epochs(np.random.default_rng(0), layout, 2), layout, table, torch.float32)
+    whole = Inputs.of(arch, batch)
+    column = torch.tensor(table.prototypes.T.copy(), dtype=torch.float32).T[table.base_index]  # stride 22
+    assert not column.is_contiguous() and torch.equal(column, whole.loop_start)
+    strided = Inputs(whole.constant, whole.varying, whole.number_targets, whole.gesture_targets, column)
+    expected, _ = Pass(params, arch, whole, "compiled").backward()
+    got, _ = Pass(params, arch, strided, "compiled").backward()
+    for block in expected:
+        assert torch.equal(got[block], expected[block]), block
+
+
 @pytest.mark.parametrize("engine", ["compiled", "backprop", "autograd"])
 @pytest.mark.parametrize("condition", ["V,G->N,G", "V->N,G loop"])
 def test_a_training_resumed_from_its_state_is_the_uninterrupted_training(condition, engine, table):

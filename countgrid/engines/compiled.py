@@ -165,7 +165,8 @@ class Core:
                 raise TypeError("the compiled core computes in float32 (for float64: train.engine=backprop)")
             if t.shape != self.expected[name]:
                 raise ValueError(f"{name}: shape {tuple(t.shape)}, the core expects {self.expected[name]}")
-            if not (t.is_contiguous() or t[0].is_contiguous()):  # each network's part must be contiguous
+            # each network's part must be contiguous; a shared input (one address for all) must be whole
+            if not (t.is_contiguous() or (name not in SHARED and t[0].is_contiguous())):
                 keep.append(t := t.contiguous())
             where = (t.data_ptr(), t.stride(0))
             if self.pointers.get(name) != where:  # between steps, most tensors stay where they are
