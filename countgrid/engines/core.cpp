@@ -90,14 +90,39 @@ inline vf finish(vf v, int epi, const float* h) {
   }
 }
 
-// C[MR x NV*L] = epi((init ? C : 0) + A @ B), A(i, k) = A[i*ai + k*ak], B row-major; the epilogue
-// applies to the first epi_nv vectors of each row (h: the slope's source), the rest is stored as it is.
+// A product's accumulators can start from a pre-product over a few terms before the main one (the gesture
+// input's part of the drive, added before the recurrence's as the drive is formed first): Pre describes
+// it, over the first `cols` columns of the product.
+struct Pre {
+  int kd;
+  const float* A;  // A(i, k) = A[i * ai + k]
+  long ai;
+  const float* B;  // row-major, stride ldb
+  long ldb;
+  int cols;
+};
+
+// C[MR x NV*L] = epi(from + pre + A @ B), A(i, k) = A[i*ai + k*ak], B row-major; `from` (rows of stride
+// ldf; null: zero) may be C itself. The pre-product adds to the first pre->cols / L vectors of each row,
+// the epilogue applies to the first epi_nv (h: the slope's source), the rest is stored as it is.
 template <int MR, int NV>
-void block(int kd, const float* A, long ai, long ak, const float* B, long ldb, float* C, long ldc, bool init,
-           int epi, int epi_nv, const float* h, long ldh) {
+void block(int kd, const float* A, long ai, long ak, const float* B, long ldb, float* C, long ldc, const float* from,
+           long ldf, int epi, int epi_nv, const float* h, long ldh, const Pre* pre) {
   vf acc[MR][NV];
   for (int i = 0; i < MR; ++i)
-    for (int j = 0; j < NV; ++j) acc[i][j] = init ? load(C + i * ldc + j * L) : vf{};
+    for (int j = 0; j < NV; ++j) acc[i][j] = from ? load(from + i * ldf + j * L) : vf{};
+  if (pre) {
+    const int pre_nv = pre->cols / L;
+    for (int k = 0; k < pre->kd; ++k) {
+      vf b[NV];
+      for (int j = 0; j < NV; ++j) b[j] = j < pre_nv ? load(pre->B + k * pre->ldb + j * L) : vf{};
+      for (int i = 0; i < MR; ++i) {
+        vf a = splat(pre->A[i * pre->ai + k]);
+        for (int j = 0; j < NV; ++j)
+          if (j < pre_nv) acc[i][j] += a * b[j];
+      }
+    }
+  }
   for (int k = 0; k < kd; ++k) {
     vf b[NV];
     for (int j = 0; j < NV; ++j) b[j] = load(B + k * ldb + j * L);
@@ -111,39 +136,44 @@ void block(int kd, const float* A, long ai, long ak, const float* B, long ldb, f
       store(C + i * ldc + j * L, j < epi_nv ? finish(acc[i][j], epi, h + i * ldh + j * L) : acc[i][j]);
 }
 
+#define BLOCK_ARGS kd, A, ai, ak, B, ldb, C, ldc, from, ldf, epi, epi_nv, h, ldh, pre
+
 template <int MR>
 void row_block(int nv, int kd, const float* A, long ai, long ak, const float* B, long ldb, float* C, long ldc,
-               bool init, int epi, int epi_nv, const float* h, long ldh) {
+               const float* from, long ldf, int epi, int epi_nv, const float* h, long ldh, const Pre* pre) {
   switch (nv) {
-    case 1: block<MR, 1>(kd, A, ai, ak, B, ldb, C, ldc, init, epi, epi_nv, h, ldh); break;
-    case 2: block<MR, 2>(kd, A, ai, ak, B, ldb, C, ldc, init, epi, epi_nv, h, ldh); break;
-    case 3: block<MR, 3>(kd, A, ai, ak, B, ldb, C, ldc, init, epi, epi_nv, h, ldh); break;
-    case 4: block<MR, 4>(kd, A, ai, ak, B, ldb, C, ldc, init, epi, epi_nv, h, ldh); break;
-    case 5: block<MR, 5>(kd, A, ai, ak, B, ldb, C, ldc, init, epi, epi_nv, h, ldh); break;
-    default: block<MR, 6>(kd, A, ai, ak, B, ldb, C, ldc, init, epi, epi_nv, h, ldh); break;
+    case 1: block<MR, 1>(BLOCK_ARGS); break;
+    case 2: block<MR, 2>(BLOCK_ARGS); break;
+    case 3: block<MR, 3>(BLOCK_ARGS); break;
+    case 4: block<MR, 4>(BLOCK_ARGS); break;
+    case 5: block<MR, 5>(BLOCK_ARGS); break;
+    default: block<MR, 6>(BLOCK_ARGS); break;
   }
 }
 
 inline int rows_per_block(int nv) { return nv == 1 ? 8 : nv == 2 && L == 16 ? 6 : 4; }
 
 void row_panel(int mr, int nv, int kd, const float* A, long ai, long ak, const float* B, long ldb, float* C,
-               long ldc, bool init, int epi, int epi_nv, const float* h, long ldh) {
+               long ldc, const float* from, long ldf, int epi, int epi_nv, const float* h, long ldh, const Pre* pre) {
   switch (mr) {
-    case 1: row_block<1>(nv, kd, A, ai, ak, B, ldb, C, ldc, init, epi, epi_nv, h, ldh); break;
-    case 2: row_block<2>(nv, kd, A, ai, ak, B, ldb, C, ldc, init, epi, epi_nv, h, ldh); break;
-    case 3: row_block<3>(nv, kd, A, ai, ak, B, ldb, C, ldc, init, epi, epi_nv, h, ldh); break;
-    case 4: row_block<4>(nv, kd, A, ai, ak, B, ldb, C, ldc, init, epi, epi_nv, h, ldh); break;
-    case 5: row_block<5>(nv, kd, A, ai, ak, B, ldb, C, ldc, init, epi, epi_nv, h, ldh); break;
-    case 6: row_block<6>(nv, kd, A, ai, ak, B, ldb, C, ldc, init, epi, epi_nv, h, ldh); break;
-    case 7: row_block<7>(nv, kd, A, ai, ak, B, ldb, C, ldc, init, epi, epi_nv, h, ldh); break;
-    default: row_block<8>(nv, kd, A, ai, ak, B, ldb, C, ldc, init, epi, epi_nv, h, ldh); break;
+    case 1: row_block<1>(nv, BLOCK_ARGS); break;
+    case 2: row_block<2>(nv, BLOCK_ARGS); break;
+    case 3: row_block<3>(nv, BLOCK_ARGS); break;
+    case 4: row_block<4>(nv, BLOCK_ARGS); break;
+    case 5: row_block<5>(nv, BLOCK_ARGS); break;
+    case 6: row_block<6>(nv, BLOCK_ARGS); break;
+    case 7: row_block<7>(nv, BLOCK_ARGS); break;
+    default: row_block<8>(nv, BLOCK_ARGS); break;
   }
 }
+#undef BLOCK_ARGS
 
-// C[m x n] (n a multiple of L) = epi((init ? C : 0) + A @ B) in register blocks; the epilogue applies to
-// the first epi_cols columns (all by default).
+// C[m x n] (n a multiple of L) = epi(from + pre + A @ B) in register blocks (from: rows of stride ldf, or
+// null for zero; pass C itself to accumulate); the epilogue applies to the first epi_cols columns (all by
+// default), the pre-product (if any) to its first pre->cols.
 void gemm(int m, int n, int kd, const float* A, long ai, long ak, const float* B, long ldb, float* C, long ldc,
-          bool init, int epi, const float* h = nullptr, long ldh = 0, int epi_cols = -1) {
+          const float* from, long ldf, int epi, const float* h = nullptr, long ldh = 0, int epi_cols = -1,
+          const Pre* pre = nullptr) {
   int vectors = n / L, epi_vectors = epi_cols < 0 ? vectors : epi_cols / L;
   int chunks = (vectors + MAX_NV - 1) / MAX_NV;
   for (int c = 0, j0 = 0; c < chunks; ++c) {
@@ -152,8 +182,12 @@ void gemm(int m, int n, int kd, const float* A, long ai, long ak, const float* B
     int step = rows_per_block(nv);
     for (int i = 0; i < m; i += step) {
       int mr = m - i < step ? m - i : step;
-      row_panel(mr, nv, kd, A + i * ai, ai, ak, B + j0 * L, ldb, C + i * ldc + j0 * L, ldc, init, epi, epi_nv,
-                h ? h + i * ldh + j0 * L : nullptr, ldh);
+      Pre here;  // the pre-product's part in this block
+      if (pre) here = {pre->kd, pre->A + i * pre->ai, pre->ai, pre->B + j0 * L, pre->ldb,
+                       pre->cols - j0 * L < 0 ? 0 : pre->cols - j0 * L};
+      row_panel(mr, nv, kd, A + i * ai, ai, ak, B + j0 * L, ldb, C + i * ldc + j0 * L, ldc,
+                from ? from + i * ldf + j0 * L : nullptr, ldf, epi, epi_nv, h ? h + i * ldh + j0 * L : nullptr, ldh,
+                pre ? &here : nullptr);
     }
     j0 += nv;
   }
@@ -186,34 +220,52 @@ struct Matrix {
 
 // The output-fed loop: h_t = f(D_t + h_{t-1} R + y_{t-1} W_loop) with y_{t-1} = h_{t-1} W_g + b_g is
 // h_t = f(D_t + b_g W_loop + h_{t-1} (R + W_g W_loop)). M = R + W_g W_loop (the product first, as
-// torch.baddbmm); every sum in order, in scalar code, so no CPU's vector width changes a bit, and every
-// multiply-add an explicit std::fma: left as a * b + c, whether the compiler fuses it depends on the CPU
-// it tunes for (-march=native: GCC 12 fused these differently with -mtune=znver2 than on an Intel CPU, and
-// condition 4 trained other networks on an AMD machine), std::fma is one rounding everywhere.
+// torch.baddbmm); every sum in order, every multiply-add an explicit std::fma: left as a * b + c,
+// whether the compiler fuses it depends on the CPU it tunes for (-march=native: GCC 12 fused these
+// differently with -mtune=znver2 than on an Intel CPU, and condition 4 trained other networks on an AMD
+// machine), std::fma is one rounding everywhere, vectorised or not. So no CPU's vector width changes a
+// bit, and the loops are ordered so that independent sums are innermost: a sum's chain of dependent
+// multiply-adds then overlaps with the others' instead of stalling on each one's latency (written as
+// chains, the fold and unfold took a fifth of condition 4's core).
 void fold_loop(int H, int Kg, const float* R, const float* Wg, const float* Wl, float* M) {
-  for (int i = 0; i < H; ++i)
-    for (int j = 0; j < H; ++j) {
-      float product = 0;
-      for (int k = 0; k < Kg; ++k) product = std::fma(Wg[i * Kg + k], Wl[k * H + j], product);
-      M[i * H + j] = R[i * H + j] + product;
+  for (int i = 0; i < H; ++i) {
+    float* m = M + long(i) * H;
+    for (int j = 0; j < H; ++j) m[j] = 0;
+    for (int k = 0; k < Kg; ++k) {
+      const float w = Wg[i * Kg + k], *l = Wl + long(k) * H;
+      for (int j = 0; j < H; ++j) m[j] = std::fma(w, l[j], m[j]);
     }
+    for (int j = 0; j < H; ++j) m[j] = R[long(i) * H + j] + m[j];
+  }
+}
+
+// sum[j] = sum_k x[k] Wl[k, j], in order of k
+void loop_product(int H, int Kg, const float* x, const float* Wl, float* sum) {
+  for (int j = 0; j < H; ++j) sum[j] = 0;
+  for (int k = 0; k < Kg; ++k)
+    for (int j = 0; j < H; ++j) sum[j] = std::fma(x[k], Wl[long(k) * H + j], sum[j]);
 }
 
 // The fold undone in the gradients, given dM = dL/dM (rows of stride ldm) and the sums of delta over
 // t = 0 (first) and t >= 1 (later): dW_g += dM W_loop^T, db_g += W_loop later, and
-// dW_loop = W_g^T dM + b_g later^T + loop_start first^T (dR = dM is the caller's).
+// dW_loop = W_g^T dM + b_g later^T + loop_start first^T (dR = dM is the caller's). Each of dW_g's sums
+// runs over j in order; rows i are taken ROWS at a time so that their sums interleave.
 void unfold_loop(int H, int Kg, const float* dM, long ldm, const float* first, const float* later,
                  const float* Wg, const float* bg, const float* Wl, const float* loop_start, float* dWg, float* dbg,
                  float* dWl) {
-  for (int i = 0; i < H; ++i)
-    for (int k = 0; k < Kg; ++k) {
-      float sum = 0;
-      for (int j = 0; j < H; ++j) sum = std::fma(dM[i * ldm + j], Wl[k * H + j], sum);
-      dWg[i * Kg + k] += sum;
-    }
+  constexpr int ROWS = 8;  // 8 sums in flight cover the latency of a multiply-add on two ports
   for (int k = 0; k < Kg; ++k) {
+    const float* l = Wl + long(k) * H;
+    for (int i0 = 0; i0 < H; i0 += ROWS) {
+      const float* at[ROWS];  // a last block short of ROWS rows repeats its last row, its extra sums unused
+      for (int i = 0; i < ROWS; ++i) at[i] = dM + (i0 + i < H ? i0 + i : H - 1) * ldm;
+      float sum[ROWS] = {};
+      for (int j = 0; j < H; ++j)
+        for (int i = 0; i < ROWS; ++i) sum[i] = std::fma(at[i][j], l[j], sum[i]);
+      for (int i = 0; i < ROWS && i0 + i < H; ++i) dWg[(i0 + i) * Kg + k] += sum[i];
+    }
     float sum = 0;
-    for (int j = 0; j < H; ++j) sum = std::fma(Wl[k * H + j], later[j], sum);
+    for (int j = 0; j < H; ++j) sum = std::fma(l[j], later[j], sum);
     dbg[k] += sum;
     float* row = dWl + long(k) * H;  // j innermost: each element's sum over i still runs in order
     for (int j = 0; j < H; ++j) row[j] = 0;
@@ -274,7 +326,8 @@ int countgrid_core(const Args* a) {
   // so that one product G[t] [W^T ; R^T] gives delta_t, and one product h^T G all of dW and dR.
   const long ldF = Hp + Kp, ldG = Kp + Hp, rows = long(T) * S;
   long sizes[] = {long(Hp) * ldF, long(ldG) * Hp, (rows + S) * ldF, rows * ldG, long(S) * Hp, long(Hp) * ldG,
-                  long(Ic) * Hp, long(Iv) * Hp, long(S) * Hp, long(Kp), 3L * Hp, rows * Kp, long(H) * H, 2L * Hp};
+                  long(Ic) * Hp, long(Iv) * Hp, long(S) * Hp, long(Kp), 3L * Hp, rows * Kp, long(H) * H, 2L * Hp,
+                  long(S) * ldF, fold ? long(S) * ldF : 0L};
   const int n_buffers = sizeof sizes / sizeof sizes[0];
   long total = 0;
   for (long n : sizes) total += padded(n);
@@ -285,7 +338,8 @@ int countgrid_core(const Args* a) {
   for (int i = 0; i < n_buffers; ++i) { buffers[i] = next; next += padded(sizes[i]); }
   float *Bf = buffers[0], *Bb = buffers[1], *F = buffers[2], *G = buffers[3], *d0 = buffers[4], *gcat = buffers[5],
         *Wc = buffers[6], *Wv = buffers[7], *base = buffers[8], *row = buffers[9], *sums = buffers[10],
-        *Y = buffers[11], *M = buffers[12], *loop_drive = buffers[13];
+        *Y = buffers[11], *M = buffers[12], *loop_drive = buffers[13], *drive = buffers[14],
+        *drive_first = buffers[15];
   const int fwd = a->activation == 0 ? SIGMOID : TANH, slope = a->activation == 0 ? SLOPE_SIGMOID : SLOPE_TANH;
   vi column;  // column indices of an output vector, to pick the sigmoid (number) columns
   for (int j = 0; j < L; ++j) column[j] = j;
@@ -303,15 +357,8 @@ int countgrid_core(const Args* a) {
     const float* Wl = fold ? Win + long(a->loop_row) * H : nullptr;
     if (fold) {  // R + W_g W_loop; loop_start W_loop (t = 0) and b_g W_loop (t >= 1) into loop_drive
       fold_loop(H, Kg, R, Wg, Wl, M);
-      for (int j = 0; j < H; ++j) {
-        float first = 0, later = 0;
-        for (int k = 0; k < Kg; ++k) {
-          first = std::fma(a->loop_start[k], Wl[k * H + j], first);
-          later = std::fma(a->gestures_bias.of(p)[k], Wl[k * H + j], later);
-        }
-        loop_drive[j] = first;
-        loop_drive[Hp + j] = later;
-      }
+      loop_product(H, Kg, a->loop_start, Wl, loop_drive);
+      loop_product(H, Kg, a->gestures_bias.of(p), Wl, loop_drive + Hp);
       R = M;
     }
     copy_in(Wc, Hp, Win, H, Ic, H);
@@ -324,31 +371,39 @@ int countgrid_core(const Args* a) {
       for (int j = 0; j < K; ++j) Bb[j * Hp + i] = Bf[i * ldF + Hp + j];
     }
 
-    // Drive: base_s = b_h + constant_s Wc once per sequence; D_t = base + first|later + varying_t Wv,
-    // written into the h columns of F[t]; the output columns start from the output biases.
+    // Drive: base_s = b_h + constant_s Wc once per sequence; D_t = base + first|later + varying_t Wv. The
+    // rows [base (+ the loop's first or later) | output biases] are laid out once (D0 for t = 0, D1 after);
+    // each step's product starts from them and adds the gesture input first (Pre), as if D_t had been
+    // written out, without a pass over F for it.
     const float* bias = a->hidden_bias.of(p);
     for (int s = 0; s < S; ++s) copy_in(base + s * Hp, Hp, bias, H, 1, H);
-    if (Ic) gemm(S, Hp, Ic, a->constant.of(p), Ic, 1, Wc, Hp, base, Hp, true, NONE);
+    if (Ic) gemm(S, Hp, Ic, a->constant.of(p), Ic, 1, Wc, Hp, base, Hp, base, Hp, NONE);
     std::memset(row, 0, Kp * sizeof(float));
     if (Kn) std::memcpy(row, a->numbers_bias.of(p), Kn * sizeof(float));
     if (Kg) std::memcpy(row + Kn, a->gestures_bias.of(p), Kg * sizeof(float));
-    for (int t = 0; t <= T; ++t) {
-      float* ft = Ft(t);
-      const float* add = fold ? loop_drive + (t == 0 ? 0 : Hp) : nullptr;
-      for (int s = 0; s < S; ++s) {
-        for (int j = 0; j < Kp; j += L) store(ft + s * ldF + Hp + j, load(row + j));
-        if (t == T) continue;
-        for (int j = 0; j < Hp; j += L)
-          store(ft + s * ldF + j, add ? load(base + s * Hp + j) + load(add + j) : load(base + s * Hp + j));
+    float* const D0 = fold ? drive_first : drive;
+    for (int s = 0; s < S; ++s) {
+      for (int j = 0; j < Hp; j += L) {
+        vf b = load(base + s * Hp + j);
+        store(drive + s * ldF + j, fold ? b + load(loop_drive + Hp + j) : b);
+        if (fold) store(D0 + s * ldF + j, b + load(loop_drive + j));
       }
-      if (Iv && t < T) gemm(S, Hp, Iv, a->varying.of(p) + long(t) * S * Iv, Iv, 1, Wv, Hp, ft, ldF, true, NONE);
+      for (int j = 0; j < Kp; j += L) {
+        store(drive + s * ldF + Hp + j, load(row + j));
+        store(D0 + s * ldF + Hp + j, load(row + j));
+      }
     }
+    auto gesture_input = [&](int t) { return Pre{Iv, a->varying.of(p) + long(t) * S * Iv, Iv, Wv, Hp, Hp}; };
     // Forward: h_t = f(D_t + h_{t-1} R) and y_{t-1} = h_{t-1} W + b in one product; padded columns of h are
     // f(0), multiplied by the zero padding rows of R and W.
-    for (int s = 0; s < S; ++s)
-      for (int j = 0; j < Hp; j += L) store(F + s * ldF + j, finish(load(F + s * ldF + j), fwd, nullptr));
-    for (int t = 0; t < T - 1; ++t) gemm(S, int(ldF), H, Ft(t), ldF, 1, Bf, ldF, Ft(t + 1), ldF, true, fwd, nullptr, 0, Hp);
-    gemm(S, Kp, H, Ft(T - 1), ldF, 1, Bf + Hp, ldF, Ft(T) + Hp, ldF, true, NONE);
+    Pre pre = gesture_input(0);
+    gemm(S, Hp, 0, nullptr, 0, 0, nullptr, 0, F, ldF, D0, ldF, fwd, nullptr, 0, -1, Iv ? &pre : nullptr);
+    for (int t = 1; t < T; ++t) {
+      pre = gesture_input(t);
+      gemm(S, int(ldF), H, Ft(t - 1), ldF, 1, Bf, ldF, Ft(t), ldF, drive, ldF, fwd, nullptr, 0, Hp,
+           Iv ? &pre : nullptr);
+    }
+    gemm(S, Kp, H, Ft(T - 1), ldF, 1, Bf + Hp, ldF, Ft(T) + Hp, ldF, drive + Hp, ldF, NONE);
     for (long r = 0; r < rows; ++r) {
       float* y = F + (r + S) * ldF + Hp;
       for (int j = 0; j < Kp; j += L) {
@@ -387,10 +442,10 @@ int countgrid_core(const Args* a) {
     // G[T-1]'s delta columns stay zero (there is no delta_T).
     for (int t = T - 1; t >= 0; --t) {
       float* C = t > 0 ? Gt(t - 1) + Kp : d0;
-      gemm(S, Hp, t == T - 1 ? Kp : Kp + H, Gt(t), ldG, 1, Bb, Hp, C, t > 0 ? ldG : Hp, false, slope, Ft(t), ldF);
+      gemm(S, Hp, t == T - 1 ? Kp : Kp + H, Gt(t), ldG, 1, Bb, Hp, C, t > 0 ? ldG : Hp, nullptr, 0, slope, Ft(t), ldF);
     }
     // [dW | dR] = sum_t h_t^T [dz_t | delta_{t+1}]: one product over all steps.
-    gemm(H, int(ldG), int(rows), F, 1, ldF, G, ldG, gcat, ldG, false, NONE);
+    gemm(H, int(ldG), int(rows), F, 1, ldF, G, ldG, gcat, ldG, nullptr, 0, NONE);
     if (Kn) copy_in(a->d_numbers.of(p), Kn, gcat, ldG, H, Kn);
     if (Kg) copy_in(a->d_gestures.of(p), Kg, gcat + Kn, ldG, H, Kg);
     copy_in(a->d_recurrent.of(p), H, gcat + Kp, ldG, H, H);
@@ -402,8 +457,8 @@ int countgrid_core(const Args* a) {
     // dWv = sum_t varying_t^T delta_t (delta_0 in d0, delta_t in G[t-1]).
     float* d_input = a->d_input.of(p);
     if (Iv) {
-      gemm(Iv, Hp, S, a->varying.of(p), 1, Iv, d0, Hp, gcat, Hp, false, NONE);
-      gemm(Iv, Hp, int((T - 1) * S), a->varying.of(p) + long(S) * Iv, 1, Iv, G + Kp, ldG, gcat, Hp, true, NONE);
+      gemm(Iv, Hp, S, a->varying.of(p), 1, Iv, d0, Hp, gcat, Hp, nullptr, 0, NONE);
+      gemm(Iv, Hp, int((T - 1) * S), a->varying.of(p) + long(S) * Iv, 1, Iv, G + Kp, ldG, gcat, Hp, gcat, Hp, NONE);
       copy_in(d_input + long(Ic) * H, H, gcat, Hp, Iv, H);
     }
     // base: per sequence, delta summed over steps t >= 1 (what the folded loop's later-steps term needs),
@@ -425,7 +480,7 @@ int countgrid_core(const Args* a) {
                   a->d_gestures.of(p), a->d_gestures_bias.of(p), d_input + long(a->loop_row) * H);
     for (long i = 0; i < S * Hp; i += L) store(base + i, load(base + i) + load(d0 + i));
     if (Ic) {
-      gemm(Ic, Hp, S, a->constant.of(p), 1, Ic, base, Hp, gcat, Hp, false, NONE);
+      gemm(Ic, Hp, S, a->constant.of(p), 1, Ic, base, Hp, gcat, Hp, nullptr, 0, NONE);
       copy_in(d_input, H, gcat, Hp, Ic, H);
     }
   }
