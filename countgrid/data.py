@@ -204,32 +204,35 @@ def draw_sub_epochs(rng: np.random.Generator, layout: Layout, count: int,
     # the n smallest uniforms of each row are the chosen locations (rows of 20 distinct doubles: no ties)
     nth = np.take_along_axis(np.sort(uniforms, axis=-1), np.maximum(n - 1, 0), axis=-1)
     chosen = (uniforms <= nth) & (n > 0)  # [C, N, L]
+    # Sequence 2i is trigger-off, 2i+1 trigger-on, both with n = counts[i] and the same locations.
+    visual = np.empty((count, n_values, 2, L))
     if layout.camera is None:
-        visual_on = chosen / np.maximum(n, 1)
+        np.divide(chosen, np.maximum(n, 1), out=visual[:, :, 0])
     else:
         extra = None
         if layout.camera.random:
             extra = (camera_rng or camera_stream(rng)).random((count, n_values, L, DRAWS))
-        visual_on = layout.camera.compose(chosen, extra)
-    # the chosen locations left to right: location l goes to slot (number of chosen up to l) - 1; the
-    # slots from n on are never read (steps >= n take the padding), so the rest go to a spare slot L
-    slots = np.where(chosen, np.cumsum(chosen, axis=-1) - 1, L)
-    left_to_right = np.zeros((count, n_values, L + 1), dtype=np.int64)
-    np.put_along_axis(left_to_right, slots, np.broadcast_to(np.arange(L), slots.shape), axis=-1)
-    step = np.arange(T)
-    located = left_to_right[..., np.minimum(step, L - 1)]  # [C, N, T]
+        visual[:, :, 0] = layout.camera.compose(chosen, extra)
+    visual[:, :, 1] = visual[:, :, 0]
+    # The chosen locations left to right: nonzero lists them row by row in order of location, and row i
+    # holds exactly counts[i] of them, so the k-th of row i of every sub-epoch sits at a fixed place.
+    row = np.repeat(np.arange(n_values), layout.counts)
+    kth = np.concatenate([np.arange(k) for k in layout.counts]).astype(np.int64)
+    located = (np.flatnonzero(chosen) % L).reshape(count, len(row))
     base, zero = L, L + 1
-    if layout.gesture_pad == "stay":
-        last = np.take_along_axis(left_to_right, np.maximum(n - 1, 0), axis=-1)  # [C, N, 1]
-        pad_on = np.where(n == 0, zero, last)
-        pad_off = zero
+    gesture_index = np.empty((count, n_values, 2, T), dtype=np.int64)
+    if layout.gesture_pad == "stay":  # the last chosen location held; no object, the arm at rest
+        gesture_index[:, :, 0] = zero
+        gesture_index[:, :, 1] = zero
+        some = np.flatnonzero(layout.counts > 0)
+        last = np.cumsum(layout.counts)[some] - 1
+        gesture_index[:, some, 1] = located[:, last, None]
     else:
-        pad_on, pad_off = base, base
-    gesture_on = np.where(step[None, None, :] < n, located, pad_on)
-    gesture_off = np.full_like(gesture_on, pad_off)
-    # Interleave off/on per n: sequence 2n is trigger-off, 2n+1 trigger-on (same locations).
-    visual = np.stack([visual_on, visual_on], axis=2).reshape(count, 2 * n_values, L)
-    gesture_index = np.stack([gesture_off, gesture_on], axis=2).reshape(count, 2 * n_values, T)
+        gesture_index[:] = base
+    due = kth < T  # a step beyond the sequence's last takes none
+    gesture_index[:, row[due], 1, kth[due]] = located[:, due]
+    visual = visual.reshape(count, 2 * n_values, L)
+    gesture_index = gesture_index.reshape(count, 2 * n_values, T)
     return SubEpochs(visual, gesture_index)
 
 
