@@ -70,10 +70,12 @@ def repetition_key(cell: Cell, job: Job, k: int, test_sets: int, rules: scoring.
     reading's keys are those of the results stored before readings existed (same arithmetic), so those
     stay in use; another gesture window is part of the key. So is the compiled core's own fold of an
     output-fed gesture loop (new arithmetic for those cells only, which the other cells' records outlive;
-    "core_fma" since its multiply-adds are explicit, which changed their rounding)."""
+    "core_fma" since its multiply-adds are explicit, which changed their rounding; "core_fma_start" since
+    the core reads the loop's input at t = 0 right: before, it read a column-major table's prototype row
+    as if contiguous, so those records are of another, wrong, start)."""
     extra = {} if rules.gesture_window == "n_plus_1" else {"gesture_window": rules.gesture_window}
     if job.engine == "compiled" and job.arch.loop and job.arch.loop_feed == "output":
-        extra["loop_fold"] = "core_fma"
+        extra["loop_fold"] = "core_fma_start"
     return record_key(
         cell=cell.name, arch=job.arch, layout=job.layout, optimiser=job.optimiser, sub_epochs=job.sub_epochs,
         seed=job.seed, dtype=job.dtype, engine=job.engine, repetition=k, test_sets=test_sets,

@@ -34,9 +34,7 @@ CREATE TABLE IF NOT EXISTS repetitions (
 );
 """
 # Bump when a change alters what a stored record means (training arithmetic, scoring rules).
-# 4: the compiled core read the Jordan loop's input at t = 0 from the wrong addresses (a column-major
-# gesture table's prototype row taken as contiguous), so loop cells trained before it are wrong.
-FORMAT = 4
+FORMAT = 3
 
 
 def _plain(value):
