@@ -221,7 +221,7 @@ def draw_sub_epochs(rng: np.random.Generator, layout: Layout, count: int,
     located = (np.flatnonzero(chosen) % L).reshape(count, len(row))
     base, zero = L, L + 1
     gesture_index = np.empty((count, n_values, 2, T), dtype=np.int64)
-    if layout.gesture_pad == "stay":  # the last chosen location held; no object, the arm at rest
+    if layout.gesture_pad == "stay":  # the last chosen location held; trigger off or no object: zero
         gesture_index[:, :, 0] = zero
         gesture_index[:, :, 1] = zero
         some = np.flatnonzero(layout.counts > 0)

@@ -151,3 +151,11 @@ def test_a_camera_run_draws_its_scene_and_reports_the_check(app, tmp_path):
     assert (tmp_path / "run" / "figures" / "scene.png").exists()
     info = OmegaConf.load(tmp_path / "run" / "run.json")
     assert info.camera.largest_error == 0
+
+
+@pytest.mark.parametrize("visual", ["camera", "ideal"])
+def test_the_camera_studys_title_names_the_map_it_ran_with(visual):
+    """`+study=camera visual=ideal` is the same cells with SPEC's map: its report must not say camera."""
+    with initialize_config_dir(config_dir=CONF_DIR, version_base=None):
+        cfg = compose("config", ["+study=camera", f"visual={visual}"])
+    assert f"the visual map from {visual} " in cfg.study.title

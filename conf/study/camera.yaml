@@ -15,7 +15,7 @@ defaults:
 
 study:
   name: camera
-  title: "The robot sees: Study 1's visual conditions with the map from the iCub's eye camera"
+  title: "The robot sees: Study 1's visual conditions, the visual map from ${visual.source} (camera: the iCub's eye; ideal: SPEC's map)"
   cells:
     c1: {hidden: "${model.hidden}", lr: "${model.lr}", paper: {counting: [90.3, 4.9], gestures: null}}
     c3: {hidden: "${model.hidden}", lr: "${model.lr}", paper: {counting: [86.8, 6.8], gestures: [34.2, 2.9]}}
