@@ -217,7 +217,7 @@ def draw_sub_epochs(rng: np.random.Generator, layout: Layout, count: int,
     # The chosen locations left to right: nonzero lists them row by row in order of location, and row i
     # holds exactly counts[i] of them, so the k-th of row i of every sub-epoch sits at a fixed place.
     row = np.repeat(np.arange(n_values), layout.counts)
-    kth = np.concatenate([np.arange(k) for k in layout.counts]).astype(np.int64)
+    kth = np.concatenate([np.arange(k) for k in layout.counts])
     located = (np.flatnonzero(chosen) % L).reshape(count, len(row))
     base, zero = L, L + 1
     gesture_index = np.empty((count, n_values, 2, T), dtype=np.int64)

@@ -390,7 +390,7 @@ int countgrid_core(const Args* a) {
       }
       for (int j = 0; j < Kp; j += L) {
         store(drive + s * ldF + Hp + j, load(row + j));
-        store(D0 + s * ldF + Hp + j, load(row + j));
+        if (fold) store(D0 + s * ldF + Hp + j, load(row + j));
       }
     }
     auto gesture_input = [&](int t) { return Pre{Iv, a->varying.of(p) + long(t) * S * Iv, Iv, Wv, Hp, Hp}; };
