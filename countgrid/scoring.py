@@ -76,9 +76,25 @@ def counting_correct(words: np.ndarray, objects: np.ndarray, trigger: np.ndarray
 
 
 def nearest_prototype(gestures: np.ndarray, prototypes: np.ndarray) -> np.ndarray:
-    """[..., 3] gesture outputs -> [...] index of the nearest prototype (Euclidean)."""
-    d = ((gestures[..., None, :] - prototypes) ** 2).sum(axis=-1)
-    return d.argmin(axis=-1)
+    """[..., 3] gesture outputs -> [...] index of the nearest prototype (Euclidean; the first of equals, and
+    0 where the output is not finite, as argmin over all distances at once).
+
+    One prototype at a time: all distances at once were a [..., prototypes, 3] float64 temporary, about
+    100 MB for a population's 50 test sets, and most of its evaluation time."""
+    gestures = np.asarray(gestures, dtype=np.result_type(gestures, prototypes))
+    best = np.zeros(gestures.shape[:-1], dtype=np.intp)
+    nearest = None
+    for j, prototype in enumerate(prototypes):
+        d = (gestures[..., 0] - prototype[0]) ** 2  # summed in the order sum(axis=-1) adds
+        for c in range(1, len(prototype)):
+            d += (gestures[..., c] - prototype[c]) ** 2
+        if nearest is None:
+            nearest = d
+            continue
+        closer = d < nearest
+        best[closer] = j
+        np.minimum(nearest, d, out=nearest, where=closer)
+    return best
 
 
 def gesture_window(target_index: np.ndarray, objects: np.ndarray, locations: int, window: str) -> np.ndarray:

@@ -58,6 +58,18 @@ def test_gesture_is_read_as_its_nearest_prototype():
     assert list(scoring.nearest_prototype(outputs, PROTOTYPES)) == [2, 20, 21]  # location 3, base, zero
 
 
+def test_a_gesture_halfway_between_two_prototypes_is_read_as_the_first_and_a_non_finite_one_as_location_1():
+    outputs = np.array([[2.5, 0, 0], [np.nan, 0, 0], [np.inf, 0, 0], [0, -np.inf, 0]], dtype=np.float32)
+    assert list(scoring.nearest_prototype(outputs, PROTOTYPES)) == [1, 0, 0, 0]
+
+
+def test_reading_many_gestures_at_once_gives_what_the_distance_to_every_prototype_gives():
+    outputs = np.random.default_rng(0).normal(0, 6, size=(3, 50, 12, 3)).astype(np.float32)
+    outputs[0, 0, :3] = PROTOTYPES[[4, 20, 21]]
+    distances = ((outputs[..., None, :].astype(float) - PROTOTYPES) ** 2).sum(axis=-1)
+    assert np.array_equal(scoring.nearest_prototype(outputs, PROTOTYPES), distances.argmin(axis=-1))
+
+
 def test_gestures_score_the_first_n_plus_one_elements():
     n = 3
     target = np.array([2, 5, 9] + [9] * 9)  # stay at the last one
