@@ -193,7 +193,9 @@ def _autograd_truth(arch, table, pad="base", networks=3):
     return weights, sub, layout, {k: v.detach() for k, v in expected.items()}, {k: p.grad for k, p in params.items()}
 
 
-@pytest.mark.parametrize("hidden", [1, 17, 68, 108])  # one vector, a padded one, the paper's, several chunks
+# one vector; packed outputs (core.cpp) in the hidden units' only vector, filling their last one exactly;
+# a padded vector; the paper's; several chunks
+@pytest.mark.parametrize("hidden", [1, 3, 17, 67, 68, 108])
 @pytest.mark.parametrize("loop_feed", ["output", "target"])
 @pytest.mark.parametrize("condition", list(CONDITIONS))
 @pytest.mark.parametrize("activation", ["sigmoid", "tanh"])

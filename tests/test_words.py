@@ -134,6 +134,29 @@ def test_gradients_of_phonetic_outputs_equal_autograd(engine, dtype, rtol, loop,
         torch.testing.assert_close(grads[name].double(), p.grad, rtol=rtol, atol=rtol * scale, msg=name)
 
 
+@pytest.mark.parametrize("hidden", [3, 67])
+def test_phonetic_number_outputs_packed_after_the_hidden_units_give_autograds_gradients(hidden, english, table):
+    """29 number units packed right after 3 or 67 hidden units (core.cpp packs where it saves a vector)
+    run on past the hidden units' last vector into the next: the compiled core's gradients are still
+    float64 autograd's to 1e-5 of each one's scale."""
+    arch = Architecture(("trigger", "visual"), ("numbers",), False, hidden, number_units=len(english.units))
+    layout = Layout(12, 10, 20, "stay", words=english)
+    weights = [glorot_init(arch, np.random.default_rng(k)) for k in range(2)]
+    sub = draw_sub_epochs(np.random.default_rng(3), layout, 2)
+    truth = stack_population(weights, torch.float64)
+    batch = make_batch(sub, layout, table, torch.float64)
+    for p in truth.values():
+        p.requires_grad_(True)
+    expected = sse(forward(truth, arch, batch), batch)
+    sum(expected.values()).sum().backward()
+    losses, grads = Pass(stack_population(weights, torch.float32), arch,
+                         make_batch(sub, layout, table, torch.float32), "compiled").backward()
+    torch.testing.assert_close(losses["numbers"].double(), expected["numbers"].detach(), rtol=1e-5, atol=0)
+    for name, p in truth.items():
+        scale = p.grad.abs().max().item()
+        torch.testing.assert_close(grads[name].double(), p.grad, rtol=1e-5, atol=1e-5 * scale, msg=name)
+
+
 BAD_TABLES = {
     "nine words": (lambda t: t["words"].pop("ten"), "it must list 10"),
     "unknown phoneme": (lambda t: t["words"].update(two="T OW1"), "the phoneme 'OW' of 'two'"),

@@ -13,9 +13,10 @@
 //
 // The matrices are tiny (22 x 68 @ 68 x 68): in torch the time goes into call overhead and passes over
 // temporaries, not arithmetic. Here each product is a register-blocked kernel whose epilogue applies the
-// activation (forward) or its slope (backward) while the block is still in registers. Column counts
-// are padded to whole vectors; the padding rows of R and W are zero, so padded hidden units
-// feed nothing forward and receive zero deltas.
+// activation (forward) or its slope (backward) while the block is still in registers. A product's
+// columns are computed in whole vectors; where it saves one, the outputs are packed right after the
+// hidden units (68 hidden and 10 number units fill 5 vectors of 16, not 5 + 1), otherwise they start at
+// a whole vector. The rows of R and W beyond H are zero, and a product writes only its own columns.
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
@@ -40,8 +41,16 @@ typedef float vf __attribute__((vector_size(4 * L)));
 typedef int vi __attribute__((vector_size(4 * L)));
 typedef unsigned int vu __attribute__((vector_size(4 * L)));
 
+inline vi lanes() {
+  vi v;
+  for (int j = 0; j < L; ++j) v[j] = j;
+  return v;
+}
+
 inline vf load(const float* p) { vf v; std::memcpy(&v, p, sizeof v); return v; }
 inline void store(float* p, vf v) { std::memcpy(p, &v, sizeof v); }
+// The first n lanes of v into p (all for n >= L), the rest of the vector at p left as it was.
+inline void store_first(float* p, vf v, int n) { store(p, n >= L ? v : lanes() < n ? v : load(p)); }
 inline vf splat(float x) { return x - vf{}; }  // x - 0 is x exactly (x + 0 is not, for -0), so it folds to a broadcast
 
 // exp with Cephes' expf polynomial (within 2 ulp); NaN stays NaN, so divergence shows as it does in torch.
@@ -104,10 +113,14 @@ struct Pre {
 
 // C[MR x NV*L] = epi(from + pre + A @ B), A(i, k) = A[i*ai + k*ak], B row-major; `from` (rows of stride
 // ldf; null: zero) may be C itself. The pre-product adds to the first pre->cols / L vectors of each row,
-// the epilogue applies to the first epi_nv (h: the slope's source), the rest is stored as it is.
-template <int MR, int NV>
+// the epilogue applies to the first epi_cols columns (h: the slope's source), the rest is stored as it
+// is; only the first `cols` columns of each row are written (those after may belong to something else).
+// PARTIAL: epi_cols or cols may end inside a vector (packed layouts); without, each is a whole number of
+// vectors and the block is the same code as without the lane tests (its own instance: sharing one cost
+// the other layouts 2 %).
+template <int MR, int NV, bool PARTIAL>
 void block(int kd, const float* A, long ai, long ak, const float* B, long ldb, float* C, long ldc, const float* from,
-           long ldf, int epi, int epi_nv, const float* h, long ldh, const Pre* pre) {
+           long ldf, int epi, int epi_cols, const float* h, long ldh, const Pre* pre, int cols) {
   vf acc[MR][NV];
   for (int i = 0; i < MR; ++i)
     for (int j = 0; j < NV; ++j) acc[i][j] = from ? load(from + i * ldf + j * L) : vf{};
@@ -131,63 +144,81 @@ void block(int kd, const float* A, long ai, long ak, const float* B, long ldb, f
       for (int j = 0; j < NV; ++j) acc[i][j] += a * b[j];
     }
   }
+  if constexpr (!PARTIAL) {
+    for (int i = 0; i < MR; ++i)
+      for (int j = 0; j < NV; ++j)
+        store(C + i * ldc + j * L, j * L < epi_cols ? finish(acc[i][j], epi, h + i * ldh + j * L) : acc[i][j]);
+    return;
+  }
+  const vi lane = lanes();
   for (int i = 0; i < MR; ++i)
-    for (int j = 0; j < NV; ++j)
-      store(C + i * ldc + j * L, j < epi_nv ? finish(acc[i][j], epi, h + i * ldh + j * L) : acc[i][j]);
+    for (int j = 0; j < NV; ++j) {
+      vf v = acc[i][j];
+      if (const int e = epi_cols - j * L; e > 0) {
+        vf f = finish(v, epi, h + i * ldh + j * L);
+        v = e >= L ? f : lane < e ? f : v;
+      }
+      if (const int w = cols - j * L; w > 0) store_first(C + i * ldc + j * L, v, w);
+    }
 }
 
-#define BLOCK_ARGS kd, A, ai, ak, B, ldb, C, ldc, from, ldf, epi, epi_nv, h, ldh, pre
+#define BLOCK_ARGS kd, A, ai, ak, B, ldb, C, ldc, from, ldf, epi, epi_cols, h, ldh, pre, cols
 
-template <int MR>
+template <int MR, bool PARTIAL>
 void row_block(int nv, int kd, const float* A, long ai, long ak, const float* B, long ldb, float* C, long ldc,
-               const float* from, long ldf, int epi, int epi_nv, const float* h, long ldh, const Pre* pre) {
+               const float* from, long ldf, int epi, int epi_cols, const float* h, long ldh, const Pre* pre,
+               int cols) {
   switch (nv) {
-    case 1: block<MR, 1>(BLOCK_ARGS); break;
-    case 2: block<MR, 2>(BLOCK_ARGS); break;
-    case 3: block<MR, 3>(BLOCK_ARGS); break;
-    case 4: block<MR, 4>(BLOCK_ARGS); break;
-    case 5: block<MR, 5>(BLOCK_ARGS); break;
-    default: block<MR, 6>(BLOCK_ARGS); break;
+    case 1: block<MR, 1, PARTIAL>(BLOCK_ARGS); break;
+    case 2: block<MR, 2, PARTIAL>(BLOCK_ARGS); break;
+    case 3: block<MR, 3, PARTIAL>(BLOCK_ARGS); break;
+    case 4: block<MR, 4, PARTIAL>(BLOCK_ARGS); break;
+    case 5: block<MR, 5, PARTIAL>(BLOCK_ARGS); break;
+    default: block<MR, 6, PARTIAL>(BLOCK_ARGS); break;
   }
 }
 
 inline int rows_per_block(int nv) { return nv == 1 ? 8 : nv == 2 && L == 16 ? 6 : 4; }
 
+template <bool PARTIAL>
 void row_panel(int mr, int nv, int kd, const float* A, long ai, long ak, const float* B, long ldb, float* C,
-               long ldc, const float* from, long ldf, int epi, int epi_nv, const float* h, long ldh, const Pre* pre) {
+               long ldc, const float* from, long ldf, int epi, int epi_cols, const float* h, long ldh, const Pre* pre,
+               int cols) {
   switch (mr) {
-    case 1: row_block<1>(nv, BLOCK_ARGS); break;
-    case 2: row_block<2>(nv, BLOCK_ARGS); break;
-    case 3: row_block<3>(nv, BLOCK_ARGS); break;
-    case 4: row_block<4>(nv, BLOCK_ARGS); break;
-    case 5: row_block<5>(nv, BLOCK_ARGS); break;
-    case 6: row_block<6>(nv, BLOCK_ARGS); break;
-    case 7: row_block<7>(nv, BLOCK_ARGS); break;
-    default: row_block<8>(nv, BLOCK_ARGS); break;
+    case 1: row_block<1, PARTIAL>(nv, BLOCK_ARGS); break;
+    case 2: row_block<2, PARTIAL>(nv, BLOCK_ARGS); break;
+    case 3: row_block<3, PARTIAL>(nv, BLOCK_ARGS); break;
+    case 4: row_block<4, PARTIAL>(nv, BLOCK_ARGS); break;
+    case 5: row_block<5, PARTIAL>(nv, BLOCK_ARGS); break;
+    case 6: row_block<6, PARTIAL>(nv, BLOCK_ARGS); break;
+    case 7: row_block<7, PARTIAL>(nv, BLOCK_ARGS); break;
+    default: row_block<8, PARTIAL>(nv, BLOCK_ARGS); break;
   }
 }
 #undef BLOCK_ARGS
 
 // C[m x n] (n a multiple of L) = epi(from + pre + A @ B) in register blocks (from: rows of stride ldf, or
 // null for zero; pass C itself to accumulate); the epilogue applies to the first epi_cols columns (all by
-// default), the pre-product (if any) to its first pre->cols.
+// default), the pre-product (if any) to its first pre->cols; only the first `cols` columns are written
+// (all by default: the rest of the last vector is left as it was).
 void gemm(int m, int n, int kd, const float* A, long ai, long ak, const float* B, long ldb, float* C, long ldc,
           const float* from, long ldf, int epi, const float* h = nullptr, long ldh = 0, int epi_cols = -1,
-          const Pre* pre = nullptr) {
-  int vectors = n / L, epi_vectors = epi_cols < 0 ? vectors : epi_cols / L;
-  int chunks = (vectors + MAX_NV - 1) / MAX_NV;
+          const Pre* pre = nullptr, int cols = -1) {
+  const int vectors = n / L, chunks = (vectors + MAX_NV - 1) / MAX_NV;
+  epi_cols = epi == NONE ? 0 : epi_cols < 0 ? n : epi_cols;
+  cols = cols < 0 ? n : cols;
+  const auto panel = epi_cols % L || cols < n ? row_panel<true> : row_panel<false>;
   for (int c = 0, j0 = 0; c < chunks; ++c) {
     int nv = (vectors - j0 + (chunks - c) - 1) / (chunks - c);  // spread the vectors evenly over chunks
-    int epi_nv = epi_vectors - j0 < 0 ? 0 : epi_vectors - j0;
     int step = rows_per_block(nv);
     for (int i = 0; i < m; i += step) {
       int mr = m - i < step ? m - i : step;
       Pre here;  // the pre-product's part in this block
       if (pre) here = {pre->kd, pre->A + i * pre->ai, pre->ai, pre->B + j0 * L, pre->ldb,
                        pre->cols - j0 * L < 0 ? 0 : pre->cols - j0 * L};
-      row_panel(mr, nv, kd, A + i * ai, ai, ak, B + j0 * L, ldb, C + i * ldc + j0 * L, ldc,
-                from ? from + i * ldf + j0 * L : nullptr, ldf, epi, epi_nv, h ? h + i * ldh + j0 * L : nullptr, ldh,
-                pre ? &here : nullptr);
+      panel(mr, nv, kd, A + i * ai, ai, ak, B + j0 * L, ldb, C + i * ldc + j0 * L, ldc,
+            from ? from + i * ldf + j0 * L : nullptr, ldf, epi, epi_cols - j0 * L, h ? h + i * ldh + j0 * L : nullptr,
+            ldh, pre ? &here : nullptr, cols - j0 * L);
     }
     j0 += nv;
   }
@@ -323,26 +354,32 @@ int countgrid_core(const Args* a) {
   if (fold && Kg == 0) return 3;
   // Row layouts: forward F[t] = [h_t | y_{t-1}] (T+1 blocks of S rows), so that one product
   // h_t [R | W] gives the next pre-activation and this step's outputs; backward G[t] = [dz_t | delta_{t+1}],
-  // so that one product G[t] [W^T ; R^T] gives delta_t, and one product h^T G all of dW and dR.
-  const long ldF = Hp + Kp, ldG = Kp + Hp, rows = long(T) * S;
-  long sizes[] = {long(Hp) * ldF, long(ldG) * Hp, (rows + S) * ldF, rows * ldG, long(S) * Hp, long(Hp) * ldG,
+  // so that one product G[t] [W^T ; R^T] gives delta_t, and one product h^T G all of dW and dR. Where
+  // it saves a vector the parts are packed: y starts at column oc = H of F, delta at dc = K of G, and a
+  // product writes only its own columns; otherwise each starts at a whole vector (oc = Hp, dc = Kp).
+  const bool packed = padded(H + K) < Hp + Kp;
+  const int oc = packed ? H : Hp, dc = packed ? K : Kp;
+  const long ldF = padded(oc + K), ldG = padded(dc + H), rows = long(T) * S;
+  const long wide = ldG > Ic && ldG > Iv ? ldG : Ic > Iv ? Ic : Iv;  // gcat holds [dW | dR], then dWv and dWc
+  long sizes[] = {long(Hp) * ldF, long(ldG) * Hp, (rows + S) * ldF, rows * ldG, long(S) * Hp, long(Hp) * wide,
                   long(Ic) * Hp, long(Iv) * Hp, long(S) * Hp, long(Kp), 3L * Hp, rows * Kp, long(H) * H, 2L * Hp,
                   long(S) * ldF, fold ? long(S) * ldF : 0L};
   const int n_buffers = sizeof sizes / sizeof sizes[0];
+  // A vector at a packed, unaligned column may read up to L - 1 floats past its row: each buffer has a
+  // vector to spare after its last row.
   long total = 0;
-  for (long n : sizes) total += padded(n);
+  for (long n : sizes) total += padded(n) + L;
   Scratch scratch(total);
   if (!scratch.base) return 1;
   float* buffers[n_buffers];
   float* next = scratch.base;
-  for (int i = 0; i < n_buffers; ++i) { buffers[i] = next; next += padded(sizes[i]); }
+  for (int i = 0; i < n_buffers; ++i) { buffers[i] = next; next += padded(sizes[i]) + L; }
   float *Bf = buffers[0], *Bb = buffers[1], *F = buffers[2], *G = buffers[3], *d0 = buffers[4], *gcat = buffers[5],
         *Wc = buffers[6], *Wv = buffers[7], *base = buffers[8], *row = buffers[9], *sums = buffers[10],
         *Y = buffers[11], *M = buffers[12], *loop_drive = buffers[13], *drive = buffers[14],
         *drive_first = buffers[15];
   const int fwd = a->activation == 0 ? SIGMOID : TANH, slope = a->activation == 0 ? SLOPE_SIGMOID : SLOPE_TANH;
-  vi column;  // column indices of an output vector, to pick the sigmoid (number) columns
-  for (int j = 0; j < L; ++j) column[j] = j;
+  const vi column = lanes();  // column indices of an output vector, to pick the number and gesture columns
   // Targets padded to whole vectors, written before they are read as vectors (the number words once:
   // they are the same for every network).
   if (a->backward)
@@ -363,12 +400,12 @@ int countgrid_core(const Args* a) {
     }
     copy_in(Wc, Hp, Win, H, Ic, H);
     copy_in(Wv, Hp, Win + long(Ic) * H, H, Iv, H);
-    for (int i = 0; i < H; ++i) {  // Bf = [R | W] and Bb = [W^T ; 0 ; R^T], padding zero (set once)
+    for (int i = 0; i < H; ++i) {  // Bf = [R | W] and Bb = [W^T ; R^T] (from row dc), padding zero (set once)
       std::memcpy(Bf + i * ldF, R + i * H, H * sizeof(float));
-      for (int j = 0; j < Kn; ++j) Bf[i * ldF + Hp + j] = Wn[i * Kn + j];
-      for (int j = 0; j < Kg; ++j) Bf[i * ldF + Hp + Kn + j] = Wg[i * Kg + j];
-      for (int j = 0; j < H; ++j) Bb[(Kp + j) * Hp + i] = R[i * H + j];
-      for (int j = 0; j < K; ++j) Bb[j * Hp + i] = Bf[i * ldF + Hp + j];
+      for (int j = 0; j < Kn; ++j) Bf[i * ldF + oc + j] = Wn[i * Kn + j];
+      for (int j = 0; j < Kg; ++j) Bf[i * ldF + oc + Kn + j] = Wg[i * Kg + j];
+      for (int j = 0; j < H; ++j) Bb[(dc + j) * Hp + i] = R[i * H + j];
+      for (int j = 0; j < K; ++j) Bb[j * Hp + i] = Bf[i * ldF + oc + j];
     }
 
     // Drive: base_s = b_h + constant_s Wc once per sequence; D_t = base + first|later + varying_t Wv. The
@@ -388,49 +425,50 @@ int countgrid_core(const Args* a) {
         store(drive + s * ldF + j, fold ? b + load(loop_drive + Hp + j) : b);
         if (fold) store(D0 + s * ldF + j, b + load(loop_drive + j));
       }
-      for (int j = 0; j < Kp; j += L) {
-        store(drive + s * ldF + Hp + j, load(row + j));
-        if (fold) store(D0 + s * ldF + Hp + j, load(row + j));
+      for (int j = 0; j < K; ++j) {  // the output biases (packed: over base's padding)
+        drive[s * ldF + oc + j] = row[j];
+        if (fold) D0[s * ldF + oc + j] = row[j];
       }
     }
     auto gesture_input = [&](int t) { return Pre{Iv, a->varying.of(p) + long(t) * S * Iv, Iv, Wv, Hp, Hp}; };
-    // Forward: h_t = f(D_t + h_{t-1} R) and y_{t-1} = h_{t-1} W + b in one product; padded columns of h are
-    // f(0), multiplied by the zero padding rows of R and W.
+    // Forward: h_t = f(D_t + h_{t-1} R) and y_{t-1} = h_{t-1} W + b in one product, the activation on the
+    // first oc columns (unpacked, padded hidden units are f(0), multiplied by the zero rows of R and W).
+    // The products read h_{t-1} over its H columns alone (F_0's output columns hold the biases, unused:
+    // there is no y_{-1}); packed, the gesture input's part adds a * 0 (Wv's padding) to the output
+    // columns in the vector they share with the hidden units.
     Pre pre = gesture_input(0);
-    gemm(S, Hp, 0, nullptr, 0, 0, nullptr, 0, F, ldF, D0, ldF, fwd, nullptr, 0, -1, Iv ? &pre : nullptr);
+    gemm(S, Hp, 0, nullptr, 0, 0, nullptr, 0, F, ldF, D0, ldF, fwd, nullptr, 0, oc, Iv ? &pre : nullptr);
     for (int t = 1; t < T; ++t) {
       pre = gesture_input(t);
-      gemm(S, int(ldF), H, Ft(t - 1), ldF, 1, Bf, ldF, Ft(t), ldF, drive, ldF, fwd, nullptr, 0, Hp,
+      gemm(S, int(ldF), H, Ft(t - 1), ldF, 1, Bf, ldF, Ft(t), ldF, drive, ldF, fwd, nullptr, 0, oc,
            Iv ? &pre : nullptr);
     }
-    gemm(S, Kp, H, Ft(T - 1), ldF, 1, Bf + Hp, ldF, Ft(T) + Hp, ldF, drive + Hp, ldF, NONE);
-    for (long r = 0; r < rows; ++r) {
-      float* y = F + (r + S) * ldF + Hp;
-      for (int j = 0; j < Kp; j += L) {
-        vf v = load(y + j);
-        store(y + j, column + j < Kn ? vsigmoid(v) : v);
-      }
+    gemm(S, Kp, H, Ft(T - 1), ldF, 1, Bf + oc, ldF, Ft(T) + oc, ldF, drive + oc, ldF, NONE, nullptr, 0, -1, nullptr, K);
+    for (long r = 0; r < rows; ++r) {  // the number units' sigmoid
+      float* y = F + (r + S) * ldF + oc;
+      for (int j = 0; j < Kn; j += L) store_first(y + j, vsigmoid(load(y + j)), Kn - j);
     }
     if (!a->backward) {  // the outputs are what a forward call is for (training needs only the losses)
       float* op = a->outputs + p * rows * K;
-      for (long r = 0; r < rows; ++r) std::memcpy(op + r * K, F + (r + S) * ldF + Hp, K * sizeof(float));
+      for (long r = 0; r < rows; ++r) std::memcpy(op + r * K, F + (r + S) * ldF + oc, K * sizeof(float));
       continue;
     }
 
-    // Losses and dz = dL/d(output pre-activation) into the dz columns of G.
+    // Losses and dz = dL/d(output pre-activation) into the dz columns of G, zero after them (G[T-1]'s
+    // delta columns stay zero: there is no delta_T; the others are written by the backward products).
     vf sse_n = {}, sse_g = {};
     const float* yg = a->gesture_targets.of(p);
     for (long r = 0; r < rows; ++r)
       for (int j = 0; j < Kg; ++j) Y[r * Kp + Kn + j] = yg[r * Kg + j];
     for (long r = 0; r < rows; ++r) {
-      const float* y = F + (r + S) * ldF + Hp;
+      const float* y = F + (r + S) * ldF + oc;
       for (int j = 0; j < Kp; j += L) {
         vf o = load(y + j), err = o - load(Y + r * Kp + j);
-        auto is_number = column + j < Kn;
+        auto is_number = column + j < Kn, is_gesture = (column + j >= Kn) & (column + j < K);
         vf sq = err * err;
         sse_n += is_number ? sq : vf{};
-        sse_g += is_number ? vf{} : sq;
-        store(G + r * ldG + j, is_number ? 2.0f * err * o * (1.0f - o) : 2.0f * err);
+        sse_g += is_gesture ? sq : vf{};
+        store(G + r * ldG + j, is_number ? 2.0f * err * o * (1.0f - o) : is_gesture ? 2.0f * err : vf{});
       }
     }
     float ln = 0, lg = 0;
@@ -438,27 +476,29 @@ int countgrid_core(const Args* a) {
     a->loss[2 * p] = ln;
     a->loss[2 * p + 1] = lg;
 
-    // Backward: delta_t = [dz_t | delta_{t+1}] [W^T ; R^T] * f'(h_t), into G[t-1] (delta_0 into d0).
-    // G[T-1]'s delta columns stay zero (there is no delta_T).
+    // Backward: delta_t = [dz_t | delta_{t+1}] [W^T ; R^T] * f'(h_t), into G[t-1] (delta_0 into d0), its
+    // first oc columns (packed, the next row's dz follows the H deltas).
     for (int t = T - 1; t >= 0; --t) {
-      float* C = t > 0 ? Gt(t - 1) + Kp : d0;
-      gemm(S, Hp, t == T - 1 ? Kp : Kp + H, Gt(t), ldG, 1, Bb, Hp, C, t > 0 ? ldG : Hp, nullptr, 0, slope, Ft(t), ldF);
+      float* C = t > 0 ? Gt(t - 1) + dc : d0;
+      gemm(S, Hp, t == T - 1 ? dc : dc + H, Gt(t), ldG, 1, Bb, Hp, C, t > 0 ? ldG : Hp, nullptr, 0, slope, Ft(t), ldF,
+           -1, nullptr, oc);
     }
     // [dW | dR] = sum_t h_t^T [dz_t | delta_{t+1}]: one product over all steps.
     gemm(H, int(ldG), int(rows), F, 1, ldF, G, ldG, gcat, ldG, nullptr, 0, NONE);
     if (Kn) copy_in(a->d_numbers.of(p), Kn, gcat, ldG, H, Kn);
     if (Kg) copy_in(a->d_gestures.of(p), Kg, gcat + Kn, ldG, H, Kg);
-    copy_in(a->d_recurrent.of(p), H, gcat + Kp, ldG, H, H);
-    vf zsum[MAX_OUTPUTS / L] = {};
+    copy_in(a->d_recurrent.of(p), H, gcat + dc, ldG, H, H);
+    vf zsum[MAX_OUTPUTS / L] = {};  // packed, the lanes after the K outputs sum deltas, unused
     for (long r = 0; r < rows; ++r)
       for (int j = 0; j < Kp; j += L) zsum[j / L] += load(G + r * ldG + j);
     for (int j = 0; j < Kn; ++j) a->d_numbers_bias.of(p)[j] = zsum[j / L][j % L];
     for (int j = 0; j < Kg; ++j) a->d_gestures_bias.of(p)[j] = zsum[(Kn + j) / L][(Kn + j) % L];
-    // dWv = sum_t varying_t^T delta_t (delta_0 in d0, delta_t in G[t-1]).
+    // dWv = sum_t varying_t^T delta_t (delta_0 in d0, delta_t in G[t-1]); packed, the next row's dz after
+    // a delta's H columns makes columns of gcat, base and sums beyond H that nothing reads.
     float* d_input = a->d_input.of(p);
     if (Iv) {
       gemm(Iv, Hp, S, a->varying.of(p), 1, Iv, d0, Hp, gcat, Hp, nullptr, 0, NONE);
-      gemm(Iv, Hp, int((T - 1) * S), a->varying.of(p) + long(S) * Iv, 1, Iv, G + Kp, ldG, gcat, Hp, gcat, Hp, NONE);
+      gemm(Iv, Hp, int((T - 1) * S), a->varying.of(p) + long(S) * Iv, 1, Iv, G + dc, ldG, gcat, Hp, gcat, Hp, NONE);
       copy_in(d_input + long(Ic) * H, H, gcat, Hp, Iv, H);
     }
     // base: per sequence, delta summed over steps t >= 1 (what the folded loop's later-steps term needs),
@@ -466,7 +506,7 @@ int countgrid_core(const Args* a) {
     std::memset(base, 0, S * Hp * sizeof(float));
     for (int t = 0; t < T - 1; ++t)
       for (int s = 0; s < S; ++s)
-        for (int j = 0; j < Hp; j += L) store(base + s * Hp + j, load(base + s * Hp + j) + load(Gt(t) + s * ldG + Kp + j));
+        for (int j = 0; j < Hp; j += L) store(base + s * Hp + j, load(base + s * Hp + j) + load(Gt(t) + s * ldG + dc + j));
     for (int j = 0; j < Hp; j += L) {
       vf later = {}, first = {};
       for (int s = 0; s < S; ++s) { later += load(base + s * Hp + j); first += load(d0 + s * Hp + j); }
@@ -476,7 +516,7 @@ int countgrid_core(const Args* a) {
     }
     std::memcpy(a->d_hidden_bias.of(p), sums, H * sizeof(float));
     if (fold)
-      unfold_loop(H, Kg, gcat + Kp, ldG, sums + Hp, sums + 2 * Hp, Wg, a->gestures_bias.of(p), Wl, a->loop_start,
+      unfold_loop(H, Kg, gcat + dc, ldG, sums + Hp, sums + 2 * Hp, Wg, a->gestures_bias.of(p), Wl, a->loop_start,
                   a->d_gestures.of(p), a->d_gestures_bias.of(p), d_input + long(a->loop_row) * H);
     for (long i = 0; i < S * Hp; i += L) store(base + i, load(base + i) + load(d0 + i));
     if (Ic) {
