@@ -30,6 +30,12 @@ from countgrid.model import Architecture
 
 # -fno-math-errno: sqrt need not set errno, so it vectorises (the results are the same)
 FLAGS = ("-O3", "-march=native", "-fno-math-errno", "-std=c++17", "-shared", "-fPIC")
+# GCC's tuning for some CPUs (AMD Zen's, which -march=native selects there) splits chains of multiply-adds
+# into a multiply and an add, which round differently: an AVX2 build tuned for Zen 2 trained other
+# networks than the same build tuned for an Intel CPU (tests). These turn that off; a build takes the
+# first set its compiler accepts (GCC 12 knows the first two names, GCC 13 all three, other compilers none).
+TUNING = (("-mtune-ctrl=^avoid_fma_chains,^avoid_fma256_chains,^avoid_fma512_chains",),
+          ("-mtune-ctrl=^avoid_fma_chains,^avoid_fma256_chains",), ())
 ACTIVATION_CODES = {"sigmoid": 0, "tanh": 1}
 
 
@@ -76,7 +82,7 @@ def library() -> ctypes.CDLL:
     """Build (once per machine and source) and load the core; CompileError says what to do if it can't."""
     source = resources.files("countgrid.engines").joinpath("core.cpp").read_text()
     compiler = os.environ.get("CXX", "g++")
-    key = hashlib.sha256("\n".join([source, compiler, *FLAGS, _cpu()]).encode()).hexdigest()[:16]
+    key = hashlib.sha256("\n".join([source, compiler, *FLAGS, *map(str, TUNING), _cpu()]).encode()).hexdigest()[:16]
     target = cache_dir() / f"core-{key}.so"
     if not target.exists():
         if shutil.which(compiler) is None:
@@ -86,7 +92,11 @@ def library() -> ctypes.CDLL:
         with tempfile.TemporaryDirectory(dir=target.parent) as tmp:
             src, built = Path(tmp) / "core.cpp", Path(tmp) / "core.so"
             src.write_text(source)
-            run = subprocess.run([compiler, *FLAGS, str(src), "-o", str(built)], capture_output=True, text=True)
+            for tuning in TUNING:
+                run = subprocess.run([compiler, *FLAGS, *tuning, str(src), "-o", str(built)], capture_output=True,
+                                     text=True)
+                if run.returncode == 0 or "mtune-ctrl" not in run.stderr:
+                    break
             if run.returncode != 0:
                 raise CompileError(f"train.engine=compiled: building the core with {compiler} failed:\n"
                                    f"{run.stderr[-2000:]}\nor choose train.engine=backprop")
