@@ -112,10 +112,15 @@ def test_phonetic_targets_are_the_words_vectors_then_silence(english):
 
 
 @pytest.mark.parametrize("engine, dtype, rtol", [("torch", torch.float64, 1e-10), ("compiled", torch.float32, 1e-5)])
-@pytest.mark.parametrize("loop", [False, True])
-def test_gradients_of_phonetic_outputs_equal_autograd(engine, dtype, rtol, loop, english, table):
+@pytest.mark.parametrize("loop, outputs, hidden", [
+    (False, ("numbers", "gestures"), 17), (True, ("numbers", "gestures"), 17),
+    # 29 number units packed right after 3 or 67 hidden units (the compiled core packs them where that
+    # saves a vector) run on past the hidden units' last vector into the next
+    (False, ("numbers",), 3), (False, ("numbers",), 67),
+])
+def test_gradients_of_phonetic_outputs_equal_autograd(engine, dtype, rtol, loop, outputs, hidden, english, table):
     inputs = ("trigger", "visual") if loop else ("trigger", "visual", "gesture")
-    arch = Architecture(inputs, ("numbers", "gestures"), loop, 17, number_units=len(english.units))
+    arch = Architecture(inputs, outputs, loop, hidden, number_units=len(english.units))
     layout = Layout(12, 10, 20, "base", words=english)
     weights = [glorot_init(arch, np.random.default_rng(k)) for k in range(3)]
     sub = draw_sub_epochs(np.random.default_rng(9), layout, 3)
@@ -132,29 +137,6 @@ def test_gradients_of_phonetic_outputs_equal_autograd(engine, dtype, rtol, loop,
     for name, p in truth.items():
         scale = p.grad.abs().max().item()
         torch.testing.assert_close(grads[name].double(), p.grad, rtol=rtol, atol=rtol * scale, msg=name)
-
-
-@pytest.mark.parametrize("hidden", [3, 67])
-def test_phonetic_number_outputs_packed_after_the_hidden_units_give_autograds_gradients(hidden, english, table):
-    """29 number units packed right after 3 or 67 hidden units (core.cpp packs where it saves a vector)
-    run on past the hidden units' last vector into the next: the compiled core's gradients are still
-    float64 autograd's to 1e-5 of each one's scale."""
-    arch = Architecture(("trigger", "visual"), ("numbers",), False, hidden, number_units=len(english.units))
-    layout = Layout(12, 10, 20, "stay", words=english)
-    weights = [glorot_init(arch, np.random.default_rng(k)) for k in range(2)]
-    sub = draw_sub_epochs(np.random.default_rng(3), layout, 2)
-    truth = stack_population(weights, torch.float64)
-    batch = make_batch(sub, layout, table, torch.float64)
-    for p in truth.values():
-        p.requires_grad_(True)
-    expected = sse(forward(truth, arch, batch), batch)
-    sum(expected.values()).sum().backward()
-    losses, grads = Pass(stack_population(weights, torch.float32), arch,
-                         make_batch(sub, layout, table, torch.float32), "compiled").backward()
-    torch.testing.assert_close(losses["numbers"].double(), expected["numbers"].detach(), rtol=1e-5, atol=0)
-    for name, p in truth.items():
-        scale = p.grad.abs().max().item()
-        torch.testing.assert_close(grads[name].double(), p.grad, rtol=1e-5, atol=1e-5 * scale, msg=name)
 
 
 BAD_TABLES = {
