@@ -82,18 +82,19 @@ def nearest_prototype(gestures: np.ndarray, prototypes: np.ndarray) -> np.ndarra
     One prototype at a time: all distances at once were a [..., prototypes, 3] float64 temporary, about
     100 MB for a population's 50 test sets, and most of its evaluation time."""
     gestures = np.asarray(gestures, dtype=np.result_type(gestures, prototypes))
-    best = np.zeros(gestures.shape[:-1], dtype=np.intp)
-    nearest = None
-    for j, prototype in enumerate(prototypes):
+
+    def distance(prototype):
         d = (gestures[..., 0] - prototype[0]) ** 2  # summed in the order sum(axis=-1) adds
         for c in range(1, len(prototype)):
             d += (gestures[..., c] - prototype[c]) ** 2
-        if nearest is None:
-            nearest = d
-            continue
-        closer = d < nearest
+        return d
+
+    nearest, best = distance(prototypes[0]), np.zeros(gestures.shape[:-1], dtype=np.intp)
+    for j in range(1, len(prototypes)):
+        d = distance(prototypes[j])
+        closer = d < nearest  # strictly: the first of equals stays, and NaN is never closer
         best[closer] = j
-        np.minimum(nearest, d, out=nearest, where=closer)
+        np.copyto(nearest, d, where=closer)
     return best
 
 
