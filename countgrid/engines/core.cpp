@@ -34,7 +34,7 @@ constexpr int L = 16;      // floats per vector
 constexpr int MAX_NV = 6;  // vectors per row of a register block: 4 rows x 6 = 24 accumulators
 #else
 constexpr int L = 8;
-constexpr int MAX_NV = 2;  // 4 rows x 2 = 8 accumulators
+constexpr int MAX_NV = 2;  // 6 rows x 2 = 12 accumulators, 2 vectors of B and a broadcast: 15 of 16 registers
 #endif
 constexpr int MAX_OUTPUTS = 64;  // output columns the core handles (number units, one-hot 10 or phonetic, and 3 gesture components)
 typedef float vf __attribute__((vector_size(4 * L)));
@@ -178,7 +178,9 @@ void row_block(int nv, int kd, const float* A, long ai, long ak, const float* B,
   }
 }
 
-inline int rows_per_block(int nv) { return nv == 1 ? 8 : nv == 2 && L == 16 ? 6 : 4; }
+// Two multiply-adds a cycle of 4 cycles' latency need 8 independent accumulators; more hide the loads and the
+// loop. On AVX2 (16 registers) 6 rows of 2 vectors trained condition 8 in 22 % less time than 4 rows.
+inline int rows_per_block(int nv) { return nv == 1 ? 8 : nv == 2 ? 6 : 4; }
 
 template <bool PARTIAL>
 void row_panel(int mr, int nv, int kd, const float* A, long ai, long ak, const float* B, long ldb, float* C,
@@ -210,15 +212,18 @@ void gemm(int m, int n, int kd, const float* A, long ai, long ak, const float* B
   const auto panel = epi_cols % L || cols < n ? row_panel<true> : row_panel<false>;
   for (int c = 0, j0 = 0; c < chunks; ++c) {
     int nv = (vectors - j0 + (chunks - c) - 1) / (chunks - c);  // spread the vectors evenly over chunks
-    int step = rows_per_block(nv);
-    for (int i = 0; i < m; i += step) {
-      int mr = m - i < step ? m - i : step;
+    // rows spread evenly over blocks: 22 rows in 6 + 6 + 5 + 5, not 6 + 6 + 6 + 4 (a short block has too
+    // few accumulators to cover the multiply-adds' latency)
+    const int step = rows_per_block(nv), blocks = (m + step - 1) / step;
+    for (int b = 0, i = 0; b < blocks; ++b) {
+      const int mr = (m - i + (blocks - b) - 1) / (blocks - b);
       Pre here;  // the pre-product's part in this block
       if (pre) here = {pre->kd, pre->A + i * pre->ai, pre->ai, pre->B + j0 * L, pre->ldb,
                        pre->cols - j0 * L < 0 ? 0 : pre->cols - j0 * L};
       panel(mr, nv, kd, A + i * ai, ai, ak, B + j0 * L, ldb, C + i * ldc + j0 * L, ldc,
             from ? from + i * ldf + j0 * L : nullptr, ldf, epi, epi_cols - j0 * L, h ? h + i * ldh + j0 * L : nullptr,
             ldh, pre ? &here : nullptr, cols - j0 * L);
+      i += mr;
     }
     j0 += nv;
   }
