@@ -284,19 +284,30 @@ def test_the_compiled_core_is_built_once_per_machine_and_says_when_it_cannot_be(
         compiled.library.cache_clear()
 
 
+@pytest.fixture(scope="module")
+def other_builds(tmp_path_factory):
+    """One build cache for the module's other-CPU builds: cases with the same flags share a build."""
+    return tmp_path_factory.mktemp("other-builds")
+
+
 @pytest.mark.parametrize("flags, condition, hidden", [
     ("-mno-avx512f", "V->N,G loop", 68), ("-mtune=znver2", "V->N,G loop", 68), ("-mtune=generic", "V->N,G loop", 68),
     ("-mno-avx512f -mtune=znver2", "V->G", 33),  # a Zen 2 or 3: AVX2 and GCC's splitting of multiply-add chains
+    # the AVX-512 layout (16 lanes, 4 x 6 blocks) emulated where there is no AVX-512: V -> N packs its 10
+    # outputs into the 68 hidden units' last vector of 16 (not of 8), the loop cell does not
+    ("-DCOUNTGRID_LANES=16", "V->N", 68), ("-DCOUNTGRID_LANES=16", "V->N,G loop", 68),
 ])
-def test_builds_for_other_cpus_train_the_same_networks(flags, condition, hidden, tmp_path, monkeypatch, table):
+def test_builds_for_other_cpus_train_the_same_networks(flags, condition, hidden, other_builds, monkeypatch, table):
     """The core is built with -march=native: the vector width (AVX-512 or AVX2, -mno-avx512f) and the
     compiler's tuning for the CPU (an AMD Zen 2's, a generic one) differ between machines, each element's
     arithmetic must not (the gesture loop's fold once rounded differently under Zen tuning, and an AVX2
     build tuned for Zen split multiply-adds). The same parameters to the bit; where the machine has no
-    AVX-512, -mno-avx512f changes nothing."""
+    AVX-512, -mno-avx512f changes nothing, and -DCOUNTGRID_LANES=16 gives it the AVX-512 layout."""
     from countgrid.engines import compiled
 
-    other = tmp_path / "cxx-other"
+    folder = other_builds / flags.replace(" ", "_")
+    folder.mkdir(exist_ok=True)
+    other = folder / "cxx-other"
     other.write_text(f'#!/bin/sh\nexec g++ "$@" {flags}\n')
     other.chmod(0o755)
     job = job_for(condition, reps=(0, 1), sub_epochs=30, hidden=hidden)
@@ -304,7 +315,7 @@ def test_builds_for_other_cpus_train_the_same_networks(flags, condition, hidden,
     try:
         for name, cxx in (("native", None), ("other", str(other))):
             if cxx:  # the native build is the suite's own
-                monkeypatch.setenv("COUNTGRID_CACHE", str(tmp_path / name))
+                monkeypatch.setenv("COUNTGRID_CACHE", str(folder))
                 monkeypatch.setenv("CXX", cxx)
             compiled.library.cache_clear()
             trained[name] = train_population(job, table).params

@@ -28,8 +28,10 @@ namespace {
 
 // The vector width and the register budget follow the machine -march=native describes: AVX-512 has 32
 // registers of 16 floats, AVX2 16 of 8. The arithmetic of every element is the same either way (each sum
-// runs over k in order), so both train the same networks.
-#if defined(__AVX512F__)
+// runs over k in order), so both train the same networks. -DCOUNTGRID_LANES=16 builds the AVX-512 layout
+// on a CPU without it (each vector two 256-bit halves, slowly), so that a test checks its 16-lane packing
+// and blocks on any x86 machine.
+#if defined(__AVX512F__) || COUNTGRID_LANES == 16
 constexpr int L = 16;      // floats per vector
 constexpr int MAX_NV = 6;  // vectors per row of a register block: 4 rows x 6 = 24 accumulators
 #else
