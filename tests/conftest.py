@@ -17,6 +17,17 @@ def one_thread():
     torch.set_num_threads(1)
 
 
+@pytest.fixture(autouse=True, scope="session")
+def workers_outlive_the_suite():
+    """The in-process runs share joblib's reusable loky workers. Under loky's default 300 s idle timeout
+    a worker can exit just as a later test gives it work: loky then warns and starts another (nothing
+    changes but the warning). Two such tests came about 300 s apart, so the suite keeps its workers."""
+    import joblib
+
+    with joblib.parallel_config(backend="loky", idle_worker_timeout=3600):
+        yield
+
+
 @pytest.fixture
 def table() -> GestureTable:
     """A small gesture table of the tests' own: 20 locations on a curve, a base apart from them."""
