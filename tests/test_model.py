@@ -294,8 +294,9 @@ def other_builds(tmp_path_factory):
     ("-mno-avx512f", "V->N,G loop", 68), ("-mtune=znver2", "V->N,G loop", 68), ("-mtune=generic", "V->N,G loop", 68),
     ("-mno-avx512f -mtune=znver2", "V->G", 33),  # a Zen 2 or 3: AVX2 and GCC's splitting of multiply-add chains
     # the AVX-512 layout (16 lanes, 4 x 6 blocks) emulated where there is no AVX-512: V -> N packs its 10
-    # outputs into the 68 hidden units' last vector (80 columns for 78), the loop cell's 13 do not fit
-    ("-DCOUNTGRID_LANES=16", "V->N", 68), ("-DCOUNTGRID_LANES=16", "V->N,G loop", 68),
+    # outputs into the 68 hidden units' last vector (80 columns for 78), the loop cell's 13 do not fit;
+    # -O2 builds it in a third of -O3's 38 s, to the same numbers (not -O1: it fuses fewer multiply-adds)
+    ("-DCOUNTGRID_LANES=16 -O2", "V->N", 68), ("-DCOUNTGRID_LANES=16 -O2", "V->N,G loop", 68),
 ])
 def test_builds_for_other_cpus_train_the_same_networks(flags, condition, hidden, other_builds, monkeypatch, table):
     """The core is built with -march=native: the vector width (AVX-512 or AVX2, -mno-avx512f) and the
