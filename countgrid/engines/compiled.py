@@ -77,6 +77,19 @@ class Args(ctypes.Structure):
                 + [(f"d_{n}", Matrix) for n in PARAMETERS])
 
 
+MOVING = ("constant", "varying", "gesture_targets")  # the inputs that change from sub-epoch to sub-epoch
+
+
+class Training(ctypes.Structure):
+    """The C struct Training of core.cpp: a chunk of sub-epochs, each a core call and an Adam step."""
+
+    _fields_ = ([("count", ctypes.c_int)] + [(n, Matrix) for n in MOVING]
+                + [(f"{n}_step", ctypes.c_long) for n in MOVING]
+                + [("losses", ctypes.c_void_p), ("tensors", ctypes.c_int)]
+                + [(n, ctypes.c_void_p) for n in ("params", "grads", "m", "v", "sizes")]
+                + [(n, ctypes.c_double) for n in ("lr", "beta1", "beta2", "eps")] + [("steps_before", ctypes.c_long)])
+
+
 @functools.cache
 def library() -> ctypes.CDLL:
     """Build (once per machine and source) and load the core; CompileError says what to do if it can't."""
@@ -108,6 +121,8 @@ def library() -> ctypes.CDLL:
     lib.countgrid_adam.restype = None
     lib.countgrid_adam.argtypes = [ctypes.c_int, pointers, pointers, pointers, pointers, ctypes.POINTER(ctypes.c_long),
                                    *[ctypes.c_float] * 6]
+    lib.countgrid_train.restype = ctypes.c_int
+    lib.countgrid_train.argtypes = [ctypes.POINTER(Args), ctypes.POINTER(Training)]
     return lib
 
 
@@ -186,7 +201,25 @@ class Core:
 
     def call(self) -> dict:
         """The compiled call on what the arguments hold now."""
-        status = library().countgrid_core(ctypes.byref(self.args))
+        return self._check(library().countgrid_core(ctypes.byref(self.args)))
+
+    def train(self, chunk: dict, count: int, losses: torch.Tensor, adam: Adam, grads) -> None:
+        """After a checked call on sub-epoch 0 of a chunk ([P, C, ...] tensors), Adam's step on it and
+        on each of sub-epochs 1..count-1 the core call and Adam's step, in one compiled call; the losses of
+        each sub-epoch into losses [count, P, 2]. grads: the addresses of the results' gradients, in
+        Adam's order."""
+        if losses.shape != (count, self.args.P, 2) or losses.dtype != torch.float32 or not losses.is_contiguous():
+            raise ValueError(f"losses: a contiguous float32 tensor of shape {(count, self.args.P, 2)}")
+        t = Training(count=count, losses=losses.data_ptr(), **adam.training_fields(grads))
+        for name in MOVING:
+            tensor = chunk.get(name)
+            if tensor is not None:
+                setattr(t, name, _matrix(tensor))
+                setattr(t, f"{name}_step", tensor.stride(1))
+        self._check(library().countgrid_train(ctypes.byref(self.args), ctypes.byref(t)))
+        adam.step_count += count
+
+    def _check(self, status: int) -> dict:
         if status == 1:
             raise MemoryError("the compiled core could not allocate its scratch buffers")
         if status == 3:
@@ -194,16 +227,6 @@ class Core:
         if status:
             raise ValueError(f"the compiled core takes at most {MAX_OUTPUTS} output units; use train.engine=backprop")
         return self.results
-
-    def move_to(self, chunk: dict, c: int) -> None:
-        """Point the inputs at sub-epoch c of a chunk ([P, C, ...] tensors) after a checked call on one of
-        its sub-epochs: the shapes are the same, only the addresses move."""
-        for name in ("constant", "varying", "gesture_targets"):
-            t = chunk.get(name)
-            if t is not None:
-                where = (t.data_ptr() + c * t.stride(1) * t.element_size(), t.stride(0))
-                setattr(self.args, name, Matrix(*where))
-                self.pointers[name] = where  # what the next checked call compares against
 
 
 def core(sizes: dict, inputs: dict, params: dict, backward: bool) -> dict:
@@ -236,6 +259,14 @@ class Adam:
         """The gradients' addresses, for step_pointers (contiguous tensors that stay alive and in place)."""
         return (ctypes.c_void_p * len(grads))(*[g.data_ptr() for g in grads])
 
+    def training_fields(self, grads) -> dict:
+        """Adam's fields of core.cpp's Training (its step in the compiled chunk loop)."""
+        p, m, v = (ctypes.cast(a, ctypes.c_void_p) for a in self._pointers)
+        beta1, beta2 = self.betas
+        return {"tensors": len(self.params), "params": p, "grads": ctypes.cast(grads, ctypes.c_void_p), "m": m,
+                "v": v, "sizes": ctypes.cast(self._sizes, ctypes.c_void_p), "lr": self.lr, "beta1": beta1,
+                "beta2": beta2, "eps": self.eps, "steps_before": self.step_count}
+
     def step_pointers(self, grads) -> None:
         self.step_count += 1
         beta1, beta2 = self.betas
@@ -247,10 +278,10 @@ class Adam:
 
 
 class CompiledEngine:
-    """train.engine=compiled: per sub-epoch two compiled calls (the core, Adam), the inputs' addresses
-    moved on by one sub-epoch, and nothing else rebuilt (the core folds a gesture loop itself); building
-    a Pass each step costs a tenth of the step. Sub-epoch 0 of each chunk goes through the checked path
-    (Pass and Core check every shape), the rest reuse what it set up."""
+    """train.engine=compiled: sub-epoch 0 of each chunk goes through the checked path (Pass and Core check
+    every shape; building a Pass each step would cost a tenth of the step), then one compiled call trains
+    the whole chunk on what it set up: per sub-epoch the core and Adam, the inputs' addresses moved on by
+    one sub-epoch, nothing else rebuilt (the core folds a gesture loop itself)."""
 
     core = "compiled"
 
@@ -268,13 +299,7 @@ class CompiledEngine:
         _, grads = first.backward()
         # the gradients are the core's result tensors, rewritten in place by every call
         pointers = self.adam.pointers([grads[name] for name in self.params])
-        chunk = inputs.tensors(first.folded)
-        for c in range(count):
-            if c > 0:
-                self.steps.move_to(chunk, c)
-                self.steps.call()
-            losses[c] = self.steps.results["loss"]
-            self.adam.step_pointers(pointers)
+        self.steps.train(inputs.tensors(first.folded), count, losses, self.adam, pointers)
         return losses
 
     def moments(self) -> tuple[dict, dict]:

@@ -560,4 +560,46 @@ void countgrid_adam(int count, float* const* params, const float* const* grads, 
   }
 }
 
+// A chunk of training in one call (CompiledEngine.train_chunk): per sub-epoch c, the core on that sub-epoch's
+// inputs (each input's sub-epoch c at its sub-epoch 0 + c * its step, in floats), the losses into
+// losses[c] ([count, P, 2]) and one Adam step. Its step size and bias correction are computed in double
+// as compiled.Adam.step_pointers computes them in Python (pow, which Python's ** calls), then rounded to
+// float as ctypes rounds them, so a chunk trains the same networks either way. Sub-epoch 0's core call is
+// the caller's (its checked path). In Python this loop cost about 27 us a sub-epoch whatever the
+// population's size.
+struct Training {
+  int count;
+  Matrix constant, varying, gesture_targets;  // sub-epoch 0 of each input
+  long constant_step, varying_step, gesture_targets_step;
+  float* losses;
+  int tensors;  // Adam's: as countgrid_adam's arguments, with its hyperparameters in double
+  float* const* params;
+  const float* const* grads;
+  float *const *m, *const *v;
+  const long* sizes;
+  double lr, beta1, beta2, eps;
+  long steps_before;  // Adam steps taken before the chunk
+};
+
+int countgrid_train(const Args* a, const Training* t) {
+  Args at = *a;  // the caller's Args keep sub-epoch 0's addresses
+  const long loss_floats = 2L * a->P;
+  for (int c = 0; c < t->count; ++c) {
+    if (c > 0) {
+      auto move = [c](Matrix m, long step) { return Matrix{m.data ? m.data + c * step : nullptr, m.stride}; };
+      at.constant = move(t->constant, t->constant_step);
+      at.varying = move(t->varying, t->varying_step);
+      at.gesture_targets = move(t->gesture_targets, t->gesture_targets_step);
+      if (const int status = countgrid_core(&at)) return status;
+    }
+    std::memcpy(t->losses + c * loss_floats, a->loss, loss_floats * sizeof(float));
+    const double step = double(t->steps_before + c + 1);
+    const double step_size = t->lr / (1 - std::pow(t->beta1, step));
+    const double bc2_sqrt = std::pow(1 - std::pow(t->beta2, step), 0.5);
+    countgrid_adam(t->tensors, t->params, t->grads, t->m, t->v, t->sizes, float(step_size), float(bc2_sqrt),
+                   float(t->beta2), float(1 - t->beta1), float(1 - t->beta2), float(t->eps));
+  }
+  return 0;
+}
+
 }  // extern "C"
