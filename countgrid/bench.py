@@ -7,7 +7,9 @@ Both trainers run the same workload (15 repetitions of a cell, in the population
 population trainer. Each is timed in three windows of a full-length training (20000 sub-epochs): at its
 start, its middle and its end, because a trained network is not a fresh one: late in training small
 gradients and Adam's moments fall towards the denormal range, where x86 arithmetic is many times
-slower unless denormals are flushed, so a window at the start alone can misjudge a whole run.
+slower unless denormals are flushed, so a window at the start alone can misjudge a whole run. Each
+window is run a few times (--rounds) for each trainer and the fastest kept, as timeit does: on a shared
+virtual machine single windows read up to 40 % slow when the neighbours are busy.
 
 The middle and end windows go on from states reached by actually training: countgrid's trainer takes
 each population from its Glorot draw to the window's start on the cell's own seeded streams, and the
@@ -179,11 +181,12 @@ def bench_condition(name, blocks, table, layout, args) -> dict:
     out = {"phases": {}}
     per_1000 = 1000 / reps
     for phase, position in at.items():
-        countgrid = _wall((delayed(_countgrid_window)(dataclasses.replace(job, sub_epochs=position + args.sub_epochs),
-                                                      table, st[position]) for job, st in zip(jobs, start_states)),
-                          args.n_jobs)
-        baseline = _wall((delayed(_reference_window)(job, table, st[position], args.baseline_sub_epochs)
-                          for job, st in zip(jobs, start_states)), args.n_jobs)
+        # the fastest of a few rounds: a shared machine's neighbours slow single windows by up to 40 %
+        countgrid = min(_wall((delayed(_countgrid_window)(dataclasses.replace(job, sub_epochs=position + args.sub_epochs),
+                                                          table, st[position]) for job, st in zip(jobs, start_states)),
+                              args.n_jobs) for _ in range(args.rounds))
+        baseline = min(_wall((delayed(_reference_window)(job, table, st[position], args.baseline_sub_epochs)
+                              for job, st in zip(jobs, start_states)), args.n_jobs) for _ in range(args.rounds))
         out["phases"][phase] = {"position": position, "countgrid": countgrid * per_1000 / args.sub_epochs,
                                 "baseline": baseline * per_1000 / args.baseline_sub_epochs}
     for trainer in ("baseline", "countgrid"):
@@ -247,6 +250,8 @@ def main(argv=None) -> None:
     parser.add_argument("--baseline-sub-epochs", type=int, default=100,
                         help="reference trainer's sub-epochs per window")
     parser.add_argument("--hidden", type=int, default=68)
+    parser.add_argument("--rounds", type=int, default=3,
+                        help="times each window is run, for each trainer; the fastest is kept")
     parser.add_argument("--n-jobs", type=int, default=2)
     parser.add_argument("--max-population", type=int, default=15)
     parser.add_argument("--states", type=Path, default=None,
@@ -254,6 +259,8 @@ def main(argv=None) -> None:
     parser.add_argument("--visual", action="store_true",
                         help="only compare the camera's visual maps with the ideal map (data and training cost)")
     args = parser.parse_args(argv)
+    if args.rounds < 1:
+        parser.error(f"--rounds must be at least 1 (got {args.rounds})")
     table = GestureTable.from_csv()
     layout = Layout(12, 10, 20, "stay")
     if args.visual:
@@ -264,7 +271,7 @@ def main(argv=None) -> None:
     print(f"machine: {args.n_jobs} workers x 1 torch thread; large matmul {rate / 1e9:.0f} GFLOP/s per core")
     print(f"workload: {args.repetitions} repetitions, {args.hidden} hidden, a {args.schedule}-sub-epoch schedule; "
           f"windows of {args.sub_epochs} sub-epochs (countgrid) and {args.baseline_sub_epochs} (baseline) at its "
-          "start, middle and end")
+          f"start, middle and end, each the fastest of {args.rounds} rounds")
     speedup = None
     for name, blocks in CONDITIONS.items():
         print(f"\n{name}:", flush=True)

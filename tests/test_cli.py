@@ -123,10 +123,11 @@ def test_a_sweep_gets_a_report_per_setting_and_a_sensitivity_report(tmp_path, ap
 
 def test_the_benchmark_times_the_start_middle_and_end_and_ends_with_the_speedup_line(tmp_path, capsys):
     args = ["--repetitions", "2", "--schedule", "120", "--sub-epochs", "20", "--baseline-sub-epochs", "4",
-            "--states", str(tmp_path / "states")]
+            "--rounds", "2", "--states", str(tmp_path / "states")]
     bench_main(args)
     first = capsys.readouterr().out
     lines = first.strip().splitlines()
+    assert "at its start, middle and end, each the fastest of 2 rounds" in lines[1]
     assert lines[-1].startswith("speedup: ") and float(lines[-1].split()[1]) > 0
     for condition in ("c8", "c4"):
         block = first[first.index(f"\n{condition} "):]
@@ -139,6 +140,9 @@ def test_the_benchmark_times_the_start_middle_and_end_and_ends_with_the_speedup_
     bench_main(args)
     again = capsys.readouterr().out
     assert "training the states" not in again and again.strip().splitlines()[-1].startswith("speedup: ")
+    with pytest.raises(SystemExit):
+        bench_main([*args, "--rounds", "0"])
+    assert "--rounds must be at least 1 (got 0)" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("error, code, says", [
