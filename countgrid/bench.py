@@ -121,10 +121,15 @@ def _reference_window(job: Job, table: GestureTable, state: State | None, count:
         train_reference(job, table, w, stream.take(count), resume=None if state is None else state.network(i))
 
 
-def _wall(calls, n_jobs: int) -> float:
-    t0 = time.perf_counter()
-    Parallel(n_jobs=n_jobs)(calls)
-    return time.perf_counter() - t0
+def _fastest(calls, n_jobs: int, rounds: int) -> float:
+    """Wall seconds of the fastest of `rounds` runs of calls() (a fresh batch of delayed calls each time): a
+    shared machine's neighbours slow single windows by up to 40 %."""
+    best = float("inf")
+    for _ in range(rounds):
+        t0 = time.perf_counter()
+        Parallel(n_jobs=n_jobs)(calls())
+        best = min(best, time.perf_counter() - t0)
+    return best
 
 
 def _warm_worker(table: GestureTable) -> None:
@@ -181,12 +186,12 @@ def bench_condition(name, blocks, table, layout, args) -> dict:
     out = {"phases": {}}
     per_1000 = 1000 / reps
     for phase, position in at.items():
-        # the fastest of a few rounds: a shared machine's neighbours slow single windows by up to 40 %
-        countgrid = min(_wall((delayed(_countgrid_window)(dataclasses.replace(job, sub_epochs=position + args.sub_epochs),
-                                                          table, st[position]) for job, st in zip(jobs, start_states)),
-                              args.n_jobs) for _ in range(args.rounds))
-        baseline = min(_wall((delayed(_reference_window)(job, table, st[position], args.baseline_sub_epochs)
-                              for job, st in zip(jobs, start_states)), args.n_jobs) for _ in range(args.rounds))
+        windows = [(job, st[position]) for job, st in zip(jobs, start_states)]
+        end = position + args.sub_epochs
+        countgrid = _fastest(lambda: (delayed(_countgrid_window)(dataclasses.replace(job, sub_epochs=end), table, state)
+                                      for job, state in windows), args.n_jobs, args.rounds)
+        baseline = _fastest(lambda: (delayed(_reference_window)(job, table, state, args.baseline_sub_epochs)
+                                     for job, state in windows), args.n_jobs, args.rounds)
         out["phases"][phase] = {"position": position, "countgrid": countgrid * per_1000 / args.sub_epochs,
                                 "baseline": baseline * per_1000 / args.baseline_sub_epochs}
     for trainer in ("baseline", "countgrid"):
