@@ -565,7 +565,7 @@ void countgrid_adam(int count, float* const* params, const float* const* grads, 
 // losses[c] ([count, P, 2]) and one Adam step. Its step size and bias correction are computed in double
 // as compiled.Adam.step_pointers computes them in Python (pow, which Python's ** calls), then rounded to
 // float as ctypes rounds them, so a chunk trains the same networks either way. Sub-epoch 0's core call is
-// the caller's (its checked path). In Python this loop cost 27-57 us a sub-epoch, whatever the
+// the caller's (its checked path). In Python this loop cost 27-63 us a sub-epoch, whatever the
 // population's size (README, "Speed").
 struct Training {
   int count;
