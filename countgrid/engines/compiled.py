@@ -118,9 +118,9 @@ def library() -> ctypes.CDLL:
     lib.countgrid_core.restype = ctypes.c_int
     lib.countgrid_core.argtypes = [ctypes.POINTER(Args)]
     pointers = ctypes.POINTER(ctypes.c_void_p)
-    lib.countgrid_adam.restype = None
-    lib.countgrid_adam.argtypes = [ctypes.c_int, pointers, pointers, pointers, pointers, ctypes.POINTER(ctypes.c_long),
-                                   *[ctypes.c_float] * 6]
+    lib.countgrid_adam_step.restype = None
+    lib.countgrid_adam_step.argtypes = [ctypes.c_int, pointers, pointers, pointers, pointers,
+                                        ctypes.POINTER(ctypes.c_long), *[ctypes.c_double] * 4, ctypes.c_long]
     lib.countgrid_train.restype = ctypes.c_int
     lib.countgrid_train.argtypes = [ctypes.POINTER(Args), ctypes.POINTER(Training)]
     return lib
@@ -269,12 +269,9 @@ class Adam:
 
     def step_pointers(self, grads) -> None:
         self.step_count += 1
-        beta1, beta2 = self.betas
-        step_size = self.lr / (1 - beta1**self.step_count)
-        bc2_sqrt = (1 - beta2**self.step_count) ** 0.5
         p, m, v = self._pointers
-        library().countgrid_adam(len(self.params), p, grads, m, v, self._sizes, step_size, bc2_sqrt, beta2,
-                                 1 - beta1, 1 - beta2, self.eps)
+        library().countgrid_adam_step(len(self.params), p, grads, m, v, self._sizes, self.lr, *self.betas, self.eps,
+                                      self.step_count)
 
 
 class CompiledEngine:

@@ -560,19 +560,29 @@ void countgrid_adam(int count, float* const* params, const float* const* grads, 
   }
 }
 
+// Adam's step number `step` (from 1) with its hyperparameters as the optimiser holds them, in double: the step
+// size and bias correction computed in double with pow, as torch.optim.Adam computes them in Python (whose **
+// calls pow), each rounded to float once for the update. The one place both the chunk loop and
+// compiled.Adam take a step from.
+void countgrid_adam_step(int count, float* const* params, const float* const* grads, float* const* m, float* const* v,
+                         const long* sizes, double lr, double beta1, double beta2, double eps, long step) {
+  const double step_size = lr / (1 - std::pow(beta1, double(step)));
+  const double bc2_sqrt = std::pow(1 - std::pow(beta2, double(step)), 0.5);
+  countgrid_adam(count, params, grads, m, v, sizes, float(step_size), float(bc2_sqrt), float(beta2), float(1 - beta1),
+                 float(1 - beta2), float(eps));
+}
+
 // A chunk of training in one call (CompiledEngine.train_chunk): per sub-epoch c, the core on that sub-epoch's
 // inputs (each input's sub-epoch c at its sub-epoch 0 + c * its step, in floats), the losses into
-// losses[c] ([count, P, 2]) and one Adam step. Its step size and bias correction are computed in double
-// as compiled.Adam.step_pointers computes them in Python (pow, which Python's ** calls), then rounded to
-// float as ctypes rounds them, so a chunk trains the same networks either way. Sub-epoch 0's core call is
-// the caller's (its checked path). In Python this loop cost 27-63 us a sub-epoch, whatever the
+// losses[c] ([count, P, 2]) and Adam's step (countgrid_adam_step, as compiled.Adam.step takes it, so a chunk
+// trains the same networks either way). Sub-epoch 0's core call is the caller's (its checked path). In Python this loop cost 27-63 us a sub-epoch, whatever the
 // population's size (README, "Speed").
 struct Training {
   int count;
   Matrix constant, varying, gesture_targets;  // sub-epoch 0 of each input
   long constant_step, varying_step, gesture_targets_step;
   float* losses;
-  int tensors;  // Adam's: as countgrid_adam's arguments, with its hyperparameters in double
+  int tensors;  // Adam's: as countgrid_adam_step's arguments
   float* const* params;
   const float* const* grads;
   float *const *m, *const *v;
@@ -593,11 +603,8 @@ int countgrid_train(const Args* a, const Training* t) {
       if (const int status = countgrid_core(&at)) return status;
     }
     std::memcpy(t->losses + c * loss_floats, a->loss, loss_floats * sizeof(float));
-    const double step = double(t->steps_before + c + 1);
-    const double step_size = t->lr / (1 - std::pow(t->beta1, step));
-    const double bc2_sqrt = std::pow(1 - std::pow(t->beta2, step), 0.5);
-    countgrid_adam(t->tensors, t->params, t->grads, t->m, t->v, t->sizes, float(step_size), float(bc2_sqrt),
-                   float(t->beta2), float(1 - t->beta1), float(1 - t->beta2), float(t->eps));
+    countgrid_adam_step(t->tensors, t->params, t->grads, t->m, t->v, t->sizes, t->lr, t->beta1, t->beta2, t->eps,
+                        t->steps_before + c + 1);
   }
   return 0;
 }
