@@ -15,16 +15,17 @@ defaults:
   # debug=smoke: a run of seconds (conf/debug/smoke.yaml), to check a config or the install
   - debug: null
 
-seed: 0               # master seed: repetition k of cell c draws everything from (seed, c, k)
+seed: 0               # master seed: repetition k draws everything from (seed, k, what trains its network),
+                      # never from the cell's name: cells trained alike train the same networks
 repetitions: 15       # independent trainings per cell
 test_sets: 50         # test sub-epochs per repetition (their own seeded stream)
 n_jobs: ${countgrid_cpus:}   # joblib worker processes, one torch thread each: 2, or inside a SLURM job
                              # (the SLURM launcher) its allocation, $SLURM_CPUS_PER_TASK
-store: outputs/store.sqlite   # results store (relative to where you run): finished repetitions are
-                              # reused by any later run with the same settings; null = keep nothing
+store: outputs/store.sqlite   # results store (relative to where you run): every trained network and its
+                              # scores; a later run trains only what it lacks and scores again only what
+                              # a changed scoring setting needs; null = keep nothing
 keep_weights: false   # also write every repetition's trained network to networks.npz in the run directory,
-                      # for `python -m countgrid.inspect` (stored in the store too; records stored without
-                      # their networks are trained again once)
+                      # for `python -m countgrid.inspect` (the store keeps them in any case)
 
 model:
   hidden: 68          # hidden units (cells of a study may set their own)

@@ -40,7 +40,7 @@ def run(cfg: DictConfig, out_dir: Path, choices: dict) -> None:
     except (StoreError, OSError, sqlite3.Error) as error:
         raise ConfigError("store", cfg.store, f"cannot be opened: {error}") from None
     try:
-        results = runner.run_study(grid.settings(cfg), cells, table, store)
+        results, tally = runner.run_study(grid.settings(cfg), cells, table, store)
     finally:
         if store is not None:
             store.close()
@@ -55,6 +55,8 @@ def run(cfg: DictConfig, out_dir: Path, choices: dict) -> None:
         "number_words": number_words(cfg),
         "camera": camera_maps(cfg)[1],
         "versions": report.versions(),
+        # how the run came by its networks, and per cell where they came from
+        "networks": {**tally.as_dict(), "cells": runner.origins(results)},
         "wall_seconds": time.perf_counter() - started,
     }
     if info["camera"]:  # what the robot's eye saw, for the report (before it is built)

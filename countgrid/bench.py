@@ -34,12 +34,12 @@ from pathlib import Path
 import torch
 from joblib import Parallel, delayed
 
-from countgrid.data import GestureTable, Layout, SubEpochStream, draw_sub_epochs, repetition_rng
+from countgrid import keys
+from countgrid.data import GestureTable, Layout, SubEpochStream, draw_sub_epochs
 from countgrid.engines.backprop import Inputs
 from countgrid.engines.compiled import cache_dir, library
 from countgrid.model import Architecture
 from countgrid.runner import populations
-from countgrid.store import record_key
 from countgrid.training import Job, Optimiser, State, evaluate, initial_weights, train_population, train_reference
 
 PHASES = ("start", "middle", "end")
@@ -91,7 +91,9 @@ def _states(job: Job, table: GestureTable, stops: list[int]) -> list[dict]:
 def states(jobs: list[Job], table: GestureTable, stops: list[int], n_jobs: int,
            folder: Path) -> list[dict[int, State | None]]:
     """Each population's state at each stop (None at 0: the Glorot draw), made once and kept in `folder`."""
-    key = record_key(jobs=jobs, gestures=table.checksum, stops=stops, core=Path(library()._name).name)
+    # the populations' networks (countgrid.keys), where they stop and the core's build name the states
+    networks = [[keys.network_key(job, k) for k in job.repetitions] for job in jobs]
+    key = keys.digest([networks, table.checksum, stops, Path(library()._name).name])
     path = folder / f"states-{key[:16]}.pt"
     late = [s for s in stops if s > 0]
     if path.exists():
@@ -116,7 +118,7 @@ def _reference_window(job: Job, table: GestureTable, state: State | None, count:
     torch.set_num_threads(1)
     start = 0 if state is None else state.done
     for i, (k, w) in enumerate(zip(job.repetitions, initial_weights(job))):
-        stream = SubEpochStream(repetition_rng(job.seed, job.cell, k, "train"), job.layout, job.chunk)
+        stream = SubEpochStream(job.rng(k, "train"), job.layout, job.chunk)
         stream.skip(start)
         train_reference(job, table, w, stream.take(count), resume=None if state is None else state.network(i))
 
@@ -155,7 +157,7 @@ def shares(name: str, arch: Architecture, layout: Layout, table: GestureTable, j
     n = job.chunk
 
     def draw_and_lay_out():
-        parts = [draw_sub_epochs(repetition_rng(0, name, k, "train"), layout, n) for k in job.repetitions]
+        parts = [draw_sub_epochs(job.rng(k, "train"), layout, n) for k in job.repetitions]
         Inputs.of_sub_epochs(arch, parts, layout, table, torch.float32)
 
     draw_and_lay_out()
@@ -205,7 +207,7 @@ def bench_condition(name, blocks, table, layout, args) -> dict:
 def _data_seconds(layout: Layout, table: GestureTable, arch: Architecture, count: int) -> float:
     """Seconds to draw and lay out `count` sub-epochs for a population of 15, as the training loop does."""
     def run():
-        parts = [SubEpochStream(repetition_rng(0, "c1", k, "train"), layout, 500).take(count) for k in range(15)]
+        parts = [SubEpochStream(keys.stream(f"c1/{k}", "train"), layout, 500).take(count) for k in range(15)]
         Inputs.of_sub_epochs(arch, parts, layout, table, torch.float32)
 
     run()

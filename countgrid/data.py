@@ -11,8 +11,7 @@ from __future__ import annotations
 
 import functools
 import hashlib
-import zlib
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
@@ -22,17 +21,7 @@ import pandas as pd
 from countgrid.visual import DRAWS, CameraMaps, camera_stream
 from countgrid.words import NUMBER_WORDS, Vocabulary
 
-# Streams of one repetition; each is its own seeded generator so test and validation sets never
-# overlap the training stream, whatever the number of sub-epochs.
-STREAMS = {"init": 0, "train": 1, "test": 2, "validation": 3}
 GESTURE_DIMS = 3
-
-
-def repetition_rng(seed: int, cell: str, repetition: int, stream: str) -> np.random.Generator:
-    """The generator of one stream of repetition k of a cell: depends only on (seed, cell, k, stream)."""
-    cell_key = zlib.crc32(cell.encode())
-    sequence = np.random.SeedSequence(entropy=seed, spawn_key=(cell_key, repetition, STREAMS[stream]))
-    return np.random.Generator(np.random.PCG64(sequence))
 
 
 class TableError(ValueError):
@@ -124,14 +113,13 @@ class Layout:
     # sequence saying 1..max_objects then silence.
     recitation: bool = False
     # Network steps per step of a sequence (train.substeps): inputs held and targets repeated over them,
-    # a step scored at its last. Not keyed at 1: records from before it existed stay valid.
-    substeps: int = field(default=1, metadata={"unkeyed_default": True})
+    # a step scored at its last.
+    substeps: int = 1
     # The number words' targets (numbers.encoding: phonetic): each word's feature vector; None is SPEC's one
-    # unit per word. Not keyed when None, as substeps.
-    words: Vocabulary | None = field(default=None, metadata={"unkeyed_default": True})
-    # The visual maps from the robot's camera (visual.source: camera); None is SPEC's ideal map. Not keyed
-    # when None.
-    camera: CameraMaps | None = field(default=None, metadata={"unkeyed_default": True})
+    # unit per word.
+    words: Vocabulary | None = None
+    # The visual maps from the robot's camera (visual.source: camera); None is SPEC's ideal map.
+    camera: CameraMaps | None = None
 
     @property
     def counts(self) -> np.ndarray:

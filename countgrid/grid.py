@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 from omegaconf import DictConfig, OmegaConf
 
-from countgrid.config import ConfigError, camera_maps, scoring_rules, vocabulary
+from countgrid.config import ConfigError, camera_maps, gesture_table, scoring_rules, vocabulary
 from countgrid.data import Layout
 from countgrid.model import Architecture
 from countgrid.scoring import Rules
@@ -42,7 +42,8 @@ class Settings:
     dtype: str
     chunk: int
     engine: str
-    keep_weights: bool = False  # keep every repetition's trained network (countgrid.inspect reads them)
+    gestures: str = ""  # the gesture table's checksum, part of every network key that has a gesture block
+    keep_weights: bool = False  # also write every repetition's trained network into the run (countgrid.inspect)
 
 
 def settings(cfg: DictConfig) -> Settings:
@@ -54,7 +55,7 @@ def settings(cfg: DictConfig) -> Settings:
         layout=Layout(int(t.steps), int(t.max_objects), int(t.locations), str(cfg.gesture_pad.name),
                       substeps=int(t.get("substeps", 1)), words=vocabulary(cfg), camera=camera_maps(cfg)[0]),
         betas=tuple(float(b) for b in t.adam_betas), eps=float(t.adam_eps), dtype=str(t.dtype), chunk=int(t.chunk),
-        engine=str(t.engine), keep_weights=bool(cfg.get("keep_weights", False)),
+        engine=str(t.engine), gestures=gesture_table(cfg).checksum, keep_weights=bool(cfg.get("keep_weights", False)),
     )
 
 
@@ -74,7 +75,7 @@ class Cell:
     labels: dict = field(default_factory=dict)  # extra results.csv columns (stage, pretrain)
     recitation: bool = False  # trained on the two fixed recitation sequences (Stage 1A)
     pretrained: tuple[Segment, ...] = ()  # stage segments whose networks are copied in
-    stage_cells: tuple[str, ...] = ()  # names of the stage cells, one per pretrained segment
+    stages: tuple[Cell, ...] = ()  # the stage cells, one per pretrained segment
     is_stage: bool = False
 
     def job(self, settings: Settings, repetitions: tuple[int, ...]) -> Job:
@@ -89,6 +90,8 @@ class Cell:
             dtype=settings.dtype,
             chunk=settings.chunk,
             engine=settings.engine,
+            gestures=settings.gestures,
+            stages=tuple(stage.job(settings, ()) for stage in self.stages),
         )
 
 
@@ -180,7 +183,7 @@ def cells(cfg: DictConfig, choices: dict | None = None) -> list[Cell]:
             description=cell.condition.get("description", ""), arch=arch, lr=lr,
             sub_epochs=int(cell.get("sub_epochs") or cfg.train.sub_epochs), gesture_pad=pad,
             paper=_paper(cell.get("paper"), pad), labels=labels, pretrained=pretrained,
-            stage_cells=tuple(stages[seg.stage].name for seg in pretrained),
+            stages=tuple(stages[seg.stage] for seg in pretrained),
         ))
     return [stages[s] for s in order if s in used] + out
 

@@ -10,7 +10,7 @@ use each whole matrix's fan-in and fan-out, and blocks are row/column slices of 
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import torch
@@ -35,10 +35,10 @@ class Architecture:
     activation: str = "sigmoid"
     loop_feed: str = "output"
     # model.tau: leaky-integrator (continuous-time) hidden units, h_t = (1 - 1/tau) h_{t-1} + (1/tau) f(...);
-    # 1 is the discrete-time network. Not keyed at 1: records from before it existed stay valid.
-    tau: float = field(default=1.0, metadata={"unkeyed_default": True})
+    # 1 is the discrete-time network.
+    tau: float = 1.0
     # Units of the numbers output: one per word, or a phonetic vocabulary's features (numbers.encoding).
-    number_units: int = field(default=NUMBER_WORDS, metadata={"unkeyed_default": True})
+    number_units: int = NUMBER_WORDS
 
     def block_sizes(self) -> dict[str, int]:
         sizes = {"trigger": 1, "visual": self.locations, "gesture": GESTURE_DIMS}

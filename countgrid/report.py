@@ -273,6 +273,11 @@ def write_report(a: Analysis, out_dir: Path) -> None:
                      f"(sha256 {i['gesture_checksum']})"
                      + (f", {i['wall_seconds']:.0f} s wall" if i.get("wall_seconds") else ""))
     for run in a.runs:
+        if n := run.info.get("networks"):
+            cells = "; ".join(f"{cell}: {where}" for cell, where in n["cells"].items())
+            lines.append(f"- {run.path.name}: networks {n['trained']} trained, {n['reused']} from the store "
+                         f"({n['rescored']} scored again), {n['shared']} shared between cells; {cells}")
+    for run in a.runs:
         if run.info.get("camera"):
             lines.append(f"- {run.path.name}: {camera_line(run.info['camera'])}")
     windows = sorted({str(r.info["reading"]["keys"].get("scoring.gesture_window")) for r in a.runs})

@@ -1,4 +1,11 @@
-"""Running a grid: each cell's repetitions split into populations, farmed out to joblib workers.
+"""Running a grid: each cell's repetitions split into populations, farmed out to joblib workers; every
+network and score goes to the store as it is made, and a run finds there what it can.
+
+A repetition's network is trained at most once per store (countgrid.keys: a network key says what trains
+it): a run trains the networks the store lacks, scores again the stored ones whose score under this
+run's scoring settings is missing, and reuses the rest as they are. Within a run, two cells trained alike
+share one network. Concurrent jobs on one SQLite store claim the networks they train, and a job that
+needs a network another is training waits for it.
 
 A task is one population (up to train.max_population repetitions of one cell). Workers run with one
 torch thread each, since two single-thread processes beat one two-thread process on 2 cores for
@@ -11,7 +18,10 @@ import dataclasses
 import logging
 import multiprocessing
 import signal
+import socket
 import threading
+import time
+from collections import Counter
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 
@@ -21,23 +31,40 @@ from joblib import Parallel, delayed
 from tqdm import tqdm
 from tqdm.contrib.logging import logging_redirect_tqdm
 
-from countgrid import scoring
+from countgrid import keys, scoring
 from countgrid.data import GestureTable
 from countgrid.grid import Cell, Settings
+from countgrid.model import stack_population
 from countgrid.stages import transplant
-from countgrid.store import Store, record_key
-from countgrid.training import Job, evaluate, initial_weights, train_population
+from countgrid.store import FolderStore, Network, Store
+from countgrid.training import DTYPES, Job, evaluate, initial_weights, train_population
 
 log = logging.getLogger(__name__)
+# How often a job waiting for networks that another job is training looks for them (seconds).
+POLL_SECONDS = 2.0
 
 
 @dataclass
 class RepetitionResult:
-    """What one finished repetition leaves: its row of results.csv and its loss curve."""
+    """What one repetition leaves: its row of results.csv, its loss curve and its trained network."""
 
     row: dict
     losses: np.ndarray  # [sub_epochs, 2]
-    weights: dict = field(default_factory=dict)  # the trained network (stored for stages, which later cells build on)
+    weights: dict = field(default_factory=dict)
+    origin: str = "trained"  # where its network came from: trained here, or a stored cell's
+
+
+@dataclass
+class Tally:
+    """How a run came by its networks, for the log, run.json and the report."""
+
+    trained: int = 0  # networks trained by this run
+    reused: int = 0  # networks found in the store (scored again or not)
+    rescored: int = 0  # of those, scored again (a scoring setting the store had not seen)
+    shared: int = 0  # repetitions that share a network with another cell of this run
+
+    def as_dict(self) -> dict:
+        return dataclasses.asdict(self)
 
 
 def split(repetitions: int, max_population: int) -> list[tuple[int, ...]]:
@@ -54,7 +81,7 @@ def populations(repetitions: int, max_population: int, n_jobs: int, cells: int) 
 
 
 def describe(cell: Cell, job: Job, k: int) -> dict:
-    """The identifying columns of a repetition's row (refreshed when a stored record is reused)."""
+    """The identifying columns of a repetition's row."""
     return {
         "study": cell.study, "cell": cell.name, "condition": cell.condition,
         "gesture_pad": cell.gesture_pad, "loop": cell.arch.loop, **cell.labels,
@@ -64,69 +91,67 @@ def describe(cell: Cell, job: Job, k: int) -> dict:
     }
 
 
-def repetition_key(cell: Cell, job: Job, k: int, test_sets: int, rules: scoring.Rules, table: GestureTable,
-                   init: str = "glorot") -> str:
-    """Everything that determines repetition k's numbers (not how the population was split). The spec
-    reading's keys are those of the results stored before readings existed (same arithmetic), so those
-    stay in use; another gesture window is part of the key. So is the compiled core's own fold of an
-    output-fed gesture loop (new arithmetic for those cells only, which the other cells' records outlive;
-    "core_fma" since its multiply-adds are explicit, which changed their rounding; "core_fma_start" since
-    the core reads the loop's input at t = 0 right: before, it read a column-major table's prototype row
-    as if contiguous, so those records are of another, wrong, start)."""
-    extra = {} if rules.gesture_window == "n_plus_1" else {"gesture_window": rules.gesture_window}
-    if job.engine == "compiled" and job.arch.loop and job.arch.loop_feed == "output":
-        extra["loop_fold"] = "core_fma_start"
-    return record_key(
-        cell=cell.name, arch=job.arch, layout=job.layout, optimiser=job.optimiser, sub_epochs=job.sub_epochs,
-        seed=job.seed, dtype=job.dtype, engine=job.engine, repetition=k, test_sets=test_sets,
-        threshold=rules.word_threshold, gestures=table.checksum, init=init, **extra,
-    )
+def score_columns(scores: dict, i: int, job: Job) -> dict:
+    """Network i's scores (evaluate's output) as results.csv columns."""
+    row = {}
+    if "errors" in scores:
+        row["responses"] = int(scores["responses"])
+        for kind, count in zip(scoring.ERRORS, scores["errors"][i]):
+            if kind != scoring.SWAPPED or job.layout.words is not None:  # one-hot words are all alike
+                row[f"errors_{kind}"] = int(count)
+    if "confusions" in scores:
+        for (due, said), count in np.ndenumerate(scores["confusions"][i]):
+            row[scoring.confusion_column(due + 1, said)] = int(count)
+    if "synchrony" in scores:
+        row["synchrony"] = float(scores["synchrony"][i])
+    for measure in ("counting", "gestures"):
+        if measure in scores:
+            row[measure] = float(scores[measure][i])
+            for n, v in enumerate(scores[f"{measure}_by_n"][i], start=1):
+                row[f"{measure}_n{n}"] = float(v)
+    return row
 
 
-def run_job(cell: Cell, job: Job, table: GestureTable, test_sets: int, rules: scoring.Rules,
-            progress_queue=None, weights=None) -> list[RepetitionResult]:
-    """Train one population and score it on its test sets (runs inside a worker).
+def score(job: Job, networks: list[Network], table: GestureTable, test_sets: int, rules: scoring.Rules,
+          params: dict | None = None) -> list[dict]:
+    """Each network's score columns on its own test sets; a diverged network has none."""
+    if params is None:
+        params = stack_population([n.weights for n in networks], DTYPES[job.dtype])
+    scores = evaluate(params, job, table, test_sets, "test", rules)
+    return [{} if n.diverged_at >= 0 else score_columns(scores, i, job) for i, n in enumerate(networks)]
 
-    progress_queue receives the number of network-sub-epochs done, chunk by chunk; weights are the
-    repetitions' initial weights when they are not the job's own Glorot draw (e.g. a transplant).
-    """
+
+def train_and_score(job: Job, table: GestureTable, test_sets: int, rules: scoring.Rules, origin: dict,
+                    progress_queue=None, weights=None) -> list[tuple[int, Network, dict]]:
+    """Train one population and score it on its test sets (runs inside a worker): (repetition, network,
+    scores) each. progress_queue receives the number of network-sub-epochs done, chunk by chunk; weights
+    are the repetitions' initial weights when they are not the job's own Glorot draw (a transplant)."""
     torch.set_num_threads(1)
     report = None
     if progress_queue is not None:
         def report(count):
             progress_queue.put(count * len(job.repetitions))
     trained = train_population(job, table, weights=weights, progress=report)
-    scores = evaluate(trained.params, job, table, test_sets, "test", rules)
-    results = []
-    for i, k in enumerate(job.repetitions):
-        diverged = bool(trained.diverged_at[i] >= 0)
-        final = trained.losses[-1, i]
-        row = {
-            **describe(cell, job, k),
-            "counting": np.nan, "gestures": np.nan,
-            "diverged": diverged,
-            "diverged_at": int(trained.diverged_at[i]) if diverged else np.nan,
-            "final_loss": float(final.sum()),
-            "final_loss_numbers": float(final[0]), "final_loss_gestures": float(final[1]),
-        }
-        if "errors" in scores and not diverged:
-            row["responses"] = int(scores["responses"])
-            for kind, count in zip(scoring.ERRORS, scores["errors"][i]):
-                if kind != scoring.SWAPPED or job.layout.words is not None:  # one-hot words are all alike
-                    row[f"errors_{kind}"] = int(count)
-        if "confusions" in scores and not diverged:
-            for (due, said), count in np.ndenumerate(scores["confusions"][i]):
-                row[scoring.confusion_column(due + 1, said)] = int(count)
-        if "synchrony" in scores and not diverged:
-            row["synchrony"] = float(scores["synchrony"][i])
-        for measure in ("counting", "gestures"):
-            if measure in scores and not diverged:
-                row[measure] = float(scores[measure][i])
-                for n, v in enumerate(scores[f"{measure}_by_n"][i], start=1):
-                    row[f"{measure}_n{n}"] = float(v)
-        weights_k = {name: p[i].numpy() for name, p in trained.params.items()}
-        results.append(RepetitionResult(row, trained.losses[:, i].astype(np.float32), weights_k))
-    return results
+    networks = [Network({name: p[i].numpy() for name, p in trained.params.items()},
+                        trained.losses[:, i].astype(np.float32), int(trained.diverged_at[i]), origin)
+                for i in range(len(job.repetitions))]
+    scores = score(job, networks, table, test_sets, rules, trained.params)
+    return list(zip(job.repetitions, networks, scores))
+
+
+def row_of(cell: Cell, job: Job, k: int, network: Network, scores: dict) -> dict:
+    """Repetition k's row of results.csv: the cell's description, its training, its scores."""
+    diverged = network.diverged_at >= 0
+    final = network.losses[-1].astype(float)
+    return {
+        **describe(cell, job, k),
+        "counting": np.nan, "gestures": np.nan,
+        "diverged": diverged,
+        "diverged_at": network.diverged_at if diverged else np.nan,
+        "final_loss": float(final.sum()),
+        "final_loss_numbers": float(final[0]), "final_loss_gestures": float(final[1]),
+        **scores,
+    }
 
 
 class Interrupted(Exception):
@@ -149,69 +174,173 @@ def stop_on_signals():
 @dataclass
 class Population:
     """A population to train: a cell, the job, and, for a cell built on pre-trained stages, each
-    repetition's initial weights and what they were made from (part of the repetitions' keys)."""
+    repetition's initial weights."""
 
     cell: Cell
     job: Job
     weights: list | None = None
-    inits: tuple[str, ...] | None = None
-    keep_weights: bool = False  # store the trained networks (stages: later cells start from them)
-
-    def init(self, i: int) -> str:
-        return "glorot" if self.inits is None else self.inits[i]
 
     def subset(self, indices: list[int]) -> Population:
-        def pick(seq):
-            return None if seq is None else [seq[i] for i in indices]
-
         job = dataclasses.replace(self.job, repetitions=tuple(self.job.repetitions[i] for i in indices))
-        inits = pick(self.inits)
-        return Population(self.cell, job, pick(self.weights), None if inits is None else tuple(inits),
-                          self.keep_weights)
+        return Population(self.cell, job, None if self.weights is None else [self.weights[i] for i in indices])
 
 
-def plan(settings: Settings, cells: list[Cell], keep_weights: bool = False) -> list[Population]:
-    """The populations of a grid of cells trained from their own Glorot draws."""
-    return [Population(cell, cell.job(settings, reps), keep_weights=keep_weights) for cell in cells
+def plan(settings: Settings, cells: list[Cell]) -> list[Population]:
+    """The populations of a grid of cells."""
+    return [Population(cell, cell.job(settings, reps)) for cell in cells
             for reps in populations(settings.repetitions, settings.max_population, settings.n_jobs, len(cells))]
 
 
-def run_populations(settings: Settings, units: list[Population], table: GestureTable, store: Store | None,
-              label: str = "training") -> list[RepetitionResult]:
-    """Train every unit's repetitions not already in the store, storing each population as it finishes.
+def origin_text(origin: dict) -> str:
+    study = f", study {origin['study']}" if origin.get("study") else ""
+    return f"{origin.get('cell', '?')}{study} of the store"
 
-    Returns the results of all units' repetitions, stored or new, in the units' order.
-    """
-    keys = {(u.cell.name, k): repetition_key(u.cell, u.job, k, settings.test_sets, settings.rules, table, u.init(i))
-            for u in units for i, k in enumerate(u.job.repetitions)}
-    found = store.finished(list(keys.values())) if store is not None else {}
-    done: dict[str, RepetitionResult] = {}
-    pending = []
-    for u in units:
-        missing = []
-        for i, k in enumerate(u.job.repetitions):
-            key = keys[(u.cell.name, k)]
-            hit = found.get(key)
-            if hit is not None and (hit[2] is not None or not u.keep_weights):
-                row, losses, weights = hit
-                done[key] = RepetitionResult({**row, **describe(u.cell, u.job, k)}, losses, weights or {})
-            else:
-                missing.append(i)
-        if missing:
-            pending.append(u.subset(missing))
-    if store is not None:
-        log.info("%s: %d repetitions reused from %s, %d to train", label, len(done), store.path,
-                 sum(len(u.job.repetitions) for u in pending))
-    if pending:
-        pending = balanced(pending, settings.n_jobs)
+
+class _Run:
+    """One phase of a run (the stages, or the cells): what the store has, what is trained and scored."""
+
+    def __init__(self, settings: Settings, units: list[Population], table: GestureTable,
+                 store: Store | FolderStore | None, tally: Tally, label: str, starts=None):
+        self.settings, self.units, self.table, self.store, self.tally, self.label = \
+            settings, units, table, store, tally, label
+        self.starts = starts  # unit -> the repetitions' initial weights (a transplant), or None
+        self.nkey = {(u.cell.name, k): keys.network_key(u.job, k) for u in units for k in u.job.repetitions}
+        self.skey = {nk: keys.score_key(nk, settings.test_sets, settings.rules) for nk in self.nkey.values()}
+        self.networks: dict[str, Network] = {}
+        self.scores: dict[str, dict] = {}
+        self.trained: set[str] = set()
+        self.first: dict[str, str] = {}  # network key -> the cell of this run that trains it
+        for (cell, _), nk in self.nkey.items():
+            self.first.setdefault(nk, cell)
+
+    def run(self) -> list[RepetitionResult]:
+        unique = list(dict.fromkeys(self.nkey.values()))
+        self.tally.shared += len(self.nkey) - len(unique)
+        if self.store is not None:
+            self.networks = self.store.networks(unique)
+            self.scores = self.store.scores([self.skey[nk] for nk in unique])
+            self.tally.reused += len(self.networks)
+        missing = [nk for nk in unique if nk not in self.networks]
+        if self.store is not None:
+            log.info("%s: %d networks in %s, %d to train", self.label, len(self.networks), self.store.path,
+                     len(missing))
         try:
             with stop_on_signals():
-                _train(settings, pending, table, store, keys, done, label)
+                while missing:
+                    ours, theirs = self.store.claim(missing) if self.store is not None else (missing, [])
+                    if ours:
+                        self._train(set(ours))
+                    if theirs:
+                        self._wait(theirs)
+                    missing = [nk for nk in missing if nk not in self.networks]
+                self._rescore()
         except KeyboardInterrupt as stop:
-            stored = f"; {len(done)} finished repetitions are in {store.path}" if store is not None else ""
+            stored = f"; {len(self.trained)} networks trained before the stop are in {self.store.path}" \
+                if self.store is not None else ""
             raise Interrupted(f"interrupted ({stop or 'SIGINT'}){stored}; rerun the same command to resume") \
                 from None
-    return [done[keys[(u.cell.name, k)]] for u in units for k in u.job.repetitions]
+        return [self._result(u, k) for u in self.units for k in u.job.repetitions]
+
+    def _result(self, u: Population, k: int) -> RepetitionResult:
+        nk = self.nkey[(u.cell.name, k)]
+        network = self.networks[nk]
+        if nk not in self.trained:
+            origin = origin_text(network.origin)
+        elif self.first[nk] == u.cell.name:
+            origin = "trained"
+        else:
+            origin = f"{self.first[nk]} of this run"
+        row = row_of(u.cell, u.job, k, network, self.scores[self.skey[nk]])
+        return RepetitionResult(row, network.losses, network.weights, origin)
+
+    def _pending(self, ours: set[str]) -> list[Population]:
+        """The populations that train the claimed networks, each network once (in its first cell)."""
+        pending = []
+        for u in self.units:
+            indices = [i for i, k in enumerate(u.job.repetitions)
+                       if (nk := self.nkey[(u.cell.name, k)]) in ours and self.first[nk] == u.cell.name]
+            if indices:
+                sub = u.subset(indices)
+                if self.starts is not None:
+                    sub = dataclasses.replace(sub, weights=self.starts(sub))
+                pending.append(sub)
+        return pending
+
+    def _train(self, ours: set[str]) -> None:
+        pending = balanced(self._pending(ours), self.settings.n_jobs)
+        # Largest first, so that the last population to finish is a small one and no worker idles long.
+        pending = sorted(pending, key=cost, reverse=True)
+        log.info("%s: %d populations on %d workers", self.label, len(pending), self.settings.n_jobs)
+        total = sum(len(u.job.repetitions) * u.job.sub_epochs for u in pending)
+        s = self.settings
+        # The bar only where a terminal shows it (disable=None: not into a SLURM log file), and log lines
+        # written through it so they do not break it.
+        with multiprocessing.Manager() as manager, logging_redirect_tqdm(), tqdm(
+            total=total, desc=self.label, unit="net-sub-epoch", unit_scale=True, dynamic_ncols=True, disable=None
+        ) as bar:
+            # Workers report sub-epochs through a manager queue so the bar moves during long
+            # populations, not only when one finishes.
+            queue = manager.Queue()
+            listener = threading.Thread(target=_follow, args=(queue, bar), daemon=True)
+            listener.start()
+            parallel = Parallel(n_jobs=s.n_jobs, return_as="generator_unordered")
+            calls = (delayed(_task)(i, u.job, self.table, s.test_sets, s.rules,
+                                    {"cell": u.cell.name, "study": u.cell.study, "host": socket.gethostname()},
+                                    queue, u.weights)
+                     for i, u in enumerate(pending))
+            for i, finished in parallel(calls):
+                u = pending[i]
+                networks, scores = [], []
+                for k, network, columns in finished:
+                    nk = self.nkey[(u.cell.name, k)]
+                    networks.append((nk, network))
+                    scores.append((self.skey[nk], nk, columns))
+                    self.networks[nk], self.scores[self.skey[nk]] = network, columns
+                    self.trained.add(nk)
+                if self.store is not None:
+                    self.store.add(networks, scores)
+                self.tally.trained += len(finished)
+                log.info("%s: repetitions %s trained", u.cell.name, [k for k, _, _ in finished])
+            queue.put(None)
+            listener.join()
+
+    def _wait(self, theirs: list[str]) -> None:
+        """Wait until another job has stored the networks it claimed (or has stopped: then they are claimed
+        again by the loop in `run`)."""
+        log.info("%s: waiting for %d networks that another job is training", self.label, len(theirs))
+        while True:
+            found = self.store.networks(theirs)
+            for nk, network in found.items():
+                self.networks[nk] = network
+            self.tally.reused += len(found)
+            theirs = [nk for nk in theirs if nk not in found]
+            if not theirs:
+                return
+            if self.store.claim(theirs)[0]:  # its job stopped before storing them: `run` trains them
+                return
+            time.sleep(POLL_SECONDS)
+
+    def _rescore(self) -> None:
+        """Score the networks that have no score under this run's scoring settings (found in the store, or
+        trained by another job), a population at a time."""
+        done = 0
+        for u in self.units:
+            todo = [k for k in u.job.repetitions if self.skey[self.nkey[(u.cell.name, k)]] not in self.scores]
+            if not todo:
+                continue
+            job = dataclasses.replace(u.job, repetitions=tuple(todo))
+            nks = [self.nkey[(u.cell.name, k)] for k in todo]
+            columns = score(job, [self.networks[nk] for nk in nks], self.table, self.settings.test_sets,
+                            self.settings.rules)
+            records = [(self.skey[nk], nk, c) for nk, c in zip(nks, columns)]
+            for key, _, c in records:
+                self.scores[key] = c
+            if self.store is not None:
+                self.store.add([], records)
+            self.tally.rescored += len(records)
+            done += len(records)
+        if done:
+            log.info("%s: %d stored networks scored again (new scoring settings)", self.label, done)
 
 
 def cost(unit: Population) -> float:
@@ -250,61 +379,41 @@ def balanced(units: list[Population], n_jobs: int) -> list[Population]:
         units = best[1]
 
 
-def _train(settings: Settings, pending: list[Population], table, store, keys, done, label) -> None:
-    # Largest first, so that the last population to finish is a small one and no worker idles long.
-    pending = sorted(pending, key=cost, reverse=True)
-    log.info("%s: %d populations on %d workers", label, len(pending), settings.n_jobs)
-    keep = {u.cell.name for u in pending if u.keep_weights}
-    total = sum(len(u.job.repetitions) * u.job.sub_epochs for u in pending)
-    # The bar only where a terminal shows it (disable=None: not into a SLURM log file), and log lines
-    # written through it so they do not break it.
-    with multiprocessing.Manager() as manager, logging_redirect_tqdm(), tqdm(
-        total=total, desc=label, unit="net-sub-epoch", unit_scale=True, dynamic_ncols=True, disable=None
-    ) as bar:
-        # Workers report sub-epochs through a manager queue so the bar moves during long
-        # populations, not only when one finishes.
-        queue = manager.Queue()
-        listener = threading.Thread(target=_follow, args=(queue, bar), daemon=True)
-        listener.start()
-        parallel = Parallel(n_jobs=settings.n_jobs, return_as="generator_unordered")
-        calls = (delayed(run_job)(u.cell, u.job, table, settings.test_sets, settings.rules, queue, u.weights)
-                 for u in pending)
-        for finished in parallel(calls):
-            records = [(keys[(r.row["cell"], r.row["repetition"])], r) for r in finished]
-            if store is not None:
-                store.add([(key, r.row, r.losses, r.weights if r.row["cell"] in keep else None)
-                           for key, r in records])
-            done.update(records)
-            log.info("%s: repetitions %s finished", finished[0].row["cell"],
-                     [r.row["repetition"] for r in finished])
-        queue.put(None)
-        listener.join()
-
-
 def run_study(settings: Settings, cells: list[Cell], table: GestureTable,
-              store: Store | None) -> list[RepetitionResult]:
-    """Train a grid: its pre-training stages first (once each, whichever cells use them), then its cells,
-    repetition k of a cell starting from repetition k's stage networks."""
+              store: Store | FolderStore | None) -> tuple[list[RepetitionResult], Tally]:
+    """Train (or find) and score a grid: its pre-training stages first (once each, whichever cells use
+    them), then its cells, repetition k of a cell starting from repetition k's stage networks."""
+    tally = Tally()
     stages = [c for c in cells if c.is_stage]
-    stage_results = run_populations(settings, plan(settings, stages, keep_weights=True), table, store, "stages") \
-        if stages else []
+    stage_results = _Run(settings, plan(settings, stages), table, store, tally, "stages").run() if stages else []
     networks = {(r.row["cell"], r.row["repetition"]): r.weights for r in stage_results}
-    stage_jobs = {c.name: (c, c.job(settings, ())) for c in stages}
-    units = []
-    for unit in plan(settings, [c for c in cells if not c.is_stage], keep_weights=settings.keep_weights):
+
+    def starts(unit: Population) -> list | None:
         cell = unit.cell
-        if cell.pretrained:
-            weights, inits = [], []
-            for k, init in zip(unit.job.repetitions, initial_weights(unit.job)):
-                weights.append(transplant(cell.arch, init, [(seg, networks[(name, k)])
-                                                            for seg, name in zip(cell.pretrained, cell.stage_cells)]))
-                # Repetition k's record is keyed by the stage repetitions it was built from.
-                inits.append(record_key(transplanted=[
-                    repetition_key(*stage_jobs[name], k, settings.test_sets, settings.rules, table)
-                    for name in cell.stage_cells]))
-            unit = Population(cell, unit.job, weights, tuple(inits), settings.keep_weights)
-        units.append(unit)
-    return stage_results + run_populations(settings, units, table, store, "training")
+        if not cell.pretrained:
+            return None
+        return [transplant(cell.arch, init, [(seg, networks[(stage.name, k)])
+                                             for seg, stage in zip(cell.pretrained, cell.stages)])
+                for k, init in zip(unit.job.repetitions, initial_weights(unit.job))]
+
+    units = plan(settings, [c for c in cells if not c.is_stage])
+    results = stage_results + _Run(settings, units, table, store, tally, "training", starts).run()
+    log.info("networks: %d trained, %d reused from the store (%d of them scored again), %d shared between cells",
+             tally.trained, tally.reused, tally.rescored, tally.shared)
+    return results, tally
+
+
+def origins(results: list[RepetitionResult]) -> dict[str, str]:
+    """Per cell, where its networks came from, e.g. "15 trained", "15 from c3, study 1 of the store"."""
+    per_cell: dict[str, Counter] = {}
+    for r in results:
+        per_cell.setdefault(r.row["cell"], Counter())[r.origin] += 1
+    return {cell: ", ".join(f"{n} {'trained' if o == 'trained' else 'from ' + o}" for o, n in counts.items())
+            for cell, counts in per_cell.items()}
+
+
+def _task(index: int, *args) -> tuple[int, list]:
+    return index, train_and_score(*args)
 
 
 def _follow(queue, bar) -> None:

@@ -1,81 +1,77 @@
-"""The results store: every finished repetition, kept as soon as it finishes, reused by any later run.
+"""The results store: every trained network and every score of one, kept as soon as it exists and found by
+any later run (the keys are countgrid.keys').
 
-Two kinds, one interface (`finished`, `add`), chosen by the path (`open_store`):
+Two records, two keys:
+- a *network*: its trained weights, its loss curve, whether and when it diverged, and where it was first
+  trained (cell, study, host: for the report, not for the key);
+- a *score*: a network's scores on its test sets under some scoring rules (the row of results.csv that
+  is not the cell's description).
+A run whose networks are all stored only scores them again where a scoring setting changed.
+
+Two kinds, one interface, chosen by the path (`open_store`):
 - a file (the default, outputs/store.sqlite): SQLite from the standard library, one transaction per
-  finished population, so a crash never leaves a half-written record; the processes of one machine (a
-  multirun's jobs) can share it. SQLite's write-ahead log needs every process on one host, so it is not
-  for a file system shared between hosts.
-- a folder (a path ending in '/', or an existing folder): one file per repetition, written beside its
-  final name and renamed into place, which is atomic on a local or network file system (NFS included)
-  and needs no locks: jobs on any number of hosts write into one shared folder, and a record is either
-  whole or absent. Two jobs finishing the same repetition write the same record; either one stands.
-A record's key is a hash of everything that determines it (the cell's model, data and optimiser
-settings, the seed, the repetition, the number of test sets, the scoring threshold and the gesture
-table's checksum), so a changed config never picks up a stale result.
-Pre-trained stage networks are kept with their weights, so Study 2 cells built on them can reuse them.
+  finished population, so a crash never leaves a half-written record. The processes of one machine (a
+  multirun's jobs) share it, and a network one of them is training is *claimed*, so another job waits
+  for it instead of training it again. SQLite's write-ahead log needs every process on one host, so it
+  is not for a file system shared between hosts.
+- a folder (a path ending in '/', or an existing folder): one file per record, written beside its final
+  name and renamed into place, which is atomic on a local or network file system (NFS included) and
+  needs no locks: jobs on any number of hosts write into one shared folder, and a record is either whole
+  or absent. There are no claims: two jobs may train the same network, and then write the same record.
 """
 
 from __future__ import annotations
 
-import dataclasses
-import hashlib
 import io
 import json
 import os
 import socket
 import sqlite3
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 SCHEMA = """
-CREATE TABLE IF NOT EXISTS repetitions (
-    key TEXT PRIMARY KEY, cell TEXT, repetition INTEGER, row TEXT, losses BLOB, weights BLOB, created TEXT
+CREATE TABLE IF NOT EXISTS networks (
+    key TEXT PRIMARY KEY, origin TEXT, diverged_at INTEGER, arrays BLOB, created TEXT
 );
+CREATE TABLE IF NOT EXISTS scores (key TEXT PRIMARY KEY, network TEXT, scores TEXT, created TEXT);
+CREATE TABLE IF NOT EXISTS claims (key TEXT PRIMARY KEY, host TEXT, pid INTEGER, created TEXT);
 """
-# Bump when a change alters what a stored record means (training arithmetic, scoring rules).
-FORMAT = 3
+LAYOUTS = {
+    "networks": ["key", "origin", "diverged_at", "arrays", "created"],
+    "scores": ["key", "network", "scores", "created"],
+    "claims": ["key", "host", "pid", "created"],
+}
+# A store written by an earlier format holds this table; its records are of other keys and never found.
+FORMER_TABLES = {"repetitions"}
 
 
-def _plain(value):
-    # A dataclass field with metadata {"unkeyed_default": True} is left out while it holds its default: the
-    # keys of records stored before the field existed (which computed that default) stay as they were.
-    # A field with {"keyed": False} is never keyed: another field (a checksum) stands for its content.
-    if dataclasses.is_dataclass(value):
-        return {f.name: _plain(getattr(value, f.name)) for f in dataclasses.fields(value)
-                if f.metadata.get("keyed", True)
-                and not (f.metadata.get("unkeyed_default") and getattr(value, f.name) == f.default)}
-    if isinstance(value, dict):
-        return {str(k): _plain(v) for k, v in sorted(value.items())}
-    if isinstance(value, (list, tuple)):
-        return [_plain(v) for v in value]
-    if isinstance(value, np.generic):
-        return value.item()
-    return value
+@dataclass
+class Network:
+    """One trained network as stored."""
+
+    weights: dict[str, np.ndarray]
+    losses: np.ndarray  # [sub-epochs, 2] float32: the number and gesture parts of the loss per sub-epoch
+    diverged_at: int  # the first sub-epoch with a non-finite loss, -1 if none
+    origin: dict  # where it was first trained: cell, study, host
 
 
-def record_key(**parts) -> str:
-    """A stable hash of the given parts (dataclasses, dicts, numbers, strings)."""
-    text = json.dumps({"format": FORMAT, **_plain(parts)}, sort_keys=True)
-    return hashlib.sha256(text.encode()).hexdigest()
-
-
-def _array_bytes(arrays: dict[str, np.ndarray]) -> bytes:
+def _pack(network: Network) -> bytes:
     buffer = io.BytesIO()
-    np.savez(buffer, **arrays)
+    np.savez_compressed(buffer, losses=network.losses, **{f"w/{k}": v for k, v in network.weights.items()})
     return buffer.getvalue()
 
 
-def _array_load(blob: bytes) -> dict[str, np.ndarray]:
-    with np.load(io.BytesIO(blob)) as data:
-        return {k: data[k] for k in data.files}
+def _unpack(blob, diverged_at: int, origin: dict) -> Network:
+    with np.load(io.BytesIO(blob) if isinstance(blob, bytes) else blob) as data:
+        weights = {name[2:]: data[name] for name in data.files if name.startswith("w/")}
+        return Network(weights, data["losses"], int(diverged_at), origin)
 
 
 class StoreError(ValueError):
     """A store path that holds something other than a countgrid results store; never written to."""
-
-
-COLUMNS = ["key", "cell", "repetition", "row", "losses", "weights", "created"]
 
 
 def _check_existing(path: Path) -> None:
@@ -89,17 +85,31 @@ def _check_existing(path: Path) -> None:
     db = sqlite3.connect(f"file:{path}?mode=ro", uri=True, timeout=120)
     try:
         tables = [r[0] for r in db.execute("SELECT name FROM sqlite_master WHERE type = 'table'")]
-        columns = [r[1] for r in db.execute("PRAGMA table_info(repetitions)")]
+        layouts = {t: [r[1] for r in db.execute(f"PRAGMA table_info({t})")] for t in tables if t in LAYOUTS}
     except sqlite3.DatabaseError as error:
         raise StoreError(f"{path} is not a readable SQLite database ({error})") from None
     finally:
         db.close()
-    if tables and "repetitions" not in tables:
+    if foreign := [t for t in tables if t not in LAYOUTS and t not in FORMER_TABLES]:
         raise StoreError(f"{path} is an SQLite database but not a countgrid results store (its tables: "
-                         f"{', '.join(tables)}); point store= elsewhere")
-    if tables and columns != COLUMNS:
-        raise StoreError(f"{path} holds a repetitions table of another layout ({', '.join(columns)}): not a store "
-                         "this countgrid can read; point store= elsewhere")
+                         f"{', '.join(foreign)}); point store= elsewhere")
+    for table, columns in layouts.items():
+        if columns != LAYOUTS[table]:
+            raise StoreError(f"{path} holds a {table} table of another layout ({', '.join(columns)}): not a store "
+                             "this countgrid can read; point store= elsewhere")
+
+
+def _alive(host: str, pid: int) -> bool:
+    """Whether a claim's process may still be training: on this host, if the process exists."""
+    if host != socket.gethostname():
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
 
 
 class _Closing:
@@ -120,39 +130,81 @@ class Store(_Closing):
         self.path = Path(path)
         _check_existing(self.path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self.db = sqlite3.connect(self.path, timeout=120)
+        self.db = sqlite3.connect(self.path, timeout=120, isolation_level=None)
         self.db.execute("PRAGMA journal_mode=WAL")
         self.db.executescript(SCHEMA)
+        self.claimed: set[str] = set()
 
     def close(self) -> None:
+        self.release(list(self.claimed))
         self.db.close()
 
-    def finished(self, keys: list[str]) -> dict[str, tuple[dict, np.ndarray, dict | None]]:
-        """The stored (row, losses, weights or None) of those keys that are finished."""
-        found = {}
+    def _select(self, query: str, keys: list[str]):
         for start in range(0, len(keys), 500):
             chunk = keys[start : start + 500]
-            marks = ",".join("?" * len(chunk))
-            for key, row, losses, weights in self.db.execute(
-                f"SELECT key, row, losses, weights FROM repetitions WHERE key IN ({marks})", chunk
-            ):
-                found[key] = (json.loads(row), _array_load(losses)["losses"],
-                              _array_load(weights) if weights is not None else None)
-        return found
+            yield from self.db.execute(query.format(marks=",".join("?" * len(chunk))), chunk)
 
-    def add(self, records: list[tuple[str, dict, np.ndarray, dict | None]]) -> None:
-        """Store finished repetitions (row, loss curve, and the weights where they are to be kept), all or none."""
+    def networks(self, keys: list[str]) -> dict[str, Network]:
+        """The stored networks of those keys that have one."""
+        return {key: _unpack(arrays, diverged_at, json.loads(origin)) for key, origin, diverged_at, arrays in
+                self._select("SELECT key, origin, diverged_at, arrays FROM networks WHERE key IN ({marks})", keys)}
+
+    def stored_networks(self, keys: list[str]) -> set[str]:
+        """Which of the keys have a stored network (without reading it)."""
+        return {key for (key,) in self._select("SELECT key FROM networks WHERE key IN ({marks})", keys)}
+
+    def scores(self, keys: list[str]) -> dict[str, dict]:
+        return {key: json.loads(scores) for key, scores in
+                self._select("SELECT key, scores FROM scores WHERE key IN ({marks})", keys)}
+
+    def add(self, networks: list[tuple[str, Network]], scores: list[tuple[str, str, dict]]) -> None:
+        """Store finished networks and scores (score key, network key, scores), all or none; the networks'
+        claims go with them."""
         with self.db:
+            self.db.execute("BEGIN IMMEDIATE")
             self.db.executemany(
-                "INSERT OR REPLACE INTO repetitions VALUES (?, ?, ?, ?, ?, ?, datetime('now'))",
-                [(key, row["cell"], int(row["repetition"]), json.dumps(_plain(row)),
-                  _array_bytes({"losses": losses}), None if weights is None else _array_bytes(weights))
-                 for key, row, losses, weights in records],
-            )
+                "INSERT OR REPLACE INTO networks VALUES (?, ?, ?, ?, datetime('now'))",
+                [(key, json.dumps(n.origin), int(n.diverged_at), _pack(n)) for key, n in networks])
+            self.db.executemany("INSERT OR REPLACE INTO scores VALUES (?, ?, ?, datetime('now'))",
+                                [(key, network, json.dumps(s)) for key, network, s in scores])
+            self.db.executemany("DELETE FROM claims WHERE key = ?", [(key,) for key, _ in networks])
+        self.claimed -= {key for key, _ in networks}
+
+    def claim(self, keys: list[str]) -> tuple[list[str], list[str]]:
+        """Claim the networks of `keys` that no one has stored or is training: (ours to train, being trained
+        by another process). A claim of a process that no longer exists is taken over."""
+        host, pid = socket.gethostname(), os.getpid()
+        ours, theirs = [], []
+        with self.db:
+            self.db.execute("BEGIN IMMEDIATE")
+            stored = self.stored_networks(keys)
+            claims = {key: (h, p) for key, h, p in
+                      self._select("SELECT key, host, pid FROM claims WHERE key IN ({marks})", keys)}
+            for key in keys:
+                if key in stored:
+                    continue
+                holder = claims.get(key)
+                if holder is not None and holder != (host, pid) and _alive(*holder):
+                    theirs.append(key)
+                else:
+                    ours.append(key)
+            self.db.executemany("INSERT OR REPLACE INTO claims VALUES (?, ?, ?, datetime('now'))",
+                                [(key, host, pid) for key in ours])
+        self.claimed |= set(ours)
+        return ours, theirs
+
+    def release(self, keys: list[str]) -> None:
+        """Give up this process's claims of `keys` (an interrupted or finished run)."""
+        if not keys:
+            return
+        with self.db:
+            self.db.executemany("DELETE FROM claims WHERE key = ? AND host = ? AND pid = ?",
+                                [(key, socket.gethostname(), os.getpid()) for key in keys])
+        self.claimed -= set(keys)
 
 
 class FolderStore(_Closing):
-    """The folder store: <folder>/<key[:2]>/<key>.npz per repetition (row as JSON, losses, weights)."""
+    """The folder store: <folder>/networks/<key[:2]>/<key>.npz and <folder>/scores/<key[:2]>/<key>.json."""
 
     def __init__(self, path: str | Path):
         self.path = Path(path)
@@ -160,32 +212,54 @@ class FolderStore(_Closing):
             raise StoreError(f"{path} is a file, not a folder: a folder store needs a folder")
         self.path.mkdir(parents=True, exist_ok=True)
 
-    def _file(self, key: str) -> Path:
-        return self.path / key[:2] / f"{key}.npz"
+    def _file(self, kind: str, key: str) -> Path:
+        return self.path / kind / key[:2] / f"{key}.{'npz' if kind == 'networks' else 'json'}"
 
-    def finished(self, keys: list[str]) -> dict[str, tuple[dict, np.ndarray, dict | None]]:
+    def networks(self, keys: list[str]) -> dict[str, Network]:
         found = {}
         for key in keys:
-            file = self._file(key)
+            file = self._file("networks", key)
             if file.exists():
                 with np.load(file) as data:
-                    weights = {name[2:]: data[name] for name in data.files if name.startswith("w/")}
-                    found[key] = (json.loads(bytes(data["row"]).decode()), data["losses"], weights or None)
+                    info = json.loads(bytes(data["info"]).decode())
+                    found[key] = Network({n[2:]: data[n] for n in data.files if n.startswith("w/")}, data["losses"],
+                                         info["diverged_at"], info["origin"])
         return found
 
-    def add(self, records: list[tuple[str, dict, np.ndarray, dict | None]]) -> None:
-        for key, row, losses, weights in records:
-            file = self._file(key)
-            file.parent.mkdir(exist_ok=True)
-            arrays = {"row": np.frombuffer(json.dumps(_plain(row)).encode(), dtype=np.uint8), "losses": losses,
-                      **{f"w/{name}": w for name, w in (weights or {}).items()}}
-            # a name of its own per writer (host and process), so concurrent writers never share a temporary
-            tmp = file.with_name(f".{file.name}.{socket.gethostname()}.{os.getpid()}.tmp")
-            with open(tmp, "wb") as f:
-                np.savez(f, **arrays)
-                f.flush()
-                os.fsync(f.fileno())
-            os.replace(tmp, file)
+    def stored_networks(self, keys: list[str]) -> set[str]:
+        return {key for key in keys if self._file("networks", key).exists()}
+
+    def scores(self, keys: list[str]) -> dict[str, dict]:
+        return {key: json.loads(file.read_text())["scores"] for key in keys
+                if (file := self._file("scores", key)).exists()}
+
+    def _write(self, file: Path, write) -> None:
+        file.parent.mkdir(parents=True, exist_ok=True)
+        # a name of its own per writer (host and process), so concurrent writers never share a temporary
+        tmp = file.with_name(f".{file.name}.{socket.gethostname()}.{os.getpid()}.tmp")
+        with open(tmp, "wb") as f:
+            write(f)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, file)
+
+    def add(self, networks: list[tuple[str, Network]], scores: list[tuple[str, str, dict]]) -> None:
+        for key, n in networks:
+            info = json.dumps({"diverged_at": int(n.diverged_at), "origin": n.origin}).encode()
+            self._write(self._file("networks", key), lambda f, n=n, info=info: np.savez_compressed(
+                f, info=np.frombuffer(info, dtype=np.uint8), losses=n.losses,
+                **{f"w/{k}": v for k, v in n.weights.items()}))
+        for key, network, s in scores:
+            text = json.dumps({"network": network, "scores": s}).encode()
+            self._write(self._file("scores", key), lambda f, text=text: f.write(text))
+
+    def claim(self, keys: list[str]) -> tuple[list[str], list[str]]:
+        """No claims across hosts: every network not stored is ours to train (a duplicate writes the same)."""
+        stored = self.stored_networks(keys)
+        return [key for key in keys if key not in stored], []
+
+    def release(self, keys: list[str]) -> None:
+        pass
 
 
 def open_store(path: str | Path) -> Store | FolderStore:

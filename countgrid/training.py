@@ -1,7 +1,8 @@
 """Training: a population of repetitions as one batched computation, and the plain reference trainer.
 
-Repetition k's initial weights and sub-epochs come from its own seeded streams (data.repetition_rng),
-so a population of any size, split in any way over workers, trains repetition k identically.
+Repetition k's initial weights and sub-epochs come from its own seeded streams (Job.rng: drawn from its
+network key, countgrid.keys), so a population of any size, split in any way over workers, trains
+repetition k identically, and so does any cell trained alike.
 Adam is elementwise, so one Adam over the stacked tensors is exactly P independent Adams.
 """
 
@@ -13,8 +14,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
-from countgrid import scoring
-from countgrid.data import GestureTable, Layout, SubEpochs, SubEpochStream, draw_sub_epochs, repetition_rng
+from countgrid import keys, scoring
+from countgrid.data import GestureTable, Layout, SubEpochs, SubEpochStream, draw_sub_epochs
 from countgrid.engines import LOSS_PARTS, engine_class, set_torch_moments
 from countgrid.engines.backprop import Pass
 from countgrid.model import Architecture, ReferenceNetwork, glorot_init, make_batch, stack_population
@@ -31,7 +32,8 @@ class Optimiser:
 
 @dataclass(frozen=True)
 class Job:
-    """Everything that determines the training of some repetitions of one cell."""
+    """Everything that determines the training of some repetitions of one cell (`cell` only names it: the
+    networks are those of countgrid.keys.network_key, whatever the cell is called)."""
 
     cell: str
     arch: Architecture
@@ -43,6 +45,14 @@ class Job:
     dtype: str = "float32"
     chunk: int = 500
     engine: str = "compiled"
+    gestures: str = ""  # the gesture table's checksum (GestureTable.checksum)
+    stages: tuple[Job, ...] = ()  # the stages whose repetition-k networks repetition k starts from
+
+    def rng(self, k: int, stream: str) -> np.random.Generator:
+        """Repetition k's generator of one stream: init and train from its network key less the arithmetic
+        and the length (keys.draws_key), test and validation from its data key."""
+        key = keys.draws_key(self, k) if stream in ("init", "train") else keys.data_key(self, k)
+        return keys.stream(key, stream)
 
     @property
     def core(self) -> str:
@@ -97,7 +107,7 @@ def flushing_denormals(function):
 
 
 def initial_weights(job: Job) -> list[dict[str, np.ndarray]]:
-    return [glorot_init(job.arch, repetition_rng(job.seed, job.cell, k, "init")) for k in job.repetitions]
+    return [glorot_init(job.arch, job.rng(k, "init")) for k in job.repetitions]
 
 
 @flushing_denormals
@@ -117,7 +127,7 @@ def train_population(
     opt = job.optimiser
     engine = engine_class(job.engine)(params, job.arch, lr=opt.lr, betas=opt.betas, eps=opt.eps)
     streams = [
-        SubEpochStream(repetition_rng(job.seed, job.cell, k, "train"), job.layout, job.chunk)
+        SubEpochStream(job.rng(k, "train"), job.layout, job.chunk)
         for k in job.repetitions
     ]
     start = 0 if resume is None else resume.done
@@ -160,7 +170,7 @@ def first_divergence(losses: np.ndarray) -> np.ndarray:
 
 def scored_sub_epochs(job: Job, sets: int, stream: str = "test") -> SubEpochs:
     """Each repetition's own `sets` sub-epochs from `stream`, as one long sub-epoch [P, sets x S, ...]."""
-    per_rep = [draw_sub_epochs(repetition_rng(job.seed, job.cell, k, stream), job.layout, sets)
+    per_rep = [draw_sub_epochs(job.rng(k, stream), job.layout, sets)
                for k in job.repetitions]
     S = job.layout.sequences
     return SubEpochs(np.stack([d.visual.reshape(sets * S, -1) for d in per_rep]),

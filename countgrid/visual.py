@@ -9,7 +9,7 @@ jitter and noise. Both are L1-normalised; a scene without objects is all zero (p
 from __future__ import annotations
 
 import hashlib
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.special import ndtri
@@ -23,7 +23,7 @@ class CameraMaps:
     """counts [L, J, L]: the pixels of an object at location l, jitter position j, in each region; noise, the SD
     of the Gaussian noise added to each unit of a normalised map."""
 
-    counts: np.ndarray = field(metadata={"keyed": False})  # covered by the checksum
+    counts: np.ndarray  # keyed by the checksum (countgrid.keys)
     noise: float
     checksum: str
 

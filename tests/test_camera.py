@@ -8,11 +8,13 @@ from conftest import run_countgrid
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
+from countgrid import keys
 from countgrid.config import CONF_DIR, ConfigError, robot_description, validate
-from countgrid.data import Layout, SubEpochStream, draw_sub_epochs, repetition_rng
+from countgrid.data import Layout, SubEpochStream, draw_sub_epochs
+from countgrid.model import Architecture
 from countgrid.robot import camera
 from countgrid.robot.gestures import targets
-from countgrid.store import record_key
+from countgrid.training import Job, Optimiser
 from countgrid.visual import CameraMaps
 
 
@@ -79,7 +81,7 @@ def test_the_camera_keeps_the_ideal_stream_and_draws_the_same_whatever_the_chunk
                                         "visual.camera.noise=0.05"))
     ideal = Layout(12, 10, 20, "stay")
     seen = Layout(12, 10, 20, "stay", camera=maps)
-    rng = lambda: repetition_rng(0, "c1", 0, "train")  # noqa: E731
+    rng = lambda: keys.stream("c1/0", "train")  # noqa: E731
     a, b = draw_sub_epochs(rng(), ideal, 30), draw_sub_epochs(rng(), seen, 30)
     np.testing.assert_array_equal(a.gesture_index, b.gesture_index)  # same locations chosen
     long = SubEpochStream(rng(), seen, 30).take(30)
@@ -136,12 +138,13 @@ def test_a_bad_scene_on_the_command_line_is_one_line_and_exit_2(tmp_path):
 
 def test_the_camera_is_part_of_the_store_key(robot):
     maps, _ = camera.bank(robot, visual())
-    plain = Layout(12, 10, 20, "stay")
-    assert record_key(layout=plain) == record_key(layout=Layout(12, 10, 20, "stay", camera=None))
-    assert record_key(layout=plain) != record_key(layout=Layout(12, 10, 20, "stay", camera=maps))
+    def key(camera):
+        arch = Architecture(("trigger", "visual"), ("numbers",), False, 8)
+        return keys.network_key(Job("c1", arch, Layout(12, 10, 20, "stay", camera=camera), Optimiser(0.005), 10,
+                                    0, (0,)), 0)
+
     noisy = CameraMaps.of(maps.counts, 0.05)
-    assert record_key(layout=Layout(12, 10, 20, "stay", camera=maps)) != \
-        record_key(layout=Layout(12, 10, 20, "stay", camera=noisy))
+    assert len({key(None), key(maps), key(noisy)}) == 3
 
 
 def test_a_camera_run_draws_its_scene_and_reports_the_check(app, tmp_path):

@@ -8,10 +8,10 @@ import torch
 from hydra import compose, initialize_config_dir
 
 from countgrid.config import CONF_DIR, ConfigError, validate
-from countgrid.data import Layout, SubEpochStream, draw_sub_epochs, repetition_rng
+from countgrid.data import Layout, SubEpochStream, draw_sub_epochs
+from countgrid.keys import network_key
 from countgrid.model import Architecture, forward, glorot_init, make_batch, stack_population
 from countgrid.scoring import score, synchrony
-from countgrid.store import record_key
 from countgrid.training import Job, Optimiser, initial_weights, train_population, train_reference
 
 C8 = (("trigger", "visual", "gesture"), ("numbers", "gestures"))
@@ -50,7 +50,7 @@ def test_the_population_of_leaky_networks_trains_as_each_network_alone(loop, tab
               8, "autograd")
     population = train_population(job, table)
     for i, k in enumerate(job.repetitions):
-        sub_epochs = SubEpochStream(repetition_rng(job.seed, job.cell, k, "train"), job.layout, 8).take(20)
+        sub_epochs = SubEpochStream(job.rng(k, "train"), job.layout, 8).take(20)
         net, reference = train_reference(job, table, initial_weights(job)[i], sub_epochs)
         np.testing.assert_allclose(population.losses[:, i].sum(-1), reference, rtol=1e-10)
         for name, p in net.weights.items():
@@ -76,16 +76,13 @@ def test_every_engine_with_continuous_time_trains_as_autograd(engine, tau, dtype
         np.testing.assert_allclose(trained[engine].params[name].numpy(), p.numpy(), rtol=0, atol=tol)
 
 
-def test_default_time_leaves_the_stored_records_keys_as_they_were():
-    arch = Architecture(*C8, loop=False, hidden=68)
-    layout = Layout(12, 10, 20, "stay")
-    before = {f: getattr(arch, f) for f in ("inputs", "outputs", "loop", "hidden", "locations", "activation",
-                                            "loop_feed")}  # an Architecture's fields before tau existed
-    assert record_key(arch=arch, layout=layout) == record_key(
-        arch=before, layout={"steps": 12, "max_objects": 10, "locations": 20, "gesture_pad": "stay",
-                             "recitation": False})
-    assert record_key(arch=Architecture(*C8, loop=False, hidden=68, tau=2.0)) != record_key(arch=arch)
-    assert record_key(layout=Layout(12, 10, 20, "stay", substeps=3)) != record_key(layout=layout)
+def test_the_time_constant_and_the_substeps_are_part_of_the_network_key():
+    def key(tau=1.0, substeps=1):
+        arch = Architecture(*C8, loop=False, hidden=68, tau=tau)
+        return network_key(Job("c8", arch, Layout(12, 10, 20, "stay", substeps=substeps), Optimiser(0.005), 10, 0,
+                               (0,)), 0)
+
+    assert len({key(), key(tau=2.0), key(substeps=3)}) == 3
 
 
 def test_a_step_is_scored_at_its_last_substep_and_the_lag_is_counted_in_substeps():

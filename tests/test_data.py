@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from countgrid.data import Layout, SubEpochStream, draw_sub_epochs, repetition_rng
+from countgrid import keys
+from countgrid.data import Layout, SubEpochStream, draw_sub_epochs
 
 
 @pytest.fixture(params=["stay", "base"])
@@ -60,36 +61,35 @@ def test_number_targets_say_one_to_n_then_silence(layout):
 
 
 def test_chunked_stream_equals_one_long_draw(layout):
-    long = draw_sub_epochs(repetition_rng(0, "c1", 3, "train"), layout, 100)
-    stream = SubEpochStream(repetition_rng(0, "c1", 3, "train"), layout, chunk=7)
+    long = draw_sub_epochs(keys.stream("c1/3", "train"), layout, 100)
+    stream = SubEpochStream(keys.stream("c1/3", "train"), layout, chunk=7)
     parts = [stream.take(k) for k in (5, 30, 1, 64)]
     assert np.array_equal(np.concatenate([p.visual for p in parts]), long.visual)
     assert np.array_equal(np.concatenate([p.gesture_index for p in parts]), long.gesture_index)
 
 
 def test_every_step_draws_fresh_locations(layout):
-    sub = draw_sub_epochs(repetition_rng(0, "c1", 0, "train"), layout, 50)
+    sub = draw_sub_epochs(keys.stream("c1/0", "train"), layout, 50)
     assert len({sub.visual[c].tobytes() for c in range(50)}) == 50
 
 
-def test_streams_depend_on_seed_cell_repetition_and_stream(layout):
-    def first(*key):
-        return draw_sub_epochs(repetition_rng(*key), layout, 1).visual.tobytes()
+def test_streams_depend_on_the_key_and_the_stream_only(layout):
+    def first(key, name):
+        return draw_sub_epochs(keys.stream(key, name), layout, 1).visual.tobytes()
 
-    reference = first(0, "c1", 0, "train")
-    assert first(0, "c1", 0, "train") == reference
-    others = [first(1, "c1", 0, "train"), first(0, "c2", 0, "train"), first(0, "c1", 1, "train"),
-              first(0, "c1", 0, "test"), first(0, "c1", 0, "validation")]
-    assert len(set(others + [reference])) == 6
+    reference = first("a", "train")
+    assert first("a", "train") == reference
+    others = [first("b", "train"), first("a", "init"), first("a", "test"), first("a", "validation")]
+    assert len(set(others + [reference])) == 5
 
 
 @pytest.mark.parametrize("skipped", [0, 3, 7, 14, 21, 30])
 def test_skipping_sub_epochs_leaves_the_stream_where_taking_them_would(layout, skipped):
-    taken = SubEpochStream(repetition_rng(0, "c", 1, "train"), layout, 7)
+    taken = SubEpochStream(keys.stream("c/1", "train"), layout, 7)
     taken.take(2)
     if skipped:
         taken.take(skipped)
-    skipping = SubEpochStream(repetition_rng(0, "c", 1, "train"), layout, 7)
+    skipping = SubEpochStream(keys.stream("c/1", "train"), layout, 7)
     skipping.take(2)
     skipping.skip(skipped)
     a, b = taken.take(12), skipping.take(12)

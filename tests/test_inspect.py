@@ -10,7 +10,8 @@ import pytest
 import torch
 
 from countgrid import inspect as look
-from countgrid.data import Layout, draw_sub_epochs, repetition_rng
+from countgrid import keys
+from countgrid.data import Layout, draw_sub_epochs
 from countgrid.model import Architecture, forward, glorot_init, make_batch, stack_population
 from tests.conftest import ROOT
 
@@ -47,7 +48,7 @@ def test_the_hidden_states_kept_are_those_the_outputs_are_read_from(table):
     arch = Architecture(("trigger", "visual"), ("numbers", "gestures"), loop=True, hidden=9)
     layout = Layout(12, 10, 20, "stay")
     params = stack_population([glorot_init(arch, np.random.default_rng(k)) for k in range(2)], torch.float64)
-    sub = draw_sub_epochs(repetition_rng(0, "x", 0, "test"), layout, 2)
+    sub = draw_sub_epochs(keys.stream("x", "test"), layout, 2)
     batch = make_batch(sub, layout, table, torch.float64)
     plain = forward(params, arch, batch)
     kept = forward(params, arch, batch, keep_hidden=True)
@@ -109,14 +110,14 @@ def test_a_folder_that_is_no_run_is_refused(tmp_path):
     assert proc.returncode == 2 and "no results.csv" in proc.stderr and "Traceback" not in proc.stderr
 
 
-def test_records_stored_without_their_networks_are_trained_once_more_to_keep_them(tmp_path, app):
+def test_a_run_that_keeps_the_networks_writes_the_stored_ones_without_training(tmp_path, app):
     store = tmp_path / "store.sqlite"
     app("condition=c1", "debug=smoke", f"store={store}", f"hydra.run.dir={tmp_path / 'plain'}")
     app("condition=c1", "debug=smoke", f"store={store}", "keep_weights=true", f"hydra.run.dir={tmp_path / 'kept'}")
     app("condition=c1", "debug=smoke", f"store={store}", "keep_weights=true", f"hydra.run.dir={tmp_path / 'again'}")
     # Hydra's log of each run (its run directory's countgrid.log)
-    assert "0 repetitions reused" in (tmp_path / "kept" / "countgrid.log").read_text()
-    assert "2 repetitions reused" in (tmp_path / "again" / "countgrid.log").read_text()
+    assert "2 networks in" in (tmp_path / "kept" / "countgrid.log").read_text()
+    assert "2 networks in" in (tmp_path / "again" / "countgrid.log").read_text()
     kept, again = look.load_networks(tmp_path / "kept"), look.load_networks(tmp_path / "again")
     assert sorted(kept) == sorted(again) == [("c1", 0), ("c1", 1)]
     for key, weights in kept.items():

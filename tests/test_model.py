@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 import torch
 
-from countgrid.data import Layout, SubEpochStream, repetition_rng
+from countgrid.data import Layout, SubEpochStream
 from countgrid.model import Architecture, glorot_init
 from countgrid.training import Job, Optimiser, initial_weights, train_population, train_reference
 
@@ -31,7 +31,7 @@ def test_population_equals_reference_trainer_for_50_steps(condition, pad, engine
     population = train_population(job, table)
     for i, k in enumerate(job.repetitions):
         weights = initial_weights(job)[i]
-        sub_epochs = SubEpochStream(repetition_rng(job.seed, job.cell, k, "train"), job.layout, 16).take(50)
+        sub_epochs = SubEpochStream(job.rng(k, "train"), job.layout, 16).take(50)
         _, reference = train_reference(job, table, weights, sub_epochs)
         np.testing.assert_allclose(population.losses[:, i].sum(-1), reference, rtol=1e-5)
 
@@ -47,7 +47,7 @@ def test_the_robots_own_gesture_table_trains_a_loop_cell_as_the_reference_traine
     job = job_for("V->N,G loop", pad, reps=(0, 1), sub_epochs=20)
     population = train_population(job, table)
     for i, k in enumerate(job.repetitions):
-        sub_epochs = SubEpochStream(repetition_rng(job.seed, job.cell, k, "train"), job.layout, 16).take(20)
+        sub_epochs = SubEpochStream(job.rng(k, "train"), job.layout, 16).take(20)
         _, reference = train_reference(job, table, initial_weights(job)[i], sub_epochs)
         np.testing.assert_allclose(population.losses[:, i].sum(-1), reference, rtol=1e-5)
 
@@ -98,7 +98,7 @@ def test_the_reference_trainer_goes_on_from_a_population_state(table):
     half = train_population(job_for("V,G->N,G", sub_epochs=30), table)
     rest = train_population(job, table, resume=half.state)
     for i, k in enumerate(job.repetitions):
-        stream = SubEpochStream(repetition_rng(job.seed, job.cell, k, "train"), job.layout, 16)
+        stream = SubEpochStream(job.rng(k, "train"), job.layout, 16)
         stream.skip(30)
         _, reference = train_reference(job, table, None, stream.take(30), resume=half.state.network(i))
         np.testing.assert_allclose(rest.losses[:, i].sum(-1), reference, rtol=1e-5)
@@ -107,7 +107,7 @@ def test_the_reference_trainer_goes_on_from_a_population_state(table):
 def test_teacher_forced_loop_equals_reference(table):
     job = job_for("V->N,G loop", loop_feed="target", reps=(0,))
     population = train_population(job, table)
-    sub_epochs = SubEpochStream(repetition_rng(job.seed, job.cell, 0, "train"), job.layout, 16).take(50)
+    sub_epochs = SubEpochStream(job.rng(0, "train"), job.layout, 16).take(50)
     _, reference = train_reference(job, table, initial_weights(job)[0], sub_epochs)
     np.testing.assert_allclose(population.losses[:, 0].sum(-1), reference, rtol=1e-5)
 
@@ -359,7 +359,7 @@ def test_the_compiled_inner_loop_equals_a_pass_and_an_adam_step_per_sub_epoch(co
     fast = train_population(job, table)
     params = stack_population(initial_weights(job), torch.float32)
     adam = Adam(list(params.values()), job.optimiser.lr, job.optimiser.betas, job.optimiser.eps)
-    streams = [SubEpochStream(repetition_rng(job.seed, job.cell, k, "train"), job.layout, 7) for k in (0, 1)]
+    streams = [SubEpochStream(job.rng(k, "train"), job.layout, 7) for k in (0, 1)]
     losses = []
     for count in (7, 7, 6):
         inputs = Inputs.of_sub_epochs(job.arch, [s.take(count) for s in streams], job.layout, table, torch.float32)

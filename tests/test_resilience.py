@@ -20,7 +20,7 @@ def stored(store) -> int:
         return 0
     try:
         with sqlite3.connect(store, timeout=5) as db:
-            return db.execute("SELECT COUNT(*) FROM repetitions").fetchone()[0]
+            return db.execute("SELECT COUNT(*) FROM networks").fetchone()[0]
     except sqlite3.OperationalError:
         return 0
 
@@ -59,7 +59,7 @@ def test_an_interrupted_study_resumes_to_the_uninterrupted_results(sig, tmp_path
 
     second = run_countgrid(*SMALL, f"store={store}", f"hydra.run.dir={tmp_path / 'second'}", cwd=tmp_path)
     log = second.stdout + second.stderr
-    assert f"{kept} repetitions reused" in log and f"{16 - kept} to train" in log
+    assert f"{kept} networks in" in log and f"{16 - kept} to train" in log
     resumed = pd.read_csv(tmp_path / "second" / "results.csv")
     pd.testing.assert_frame_equal(resumed, uninterrupted)
 
@@ -68,7 +68,7 @@ def test_a_rerun_in_a_new_directory_reuses_everything(tmp_path, uninterrupted):
     store = tmp_path / "store.sqlite"
     run_countgrid(*SMALL, f"store={store}", f"hydra.run.dir={tmp_path / 'a'}", cwd=tmp_path)
     again = run_countgrid(*SMALL, f"store={store}", f"hydra.run.dir={tmp_path / 'b'}", cwd=tmp_path)
-    assert "16 repetitions reused" in again.stdout and "0 to train" in again.stdout
+    assert "16 networks in" in again.stdout and "0 to train" in again.stdout
     pd.testing.assert_frame_equal(pd.read_csv(tmp_path / "b" / "results.csv"), uninterrupted)
 
 

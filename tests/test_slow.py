@@ -6,7 +6,7 @@ from hydra import compose, initialize_config_dir
 
 from countgrid import grid
 from countgrid.config import CONF_DIR
-from countgrid.data import GestureTable, SubEpochStream, repetition_rng
+from countgrid.data import GestureTable, SubEpochStream
 from countgrid.training import evaluate, initial_weights, train_population, train_reference
 
 pytestmark = pytest.mark.slow
@@ -37,6 +37,6 @@ def test_every_study_1_condition_trains_as_the_reference_for_500_steps(study1, c
     table = GestureTable.from_csv()
     population = train_population(job, table)
     for i, k in enumerate(job.repetitions):
-        data = SubEpochStream(repetition_rng(job.seed, job.cell, k, "train"), job.layout, job.chunk).take(500)
+        data = SubEpochStream(job.rng(k, "train"), job.layout, job.chunk).take(500)
         _, reference = train_reference(job, table, initial_weights(job)[i], data)
         np.testing.assert_allclose(population.losses[:, i].sum(-1), reference, rtol=1e-4)

@@ -97,7 +97,7 @@ def test_study_2_cells_are_the_papers(study2):
         assert cells[f"{loop}_No"].arch.hidden == 68 and cells[f"{loop}_No"].lr == 0.005
         for option, stages in (("1A", ("1A",)), ("1B", ("1B",)), ("Both", ("1A", "1B"))):
             cell = cells[f"{loop}_{option}"]
-            assert cell.arch.hidden == 88 and cell.lr == 0.001 and cell.stage_cells == stages
+            assert cell.arch.hidden == 88 and cell.lr == 0.001 and tuple(s.name for s in cell.stages) == stages
             assert cell.labels == {"stage": "2", "pretrain": option}
             assert cell.arch.loop == (loop == "L")
     assert cells["L_Both"].paper == {"counting": (99.6, 0.4), "gestures": (56.5, 2.3)}

@@ -1,25 +1,33 @@
 """The results store: records are whole or absent, whichever processes and hosts write them."""
 
+import json
 import multiprocessing
+import socket
+import sqlite3
+import subprocess
+import sys
 
 import numpy as np
 import pandas as pd
 import pytest
 from conftest import run_countgrid
 
-from countgrid.store import FolderStore, Store, open_store
+from countgrid.store import FolderStore, Network, Store, open_store
 
 
-def record(key: str, k: int):
-    return key, {"cell": "c1", "repetition": k, "counting": 90.0 + k}, np.full((5, 2), float(k), np.float32), None
+def network(k: int) -> Network:
+    return Network({"input": np.full((3, 2), k, np.float32)}, np.full((5, 2), float(k), np.float32), -1,
+                   {"cell": "c1", "study": "1"})
 
 
 def writer(path: str, worker: int) -> None:
     store = open_store(path)
-    # each worker writes 30 records, 10 of them also written by the next worker (the same repetitions)
+    # each worker writes 30 networks and their scores, 10 of them also written by the next worker
     keys = [f"{k:04d}" + "a" * 60 for k in range(worker * 20, worker * 20 + 30)]
     for start in range(0, 30, 5):  # one population at a time, as the runner stores them
-        store.add([record(key, int(key[:4])) for key in keys[start:start + 5]])
+        part = keys[start:start + 5]
+        store.add([(key, network(int(key[:4]))) for key in part],
+                  [("s" + key[1:], key, {"counting": 90.0 + int(key[:4])}) for key in part])
     store.close()
 
 
@@ -36,20 +44,53 @@ def test_several_processes_writing_one_store_at_once_lose_nothing(tmp_path, kind
     store = open_store(path)
     assert isinstance(store, FolderStore if kind == "folder" else Store)
     keys = [f"{k:04d}" + "a" * 60 for k in range(4 * 20 + 10)]
-    found = store.finished(keys)
-    assert set(found) == set(keys)
-    for key, (row, losses, weights) in found.items():
+    found, scores = store.networks(keys), store.scores(["s" + key[1:] for key in keys])
+    assert set(found) == set(keys) and len(scores) == len(keys)
+    for key, n in found.items():
         k = int(key[:4])
-        assert row["repetition"] == k and row["counting"] == 90.0 + k and (losses == k).all() and weights is None
+        assert (n.losses == k).all() and (n.weights["input"] == k).all() and n.origin["cell"] == "c1"
+        assert scores["s" + key[1:]]["counting"] == 90.0 + k
     if kind == "folder":
         assert not list((tmp_path / "store").rglob("*.tmp"))
 
 
-def test_a_folder_store_keeps_weights(tmp_path):
+def test_a_network_claimed_by_a_running_process_is_not_ours_and_a_dead_one_s_claim_is_taken_over(tmp_path):
+    path = tmp_path / "store.sqlite"
+    alive = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True)
+    try:
+        with Store(path) as store:
+            store.db.executemany("INSERT INTO claims VALUES (?, ?, ?, datetime('now'))",
+                                 [("a" * 64, socket.gethostname(), alive.pid),
+                                  ("b" * 64, socket.gethostname(), int(dead.stdout))])
+            store.add([("c" * 64, network(0))], [])
+            ours, theirs = store.claim(["a" * 64, "b" * 64, "c" * 64, "d" * 64])
+            assert theirs == ["a" * 64] and ours == ["b" * 64, "d" * 64]
+            store.add([("b" * 64, network(1))], [])
+            assert store.claimed == {"d" * 64}
+        with sqlite3.connect(path) as db:  # closing a store gives up its claims
+            assert [r[0] for r in db.execute("SELECT key FROM claims")] == ["a" * 64]
+    finally:
+        alive.kill()
+
+
+def test_a_folder_store_keeps_weights_losses_and_origin(tmp_path):
     store = FolderStore(tmp_path / "s")
-    store.add([("k" * 64, {"cell": "1A", "repetition": 0}, np.zeros((3, 2)), {"input": np.eye(3)})])
-    row, _, weights = FolderStore(tmp_path / "s").finished(["k" * 64, "x" * 64])["k" * 64]
-    assert row["cell"] == "1A" and (weights["input"] == np.eye(3)).all()
+    store.add([("k" * 64, network(3))], [("s" * 64, "k" * 64, {"gestures": 40.0})])
+    again = FolderStore(tmp_path / "s")
+    n = again.networks(["k" * 64, "x" * 64])["k" * 64]
+    assert (n.weights["input"] == 3).all() and (n.losses == 3).all() and n.diverged_at == -1
+    assert n.origin == {"cell": "c1", "study": "1"} and again.scores(["s" * 64])["s" * 64] == {"gestures": 40.0}
+
+
+def test_a_store_of_an_earlier_format_is_read_and_none_of_its_records_is_found(tmp_path):
+    path = tmp_path / "old.sqlite"
+    with sqlite3.connect(path) as db:
+        db.execute("CREATE TABLE repetitions (key TEXT PRIMARY KEY, cell TEXT, repetition INTEGER, row TEXT, "
+                   "losses BLOB, weights BLOB, created TEXT)")
+        db.execute("INSERT INTO repetitions VALUES ('k', 'c1', 0, '{}', NULL, NULL, '')")
+    with Store(path) as store:
+        assert store.networks(["k"]) == {} and store.scores(["k"]) == {}
 
 
 def test_jobs_sharing_a_folder_store_reuse_each_others_repetitions(tmp_path):
@@ -58,6 +99,80 @@ def test_jobs_sharing_a_folder_store_reuse_each_others_repetitions(tmp_path):
     run_countgrid("-m", "condition=c1,c2", *small, f"store={store}", f"hydra.sweep.dir={tmp_path / 'jobs'}",
                   cwd=tmp_path)
     again = run_countgrid("condition=c2", *small, f"store={store}", f"hydra.run.dir={tmp_path / 'c2'}", cwd=tmp_path)
-    assert "2 repetitions reused" in again.stdout and "0 to train" in again.stdout
+    assert "2 networks in" in again.stdout and "0 to train" in again.stdout
     pd.testing.assert_frame_equal(pd.read_csv(tmp_path / "c2" / "results.csv"),
                                   pd.read_csv(tmp_path / "jobs" / "1" / "results.csv"))
+
+
+SMOKE = ["debug=smoke", "repetitions=2", "test_sets=2", "train.sub_epochs=60"]
+
+
+def networks_of(run) -> dict:
+    return json.loads((run / "run.json").read_text())["networks"]
+
+
+@pytest.fixture(scope="module")
+def paper(tmp_path_factory):
+    """Study 1, then Study 2 under stay and under base, into one store; then Study 1 scored otherwise."""
+    tmp = tmp_path_factory.mktemp("paper")
+    store = f"store={tmp / 'store.sqlite'}"
+    for name, args in (("s1", ["+study=1"]), ("stay", ["+study=2", "gesture_pad=stay"]),
+                       ("base", ["+study=2", "gesture_pad=base"]),
+                       ("window", ["+study=1", "scoring.gesture_window=all"])):
+        run_countgrid(*args, *SMOKE, store, f"hydra.run.dir={tmp / name}", cwd=tmp)
+    return tmp
+
+
+def test_a_run_whose_networks_are_stored_only_scores_them_again(paper):
+    assert networks_of(paper / "s1")["trained"] == 16
+    window = networks_of(paper / "window")
+    assert window["trained"] == 0 and window["reused"] == 16 and window["rescored"] == 16
+    log = (paper / "window" / "countgrid.log").read_text()
+    assert "0 to train" in log and "16 stored networks scored again" in log
+    before, after = (pd.read_csv(paper / run / "results.csv") for run in ("s1", "window"))
+    gestures = [c for c in before.columns if c.startswith("gestures")]
+    pd.testing.assert_frame_equal(before.drop(columns=gestures + ["scoring.gesture_window"], errors="ignore"),
+                                  after.drop(columns=gestures + ["scoring.gesture_window"], errors="ignore"))
+    scored = before.gestures.notna()
+    assert (before.gestures[scored] != after.gestures[scored]).any()  # all steps are scored, not n + 1
+
+
+def test_study_2_under_stay_takes_its_no_cells_and_stage_1b_from_study_1(paper):
+    s1, stay = (pd.read_csv(paper / run / "results.csv").set_index(["cell", "repetition"]) for run in ("s1", "stay"))
+    scores = ["counting", "gestures", "final_loss"]
+    for study_1, study_2 in (("c4", "L_No"), ("c3", "NL_No"), ("c2", "1B")):
+        pd.testing.assert_frame_equal(s1.loc[study_1, scores], stay.loc[study_2, scores])
+    cells = networks_of(paper / "stay")["cells"]
+    assert cells["L_No"] == "2 from c4, study 1 of the store" and cells["1B"] == "2 from c2, study 1 of the store"
+    assert "c4, study 1 of the store" in (paper / "stay" / "report.md").read_text()
+
+
+def test_stage_1a_is_one_set_of_networks_for_both_paddings(paper):
+    assert networks_of(paper / "base")["cells"]["1A"] == "2 from 1A, study 2 of the store"
+    stay, base = (pd.read_csv(paper / run / "results.csv").set_index(["cell", "repetition"]).loc["1A"]
+                  for run in ("stay", "base"))
+    pd.testing.assert_frame_equal(stay[["counting", "final_loss"]], base[["counting", "final_loss"]])
+
+
+def test_two_jobs_on_one_store_at_once_train_each_network_once(tmp_path):
+    store = f"store={tmp_path / 'store.sqlite'}"
+    jobs = [subprocess.Popen([sys.executable, "-m", "countgrid", "+study=1", *SMOKE, store,
+                              f"hydra.run.dir={tmp_path / name}"], cwd=tmp_path, stdout=subprocess.DEVNULL,
+                             stderr=subprocess.DEVNULL) for name in ("a", "b")]
+    assert [job.wait(timeout=300) for job in jobs] == [0, 0]
+    a, b = networks_of(tmp_path / "a"), networks_of(tmp_path / "b")
+    assert a["trained"] + b["trained"] == 16 and a["reused"] + b["reused"] == 16
+    a, b = (pd.read_csv(tmp_path / name / "results.csv") for name in ("a", "b"))
+    pd.testing.assert_frame_equal(a, b)
+
+
+def test_a_network_trained_twice_into_two_folder_stores_is_the_same_record(tmp_path):
+    for name in ("one", "two"):
+        run_countgrid("condition=c4", *SMOKE, f"store={tmp_path / name}/", f"hydra.run.dir={tmp_path / name}-run",
+                      cwd=tmp_path)
+    one, two = (sorted(p.relative_to(tmp_path / n) for p in (tmp_path / n).rglob("*.npz")) for n in ("one", "two"))
+    assert len(one) == 2 and one == two
+    files = one
+    for file in files:
+        with np.load(tmp_path / "one" / file) as one, np.load(tmp_path / "two" / file) as two:
+            assert one.files == two.files and all(np.array_equal(one[k], two[k]) for k in one.files)

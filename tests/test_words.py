@@ -206,11 +206,11 @@ def test_the_phonetic_study_is_study_1_with_phonetic_words():
 
 
 def test_the_encoding_is_part_of_the_store_key(english):
-    from countgrid.store import record_key
+    from countgrid.keys import network_key
+    from countgrid.training import Job, Optimiser
 
-    plain = Layout(12, 10, 20, "stay")
-    assert record_key(layout=plain) == record_key(layout=Layout(12, 10, 20, "stay", words=None))
-    assert record_key(layout=plain) != record_key(layout=Layout(12, 10, 20, "stay", words=english))
-    arch = Architecture(("trigger",), ("numbers",), False, 5)
-    assert record_key(arch=arch) != record_key(arch=Architecture(("trigger",), ("numbers",), False, 5,
-                                                                 number_units=29))
+    def key(words, units=NUMBER_WORDS):
+        arch = Architecture(("trigger",), ("numbers",), False, 5, number_units=units)
+        return network_key(Job("c", arch, Layout(12, 10, 20, "stay", words=words), Optimiser(0.005), 10, 0, (0,)), 0)
+
+    assert len({key(None), key(english), key(None, units=29)}) == 3

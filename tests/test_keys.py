@@ -1,0 +1,127 @@
+"""A network is a function of what trains it, not of its cell's name: the network and score keys
+(countgrid.keys) and the streams drawn from them."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+import torch
+
+from countgrid import keys
+from countgrid.data import GestureTable, Layout
+from countgrid.model import Architecture
+from countgrid.scoring import Rules
+from countgrid.training import Job, Optimiser, evaluate, train_population
+from countgrid.visual import CameraMaps
+from countgrid.words import Vocabulary
+
+C4 = Architecture(("trigger", "visual"), ("numbers", "gestures"), True, 8)
+
+
+def job(**changes) -> Job:
+    base = Job("c4", C4, Layout(12, 10, 20, "stay"), Optimiser(0.005), 30, 0, (0, 1), gestures="table-a")
+    return dataclasses.replace(base, **changes)
+
+
+def arch(**changes) -> Architecture:
+    return dataclasses.replace(C4, **changes)
+
+
+def layout(**changes) -> Layout:
+    return dataclasses.replace(Layout(12, 10, 20, "stay"), **changes)
+
+
+@pytest.fixture(scope="module")
+def table():
+    return GestureTable.from_csv()
+
+
+def test_two_cells_trained_alike_under_other_names_train_the_same_networks_and_scores(table):
+    a, b = job(cell="c4", gestures=table.checksum), job(cell="L_No", gestures=table.checksum)
+    assert keys.network_key(a, 1) == keys.network_key(b, 1)
+    first, second = train_population(a, table), train_population(b, table)
+    for name in first.params:
+        assert torch.equal(first.params[name], second.params[name])
+    assert np.array_equal(first.losses, second.losses)
+    scored = [evaluate(t.params, j, table, 3) for t, j in ((first, a), (second, b))]
+    for measure in ("counting", "gestures"):
+        assert np.array_equal(scored[0][measure], scored[1][measure])
+
+
+TRAINING_CHANGES = {
+    "inputs": dict(arch=arch(inputs=("trigger", "visual", "gesture"))),
+    "outputs": dict(arch=arch(outputs=("numbers",))),
+    "hidden": dict(arch=arch(hidden=9)),
+    "activation": dict(arch=arch(activation="tanh")),
+    "tau": dict(arch=arch(tau=2.0)),
+    "loop": dict(arch=arch(loop=False)),
+    "loop_feed": dict(arch=arch(loop_feed="target")),
+    "number_units": dict(arch=arch(number_units=29)),
+    "locations": dict(layout=layout(locations=19)),
+    "steps": dict(layout=layout(steps=13)),
+    "max_objects": dict(layout=layout(max_objects=9)),
+    "recitation": dict(layout=layout(recitation=True)),
+    "substeps": dict(layout=layout(substeps=3)),
+    "gesture_pad": dict(layout=layout(gesture_pad="base")),
+    "words": dict(layout=layout(words=Vocabulary("w", ("one",), ("a:b",), ((1,),)))),
+    "camera": dict(layout=layout(camera=CameraMaps.of(np.ones((20, 1, 20)), 0.0))),
+    "gesture table": dict(gestures="table-b"),
+    "lr": dict(optimiser=Optimiser(0.01)),
+    "betas": dict(optimiser=Optimiser(0.005, (0.8, 0.999))),
+    "eps": dict(optimiser=Optimiser(0.005, eps=1e-7)),
+    "sub_epochs": dict(sub_epochs=31),
+    "engine": dict(engine="backprop"),
+    "dtype": dict(dtype="float64"),
+    "seed": dict(seed=1),
+    "stages": dict(stages=(job(arch=arch(outputs=("gestures",), loop=False)),)),
+}
+
+
+@pytest.mark.parametrize("field", TRAINING_CHANGES)
+def test_a_change_of_any_one_training_field_is_another_network(field):
+    assert keys.network_key(job(**TRAINING_CHANGES[field]), 0) != keys.network_key(job(), 0)
+
+
+def test_the_repetition_is_another_network_and_a_stage_s_key_is_part_of_its_cells():
+    assert keys.network_key(job(), 0) != keys.network_key(job(), 1)
+    stage = job(arch=arch(outputs=("gestures",), loop=False))
+    built = job(stages=(stage,))
+    assert keys.network_key(built, 0) != keys.network_key(job(stages=(dataclasses.replace(stage, seed=5),)), 0)
+
+
+@pytest.mark.parametrize("changes", [dict(cell="other"), dict(repetitions=(0, 1, 2, 3)), dict(chunk=7)])
+def test_what_cannot_change_a_network_is_not_in_its_key(changes):
+    assert keys.network_key(job(**changes), 0) == keys.network_key(job(), 0)
+
+
+def test_without_a_gesture_block_neither_the_padding_nor_the_gesture_table_is_in_the_key():
+    recite = arch(inputs=("trigger",), outputs=("numbers",), loop=False)
+    assert keys.network_key(job(arch=recite), 0) == keys.network_key(
+        job(arch=recite, layout=layout(gesture_pad="base"), gestures="table-b"), 0)
+
+
+def test_a_scoring_field_changes_only_the_score_key():
+    network = keys.network_key(job(), 0)
+    plain = keys.score_key(network, 50, Rules())
+    others = [keys.score_key(network, 51, Rules()), keys.score_key(network, 50, Rules(word_threshold=0.6)),
+              keys.score_key(network, 50, Rules(gesture_window="all"))]
+    assert len({plain, *others}) == 4
+    assert keys.network_key(job(), 0) == network  # the network key holds no scoring setting
+    assert keys.data_key(job(), 0) == keys.data_key(job(arch=arch(hidden=30), optimiser=Optimiser(0.1)), 0)
+
+
+def test_init_and_train_streams_follow_the_network_test_streams_the_data():
+    def first(j, stream):
+        return j.rng(0, stream).random(4).tobytes()
+
+    other = job(optimiser=Optimiser(0.02))
+    assert first(other, "train") != first(job(), "train") and first(other, "init") != first(job(), "init")
+    assert first(other, "test") == first(job(), "test") and first(other, "validation") == first(job(), "validation")
+    assert first(job(), "test") != first(job(), "validation")
+
+
+def test_another_engine_precision_or_length_is_another_network_from_the_same_draws():
+    for other in (job(engine="backprop"), job(dtype="float64"), job(sub_epochs=60)):
+        assert keys.network_key(other, 0) != keys.network_key(job(), 0)
+        assert other.rng(0, "init").random(4).tobytes() == job().rng(0, "init").random(4).tobytes()
+        assert other.rng(0, "train").random(4).tobytes() == job().rng(0, "train").random(4).tobytes()
