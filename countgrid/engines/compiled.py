@@ -74,7 +74,7 @@ class Args(ctypes.Structure):
     _fields_ = ([(n, ctypes.c_int) for n in SIZES]
                 + [(n, ctypes.c_void_p if n in SHARED else Matrix) for n in INPUTS]
                 + [(n, Matrix) for n in PARAMETERS] + [("outputs", ctypes.c_void_p), ("loss", ctypes.c_void_p)]
-                + [(f"d_{n}", Matrix) for n in PARAMETERS])
+                + [(f"d_{n}", Matrix) for n in PARAMETERS] + [("tau", ctypes.c_double)])
 
 
 MOVING = ("constant", "varying", "gesture_targets")  # the inputs that change from sub-epoch to sub-epoch
@@ -157,7 +157,8 @@ class Core:
             raise ValueError(f"input weights have {self.expected['input'][1]} rows; the inputs and the loop "
                              f"(from row {sizes['loop_row']}) need {rows}")
         self.args = args = Args(**{k: sizes[k] for k in SIZES if k not in ("activation", "backward")},
-                                activation=ACTIVATION_CODES[sizes["activation"]], backward=int(backward))
+                                activation=ACTIVATION_CODES[sizes["activation"]], backward=int(backward),
+                                tau=float(sizes.get("tau", 1.0)))
         self.results = results = {}
         if not backward:
             results["outputs"] = torch.empty(P, T, S, sizes["Kn"] + sizes["Kg"])
@@ -180,8 +181,8 @@ class Core:
             self.key, self.pointers = key, {}
         if sizes["loop_row"] >= 0 and inputs.get("loop_start") is None:
             raise ValueError("a folded loop needs loop_start, the loop's input at t = 0")
-        if sizes.get("tau", 1.0) != 1:  # config.validate refuses it first, naming the engines that have it
-            raise ValueError("the compiled core has discrete-time units only (tau = 1)")
+        if not 1 <= sizes.get("tau", 1.0) < float("inf"):  # config.validate refuses it first, naming the key
+            raise ValueError(f"a time constant is a finite number >= 1, not {sizes['tau']}")
         keep = []  # contiguous copies, alive through the call
         for name, t in (*inputs.items(), *params.items()):
             if t is None:

@@ -4,7 +4,9 @@
 //   D_t = b_h + constant W_c + varying_t W_v,
 //   h_0 = f(D_0),  h_t = f(D_t + h_{t-1} R),  o_t = g(h_t W + b)   (g: sigmoid on the number words,
 //   identity on the gestures)
-// and, with backward, the SSE losses and the gradient of every parameter. A Jordan loop fed by the
+// and, with backward, the SSE losses and the gradient of every parameter. Leaky-integrator units (tau > 1)
+// keep the activations a_t = f(D_t + h_{t-1} R) apart and carry h_t = (1 - 1/tau) h_{t-1} + (1/tau) a_t,
+// h_{-1} = 0 (see leak_forward); tau = 1 runs none of that code. A Jordan loop fed by the
 // network's own (linear) gesture output is folded into the recurrence here, as backprop.fold_loop
 // does in torch: R + W_g W_loop, with loop_start W_loop added to D_0 and b_g W_loop to every later D_t;
 // its gradients are unfolded at the end. Its reductions run in a fixed order in scalar code, so the
@@ -313,6 +315,41 @@ void unfold_loop(int H, int Kg, const float* dM, long ldm, const float* first, c
   }
 }
 
+// Leaky-integrator units, after a step's product has written a_t = f(z_t) into the hidden columns of its
+// rows (S rows of h, stride ldh; prev: h_{t-1}'s rows, null at t = 0): a_t kept in act (stride lda) for the
+// slopes, h = (1 - 1/tau) h_{t-1} + (1/tau) a_t in place of it, the first H columns only (packed, the
+// outputs follow). Each element one explicit std::fma (keep * h_{t-1} rounded first), so that no CPU's
+// tuning fuses it differently (see fold_loop).
+void leak_forward(int S, int H, float keep, float take, const float* prev, float* h, long ldh, float* act, long lda) {
+  for (int s = 0; s < S; ++s) {
+    float *hs = h + s * ldh, *as = act + s * lda;
+    const float* ps = prev ? prev + s * ldh : nullptr;
+    for (int j = 0; j < H; ++j) {
+      as[j] = hs[j];
+      hs[j] = std::fma(take, as[j], ps ? keep * ps[j] : 0.0f);
+    }
+  }
+}
+
+// Back through a leaky step: C (S rows, stride ldc) holds the product's share of dL/dh_t (the outputs'
+// and the recurrence's, dz_t W^T + delta_{t+1} R^T); dh (S rows, stride ldd) holds dL/dh_{t+1}
+// (zero after the last step) and becomes dL/dh_t = C + (1 - 1/tau) dL/dh_{t+1}; C becomes
+// delta_t = dL/dh_t f'(z_t) / tau, the slope from the activations a_t (act, stride lda). Explicit std::fma
+// as in leak_forward; the slope is one rounding too.
+void leak_backward(int S, int H, float keep, float take, bool sigmoid, float* C, long ldc, float* dh, long ldd,
+                   const float* act, long lda) {
+  for (int s = 0; s < S; ++s) {
+    float *cs = C + s * ldc, *ds = dh + s * ldd;
+    const float* as = act + s * lda;
+    for (int j = 0; j < H; ++j) {
+      const float d = std::fma(keep, ds[j], cs[j]), a = as[j];
+      const float slope = sigmoid ? std::fma(-a, a, a) : std::fma(-a, a, 1.0f);
+      ds[j] = d;
+      cs[j] = d * slope * take;
+    }
+  }
+}
+
 // Denormal floats flushed to zero (FTZ) and read as zero (DAZ) for the length of a call, the caller's
 // mode restored after. Late in training small gradients and Adam's second moments fall below FLT_MIN,
 // and x86 arithmetic on denormals is many times slower (a run slowed about 6x in its last third).
@@ -338,7 +375,7 @@ extern "C" {
 // Parameters: input [Ic+Iv (+ the loop's Kg rows from loop_row), H], hidden_bias [H], recurrent [H,H],
 // numbers [H,Kn] and gestures [H,Kg] with their biases. Without backward, outputs [P,T,S,Kn+Kg]; with, loss
 // [P,2] (number, gesture SSE) and the gradient of every parameter (d_input's rows beyond those the core
-// reads stay as the caller set them). Returns 0; 1 if memory ran out; 2 if the outputs exceed MAX_OUTPUTS
+// reads stay as the caller set them). tau: the hidden units' time constant (1: discrete time). Returns 0; 1 if memory ran out; 2 if the outputs exceed MAX_OUTPUTS
 // columns; 3 if a folded loop has no gesture output.
 struct Args {
   int P, T, S, H, Ic, Iv, Kn, Kg, activation, backward, loop_row;
@@ -350,6 +387,7 @@ struct Args {
   float *outputs, *loss;
   Matrix d_input, d_hidden_bias, d_recurrent, d_numbers, d_numbers_bias, d_gestures,
       d_gestures_bias;  // the order of the parameters above
+  double tau;
 };
 
 int countgrid_core(const Args* a) {
@@ -359,6 +397,10 @@ int countgrid_core(const Args* a) {
   if (Kp > MAX_OUTPUTS) return 2;
   const bool fold = a->loop_row >= 0;
   if (fold && Kg == 0) return 3;
+  // Leaky units: the two weights rounded from double once, as torch rounds the Python floats 1 - 1/tau
+  // and 1/tau it multiplies a float32 tensor by.
+  const bool leaky = a->tau != 1;
+  const float keep = float(1 - 1 / a->tau), take = float(1 / a->tau);
   // Row layouts: forward F[t] = [h_t | y_{t-1}] (T+1 blocks of S rows), so that one product
   // h_t [R | W] gives the next pre-activation and this step's outputs; backward G[t] = [dz_t | delta_{t+1}],
   // so that one product G[t] [W^T ; R^T] gives delta_t, and one product h^T G all of dW and dR. Where
@@ -370,7 +412,7 @@ int countgrid_core(const Args* a) {
   const long wide = ldG > Ic && ldG > Iv ? ldG : Ic > Iv ? Ic : Iv;  // gcat holds [dW | dR], then dWv and dWc
   long sizes[] = {long(Hp) * ldF, long(ldG) * Hp, (rows + S) * ldF, rows * ldG, long(S) * Hp, long(Hp) * wide,
                   long(Ic) * Hp, long(Iv) * Hp, long(S) * Hp, long(Kp), 3L * Hp, rows * Kp, long(H) * H, 2L * Hp,
-                  long(S) * ldF, fold ? long(S) * ldF : 0L};
+                  long(S) * ldF, fold ? long(S) * ldF : 0L, leaky ? rows * Hp : 0L, leaky ? long(S) * Hp : 0L};
   const int n_buffers = sizeof sizes / sizeof sizes[0];
   // A vector at a packed, unaligned column may read up to L - 1 floats past its row: each buffer has a
   // vector to spare after its last row.
@@ -384,7 +426,7 @@ int countgrid_core(const Args* a) {
   float *Bf = buffers[0], *Bb = buffers[1], *F = buffers[2], *G = buffers[3], *d0 = buffers[4], *gcat = buffers[5],
         *Wc = buffers[6], *Wv = buffers[7], *base = buffers[8], *row = buffers[9], *sums = buffers[10],
         *Y = buffers[11], *M = buffers[12], *loop_drive = buffers[13], *drive = buffers[14],
-        *drive_first = buffers[15];
+        *drive_first = buffers[15], *acts = buffers[16], *dh = buffers[17];
   const int fwd = a->activation == 0 ? SIGMOID : TANH, slope = a->activation == 0 ? SLOPE_SIGMOID : SLOPE_TANH;
   const vi column = lanes();  // column indices of an output vector, to pick the number and gesture columns
   // Targets padded to whole vectors, written before they are read as vectors (the number words once:
@@ -443,12 +485,16 @@ int countgrid_core(const Args* a) {
     // The products read h_{t-1} over its H columns alone (F_0's output columns hold the biases, unused:
     // there is no y_{-1}); packed, the gesture input's part adds a * 0 (Wv's padding) to the output
     // columns in the vector they share with the hidden units.
+    // Leaky units: after each step's product, its activations into acts[t] and the leaky state in their place.
+    auto acts_t = [&](int t) { return acts + long(t) * S * Hp; };
     Pre pre = gesture_input(0);
     gemm(S, Hp, 0, nullptr, 0, 0, nullptr, 0, F, ldF, D0, ldF, fwd, nullptr, 0, oc, Iv ? &pre : nullptr);
+    if (leaky) leak_forward(S, H, keep, take, nullptr, F, ldF, acts_t(0), Hp);
     for (int t = 1; t < T; ++t) {
       pre = gesture_input(t);
       gemm(S, int(ldF), H, Ft(t - 1), ldF, 1, Bf, ldF, Ft(t), ldF, drive, ldF, fwd, nullptr, 0, oc,
            Iv ? &pre : nullptr);
+      if (leaky) leak_forward(S, H, keep, take, Ft(t - 1), Ft(t), ldF, acts_t(t), Hp);
     }
     gemm(S, Kp, H, Ft(T - 1), ldF, 1, Bf + oc, ldF, Ft(T) + oc, ldF, drive + oc, ldF, NONE, nullptr, 0, -1, nullptr, K);
     for (long r = 0; r < rows; ++r) {  // the number units' sigmoid
@@ -485,10 +531,19 @@ int countgrid_core(const Args* a) {
 
     // Backward: delta_t = [dz_t | delta_{t+1}] [W^T ; R^T] * f'(h_t), into G[t-1] (delta_0 into d0), its
     // first oc columns (packed, the next row's dz follows the H deltas).
+    // Leaky units: the product without the slope, then leak_backward (dh: dL/dh_{t+1}, zero after the last step).
+    if (leaky) std::memset(dh, 0, S * Hp * sizeof(float));
     for (int t = T - 1; t >= 0; --t) {
       float* C = t > 0 ? Gt(t - 1) + dc : d0;
-      gemm(S, Hp, t == T - 1 ? dc : dc + H, Gt(t), ldG, 1, Bb, Hp, C, t > 0 ? ldG : Hp, nullptr, 0, slope, Ft(t), ldF,
-           -1, nullptr, oc);
+      if (!leaky) {
+        gemm(S, Hp, t == T - 1 ? dc : dc + H, Gt(t), ldG, 1, Bb, Hp, C, t > 0 ? ldG : Hp, nullptr, 0, slope, Ft(t),
+             ldF, -1, nullptr, oc);
+        continue;
+      }
+      const long ldc = t > 0 ? ldG : Hp;
+      gemm(S, Hp, t == T - 1 ? dc : dc + H, Gt(t), ldG, 1, Bb, Hp, C, ldc, nullptr, 0, NONE, nullptr, 0, -1, nullptr,
+           oc);
+      leak_backward(S, H, keep, take, slope == SLOPE_SIGMOID, C, ldc, dh, Hp, acts_t(t), Hp);
     }
     // [dW | dR] = sum_t h_t^T [dz_t | delta_{t+1}]: one product over all steps.
     gemm(H, int(ldG), int(rows), F, 1, ldF, G, ldG, gcat, ldG, nullptr, 0, NONE);
