@@ -34,8 +34,7 @@ model:
                       # or the gesture target at t-1 (target: teacher forcing)
   tau: 1.0            # hidden units' time constant (>= 1): h_t = (1 - 1/tau) h_{t-1} + (1/tau) f(...), leaky
                       # integrators in continuous time (the paper's future work); 1 = discrete-time units.
-                      # A study's cell may set its own (study.cells.<name>.tau). Above 1: train.engine=backprop
-                      # or autograd (the compiled core has discrete-time units only)
+                      # A study's cell may set its own (study.cells.<name>.tau). Every engine has them.
 
 train:
   sub_epochs: 20000   # Adam steps; one fresh 22-sequence sub-epoch each

@@ -13,7 +13,7 @@ from omegaconf import DictConfig, ListConfig, OmegaConf
 
 from countgrid import schema  # noqa: F401 - registers the config schema with Hydra's ConfigStore
 from countgrid.data import GestureTable, TableError
-from countgrid.engines import CONTINUOUS_TIME, ENGINES
+from countgrid.engines import ENGINES
 from countgrid.model import ACTIVATIONS, INPUT_BLOCKS, LOOP_FEEDS, OUTPUT_BLOCKS
 from countgrid.scoring import GESTURE_WINDOWS, MEASURES, Rules
 from countgrid.statistics import LEVELS
@@ -104,14 +104,6 @@ def require_tau(cfg: DictConfig, key: str) -> None:
     value = OmegaConf.select(cfg, key)
     if not (isinstance(value, (int, float)) and not isinstance(value, bool) and 1 <= value < float("inf")):
         raise ConfigError(key, value, "a time constant is a finite number >= 1 (1: today's discrete-time units)")
-
-
-def require_leaky_engine(cfg: DictConfig, key: str) -> None:
-    """Leaky units (a time constant other than 1) only where the engine has them."""
-    value = OmegaConf.select(cfg, key)
-    if value != 1 and cfg.train.engine not in CONTINUOUS_TIME:
-        raise ConfigError(key, value, f"train.engine={cfg.train.engine} has discrete-time units only; add "
-                          f"train.engine={' or train.engine='.join(CONTINUOUS_TIME)}")
 
 
 def require_choice(key: str, value, allowed) -> None:
@@ -277,7 +269,6 @@ def validate(cfg: DictConfig) -> None:
     require_positive(cfg, "gestures.scale", integer=False)
     require_positive(cfg, "train.substeps", integer=True)
     require_tau(cfg, "model.tau")
-    require_leaky_engine(cfg, "model.tau")
     if cfg.train.engine == "compiled" and cfg.train.dtype != "float32":
         raise ConfigError("train.dtype", cfg.train.dtype,
                           "train.engine=compiled computes in float32; for float64 choose train.engine=backprop")
@@ -334,7 +325,6 @@ def validate_study(cfg: DictConfig) -> None:
         require_positive(cfg, f"study.cells.{name}.lr", integer=False)
         if cell.get("tau") is not None:
             require_tau(cfg, f"study.cells.{name}.tau")
-            require_leaky_engine(cfg, f"study.cells.{name}.tau")
     # hparams=tuned: what a search wrote (sweeps/hparams/), for cells of this study
     tuned_key = f"tuned.study{cfg.study.name}.cells"
     for name, found in (OmegaConf.select(cfg, tuned_key) or {}).items():

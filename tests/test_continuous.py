@@ -58,11 +58,12 @@ def test_the_population_of_leaky_networks_trains_as_each_network_alone(loop, tab
 
 
 @pytest.mark.parametrize("engine, tau, dtype", [("backprop", 2.5, "float64"), ("compiled", 1.0, "float32"),
-                                               ("backprop", 1.0, "float32")])
+                                               ("backprop", 1.0, "float32"), ("compiled", 2.5, "float32"),
+                                               ("compiled", 4.0, "float32")])
 @pytest.mark.parametrize("loop", [False, True])
 def test_every_engine_with_continuous_time_trains_as_autograd(engine, tau, dtype, loop, table):
-    """The hand-written passes (leaky units in torch; substeps in both) against model.forward and autograd:
-    the same losses and networks, to the dtype's rounding."""
+    """The hand-written passes (leaky units and substeps in torch and in the compiled core) against
+    model.forward and autograd: the same losses and networks, to the dtype's rounding."""
     inputs = ("trigger", "visual") if loop else C8[0]
     arch = Architecture(inputs, C8[1], loop, hidden=11, tau=tau)
     trained = {}
@@ -110,18 +111,17 @@ def test_a_step_is_scored_at_its_last_substep_and_the_lag_is_counted_in_substeps
     assert np.isnan(synchrony(outputs, gesture_index, objects, trigger, prototypes, k)[0])
 
 
-def test_the_compiled_engine_refuses_leaky_units_naming_the_engines_that_have_them():
+def test_every_engine_takes_leaky_units_and_the_continuous_study_runs_on_the_default_one():
     with initialize_config_dir(config_dir=CONF_DIR, version_base=None):
-        cfg = compose(config_name="config", overrides=["model.tau=2", "train.engine=compiled"])
-        with pytest.raises(ConfigError, match="train.engine=backprop or train.engine=autograd") as error:
-            validate(cfg)
-        assert error.value.key == "model.tau"
-        for engine in ("backprop", "autograd"):
+        for engine in ("compiled", "backprop", "autograd"):
             validate(compose(config_name="config", overrides=["model.tau=2", f"train.engine={engine}"]))
+        with pytest.raises(ConfigError, match="a time constant") as error:
+            validate(compose(config_name="config", overrides=["model.tau=0.5"]))
+        assert error.value.key == "model.tau"
         validate(compose(config_name="config", overrides=["train.substeps=3", "train.engine=compiled"]))
-        study = compose(config_name="config", overrides=["+study=continuous", "train.engine=compiled"])
-        with pytest.raises(ConfigError, match="study.cells.c3_tau2.tau"):
-            validate(study)
+        study = compose(config_name="config", overrides=["+study=continuous"])
+        assert study.train.engine == "compiled"
+        validate(study)
         with pytest.raises(ConfigError, match="study.cells.c3_tau2.tau"):
             validate(compose(config_name="config", overrides=["+study=continuous", "study.cells.c3_tau2.tau=0.2"]))
 

@@ -17,10 +17,12 @@ CONDITIONS = {
 }
 
 
-def job_for(condition, pad="stay", reps=(0, 1, 2), sub_epochs=50, loop_feed="output", hidden=68, engine="compiled"):
+def job_for(condition, pad="stay", reps=(0, 1, 2), sub_epochs=50, loop_feed="output", hidden=68, engine="compiled",
+            tau=1.0, substeps=1):
     inputs, outputs, loop = CONDITIONS[condition]
-    arch = Architecture(inputs, outputs, loop, hidden, loop_feed=loop_feed)
-    return Job("cell", arch, Layout(12, 10, 20, pad), Optimiser(0.005), sub_epochs, 7, reps, "float32", 16, engine)
+    arch = Architecture(inputs, outputs, loop, hidden, loop_feed=loop_feed, tau=tau)
+    return Job("cell", arch, Layout(12, 10, 20, pad, substeps=substeps), Optimiser(0.005), sub_epochs, 7, reps,
+               "float32", 16, engine)
 
 
 @pytest.mark.parametrize("engine", ["compiled", "backprop"])
@@ -174,14 +176,14 @@ def test_hand_written_backward_equals_autograd(condition, loop_feed, activation,
         torch.testing.assert_close(grads[name], p.grad, rtol=1e-5, atol=1e-9, msg=name)
 
 
-def _autograd_truth(arch, table, pad="base", networks=3):
+def _autograd_truth(arch, table, pad="base", networks=3, substeps=1):
     """float64 autograd gradients (and losses) of a few networks on a few sub-epochs, and their inputs."""
     import torch
 
     from countgrid.data import draw_sub_epochs
     from countgrid.model import forward, make_batch, sse, stack_population
 
-    layout = Layout(12, 10, 20, pad)
+    layout = Layout(12, 10, 20, pad, substeps=substeps)
     weights = [glorot_init(arch, np.random.default_rng(k)) for k in range(networks)]
     sub = draw_sub_epochs(np.random.default_rng(9), layout, networks)
     params = stack_population(weights, torch.float64)
@@ -217,6 +219,61 @@ def test_compiled_backward_equals_autograd(condition, loop_feed, activation, hid
     for name, g in truth.items():
         scale = g.abs().max().item()
         torch.testing.assert_close(grads[name].double(), g, rtol=1e-5, atol=1e-5 * scale, msg=name)
+
+
+# leaky units: the products without the slope, then the leak (core.cpp's leak_forward and leak_backward), in
+# the packed layouts (3 and 17 hidden units, 68 with one output block) and the unpacked one (68 with both)
+LEAKY_CELLS = [("V->N", "output"), ("V->G", "output"), ("V->N,G loop", "output"), ("V->N,G loop", "target"),
+               ("V,G->N,G", "output")]
+
+
+@pytest.mark.parametrize("hidden", [3, 17, 68])
+@pytest.mark.parametrize("condition, loop_feed", LEAKY_CELLS)
+@pytest.mark.parametrize("activation", ["sigmoid", "tanh"])
+@pytest.mark.parametrize("pad", ["stay", "base"])
+def test_compiled_leaky_backward_equals_autograd(pad, condition, loop_feed, activation, hidden, table):
+    """Leaky units (tau 2.5) over steps of 3 substeps, the compiled core in float32 against float64
+    autograd, as for discrete-time units."""
+    import torch
+
+    from countgrid.engines.backprop import Pass
+    from countgrid.model import make_batch, stack_population
+
+    inputs, outputs, loop = CONDITIONS[condition]
+    arch = Architecture(inputs, outputs, loop, hidden, activation=activation, loop_feed=loop_feed, tau=2.5)
+    weights, sub, layout, expected, truth = _autograd_truth(arch, table, pad, substeps=3)
+    params = stack_population(weights, torch.float32)
+    losses, grads = Pass(params, arch, make_batch(sub, layout, table, torch.float32), "compiled").backward()
+    for block in expected:
+        torch.testing.assert_close(losses[block].double(), expected[block], rtol=1e-5, atol=0)
+    assert set(grads) == set(params)
+    for name, g in truth.items():
+        scale = g.abs().max().item()
+        torch.testing.assert_close(grads[name].double(), g, rtol=1e-5, atol=1e-5 * scale, msg=name)
+
+
+@pytest.mark.parametrize("tau", [2.0, 4.0])
+@pytest.mark.parametrize("pad", ["stay", "base"])
+def test_compiled_leaky_outputs_equal_the_torch_core(pad, tau, table):
+    """Forward only (evaluation) with leaky units and substeps, on many sub-epochs at once."""
+    import torch
+
+    from countgrid.data import draw_sub_epochs
+    from countgrid.engines.backprop import Pass
+    from countgrid.model import make_batch, stack_population
+
+    for condition in CONDITIONS:
+        inputs, outputs, loop = CONDITIONS[condition]
+        arch = Architecture(inputs, outputs, loop, 68, tau=tau)
+        layout = Layout(12, 10, 20, pad, substeps=3)
+        params = stack_population([glorot_init(arch, np.random.default_rng(k)) for k in range(2)], torch.float32)
+        sub = draw_sub_epochs(np.random.default_rng(1), layout, 2 * 10)
+        flat = type(sub)(sub.visual.reshape(2, 10 * 22, -1), sub.gesture_index.reshape(2, 10 * 22, -1))
+        batch = make_batch(flat, layout, table, torch.float32, repeat=10)
+        compiled = Pass(params, arch, batch, "compiled").outputs()
+        reference = Pass(params, arch, batch, "torch").outputs()
+        for block in reference:
+            torch.testing.assert_close(compiled[block], reference[block], rtol=1e-5, atol=1e-6)
 
 
 @pytest.mark.parametrize("hidden", [17, 108])
@@ -304,6 +361,25 @@ def test_builds_for_other_cpus_train_the_same_networks(flags, condition, hidden,
     arithmetic must not (the gesture loop's fold once rounded differently under Zen tuning, and an AVX2
     build tuned for Zen split multiply-adds). The same parameters to the bit; where the machine has no
     AVX-512, -mno-avx512f changes nothing, and -DCOUNTGRID_LANES=16 gives it the AVX-512 layout."""
+    _same_networks_from_another_build(flags, job_for(condition, reps=(0, 1), sub_epochs=30, hidden=hidden),
+                                      other_builds, monkeypatch, table)
+
+
+@pytest.mark.parametrize("flags, condition, hidden", [
+    ("-mno-avx512f", "V->N,G loop", 68), ("-mtune=znver2", "V->N,G loop", 68), ("-mtune=generic", "V->N,G loop", 68),
+    ("-mno-avx512f -mtune=znver2", "V->G", 33), ("-DCOUNTGRID_LANES=16 -O2", "V->N", 68),
+    ("-DCOUNTGRID_LANES=16 -O2", "V->N,G loop", 68),
+])
+def test_builds_for_other_cpus_train_the_same_leaky_networks(flags, condition, hidden, other_builds, monkeypatch,
+                                                             table):
+    """The same builds on leaky units (tau 2, 3 substeps a step): their leak forward and back is
+    arithmetic of its own, outside the products, and must not depend on the CPU either."""
+    job = job_for(condition, reps=(0, 1), sub_epochs=30, hidden=hidden, tau=2.0, substeps=3)
+    _same_networks_from_another_build(flags, job, other_builds, monkeypatch, table)
+
+
+def _same_networks_from_another_build(flags, job, other_builds, monkeypatch, table):
+    """The job trained by the suite's own build and by one with `flags` added: every parameter to the bit."""
     from countgrid.engines import compiled
 
     folder = other_builds / flags.replace(" ", "_")
@@ -311,7 +387,6 @@ def test_builds_for_other_cpus_train_the_same_networks(flags, condition, hidden,
     other = folder / "cxx-other"
     other.write_text(f'#!/bin/sh\nexec g++ "$@" {flags}\n')
     other.chmod(0o755)
-    job = job_for(condition, reps=(0, 1), sub_epochs=30, hidden=hidden)
     trained = {}
     try:
         for name, cxx in (("native", None), ("other", str(other))):

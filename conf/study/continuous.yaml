@@ -4,9 +4,8 @@
 # 4 (V + the gesture loop -> N, G) and 8 (V, G -> N, G) with leaky-integrator hidden units of time
 # constant tau = 1 (today's units), 2 and 4, every step of a sequence lasting 3 network steps
 # (train.substeps), so that a word can come before, with or after the gesture of its step: the report's
-# synchrony section gives the lag. Leaky units train with train.engine=backprop (or autograd; the compiled
-# engine has none). The paper's Study 1 values are shown beside the tau = 1 cells, its conditions run
-# with substeps. `python -m countgrid +study=continuous`.
+# synchrony section gives the lag. The paper's Study 1 values are shown beside the tau = 1 cells, its
+# conditions run with substeps. `python -m countgrid +study=continuous`.
 defaults:
   - /condition@study.cells.c3_tau1.condition: c3
   - /condition@study.cells.c3_tau2.condition: c3
@@ -20,7 +19,6 @@ defaults:
 
 train:
   substeps: 3
-  engine: backprop   # the compiled engine has no leaky units
 
 study:
   name: continuous

@@ -19,9 +19,7 @@ from __future__ import annotations
 import torch
 
 ENGINES = ("compiled", "backprop", "autograd")
-# The engines with leaky-integrator units (model.tau > 1); the compiled one refuses the key when the
-# config is checked. Every engine runs steps of several substeps (train.substeps).
-CONTINUOUS_TIME = ("backprop", "autograd")
+# Every engine has leaky-integrator units (model.tau) and runs steps of several substeps (train.substeps).
 LOSS_PARTS = ("numbers", "gestures")
 
 

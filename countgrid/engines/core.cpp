@@ -375,8 +375,9 @@ extern "C" {
 // Parameters: input [Ic+Iv (+ the loop's Kg rows from loop_row), H], hidden_bias [H], recurrent [H,H],
 // numbers [H,Kn] and gestures [H,Kg] with their biases. Without backward, outputs [P,T,S,Kn+Kg]; with, loss
 // [P,2] (number, gesture SSE) and the gradient of every parameter (d_input's rows beyond those the core
-// reads stay as the caller set them). tau: the hidden units' time constant (1: discrete time). Returns 0; 1 if memory ran out; 2 if the outputs exceed MAX_OUTPUTS
-// columns; 3 if a folded loop has no gesture output.
+// reads stay as the caller set them). tau: the hidden units' time constant (1: discrete time), one for the
+// call: a population is repetitions of one cell, so its networks share it. Returns 0; 1 if memory ran out;
+// 2 if the outputs exceed MAX_OUTPUTS columns; 3 if a folded loop has no gesture output.
 struct Args {
   int P, T, S, H, Ic, Iv, Kn, Kg, activation, backward, loop_row;
   Matrix constant, varying;
