@@ -18,7 +18,9 @@ state (weights and Adam's moments; training.State) is stored once in the build c
 reused by later runs. Both trainers continue from the same state, the reference trainer network by
 network, on the sub-epochs that follow. The whole schedule's cost is the trapezoidal rule over the
 three windows' per-sub-epoch costs, (start + 2 middle + end) / 4; `speedup:` is condition 8's ratio of
-those. The baseline runs shorter windows (its cost per sub-epoch within a window is flat).
+those. The baseline runs shorter windows (its cost per sub-epoch within a window is flat). Besides
+conditions 8 and 4 of Study 1, a leaky cell of the continuous-time study (condition 8 with tau 2, every
+step 3 network steps: +study=continuous) is timed the same way.
 
 `--visual` measures something else: the camera's visual maps (visual=camera) against the ideal map, the
 data of a population's sub-epochs and its training, each timed with both in the same command.
@@ -44,14 +46,34 @@ from countgrid.training import Job, Optimiser, State, evaluate, initial_weights,
 
 PHASES = ("start", "middle", "end")
 
+@dataclasses.dataclass(frozen=True)
+class Cell:
+    """A benchmarked cell: its blocks, its units' time constant and the network steps a step of a sequence."""
+
+    inputs: tuple[str, ...]
+    outputs: tuple[str, ...]
+    loop: bool
+    tau: float = 1.0
+    substeps: int = 1
+
+    def arch(self, hidden: int) -> Architecture:
+        return Architecture(self.inputs, self.outputs, self.loop, hidden, tau=self.tau)
+
+    def layout(self, layout: Layout) -> Layout:
+        return dataclasses.replace(layout, substeps=self.substeps)
+
+
+C8 = (("trigger", "visual", "gesture"), ("numbers", "gestures"), False)
 CONDITIONS = {
-    "c8 (V, G -> N, G)": (("trigger", "visual", "gesture"), ("numbers", "gestures"), False),
-    "c4 (V + loop -> N, G)": (("trigger", "visual"), ("numbers", "gestures"), True),
+    "c8 (V, G -> N, G)": Cell(*C8),
+    "c4 (V + loop -> N, G)": Cell(("trigger", "visual"), ("numbers", "gestures"), True),
+    "c8 leaky (tau 2, 3 substeps)": Cell(*C8, tau=2.0, substeps=3),
 }
 
 
 def flops_per_sub_epoch(arch: Architecture, sequences: int, steps: int) -> float:
-    """Multiply-adds x 2 of one training step of one network: forward, then twice that backward."""
+    """Multiply-adds x 2 of one training step of one network: forward, then twice that backward (steps:
+    network steps, substeps counted; a leaky unit's few element-wise operations are not)."""
     rows = arch.input_rows()
     H, ST = arch.hidden, sequences * steps
     outputs = sum(arch.output_size(b) for b in arch.outputs)
@@ -137,8 +159,8 @@ def _warm_worker(table: GestureTable) -> None:
     slower steps (allocations, torch's first calls) are part of the timing."""
     torch.set_num_threads(1)
     library()
-    for blocks in CONDITIONS.values():
-        job = Job("warm", Architecture(*blocks, 68), Layout(12, 10, 20, "stay"), Optimiser(0.005), 20, 0, (0, 1))
+    for cell in CONDITIONS.values():
+        job = Job("warm", cell.arch(68), cell.layout(Layout(12, 10, 20, "stay")), Optimiser(0.005), 20, 0, (0, 1))
         train_population(job, table)
         _reference_window(job, table, None, 3)
 
@@ -174,10 +196,9 @@ def shares(name: str, arch: Architecture, layout: Layout, table: GestureTable, j
     return {"data_share": data * schedule / full, "eval_share": evaluation / full}
 
 
-def bench_condition(name, blocks, table, layout, args) -> dict:
+def bench_condition(name: str, cell: Cell, table, layout, args) -> dict:
     """Per phase, each trainer's wall seconds per network per 1000 sub-epochs, and the schedule's."""
-    inputs, outputs, loop = blocks
-    arch = Architecture(inputs, outputs, loop, args.hidden)
+    arch, layout = cell.arch(args.hidden), cell.layout(layout)
     reps = args.repetitions
     jobs = [Job(name, arch, layout, Optimiser(0.005), args.schedule, 0, p)
             for p in populations(reps, args.max_population, args.n_jobs, cells=1)]
@@ -198,7 +219,7 @@ def bench_condition(name, blocks, table, layout, args) -> dict:
         t = {ph: v[trainer] for ph, v in out["phases"].items()}
         out[trainer] = (t["start"] + 2 * t["middle"] + t["end"]) / 4
     out.update(shares(name, arch, layout, table, jobs[0], args.schedule))
-    out["flops"] = flops_per_sub_epoch(arch, layout.sequences, layout.steps)
+    out["flops"] = flops_per_sub_epoch(arch, layout.sequences, layout.steps * layout.substeps)
     return out
 
 
@@ -278,9 +299,9 @@ def main(argv=None) -> None:
           f"windows of {args.sub_epochs} sub-epochs (countgrid) and {args.baseline_sub_epochs} (baseline) at its "
           f"start, middle and end, each the fastest of {args.rounds} rounds")
     speedup = None
-    for name, blocks in CONDITIONS.items():
+    for name, cell in CONDITIONS.items():
         print(f"\n{name}:", flush=True)
-        r = bench_condition(name, blocks, table, layout, args)
+        r = bench_condition(name, cell, table, layout, args)
         floor = r["flops"] * 1000 / (rate * args.n_jobs)  # s per network per 1000 sub-epochs, wall
         print(f"  {r['flops'] / 1e6:.1f} MFLOP per network-sub-epoch; seconds per network per 1000 sub-epochs:")
         for phase, v in r["phases"].items():

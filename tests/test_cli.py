@@ -129,13 +129,13 @@ def test_the_benchmark_times_the_start_middle_and_end_and_ends_with_the_speedup_
     lines = first.strip().splitlines()
     assert "at its start, middle and end, each the fastest of 2 rounds" in lines[1]
     assert lines[-1].startswith("speedup: ") and float(lines[-1].split()[1]) > 0
-    for condition in ("c8", "c4"):
-        block = first[first.index(f"\n{condition} "):]
+    for condition in ("c8 (", "c4 (", "c8 leaky (tau 2, 3 substeps):"):  # Study 1's two, the continuous study's
+        block = first[first.index(f"\n{condition}"):]
         for phase, position in (("start", 0), ("middle", 50), ("end", 100)):
             assert f"  {phase:<6} (from sub-epoch {position:>5}): baseline " in block
         assert "whole schedule (start + 2 middle + end) / 4" in block and "at the end / at the start" in block
     assert "share of a 120-sub-epoch population run" in first
-    assert first.count("training the states at sub-epochs [50, 100] once") == 2
+    assert first.count("training the states at sub-epochs [50, 100] once") == 3
     # the late states are trained once and reused by later runs
     bench_main(args)
     again = capsys.readouterr().out
