@@ -10,7 +10,7 @@ from pathlib import Path
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
-from countgrid import figures, grid, report, runner
+from countgrid import figures, grid, provenance, report, runner
 from countgrid.cli import command
 from countgrid.config import (
     CONF_DIR,
@@ -29,12 +29,12 @@ from countgrid.words import table_path
 log = logging.getLogger("countgrid")
 
 
-def run(cfg: DictConfig, out_dir: Path, choices: dict) -> None:
+def run(cfg: DictConfig, out_dir: Path, choices: dict, overrides: list[str] = ()) -> None:
     validate(cfg)
     prepare_engine(cfg)
     table = gesture_table(cfg)
     cells = grid.cells(cfg, choices)
-    started = time.perf_counter()
+    started, started_at = time.perf_counter(), provenance.now()
     try:
         store = open_store(cfg.store) if cfg.store else None
     except (StoreError, OSError, sqlite3.Error) as error:
@@ -54,7 +54,7 @@ def run(cfg: DictConfig, out_dir: Path, choices: dict) -> None:
         "reading": reading_settings(cfg, choices),
         "number_words": number_words(cfg),
         "camera": camera_maps(cfg)[1],
-        "versions": report.versions(),
+        **provenance.collect(cfg.train, started_at, overrides),
         "wall_seconds": time.perf_counter() - started,
     }
     if info["camera"]:  # what the robot's eye saw, for the report (before it is built)
@@ -85,7 +85,7 @@ def number_words(cfg: DictConfig) -> dict | None:
 def main(cfg: DictConfig) -> None:
     """The `countgrid` command (and `python -m countgrid`)."""
     hc = HydraConfig.get()
-    run(cfg, Path(hc.runtime.output_dir), dict(hc.runtime.choices))
+    run(cfg, Path(hc.runtime.output_dir), dict(hc.runtime.choices), list(hc.overrides.task))
 
 
 if __name__ == "__main__":

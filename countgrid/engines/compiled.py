@@ -13,6 +13,7 @@ from __future__ import annotations
 import ctypes
 import functools
 import hashlib
+import json
 import os
 import platform
 import shutil
@@ -113,6 +114,10 @@ def library() -> ctypes.CDLL:
             if run.returncode != 0:
                 raise CompileError(f"train.engine=compiled: building the core with {compiler} failed:\n"
                                    f"{run.stderr[-2000:]}\nor choose train.engine=backprop")
+            # which tuning flags the compiler took is known only now: kept beside the library for build_info
+            recipe = Path(tmp) / "core.json"
+            recipe.write_text(json.dumps({"compiler": compiler, "flags": [*FLAGS, *tuning]}))
+            os.replace(recipe, target.with_suffix(".json"))
             os.replace(built, target)  # atomic: workers building at once each install a whole library
     lib = ctypes.CDLL(str(target))
     lib.countgrid_core.restype = ctypes.c_int
@@ -123,7 +128,23 @@ def library() -> ctypes.CDLL:
                                         ctypes.POINTER(ctypes.c_long), *[ctypes.c_double] * 4, ctypes.c_long]
     lib.countgrid_train.restype = ctypes.c_int
     lib.countgrid_train.argtypes = [ctypes.POINTER(Args), ctypes.POINTER(Training)]
+    lib.countgrid_lanes.restype = ctypes.c_int
+    lib.countgrid_isa.restype = lib.countgrid_compiler.restype = ctypes.c_char_p
+    lib.path = target
     return lib
+
+
+def build_info() -> dict:
+    """How the loaded core was built: the compiler (command and version), the flags it took, the floats
+    per vector of its layout and the instruction sets the build enabled (a run records it in run.json)."""
+    lib = library()
+    try:
+        recipe = json.loads(lib.path.with_suffix(".json").read_text())
+    except (OSError, ValueError):  # a library built and cached before its recipe was kept
+        recipe = {"compiler": os.environ.get("CXX", "g++"), "flags": [*FLAGS, "(tuning flags not recorded)"]}
+    return {"compiler": recipe["compiler"], "compiler_version": lib.countgrid_compiler().decode(),
+            "flags": recipe["flags"], "lanes": int(lib.countgrid_lanes()),
+            "isa": lib.countgrid_isa().decode().strip(), "library": lib.path.name}
 
 
 def _matrix(t: torch.Tensor | None) -> Matrix:

@@ -610,3 +610,42 @@ int countgrid_train(const Args* a, const Training* t) {
 }
 
 }  // extern "C"
+
+extern "C" {
+
+// How this build vectorises, for a run's record (countgrid.provenance): floats per vector, and the
+// instruction sets -march=native enabled that the compiler used for them.
+int countgrid_lanes() { return L; }
+
+const char* countgrid_isa() {
+  return ""
+#ifdef __SSE4_2__
+         " SSE4.2"
+#endif
+#ifdef __AVX__
+         " AVX"
+#endif
+#ifdef __AVX2__
+         " AVX2"
+#endif
+#ifdef __FMA__
+         " FMA"
+#endif
+#ifdef __AVX512F__
+         " AVX-512F"
+#endif
+#ifdef __AVX512BW__
+         " AVX-512BW"
+#endif
+#ifdef __AVX512VL__
+         " AVX-512VL"
+#endif
+#ifdef __ARM_NEON
+         " NEON"
+#endif
+      ;
+}
+
+const char* countgrid_compiler() { return __VERSION__; }
+
+}  // extern "C"
