@@ -10,10 +10,11 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, field
+from pathlib import Path
 
 from omegaconf import DictConfig, OmegaConf
 
-from countgrid.config import ConfigError, camera_maps, scoring_rules, vocabulary
+from countgrid.config import CONF_DIR, ConfigError, camera_maps, scoring_rules, vocabulary
 from countgrid.data import Layout
 from countgrid.model import Architecture
 from countgrid.scoring import Rules
@@ -132,6 +133,25 @@ def stage_cell(cfg: DictConfig, key: str, stage: DictConfig) -> Cell:
     )
 
 
+def table_i(cfg: DictConfig, name: str, arch: Architecture, lr: float) -> dict:
+    """The paper's values of a single cell that is one of Study 1's (conf/study/1.yaml: the same condition
+    file, network and learning rate as that study's cell would have under this config), else none: a
+    condition of one's own, or c2 at another rate than Study 1's 0.02, is not the cell Table I reports."""
+    path = Path(CONF_DIR) / "study" / "1.yaml"
+    condition_file = Path(CONF_DIR) / "condition" / f"{name}.yaml"
+    if not path.is_file() or not condition_file.is_file():
+        return {}
+    declared = OmegaConf.load(path).study.cells.get(name)
+    if declared is None:
+        return {}
+    # the study's cells interpolate the model defaults (hidden, lr): resolved against this run's config
+    cell = OmegaConf.merge({"model": OmegaConf.to_container(cfg.model, resolve=True)}, {"cell": declared}).cell
+    theirs = architecture(cfg, OmegaConf.load(condition_file), cell.hidden, cell.get("tau"))
+    if theirs != arch or float(cell.lr) != lr or cell.get("sub_epochs") is not None:
+        return {}
+    return _paper(cell.get("paper"), cfg.gesture_pad.name)
+
+
 def cells(cfg: DictConfig, choices: dict | None = None) -> list[Cell]:
     """The study's stage cells, then its cells in declared order; or the one cell of `condition`.
 
@@ -142,8 +162,9 @@ def cells(cfg: DictConfig, choices: dict | None = None) -> list[Cell]:
     if cfg.get("study") is None:
         name = choices.get("condition", "cell")
         arch = architecture(cfg, cfg.condition, cfg.model.hidden)
-        return [Cell("", name, name, cfg.condition.get("description", ""), arch, float(cfg.model.lr),
-                     int(cfg.train.sub_epochs), pad, {})]
+        lr = float(cfg.model.lr)
+        return [Cell("", name, name, cfg.condition.get("description", ""), arch, lr,
+                     int(cfg.train.sub_epochs), pad, table_i(cfg, name, arch, lr))]
     study = cfg.study
     stages = {str(k): stage_cell(cfg, str(k), v) for k, v in (study.get("stages") or {}).items()}
     order = [str(s) for s in (study.get("stage2") or {}).get("order", list(stages))]
