@@ -17,7 +17,7 @@ from omegaconf import OmegaConf
 from countgrid import grid, statistics
 from countgrid.config import CONF_DIR, ConfigError, reading_settings
 from countgrid.grid import STAGE_2
-from countgrid.scoring import ERRORS, MEASURES, confusion_column
+from countgrid.scoring import ERRORS, MEASURES, SWAPPED, confusion_column
 from countgrid.words import NUMBER_WORDS, Vocabulary, table_path
 
 
@@ -89,7 +89,7 @@ def summary(runs: list[Run]) -> pd.DataFrame:
         for cell in run.cells:
             mine = f[f.cell.astype(str) == cell.name]
             ok = mine[~mine.diverged.astype(bool)]
-            row = {"gesture_pad": cell.gesture_pad, "cell": cell.name,
+            row = {"gesture_pad": cell.gesture_pad, "cell": cell.name, "condition": cell.condition,
                    "description": cell.description or cell.condition, "loop": cell.arch.loop,
                    "pretrain": cell.labels.get("pretrain", ""), "stage": cell.labels.get("stage", ""),
                    "repetitions": len(mine), "diverged": int(mine.diverged.astype(bool).sum())}
@@ -122,8 +122,8 @@ def errors_table(frame: pd.DataFrame) -> pd.DataFrame:
     """Per (gesture_pad, cell): the share of incorrect counting responses of each kind, in percent."""
     kinds = [k for k in ERRORS if f"errors_{k}" in frame.columns]  # swapped_similar_word: phonetic runs only
     cols = [f"errors_{k}" for k in kinds]
-    if not cols or "responses" not in frame.columns:
-        return pd.DataFrame()
+    if not cols or "responses" not in frame.columns:  # no cell has the number output
+        return pd.DataFrame(columns=["gesture_pad", "cell", "incorrect_%"] + [k for k in ERRORS if k != SWAPPED])
     ok = frame[~frame.diverged.astype(bool) & frame[cols[0]].notna()]
     sums = ok.groupby(["gesture_pad", "cell"], sort=False)[cols + ["responses"]].sum(min_count=1)
     wrong = sums[cols].sum(axis=1)
@@ -217,17 +217,20 @@ class Analysis:
     words: pd.DataFrame  # phonetic runs: how the wrong words relate to the words due, per cell
     confusions: dict  # phonetic runs: (gesture_pad, cell) -> [10, 11] confusion matrix
 
-    def stats(self) -> pd.DataFrame:
-        """stats.csv: the claims, the omnibus tests and their pairs, the error shares."""
-        rows = [self.claims.assign(kind="claim")]
-        for pad, summary, pairs in self.omnibus:
-            rows += [pd.DataFrame([{**summary, "kind": "omnibus", "gesture_pad": pad}]),
-                     pairs.assign(kind="posthoc", gesture_pad=pad)]
-        if not self.errors.empty:
-            rows.append(self.errors.assign(kind="errors"))
+    def tables(self) -> dict[str, pd.DataFrame]:
+        """The run's statistics as tables, one per kind (countgrid.report.TABLES names their files): the
+        claims; per padding and stage, the omnibus tests and their post-hoc pairs; the counting errors'
+        kinds and, in phonetic runs, the word confusions per cell."""
+        omnibus = pd.DataFrame([{"gesture_pad": pad, **summ} for pad, summ, _ in self.omnibus],
+                               columns=["gesture_pad", "stage", "measure", "groups", "anova", "F", "p", "np2",
+                                        "posthoc"])
+        pairs = [p.assign(gesture_pad=pad, stage=summ["stage"]) for pad, summ, p in self.omnibus]
+        columns = ["gesture_pad", "stage", "measure", "method", "A", "B", "mean_A", "mean_B", "diff", "p"]
+        posthoc = pd.concat(pairs, ignore_index=True)[columns] if pairs else pd.DataFrame(columns=columns)
+        out = {"claims": self.claims, "omnibus": omnibus, "posthoc": posthoc, "errors": self.errors}
         if not self.words.empty:
-            rows.append(self.words.assign(kind="words"))
-        return pd.concat(rows, ignore_index=True)
+            out["words"] = self.words
+        return out
 
     @property
     def pads(self) -> list[str]:
@@ -254,26 +257,25 @@ def omnibus(frame: pd.DataFrame) -> list[tuple[str, dict, pd.DataFrame]]:
     the post-hoc pairs)."""
     out = []
     stage = frame.get("stage", pd.Series("", index=frame.index)).astype(str)
-    for (pad, _), part in frame.assign(_stage=stage).groupby(["gesture_pad", "_stage"], sort=False):
+    for (pad, level), part in frame.assign(_stage=stage).groupby(["gesture_pad", "_stage"], sort=False):
         for m in MEASURES:
             result = statistics.omnibus(part, m)
             if result is not None:
-                out.append((pad, *result))
+                summ, pairs = result
+                out.append((pad, {"stage": "" if level == "nan" else level, **summ}, pairs))
     return out
 
 
 def loss_groups(a: Analysis) -> dict[str, list[np.ndarray]]:
-    """Stage 2 (or plain) cells' loss curves, grouped as the paper's Fig. 4 groups them."""
+    """Each cell's loss curves by its label (a.labelled), the pre-training stages' own left out: the paper's
+    Fig. 4 shows Stage 2 only."""
     curves: dict[str, list[np.ndarray]] = {}
     for run in a.runs:
+        frame = run.frame
+        if "stage" in frame:
+            frame = frame[frame.stage.astype(str).isin([STAGE_2, "nan"])]
+        labels = a.labelled(frame.cell.astype(str), frame.gesture_pad.astype(str))
         with np.load(run.path / "losses.npz") as losses:
-            for _, row in run.frame.iterrows():
-                if str(row.get("stage", STAGE_2)) not in (STAGE_2, "nan"):
-                    continue  # a pre-training stage's own curve
-                group = (f"{row.pretrain}" if "pretrain" in row and not pd.isna(row.pretrain) else str(row.cell))
-                if len(a.pads) > 1:
-                    group = f"{str(row.gesture_pad)[0].upper()}:{group}"
-                if "loop" in row and "pretrain" in row and not pd.isna(row.pretrain):
-                    group += " L" if row.loop else " NL"
-                curves.setdefault(group, []).append(losses[f"{row.cell}/{row.repetition}"])
+            for label, cell, k in zip(labels, frame.cell, frame.repetition):
+                curves.setdefault(label, []).append(losses[f"{cell}/{k}"])
     return curves

@@ -3,13 +3,17 @@ sensitivity) and countgrid.inspect's (hidden-state trajectories, the count read 
 
 from __future__ import annotations
 
-import shutil
+import re
+from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
 import matplotlib
 
 matplotlib.use("Agg")
+import matplotlib.colors  # noqa: E402
+import matplotlib.lines  # noqa: E402
+import matplotlib.patches  # noqa: E402
 import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
@@ -23,74 +27,137 @@ def _save(fig, path: Path) -> None:
     plt.close(fig)
 
 
-def bars(summary: pd.DataFrame, path: Path, title: str) -> None:
-    """Mean +/- SD per cell and measure, the paper's mean marked (summary: rows per group label)."""
-    fig, axes = plt.subplots(1, 2, figsize=(max(8, 0.7 * len(summary) + 3), 4.2), sharey=True)
-    x = np.arange(len(summary))
-    for ax, m in zip(axes, MEASURES):
-        ax.bar(x, summary[f"{m}_mean"], yerr=summary[f"{m}_sd"], capsize=3, color="#5b84c4", label="countgrid")
-        ax.scatter(x, summary[f"{m}_paper"], marker="_", s=400, color="#c0392b", linewidths=2.5, zorder=3,
-                   label="paper")
-        ax.set_xticks(x, summary.index, rotation=45, ha="right", fontsize=8)
-        ax.set_title(m)
-        ax.set_ylim(0, 105)
-        ax.grid(axis="y", alpha=0.3)
-    axes[0].set_ylabel("accuracy (%)")
-    axes[0].legend(loc="lower left", fontsize=8)
-    fig.suptitle(title, fontsize=10)
-    _save(fig, path)
+@dataclass(frozen=True)
+class Cells:
+    """How a run's figures show its cells: one colour per cell in every figure, and the legend's text for
+    it (the cell's name with its blocks, e.g. `c3: V -> N, G`), both keyed by the cell's label."""
+
+    colours: dict[str, str]
+    names: dict[str, str]
+
+    @classmethod
+    def of(cls, labels: list[str], names: list[str]) -> Cells:
+        palette = plt.get_cmap("tab10" if len(labels) <= 10 else "tab20").colors
+        return cls({lab: matplotlib.colors.to_hex(palette[i % len(palette)]) for i, lab in enumerate(labels)},
+                   dict(zip(labels, names)))
+
+    def colour(self, label: str) -> str:
+        return self.colours.get(label, "0.4")
+
+    def legend(self, fig, labels: list[str], title: str = "cells") -> None:
+        """The cells' key below the panels: a coloured patch and the full name per cell drawn."""
+        handles = [matplotlib.patches.Patch(color=self.colour(lab), label=self.names.get(lab, lab)) for lab in labels]
+        fig.legend(handles=handles, loc="lower center", ncol=2 if len(labels) > 4 else 1, fontsize=7,
+                   title=title, title_fontsize=8, frameon=False)
 
 
-def by_objects(frame: pd.DataFrame, label: pd.Series, path: Path) -> None:
-    """Counting and gesture accuracy by number of objects n = 1..10, one line per cell (one colour each)."""
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), sharey=True)
-    ok = frame[~frame["diverged"].astype(bool)]
-    groups = list(dict.fromkeys(label.loc[ok.index]))
-    colours = {g: f"C{i % 10}" for i, g in enumerate(groups)}
-    legend = {}
-    for ax, m in zip(axes, MEASURES):
-        cols = [c for c in frame.columns if c.startswith(f"{m}_n")]
-        ns = [int(c.split("_n")[1]) for c in cols]
-        for name, rows in ok.groupby(label.loc[ok.index], sort=False):
-            values = rows[cols].mean()
-            if values.notna().any():
-                (line,) = ax.plot(ns, values.to_numpy(), marker="o", ms=3, color=colours[name],
-                                  ls="-" if groups.index(name) < 10 else "--")
-                legend[name] = line
-        ax.set_title(f"{m} by number of objects")
-        ax.set_xlabel("n")
-        ax.set_ylim(-2, 102)
-        ax.grid(alpha=0.3)
-    axes[0].set_ylabel("accuracy (%)")
-    fig.legend(list(legend.values()), list(legend), loc="center right", fontsize=7)
-    fig.subplots_adjust(right=0.82)
+def _save_with_key(fig, path: Path, rows: int) -> None:
+    """Save with room below the panels for a cell key of `rows` lines."""
+    fig.tight_layout(rect=(0, min(0.5, 0.02 + 0.032 * rows), 1, 1))
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
 
-def loss_curves(curves: dict[str, list[np.ndarray]], path: Path, title: str, limit: int = 10000) -> None:
-    """Mean counting part of the loss per group over the first `limit` sub-epochs (the paper's Fig. 4)."""
-    fig, ax = plt.subplots(figsize=(8, 4.2))
-    window = 25
-    drawn = 0
+def _key_rows(labels: list) -> int:
+    return -(-len(labels) // 2) + 1 if len(labels) > 4 else len(labels) + 1
+
+
+def bars(summary: pd.DataFrame, path: Path, title: str, cells: Cells, paper_n: int) -> None:
+    """Per cell and measure, our mean with its SD (a bar in the cell's colour) beside the paper's mean and
+    SD (a black diamond with its bar); summary: rows per cell label."""
+    labels = list(summary.index)
+    rows = _key_rows(labels)
+    fig, axes = plt.subplots(1, 2, figsize=(max(9, 0.75 * len(summary) + 4), 4.4 + 0.3 * rows), sharey=True)
+    x = np.arange(len(summary))
+    colours = [cells.colour(lab) for lab in labels]
+    for ax, m in zip(axes, MEASURES):
+        ours = summary[f"{m}_mean"]
+        reps = summary.get(f"{m}_n", pd.Series(np.nan, index=summary.index))
+        n = sorted({int(v) for v in reps[ours.notna()]})
+        ax.bar(x - 0.2, ours, width=0.4, yerr=summary[f"{m}_sd"], capsize=3, color=colours, edgecolor="0.25",
+               lw=0.5, error_kw={"lw": 1})
+        paper = ax.errorbar(x + 0.2, summary[f"{m}_paper"], yerr=summary[f"{m}_paper_sd"], fmt="D", ms=5,
+                            color="black", capsize=3, lw=1)
+        for i in np.flatnonzero(ours.isna().to_numpy() & summary[f"{m}_paper"].isna().to_numpy()):
+            ax.text(x[i], 2, f"no {m}\noutput", ha="center", va="bottom", fontsize=6, color="0.45")
+        ours_key = matplotlib.patches.Patch(facecolor="0.75", edgecolor="0.25", lw=0.5)
+        ax.legend([ours_key, paper], [f"ours: mean and SD over {'/'.join(map(str, n)) or 0} repetitions (bar)",
+                                      f"paper: mean and SD, n = {paper_n} (diamond)"],
+                  loc="upper left", fontsize=7, framealpha=0.9)
+        ax.set_xticks(x, labels, rotation=45 if len(labels) > 6 else 0, ha="right" if len(labels) > 6 else "center",
+                      fontsize=8)
+        ax.set_title(f"{m} accuracy", fontsize=10)
+        ax.set_xlabel("cell")
+        ax.set_ylim(0, 124)  # the band above 100 % holds the legend
+        ax.set_yticks(range(0, 101, 20))
+        ax.grid(axis="y", alpha=0.3)
+    axes[0].set_ylabel("accuracy over the test sets (%)")
+    fig.suptitle(title, fontsize=10)
+    cells.legend(fig, labels)
+    _save_with_key(fig, path, rows)
+
+
+def by_objects(frame: pd.DataFrame, label: pd.Series, path: Path, cells: Cells) -> None:
+    """Counting and gesture accuracy by number of objects n = 1..10, the mean over a cell's non-diverged
+    repetitions, one line per cell in its colour."""
+    ok = frame[~frame["diverged"].astype(bool)]
+    drawn = []
+    groups = list(dict.fromkeys(label.loc[ok.index]))
+    rows = _key_rows(groups)
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2 + 0.3 * rows), sharey=True)
+    for ax, m in zip(axes, MEASURES):
+        cols = [c for c in frame.columns if c.startswith(f"{m}_n")]
+        ns = [int(c.split("_n")[1]) for c in cols]
+        for name, part in ok.groupby(label.loc[ok.index], sort=False):
+            values = part[cols].mean()
+            if values.notna().any():
+                ax.plot(ns, values.to_numpy(), marker="o", ms=3, color=cells.colour(name))
+                drawn.append(name)
+        ax.set_title(f"{m} accuracy by number of objects", fontsize=10)
+        ax.set_xlabel("number of objects n")
+        ax.set_xticks(range(1, 11))
+        ax.set_ylim(-2, 102)
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("accuracy over the test sets (%)")
+    drawn = [g for g in groups if g in drawn]
+    cells.legend(fig, drawn)
+    _save_with_key(fig, path, _key_rows(drawn))
+
+
+def loss_curves(curves: dict[str, list[np.ndarray]], path: Path, title: str, cells: Cells,
+                mark: tuple[int, str] | None = None, window: int = 25) -> None:
+    """The counting part of the loss per cell over its whole schedule: the mean over the cell's
+    repetitions, smoothed by a moving mean of `window` sub-epochs; `mark` draws a line at a sub-epoch
+    with its note (the end of the paper's Fig. 4, which shows the first 10000 of Stage 2's 20000)."""
+    drawn = []
+    rows = _key_rows(list(curves))
+    fig, ax = plt.subplots(figsize=(9, 4.4 + 0.3 * rows))
+    longest = 0
     for name, runs in curves.items():
-        mean = np.mean([c[:limit, 0] for c in runs], axis=0)
+        mean = np.mean([c[:, 0] for c in runs], axis=0)
         if not np.isfinite(mean).any() or not mean.any():
             continue  # diverged, or no number output
         smooth = np.convolve(mean, np.ones(window) / window, mode="valid") if len(mean) > window else mean
-        ax.plot(np.arange(len(smooth)), smooth, label=name, lw=1.2)
-        drawn += 1
+        start = (len(mean) - len(smooth)) // 2  # each point at the middle of its window
+        ax.plot(np.arange(start, start + len(smooth)), smooth, lw=1.2, color=cells.colour(name))
+        longest = max(longest, len(mean))
+        drawn.append(name)
     if not drawn:
         ax.text(0.5, 0.5, "no cell with a finite counting loss (none has the number output, or all diverged)",
                 ha="center", va="center", transform=ax.transAxes, fontsize=9)
-    ax.set_yscale("log")
-    ax.set_xlabel("sub-epoch")
-    ax.set_ylabel("counting loss (SSE, moving mean)")
+    else:
+        ax.set_yscale("log")
+        if mark is not None and mark[0] < longest:
+            ax.axvline(mark[0], color="0.3", ls=":", lw=1)
+            ax.annotate(mark[1], (mark[0], 1), xycoords=("data", "axes fraction"), xytext=(4, -4),
+                        textcoords="offset points", ha="left", va="top", fontsize=7, color="0.3")
+        ax.set_xlim(0, longest)
+    ax.set_xlabel(f"sub-epoch (Adam step; the whole schedule: {longest} sub-epochs)")
+    ax.set_ylabel(f"counting loss (SSE per sub-epoch,\nmoving mean over {window})")
     ax.set_title(title, fontsize=10)
     ax.grid(alpha=0.3)
-    if drawn:
-        ax.legend(fontsize=8)
-    _save(fig, path)
+    cells.legend(fig, drawn)
+    _save_with_key(fig, path, _key_rows(drawn))
 
 
 def sensitivity(long: pd.DataFrame, path: Path, setting: str) -> None:
@@ -121,14 +188,20 @@ def sensitivity(long: pd.DataFrame, path: Path, setting: str) -> None:
     _save(fig, path)
 
 
-def synchrony(table: pd.DataFrame, path: Path) -> None:
+def synchrony(table: pd.DataFrame, path: Path, cells: Cells | None = None) -> None:
     """The gesture-to-word lag per cell, mean +/- SD over repetitions (table: rows per cell label)."""
+    labels = list(table.index)
     fig, ax = plt.subplots(figsize=(max(6, 0.7 * len(table) + 2), 4))
     x = np.arange(len(table))
-    ax.bar(x, table["mean"], yerr=table["sd"].fillna(0), capsize=3, color="#5b84c4")
+    ax.bar(x, table["mean"], yerr=table["sd"].fillna(0), capsize=3,
+           color=[cells.colour(lab) for lab in labels] if cells else "#5b84c4",
+           label="mean and SD over the repetitions")
     ax.axhline(0, color="0.3", lw=0.8)
-    ax.set_xticks(x, table.index, rotation=45, ha="right", fontsize=8)
-    ax.set_ylabel("word after gesture (substeps)")
+    ax.set_xticks(x, [cells.names.get(lab, lab) if cells else lab for lab in labels], rotation=45, ha="right",
+                  fontsize=7)
+    ax.set_xlabel("cell")
+    ax.set_ylabel("lag of the word after the gesture (substeps)")
+    ax.legend(fontsize=7)
     ax.grid(axis="y", alpha=0.3)
     _save(fig, path)
 
@@ -224,6 +297,33 @@ def camera_scene(image: np.ndarray, mask: np.ndarray, visual: np.ndarray, object
 
 
 def robot_picture(path: Path) -> None:
-    """The shipped picture of the robot pointing (regenerated by `python -m countgrid.robot`)."""
-    with resources.as_file(resources.files("countgrid.robot").joinpath("pointing.png")) as src:
-        shutil.copyfile(src, path)
+    """The shipped picture of the simulated iCub's arm pointing (regenerated by `python -m countgrid.robot`)
+    beside what the network gets of each pointing posture: the shipped gesture table's principal
+    components by location."""
+    package = resources.files("countgrid.robot")
+    image = plt.imread(package.joinpath("pointing.png").open("rb"))
+    text = package.joinpath("postures.csv").read_text()
+    table = pd.read_csv(pd.io.common.StringIO(text), comment="#", index_col=0)
+    explained = dict(re.findall(r"(pc\d+) ([0-9.]+)", text.splitlines()[0]))
+    fig, (left, right) = plt.subplots(1, 2, figsize=(12, 4.6), gridspec_kw={"width_ratios": [4, 5]})
+    left.imshow(image[60:400, 120:560])  # the arm and the targets; the render's margins are empty
+    left.axis("off")
+    left.set_title("the simulated iCub's right arm (PyBullet) pointing at loc09", fontsize=9)
+    left.legend(handles=[matplotlib.lines.Line2D([], [], ls="", marker="o", color="#d92626",
+                                                 label="the 20 object locations loc00-loc19, in a row")],
+                loc="lower left", fontsize=7, framealpha=0.9)
+    locations = table[table.index.str.startswith("loc")]
+    x = np.arange(len(locations))
+    for pc in [c for c in table.columns if c.startswith("pc")]:
+        share = f", {100 * float(explained[pc]):.1f} % of the variance" if pc in explained else ""
+        (line,) = right.plot(x, locations[pc], marker="o", ms=3, label=f"{pc.upper()}{share}")
+        if "base" in table.index:
+            right.axhline(table.loc["base", pc], color=line.get_color(), ls=":", lw=1)
+    right.set_xticks(x)
+    right.set_xlabel("object location (locNN)")
+    right.set_ylabel("principal component score (radians)")
+    right.set_title("the gesture each posture gives the network: PCA of its 6 joint angles\n(dotted: the base "
+                    "posture, the arm at rest)", fontsize=9)
+    right.grid(alpha=0.3)
+    right.legend(fontsize=7)
+    _save(fig, path)

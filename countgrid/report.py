@@ -1,11 +1,12 @@
 """What a run leaves: results.csv, losses.npz, run.json, and the report built from them.
 
 `python -m countgrid.report <run dir> [<run dir> ...] [--out DIR]` rebuilds report.md, fidelity.csv,
-stats.csv and figures/ from saved runs without training. A multirun directory (Hydra's numbered job
-folders) counts as all its runs, so both paddings of Study 2 give Tables II and III whole. Runs whose
-settings differ in anything but the padding and the study (a sweep of `gestures.scale`, of `reading`)
-get one report each, in a folder named by the setting, and sensitivity.md beside them
-(countgrid.sensitivity).
+the statistics' tables (claims.csv, omnibus.csv, posthoc.csv, counting_errors.csv, word_confusions.csv;
+docs/outputs.md describes every column) and figures/ from saved runs without training. A multirun
+directory (Hydra's numbered job folders) counts as all its runs, so both paddings of Study 2 give
+Tables II and III whole. Runs whose settings differ in anything but the padding and the study (a sweep
+of `gestures.scale`, of `reading`) get one report each, in a folder named by the setting, and
+sensitivity.md beside them (countgrid.sensitivity).
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from countgrid import figures, sensitivity, statistics
+from countgrid import figures, provenance, sensitivity, statistics
 from countgrid.analysis import Analysis, analyse, find_runs, loss_groups, recorded_words
 from countgrid.grid import STAGE_2
 from countgrid.scoring import ERRORS, MEASURES, confusion_column
@@ -27,23 +28,43 @@ FIRST = ["study", "cell", "condition", "repetition", "seed", "counting", "gestur
 DETAILS = ["stage", "pretrain", "gesture_pad", "loop", "hidden", "lr", "tau", "substeps", "sub_epochs", "synchrony",
            "diverged_at", "final_loss_numbers", "final_loss_gestures", "reading"]
 PRETRAIN_ORDER = ["No", "1A", "1B", "Both"]
+# results.csv's columns that count something: written as integers (blank where there is no count)
+COUNTS = ["repetition", "seed", "hidden", "substeps", "sub_epochs", "diverged_at", "responses"]
+COUNT_PREFIXES = ("errors_", "said_")
+# The run's tables, each a file of its own (docs/outputs.md is their codebook), and the names their
+# columns get there: the frames keep the names of the libraries that made them (pingouin's A, B, F).
+TABLES = {"claims": "claims.csv", "omnibus": "omnibus.csv", "posthoc": "posthoc.csv",
+          "errors": "counting_errors.csv", "words": "word_confusions.csv"}
+RENAMED = {"F": "f", "A": "cell_a", "B": "cell_b", "mean_A": "mean_a", "mean_B": "mean_b", "anova": "test"}
 
 
-def versions() -> str:
-    """The versions that determine the numbers, for the report."""
-    from importlib.metadata import version
+def column_name(name: str) -> str:
+    """A column name that is an identifier in pandas, R and SQL alike: `gestures.scale` -> gestures_scale,
+    `incorrect_%` -> incorrect_pct, `stay c3 counting` -> stay_c3_counting."""
+    name = RENAMED.get(name, name).replace("%", "pct")
+    return "_".join(part for part in "".join(c if c.isalnum() else "_" for c in name).split("_") if part)
 
-    return ", ".join(f"{p} {version(p)}" for p in ("countgrid", "torch", "numpy", "scipy", "pybullet", "hydra-core"))
+
+def tidy(frame: pd.DataFrame) -> pd.DataFrame:
+    """A table as a file has it: identifier column names."""
+    return frame.rename(columns=column_name)
 
 
 def results_frame(rows: list[dict]) -> pd.DataFrame:
-    """One row per (cell, repetition), in a fixed column order whatever produced the rows."""
-    frame = pd.DataFrame(rows)
+    """One row per (cell, repetition), in a fixed column order whatever produced the rows; identifier
+    column names, counts as integers, and `condition` only where some cell is not a condition of its own
+    name (Study 2's L_1A is condition c4; Study 1's c4 is condition c4, said once, as `cell`)."""
+    frame = tidy(pd.DataFrame(rows))
+    if "condition" in frame and (frame.condition.astype(str) == frame.cell.astype(str)).all():
+        frame = frame.drop(columns="condition")
+    for c in frame.columns:
+        if c in COUNTS or c.startswith(COUNT_PREFIXES):
+            frame[c] = frame[c].astype("Int64")
     by_n = [f"{m}_n{n}" for m in MEASURES for n in range(1, 100) if f"{m}_n{n}" in frame.columns]
     errors = [c for c in ["responses"] + [f"errors_{k}" for k in ERRORS] if c in frame.columns]
     said = [c for d in range(1, NUMBER_WORDS + 1) for w in range(NUMBER_WORDS + 1)
             if (c := confusion_column(d, w)) in frame.columns]
-    known = FIRST + [c for c in DETAILS if c in frame.columns] + errors + by_n + said
+    known = [c for c in FIRST + DETAILS if c in frame.columns] + errors + by_n + said
     return frame[known + sorted(c for c in frame.columns if c not in known)]
 
 
@@ -165,8 +186,7 @@ def claims_markdown(claims: pd.DataFrame) -> str:
     lines = [", ".join(f"{counts.get(v, 0)} {v}" for v in ("reproduced", "not reproduced", "not testable")), "",
              "| claim | paper | ours: mean a / mean b | F | p | np2 | verdict |", "|---|---|---|---|---|---|---|"]
     for _, c in claims.iterrows():
-        paper = f"p = {c.paper_p}" if not pd.isna(c.paper_p) else (
-            "n.s." if c.expect == "same" else f"p < {c.alpha}")
+        paper = c.paper_result
         means = f"{c.mean_a:.1f} / {c.mean_b:.1f}" if not pd.isna(c.mean_a) and not pd.isna(c.mean_b) else "-"
         stats = ["-", "-", "-"] if pd.isna(c.p) else [f"{c.F:.2f}" if not pd.isna(c.F) else "-", f"{c.p:.2g}",
                                                       f"{c.np2:.2f}" if not pd.isna(c.np2) else "-"]
@@ -214,13 +234,36 @@ def _num(value, digits: int, kind: str = "f") -> str:
 
 # ----------------------------------------------------------------------------- the report
 
+def cell_names(a: Analysis) -> figures.Cells:
+    """Each cell's colour and legend text for every figure of the report: its blocks (`c3: V -> N, G`); in
+    Study 2 the paper's name, whether it has the loop, its condition and its pre-training; a stage its own."""
+    s = a.summary
+    labels = list(a.labelled(s.cell, s.gesture_pad))
+    names = []
+    for label, r in zip(labels, s.itertuples()):
+        if r.stage and r.stage != STAGE_2:
+            names.append(f"{label}: Stage {r.stage} pre-training ({r.description})")
+        elif r.stage == STAGE_2:
+            names.append(f"{label}: {'L (gesture loop)' if r.loop else 'NL (no loop)'}, pre-training {r.pretrain}; "
+                         f"{r.condition}: {r.description}")
+        else:
+            names.append(label if r.description == r.cell else f"{label}: {r.description}")
+    return figures.Cells.of(labels, names)
+
+
 def draw(a: Analysis, fig_dir: Path, title: str) -> None:
     fig_dir.mkdir(exist_ok=True)
     s = a.summary
-    figures.bars(s.set_index(a.labelled(s.cell, s.gesture_pad)), fig_dir / "results.png", title)
-    figures.by_objects(a.frame, a.labelled(a.frame.cell.astype(str), a.frame.gesture_pad), fig_dir / "by_objects.png")
-    figures.loss_curves(loss_groups(a), fig_dir / "loss_curves.png", "counting loss per " +
-                        ("pre-training option (cf. the paper's Fig. 4)" if "pretrain" in a.frame else "cell"))
+    cells = cell_names(a)
+    figures.bars(s.set_index(a.labelled(s.cell, s.gesture_pad)), fig_dir / "results.png", title, cells,
+                 statistics.PAPER_REPETITIONS)
+    figures.by_objects(a.frame, a.labelled(a.frame.cell.astype(str), a.frame.gesture_pad), fig_dir / "by_objects.png",
+                       cells)
+    staged = "pretrain" in a.frame
+    figures.loss_curves(loss_groups(a), fig_dir / "loss_curves.png",
+                        "counting part of the loss, mean over each cell's repetitions" +
+                        (" (Stage 2; cf. the paper's Fig. 4)" if staged else ""), cells,
+                        mark=(10000, "the paper's Fig. 4 shows the\nfirst 10000 sub-epochs") if staged else None)
     figures.robot_picture(fig_dir / "robot_pointing.png")
     if a.confusions:
         words = next(w for w in map(recorded_words, a.runs) if w is not None)
@@ -228,7 +271,7 @@ def draw(a: Analysis, fig_dir: Path, title: str) -> None:
         figures.confusions(dict(zip(labels, a.confusions.values())), words.words, fig_dir / "confusions.png")
     if not a.synchrony.empty:
         figures.synchrony(a.synchrony.set_index(a.labelled(a.synchrony.cell, a.synchrony.gesture_pad)),
-                          fig_dir / "synchrony.png")
+                          fig_dir / "synchrony.png", cells)
 
 
 def camera_line(camera: dict) -> str:
@@ -256,12 +299,19 @@ def omnibus_lines(a: Analysis) -> list[str]:
     return lines
 
 
+def write_tables(a: Analysis, out_dir: Path) -> None:
+    """fidelity.csv and a file per kind of statistics table, with identifier column names (tidy): the
+    counting errors' kind columns are percentages of the incorrect responses, so named <kind>_pct."""
+    tables = {"fidelity.csv": a.fidelity, **{TABLES[kind]: t for kind, t in a.tables().items()}}
+    tables["counting_errors.csv"] = tables["counting_errors.csv"].rename(columns={k: f"{k}_pct" for k in ERRORS})
+    for name, table in tables.items():
+        write_atomic(out_dir / name, lambda tmp, t=tidy(table): t.to_csv(tmp, index=False))
+
+
 def write_report(a: Analysis, out_dir: Path) -> None:
-    """report.md, fidelity.csv, stats.csv and figures/ for one analysis."""
+    """report.md, fidelity.csv, the statistics' tables (TABLES) and figures/ for one analysis."""
     out_dir.mkdir(parents=True, exist_ok=True)
-    stats = a.stats()
-    write_atomic(out_dir / "stats.csv", lambda tmp: stats.to_csv(tmp, index=False))
-    write_atomic(out_dir / "fidelity.csv", lambda tmp: a.fidelity.to_csv(tmp, index=False))
+    write_tables(a, out_dir)
     title = a.runs[0].info.get("title") or f"cell {a.runs[0].cells[0].name}"
     draw(a, out_dir / "figures", title)
 
@@ -276,7 +326,10 @@ def write_report(a: Analysis, out_dir: Path) -> None:
         if run.info.get("camera"):
             lines.append(f"- {run.path.name}: {camera_line(run.info['camera'])}")
     windows = sorted({str(r.info["reading"]["keys"].get("scoring.gesture_window")) for r in a.runs})
-    lines += [f"- versions: {a.runs[0].info['versions']}",
+    for run in a.runs:
+        if provenance.summary(run.info):
+            lines.append(f"- {run.path.name}: {provenance.summary(run.info)}")
+    lines += [f"- versions: {provenance.versions_line(a.runs[0].info['versions'])}",
               "- scores in percent over the test sets; mean (SD, ddof = 1) over non-diverged repetitions;",
               f"  gestures scored over the window {', '.join(windows)} (scoring.gesture_window; SPEC section 4: "
               "n_plus_1, the first n+1 elements)", ""]
@@ -292,7 +345,7 @@ def write_report(a: Analysis, out_dir: Path) -> None:
                   "Welch's ANOVA and Games-Howell's pairs where Levene's test finds unequal variances; the classic "
                   "ANOVA and Tukey's pairs otherwise.", "",
                   "| pad | measure | cells | ANOVA | F | p | np2 | post-hoc | pairs with p < 0.05 |",
-                  "|---|---|---|---|---|---|---|---|---|", *omnibus_lines(a), "", "All pairs are in stats.csv.", ""]
+                  "|---|---|---|---|---|---|---|---|---|", *omnibus_lines(a), "", "All pairs are in posthoc.csv.", ""]
     if not a.synchrony.empty:
         lines += ["## Synchrony of gestures and words (train.substeps > 1)", "",
                   "The lag, in substeps, from the gesture output reaching a pointing step's target to that step's "
@@ -330,7 +383,7 @@ def build(paths: list[Path], out_dir: Path) -> list[Path]:
         write_report(analyses[label], out_dir / sensitivity.folder(label))
     table = sensitivity.table(analyses, swept, groups)
     long = sensitivity.long_frame(analyses, swept, groups)
-    write_atomic(out_dir / "sensitivity.csv", lambda tmp: table.to_csv(tmp, index=False))
+    write_atomic(out_dir / "sensitivity.csv", lambda tmp: tidy(table).to_csv(tmp, index=False))
     (out_dir / "figures").mkdir(exist_ok=True)
     figures.sensitivity(long, out_dir / "figures" / "sensitivity.png", swept[0] if len(swept) == 1 else "setting")
     write_atomic(out_dir / "sensitivity.md", lambda tmp: tmp.write_text(sensitivity.markdown(table, long, swept)))

@@ -77,12 +77,25 @@ def verdict(expect: str, alpha: float, mean_a: float, mean_b: float, p: float) -
     return "reproduced" if not significant else "not reproduced"
 
 
+CLAIM_COLUMNS = ["id", "claim", "measure", "expect", "alpha", "paper_p", "paper_result", "n_a", "n_b", "mean_a",
+                 "mean_b", "F", "p", "np2", "verdict"]
+
+
+def paper_result(claim: dict) -> str:
+    """What the paper states of a claim: its p where it gives one, else the level it reports the result at
+    (`p < 0.001`), or `n.s.` (p at or above the level) for a difference it did not find."""
+    if claim.get("paper_p") is not None and not pd.isna(claim["paper_p"]):
+        return f"p = {claim['paper_p']}"
+    return "n.s." if claim["expect"] == "same" else f"p < {claim['alpha']}"
+
+
 def test_claims(frame: pd.DataFrame, claims: list[dict]) -> pd.DataFrame:
     rows = []
     for claim in claims:
         a, b = (select(frame, claim[g], claim["measure"]) for g in ("a", "b"))
         row = {"id": claim["id"], "claim": claim["text"], "measure": claim["measure"], "expect": claim["expect"],
-               "alpha": claim["alpha"], "paper_p": claim.get("paper_p"), "n_a": len(a), "n_b": len(b),
+               "alpha": claim["alpha"], "paper_p": claim.get("paper_p"), "paper_result": paper_result(claim),
+               "n_a": len(a), "n_b": len(b),
                "mean_a": a.mean() if len(a) else np.nan, "mean_b": b.mean() if len(b) else np.nan}
         if len(a) < 2 or len(b) < 2:
             row.update(F=np.nan, p=np.nan, np2=np.nan, verdict="not testable")
@@ -90,7 +103,7 @@ def test_claims(frame: pd.DataFrame, claims: list[dict]) -> pd.DataFrame:
             row.update(anova(a, b))
             row["verdict"] = verdict(claim["expect"], claim["alpha"], row["mean_a"], row["mean_b"], row["p"])
         rows.append(row)
-    return pd.DataFrame(rows)
+    return pd.DataFrame(rows, columns=CLAIM_COLUMNS)
 
 
 @_quiet
