@@ -23,8 +23,13 @@ def now() -> str:
 
 
 def command() -> str:
-    """The command line as typed (`python -m countgrid +study=1 ...`), quoted so a shell can run it again."""
-    return shlex.join(getattr(sys, "orig_argv", None) or [sys.executable, *sys.argv])
+    """The command line as typed (`python -m countgrid +study=1 ...`), quoted so a shell can run it again;
+    called from inside another program (a test, a notebook setting sys.argv), the arguments it was given."""
+    typed = getattr(sys, "orig_argv", None) or []
+    arguments = sys.argv[1:]
+    if typed and typed[len(typed) - len(arguments):] == arguments:
+        return shlex.join(typed)
+    return shlex.join([Path(sys.argv[0]).name, *arguments])
 
 
 def versions() -> dict[str, str]:

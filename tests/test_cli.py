@@ -7,6 +7,7 @@ import textwrap
 import pandas as pd
 import pytest
 from conftest import run_countgrid
+from test_outputs import assert_documented
 
 from countgrid.bench import main as bench_main
 from countgrid.cli import command
@@ -20,9 +21,9 @@ def test_study_1_smoke_run_writes_results_and_report(tmp_path, app):
     app("+study=1", "debug=smoke", f"hydra.run.dir={run}")
     results = pd.read_csv(run / "results.csv")
     assert len(results) == 16
-    for column in ("study", "cell", "condition", "repetition", "seed", "counting", "gestures", "diverged",
-                   "final_loss"):
+    for column in ("study", "cell", "repetition", "seed", "counting", "gestures", "diverged", "final_loss"):
         assert column in results.columns
+    assert "condition" not in results.columns  # every cell is the condition of its name: said once, as cell
     assert results.loc[results.cell == "c1", "gestures"].isna().all()
     assert results.loc[results.cell == "c2", "counting"].isna().all()
     assert results.loc[results.cell == "c8", ["counting", "gestures"]].notna().all().all()
@@ -104,15 +105,16 @@ def test_a_sweep_gets_a_report_per_setting_and_a_sensitivity_report(tmp_path, ap
     multi = tmp_path / "multi"
     table = pd.read_csv(multi / "sensitivity.csv")
     assert list(table.setting) == ["paper", "gestures.scale=0.5", "gestures.scale=1"]
-    assert list(table["gestures.scale"].iloc[1:]) == [0.5, 1.0]
-    values = [c for c in table.columns if c.startswith("stay c")]
-    assert len(values) == 12 and table.loc[0, "stay c1 counting"] == 90.3  # Table I, the paper's row first
+    assert list(table["gestures_scale"].iloc[1:]) == [0.5, 1.0]  # identifier column names (docs/outputs.md)
+    values = [c for c in table.columns if c.startswith("stay_c")]
+    assert len(values) == 12 and table.loc[0, "stay_c1_counting"] == 90.3  # Table I, the paper's row first
+    assert_documented(table, "sensitivity.csv")
     assert (table.published.iloc[1:] == 12).all() and (table.claims.iloc[1:] == 5).all()
     for setting in table.setting.iloc[1:]:
         fidelity = pd.read_csv(multi / setting / "fidelity.csv")
         row = table[table.setting == setting].iloc[0]
         assert row.indistinguishable == (fidelity.verdict == "indistinguishable").sum()
-        assert row["stay c8 gestures"] == fidelity.set_index("value").loc["stay c8 gestures", "mean"]
+        assert row["stay_c8_gestures"] == fidelity.set_index("value").loc["stay c8 gestures", "mean"]
         assert (multi / setting / "report.md").read_text().count("reading spec") == 1
     assert (multi / "figures" / "sensitivity.png").stat().st_size > 0
     text = (multi / "sensitivity.md").read_text()

@@ -8,6 +8,9 @@ import pytest
 from scipy import stats as scipy_stats
 
 from countgrid import statistics
+from countgrid.report import TABLES as KINDS
+
+TABLES = ["report.md", "fidelity.csv", *KINDS.values()]  # what the report command writes beside figures/
 
 
 def frame_of(groups: dict[str, np.ndarray]) -> pd.DataFrame:
@@ -116,7 +119,7 @@ def test_fidelity_verdicts():
 
 def digest(folder):
     figures = [f"figures/{p.name}" for p in sorted((folder / "figures").iterdir())]
-    files = ["report.md", "stats.csv", "fidelity.csv"] + figures
+    files = [f for f in TABLES if (folder / f).exists()] + figures
     return {f: hashlib.sha256((folder / f).read_bytes()).hexdigest() for f in files}
 
 
@@ -128,8 +131,8 @@ def test_the_report_command_regenerates_identical_files(tmp_path, app):
     before = digest(run)
     assert {"figures/results.png", "figures/by_objects.png", "figures/loss_curves.png",
             "figures/robot_pointing.png"} <= set(before)
-    for f in ["report.md", "stats.csv", "fidelity.csv"]:
-        (run / f).unlink()
+    for f in TABLES:
+        (run / f).unlink(missing_ok=True)
     report_main([str(run)])
     assert digest(run) == before
     report = (run / "report.md").read_text()
@@ -143,8 +146,16 @@ def test_the_report_command_regenerates_identical_files(tmp_path, app):
     assert report.splitlines()[2].startswith(f"**{same} of 12 published values indistinguishable**")
     assert "claims reproduced**" in report.splitlines()[2]
     assert "counting: 7 > 1" in report and "![results beside the paper](figures/results.png)" in report
-    stats = pd.read_csv(run / "stats.csv")
-    assert {"claim", "omnibus", "posthoc", "errors"} <= set(stats.kind)
+    claims, omnibus, posthoc = (pd.read_csv(run / f) for f in ("claims.csv", "omnibus.csv", "posthoc.csv"))
+    assert len(claims) == 5 and set(claims.verdict) <= {"reproduced", "not reproduced", "not testable"}
+    assert set(omnibus.measure) == {"counting", "gestures"} and set(posthoc.measure) <= set(omnibus.measure)
+    # Tukey's or Games-Howell's pairs of every cell of each measure's omnibus test
+    for m, groups in zip(omnibus.measure, omnibus.groups):
+        assert (posthoc.measure == m).sum() == groups * (groups - 1) // 2
+    errors = pd.read_csv(run / "counting_errors.csv").set_index("cell")
+    kinds = [c for c in errors.columns if c.endswith("_pct") and c != "incorrect_pct"]
+    wrong = errors[errors.incorrect_pct > 0]
+    assert np.allclose(wrong[kinds].sum(axis=1), 100)  # the kinds share out the incorrect responses
 
 
 class FakeRun:
