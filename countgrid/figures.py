@@ -37,8 +37,13 @@ class Cells:
 
     @classmethod
     def of(cls, labels: list[str], names: list[str]) -> Cells:
+        """Colours in the labels' order; where every label is a Study 1 condition (c1..c10), condition k
+        takes the k-th colour, so that c3 has one colour in every run that has it (Study 1, camera, c3
+        alone)."""
         palette = plt.get_cmap("tab10" if len(labels) <= 10 else "tab20").colors
-        return cls({lab: matplotlib.colors.to_hex(palette[i % len(palette)]) for i, lab in enumerate(labels)},
+        numbers = [int(m.group(1)) if (m := re.fullmatch(r"c(\d+)", lab)) else 0 for lab in labels]
+        slots = [k - 1 for k in numbers] if all(0 < k <= 10 for k in numbers) else range(len(labels))
+        return cls({lab: matplotlib.colors.to_hex(palette[i % len(palette)]) for i, lab in zip(slots, labels)},
                    dict(zip(labels, names)))
 
     def colour(self, label: str) -> str:
@@ -278,9 +283,9 @@ def camera_scene(image: np.ndarray, mask: np.ndarray, visual: np.ndarray, object
     beside the ideal map (right)."""
     fig, (left, middle, right) = plt.subplots(1, 3, figsize=(14, 3.6), gridspec_kw={"width_ratios": [4, 4, 5]})
     left.imshow(image)
-    left.set_title("the right eye's image", fontsize=9)
+    left.set_title(f"the right eye's image ({image.shape[1]} x {image.shape[0]} px)", fontsize=9)
     middle.imshow(mask, cmap="gray")
-    middle.set_title("object mask", fontsize=9)
+    middle.set_title("object mask (white: object pixels)", fontsize=9)
     for ax in (left, middle):
         ax.axis("off")
     x = np.arange(len(visual))
@@ -290,6 +295,7 @@ def camera_scene(image: np.ndarray, mask: np.ndarray, visual: np.ndarray, object
     right.bar(x + 0.2, ideal, width=0.4, color="0.7", label="ideal map (1/n)")
     right.set_xticks(x, [str(i) for i in x], fontsize=7)
     right.set_xlabel("location (left to right)")
+    right.set_ylabel("visual input unit's value")
     right.legend(fontsize=8)
     right.grid(axis="y", alpha=0.3)
     right.set_title(f"objects at locations {', '.join(map(str, objects))}", fontsize=9)
