@@ -275,7 +275,12 @@ def test_the_compiled_core_is_built_once_per_machine_and_says_when_it_cannot_be(
         stamp = built[0].stat().st_mtime_ns
         compiled.library.cache_clear()
         compiled.library()  # a new process finds the build
-        assert built[0].stat().st_mtime_ns == stamp and len(list(built[0].parent.iterdir())) == 1
+        assert built[0].stat().st_mtime_ns == stamp
+        # the library and its recipe (the flags the compiler took), nothing else
+        assert sorted(p.name for p in built[0].parent.iterdir()) == sorted([built[0].name,
+                                                                           built[0].with_suffix(".json").name])
+        info = compiled.build_info()
+        assert info["flags"][:len(compiled.FLAGS)] == list(compiled.FLAGS) and info["library"] == built[0].name
         compiled.library.cache_clear()
         monkeypatch.setenv("CXX", str(tmp_path / "no-such-compiler"))  # another compiler: another build
         with pytest.raises(compiled.CompileError, match="train.engine=backprop"):
