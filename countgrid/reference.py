@@ -1,0 +1,283 @@
+"""The configuration reference page (docs/reference/config.md), generated from the typed schema
+(countgrid/schema.py), the defaults Hydra composes from conf/config.yaml, and the comments beside each key
+in conf/ (or, for keys a study file sets, beside the field in schema.py).
+
+`python -m countgrid.reference` rewrites the page; `--check` exits 1 when the page differs from what the
+schema and conf/ give now (tests/test_docs.py runs the same comparison), so a key added to the schema
+without regenerating the page fails the tests.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import inspect
+import re
+import sys
+import typing
+from pathlib import Path
+
+from omegaconf import OmegaConf
+
+from countgrid import schema
+from countgrid.config import CONF_DIR
+
+PAGE = Path(__file__).resolve().parent.parent / "docs" / "reference" / "config.md"
+_KEY = re.compile(r"^(?P<indent> *)(?P<key>[A-Za-z_][\w]*):(?P<rest>.*)$")
+_COMMENT = re.compile(r"^(?P<indent> *)#\s?(?P<text>.*)$")
+
+
+def _split_comment(rest: str) -> tuple[str, str]:
+    """A YAML line's value and its trailing comment (a '#' outside quotes, after a space)."""
+    quote = None
+    for i, char in enumerate(rest):
+        if quote:
+            quote = None if char == quote else quote
+        elif char in "'\"":
+            quote = char
+        elif char == "#" and (i == 0 or rest[i - 1] in " \t"):
+            return rest[:i].strip(), rest[i + 1:].strip()
+    return rest.strip(), ""
+
+
+def yaml_comments(path: Path, prefix: str = "") -> dict[str, str]:
+    """Each key's documentation in a YAML file of conf/: the comment block right above it, its trailing
+    comment and the comment lines that continue it (indented past the key), as one text."""
+    comments: dict[str, str] = {}
+    stack: list[tuple[int, str]] = []
+    above: list[str] = []
+    current: tuple[str, int] | None = None  # the key whose trailing comment may continue, and the
+    # column a continuing comment line starts at or after (deeper than the key)
+    for line in path.read_text().splitlines():
+        comment = _COMMENT.match(line)
+        if comment:
+            if current and len(comment["indent"]) >= current[1]:
+                comments[current[0]] = f"{comments[current[0]]} {comment['text'].strip()}".strip()
+            else:
+                current = None
+                above.append(comment["text"].strip())
+            continue
+        match = _KEY.match(line)
+        if not match:
+            above, current = [], None
+            continue
+        indent = len(match["indent"])
+        while stack and stack[-1][0] >= indent:
+            stack.pop()
+        key = ".".join([name for _, name in stack] + [match["key"]])
+        stack.append((indent, match["key"]))
+        _, trailing = _split_comment(match["rest"])
+        text = " ".join(part for part in (" ".join(above), trailing) if part)
+        if text:
+            comments[prefix + key] = text
+        above = []
+        current = (prefix + key, indent + 1) if trailing else None
+    return comments
+
+
+def _field_comments(cls: type) -> dict[str, str]:
+    """The trailing comments of a dataclass's fields in schema.py's source."""
+    comments = {}
+    for line in inspect.getsource(cls).splitlines():
+        match = re.match(r"^\s+(\w+):[^#]*#\s*(.*)$", line)
+        if match:
+            comments[match[1]] = match[2].strip()
+    return comments
+
+
+def _type_name(hint) -> str:
+    if hint is typing.Any:
+        return "any"
+    if isinstance(hint, type) and not typing.get_args(hint):
+        return hint.__name__
+    origin, args = typing.get_origin(hint), typing.get_args(hint)
+    if origin is typing.Union and type(None) in args:
+        return " | ".join(_type_name(arg) for arg in args if arg is not type(None)) + " | null"
+    return f"{origin.__name__}[{', '.join(_type_name(arg) for arg in args)}]"
+
+
+def _leaves(cls: type, prefix: str) -> list[tuple[str, str, type]]:
+    """(key, type, the dataclass declaring it) for every leaf field below a schema node."""
+    rows = []
+    hints = typing.get_type_hints(cls)
+    for field in dataclasses.fields(cls):
+        hint = hints[field.name]
+        inner = [arg for arg in typing.get_args(hint) if arg is not type(None)] or [hint]
+        if dataclasses.is_dataclass(inner[0]) and len(inner) == 1:
+            rows += _leaves(inner[0], f"{prefix}{field.name}.")
+        else:
+            rows.append((f"{prefix}{field.name}", _type_name(hint), cls))
+    return rows
+
+
+def _value(node, key: str):
+    value = OmegaConf.select(node, key, default="(unset)", throw_on_missing=False)
+    if OmegaConf.is_config(value):
+        value = OmegaConf.to_container(value, resolve=False)
+    return value
+
+
+def _flow(value) -> str:
+    if value is None:
+        return "null"
+    if isinstance(value, bool):
+        return str(value).lower()
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_flow(item) for item in value) + "]"
+    if isinstance(value, dict):
+        return "{" + ", ".join(f"{name}: {_flow(item)}" for name, item in value.items()) + "}"
+    return "''" if value == "" else str(value)
+
+
+def _show(value) -> str:
+    return "(unset)" if value == "(unset)" else f"`{_flow(value)}`"
+
+
+def _cell(text: str) -> str:
+    return text.replace("|", "\\|").replace("\n", " ") or "-"
+
+
+def _table(rows: list[tuple[str, str, str, str]]) -> list[str]:
+    lines = ["| key | type | default | documentation |", "|---|---|---|---|"]
+    lines += [f"| `{key}` | {_cell(kind)} | {_cell(default)} | {_cell(doc)} |" for key, kind, default, doc in rows]
+    return lines
+
+
+def _composed():
+    from hydra import compose, initialize_config_dir
+
+    with initialize_config_dir(config_dir=CONF_DIR, version_base=None):
+        return compose(config_name="config"), compose(config_name="tune")
+
+
+def _group_files(group: str) -> list[tuple[str, str]]:
+    """Each option of a config group (a file of conf/<group>/) and the first sentence of its file's opening
+    comment."""
+    options = []
+    for path in sorted((Path(CONF_DIR) / group).glob("*.yaml")):
+        block = []
+        for line in path.read_text().splitlines():
+            match = _COMMENT.match(line)
+            if not match:
+                break
+            if not match["text"].startswith("@package"):
+                block.append(match["text"].strip())
+        text = " ".join(block)
+        end = re.search(r"(?<!e\.g)\.(\s|$)", text)
+        options.append((path.stem, text[:end.start() + 1] if end else text))
+    return options
+
+
+GROUPS = ("condition", "gesture_pad", "visual", "reading", "study", "pretrain", "debug", "words", "search",
+          "hydra/launcher")
+# Nodes documented from a group's file (their keys' comments live there, not in config.yaml).
+_FROM_FILES = {"visual": "visual/camera.yaml", "gesture_pad": "gesture_pad/stay.yaml"}
+# Nodes a study file fills: documented from the schema (their defaults are the dataclass's).
+_STUDY_CLASSES = ((schema.Study, "study."), (schema.Cell, "study.cells.<cell>."),
+                  (schema.Stage, "study.stages.<stage>."), (schema.Claim, "study.claims[<i>]."))
+
+
+def generate() -> str:
+    cfg, tune_cfg = _composed()
+    conf = Path(CONF_DIR)
+    comments = yaml_comments(conf / "config.yaml")
+    for node, file in _FROM_FILES.items():
+        comments.update(yaml_comments(conf / file, prefix=f"{node}."))
+    tune_comments = {**yaml_comments(conf / "tune.yaml"), **yaml_comments(conf / "search" / "lr_hidden.yaml",
+                                                                            prefix="search.")}
+    camera = OmegaConf.load(conf / "visual" / "camera.yaml")
+
+    out = [
+        "# Configuration reference",
+        "",
+        "<!-- Generated by `python -m countgrid.reference` from countgrid/schema.py and conf/; do not edit."
+        " tests/test_docs.py fails when this page is stale. -->",
+        "",
+        "Every key of a run's config: its type in the schema (`countgrid/schema.py`, which refuses unknown keys",
+        "and wrong types while Hydra composes), its default as `python -m countgrid` composes it with no",
+        "overrides, and the documentation beside it in `conf/`. Override any of them as `key=value`; ranges and",
+        "rules between keys are checked before anything trains. Why each model default has its value is on",
+        "[the model page](../model.md#defaults-and-where-they-come-from).",
+        "",
+        "## Run keys (conf/config.yaml)",
+        "",
+    ]
+    rows, visual_rows, condition_rows = [], [], []
+    skip = ("study", "tuned", "condition.", "visual.", "gesture_pad.")
+    for key, kind, owner in _leaves(schema.Root, ""):
+        if key.startswith("visual."):
+            default = _show(_value(cfg, key))
+            camera_default = _show(_value(camera, key[len("visual."):]))
+            visual_rows.append((key, kind, f"{default} (visual=camera: {camera_default})"
+                                if key != "visual.source" else default, comments.get(key, "")))
+        elif key.startswith("condition."):
+            doc = {"inputs": "input blocks: trigger, visual, gesture (the external gesture)",
+                   "outputs": "output blocks: numbers, gestures",
+                   "loop": "whether the Jordan loop feeds the gesture output back as an input",
+                   "description": "the condition's name in reports, e.g. \"V, G -> N, G\""}[key.split(".")[1]]
+            condition_rows.append((key, kind, _show(_value(cfg, key)), doc))
+        elif not key.startswith(skip) or key.startswith("gesture_pad."):
+            rows.append((key, kind, _show(_value(cfg, key)), comments.get(key, "")))
+    out += _table(rows)
+    out += ["", "## The visual input (conf/visual/)", "",
+            "`visual=ideal` (the default) sets only `visual.source`; the scene and camera keys are unset there",
+            "and refused by name. Their defaults under `visual=camera` are in brackets.", ""]
+    out += _table(visual_rows)
+    out += ["", "## A condition (conf/condition/)", "",
+            "The selected condition (`condition=c1` by default); a study's cells name their own.", ""]
+    out += _table(condition_rows)
+    out += ["", "## A study (conf/study/)", "",
+            "Set by a study file (`+study=1`); `(required)` marks a field a study must give. See",
+            "[adding a condition and a study](../conditions.md).", ""]
+    study_rows = []
+    for cls, prefix in _STUDY_CLASSES:
+        field_docs = _field_comments(cls)
+        hints = typing.get_type_hints(cls)
+        for field in dataclasses.fields(cls):
+            if cls is schema.Study and field.name in ("cells", "stages", "claims"):
+                continue
+            if field.default is not dataclasses.MISSING:
+                default = "(required)" if field.default == "???" else _show(field.default)
+            elif field.default_factory is not dataclasses.MISSING:
+                default = _show(field.default_factory())
+            else:
+                default = "(required)"
+            kind = "condition" if field.name == "condition" else _type_name(hints[field.name])
+            study_rows.append((prefix + field.name, kind, default, field_docs.get(field.name, "")))
+    out += _table(study_rows)
+    out += ["", "## The search (python -m countgrid.tune: conf/tune.yaml, conf/search/)", ""]
+    tune_rows = []
+    for key in sorted(k for k in tune_comments if k.startswith(("tune.", "search."))):
+        value = _value(tune_cfg, key)
+        if isinstance(value, dict) and key.count(".") == 1 and key.split(".")[1] not in ("lr", "hidden",
+                                                                                          "sampler", "pruner"):
+            continue
+        kind = "any" if value is None else type(value).__name__.replace("dict", "mapping")
+        tune_rows.append((key, kind, _show(value), tune_comments[key]))
+    out += _table(tune_rows)
+    out += ["", "## Config groups", "", "| group | options |", "|---|---|"]
+    for group in GROUPS:
+        options = "; ".join(f"`{name}`: {_cell(first)}" if first else f"`{name}`" for name, first in
+                            _group_files(group))
+        out.append(f"| `{group}` | {options} |")
+    return "\n".join(out) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m countgrid.reference", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--check", action="store_true", help="exit 1 if the page is stale, writing nothing")
+    args = parser.parse_args(argv)
+    text = generate()
+    if args.check:
+        if not PAGE.is_file() or PAGE.read_text() != text:
+            print(f"{PAGE} is stale: run `python -m countgrid.reference`", file=sys.stderr)
+            return 1
+        return 0
+    PAGE.parent.mkdir(parents=True, exist_ok=True)
+    PAGE.write_text(text)
+    print(f"wrote {PAGE}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
