@@ -38,6 +38,7 @@ nav:
   - Home: index.md
   - Getting started: getting-started.md
   - The model: model.md
+  - The robot: robot.md
   - Reproducing the paper: reproducing.md
   - Adding a condition and a study: conditions.md
   - Readings and sensitivity: readings.md
