@@ -1,0 +1,178 @@
+"""The documentation against the code: the configuration reference is the schema's and conf/'s as they are
+now, every command block marked runnable in README.md and docs/ runs, and nothing in the repository points
+to a page or file it does not hold."""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import re
+import shlex
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from countgrid import reference, schema
+
+ROOT = Path(__file__).resolve().parents[1]
+DOCS = ROOT / "docs"
+PAGES = [ROOT / "README.md", *sorted(DOCS.rglob("*.md"))]
+
+# A fenced block preceded by `<!-- runnable -->` runs each countgrid command in smoke mode (debug=smoke,
+# nothing stored); `<!-- runnable: config -->` composes each command's config only (`--cfg job`: a full run
+# would be too long), which still refuses a renamed key or group; `<!-- runnable: file PATH -->` before a
+# YAML block writes it to PATH in the folder the page's commands run in.
+_MARK = re.compile(r"<!-- runnable(?::\s*(?P<mode>config|file (?P<path>\S+)))? -->\s*\n```[\w-]*\n(?P<body>.*?)\n```",
+                   re.S)
+
+
+def _blocks(page: Path) -> list[tuple[str, str | None, str]]:
+    return [(m["mode"] or "smoke", m["path"], m["body"]) for m in _MARK.finditer(page.read_text())]
+
+
+def _commands(body: str) -> list[str]:
+    lines = body.replace("\\\n", " ").splitlines()
+    return [line.split(" #")[0].strip() for line in lines if line.strip() and not line.lstrip().startswith("#")]
+
+
+def _jobs(args: list[str]) -> list[list[str]]:
+    """A multirun's overrides as single runs, as `--cfg job` needs: each value of each sweep once, the
+    other sweeps at their first value."""
+    args = [arg for arg in args if arg not in ("-m", "--multirun")]
+    sweeps = [i for i, arg in enumerate(args) if "=" in arg and "," in arg.split("=", 1)[1]
+              and not arg.split("=", 1)[1].startswith(("[", "{", "'", '"'))]
+    firsts = list(args)
+    for i in sweeps:
+        firsts[i] = args[i].split(",")[0]
+    jobs = [firsts]
+    for i in sweeps:
+        key, values = args[i].split("=", 1)
+        jobs += [firsts[:i] + [f"{key}={value}"] + firsts[i + 1:] for value in values.split(",")[1:]]
+    return jobs
+
+
+def _argvs(command: str, mode: str, cwd: Path) -> list[list[str]]:
+    words = [os.path.expandvars(word.replace("$PWD", str(cwd))) for word in shlex.split(command)]
+    assert words[:2] == ["python", "-m"] and words[2].split(".")[0] == "countgrid", \
+        f"a runnable block may hold only `python -m countgrid...` commands: {command!r}"
+    module, args = words[2], words[3:]
+    if mode == "config":
+        assert module in _ROOTS, f"`runnable: config` composes countgrid's and countgrid.tune's configs: {command!r}"
+        return [[module, *job] for job in _jobs(args)]
+    if module in ("countgrid", "countgrid.tune"):
+        keys = {arg.split("=")[0].lstrip("+") for arg in args}
+        multirun = "-m" in args or "--multirun" in args
+        args += [a for a in ("debug=smoke", "store=null") if a.split("=")[0] not in keys]
+        place = "hydra.sweep.dir" if multirun else "hydra.run.dir"
+        if place not in keys:
+            args.append(f"{place}=outputs/docs")
+    return [[sys.executable, "-m", module, *args]]
+
+
+_ROOTS = {"countgrid": "config", "countgrid.tune": "tune"}
+
+
+def _compose(module: str, args: list[str]) -> None:
+    """What `--cfg job` checks, in this process (a process per command would cost seconds each): Hydra
+    composes the config against the schema, then config.validate checks values and rules between keys."""
+    from hydra import compose, initialize_config_dir
+    from omegaconf import OmegaConf
+
+    from countgrid.cli import quote_study_overrides
+    from countgrid.config import CONF_DIR, validate
+
+    with initialize_config_dir(config_dir=CONF_DIR, version_base=None):
+        cfg = compose(config_name=_ROOTS[module], overrides=quote_study_overrides(args))
+    OmegaConf.resolve(cfg)
+    validate(cfg)
+
+
+def _runnable() -> list:
+    params = []
+    for page in PAGES:
+        blocks = _blocks(page)
+        if any(mode == "smoke" or mode == "config" for mode, _, _ in blocks):
+            params.append(pytest.param(page, blocks, id=str(page.relative_to(ROOT))))
+    return params
+
+
+def test_some_blocks_are_marked_runnable():
+    assert len([p for p in _runnable()]) >= 3
+
+
+@pytest.mark.parametrize("page, blocks", _runnable())
+def test_runnable_blocks_run(page, blocks, tmp_path):
+    """Each page's runnable blocks, in order, in one fresh folder (a file block is there for the commands
+    after it), with the worktree's countgrid first on the path."""
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "HYDRA_FULL_ERROR": "0", "PWD": str(tmp_path)}
+    for mode, path, body in blocks:
+        if mode.startswith("file"):
+            (tmp_path / path).parent.mkdir(parents=True, exist_ok=True)
+            (tmp_path / path).write_text(body + "\n")
+            continue
+        for command in _commands(body):
+            for argv in _argvs(command, mode, tmp_path):
+                if mode == "config":
+                    _compose(argv[0], argv[1:])
+                    continue
+                proc = subprocess.run(argv, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600)
+                assert proc.returncode == 0, \
+                    f"{page.name}: {command}\n{' '.join(argv)}\n{proc.stdout}\n{proc.stderr}"
+
+
+def test_config_reference_is_current():
+    assert reference.PAGE.read_text() == reference.generate(), \
+        "docs/reference/config.md is stale: run `python -m countgrid.reference`"
+
+
+def test_config_reference_sees_a_new_schema_key(monkeypatch):
+    """A key added to the schema changes the generated page, so the comparison above fails until the
+    page is regenerated."""
+    extended = dataclasses.make_dataclass("Model", [("brand_new", int, dataclasses.field(default=3))],
+                                          bases=(schema.Model,))
+    monkeypatch.setattr(schema, "Model", extended)
+    text = reference.generate()
+    assert "`model.brand_new`" in text
+    assert text != reference.PAGE.read_text()
+
+
+def test_every_schema_key_is_on_the_reference_page():
+    page = reference.PAGE.read_text()
+    for key, _, _ in reference._leaves(schema.Root, ""):
+        if not key.startswith(("study", "tuned")):
+            assert f"`{key}`" in page, key
+
+
+def _slug(heading: str) -> str:
+    """Python-Markdown's toc slug, as MkDocs makes a heading's anchor."""
+    text = re.sub(r"[^\w\s-]", "", re.sub(r"`|\*", "", heading)).strip().lower()
+    return re.sub(r"[-\s]+", "-", text)
+
+
+def _anchors(page: Path) -> set[str]:
+    text = re.sub(r"```.*?```", "", page.read_text(), flags=re.S)
+    return {_slug(m[1]) for m in re.finditer(r"^#+\s+(.*)$", text, re.M)}
+
+
+_SOURCES = [p for part in ("countgrid", "conf", "tests", "sweeps", "hydra_plugins")
+            for p in sorted((ROOT / part).rglob("*")) if p.suffix in (".py", ".yaml", ".cpp", ".md")]
+_SOURCES += [ROOT / name for name in ("README.md", "CHANGELOG.md", "noxfile.py", "pyproject.toml", "mkdocs.yml")]
+
+
+def test_references_point_inside_the_repository():
+    """No SPEC.md or other outside file is cited, and every `docs/<page>.md#<anchor>` named in the code,
+    configs, tests and README exists with that heading."""
+    this = Path(__file__).resolve()
+    for path in _SOURCES:
+        if not path.is_file() or path.resolve() == this:
+            continue
+        text = path.read_text(errors="replace")
+        assert not re.search(r"\bSPEC\b|SPEC\.md|\.\./shared/|icub_kinematics\.md", text), \
+            f"{path.relative_to(ROOT)} cites a document that is not in the repository"
+        for page, anchor in re.findall(r"docs/([\w/.-]+\.md)(?:#([\w-]+))?", text):
+            target = DOCS / page
+            assert target.is_file(), f"{path.relative_to(ROOT)} names docs/{page}, which does not exist"
+            if anchor:
+                assert anchor in _anchors(target), f"{path.relative_to(ROOT)}: docs/{page}#{anchor} has no heading"
