@@ -1,6 +1,7 @@
-"""nox sessions: tests (the default suite), slow (tests marked slow), lint, bench, wheel."""
+"""nox sessions: tests (the default suite), slow (tests marked slow), lint, bench, wheel, docs, cff."""
 
 import glob
+import tomllib
 
 import nox
 
@@ -59,3 +60,22 @@ def wheel(session):
                     "assert pathlib.Path('run/countgrid.log').exists(); "
                     "assert pathlib.Path('sweeps/hparams/tuned.yaml').exists(); print('wheel: ok')")
         session.run("countgrid", "--help")
+
+
+@nox.session
+def docs(session):
+    """The documentation site, built as CI builds it: `mkdocs build --strict` (a broken link, a missing
+    page or anchor, or an API page that does not render fails). The API pages are read from the source
+    (mkdocstrings' static analysis), so only the docs extra is installed."""
+    with open("pyproject.toml", "rb") as file:
+        session.install(*tomllib.load(file)["project"]["optional-dependencies"]["docs"])
+    session.run("mkdocs", "build", "--strict", "--site-dir", f"{session.create_tmp()}/site", *session.posargs,
+                env={"NO_MKDOCS_2_WARNING": "1"})
+
+
+@nox.session
+def cff(session):
+    """CITATION.cff against the Citation File Format's schema (cffconvert pins an old jsonschema, so it
+    has a venv of its own)."""
+    session.install("cffconvert>=2")
+    session.run("cffconvert", "--validate", "--infile", "CITATION.cff")
