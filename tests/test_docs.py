@@ -102,24 +102,41 @@ def test_some_blocks_are_marked_runnable():
     assert len([p for p in _runnable()]) >= 3
 
 
+_DONE: set[tuple] = set()  # what earlier pages ran: the same steps from the same start need not run twice
+
+
 @pytest.mark.parametrize("page, blocks", _runnable())
 def test_runnable_blocks_run(page, blocks, tmp_path):
     """Each page's runnable blocks, in order, in one fresh folder (a file block is there for the commands
-    after it), with the worktree's countgrid first on the path."""
+    after it), with the worktree's countgrid first on the path. A command that another page ran after the
+    same files and commands is not run again (README.md and getting-started.md share their smoke run)."""
     env = {**os.environ, "PYTHONPATH": str(ROOT), "HYDRA_FULL_ERROR": "0", "PWD": str(tmp_path)}
+    history: tuple = ()
+    skipped: list[tuple[str, str]] = []  # run only if a later command of this page needs what they made
     for mode, path, body in blocks:
         if mode.startswith("file"):
             (tmp_path / path).parent.mkdir(parents=True, exist_ok=True)
             (tmp_path / path).write_text(body + "\n")
+            history += (path, body)
             continue
         for command in _commands(body):
-            for argv in _argvs(command, mode, tmp_path):
-                if mode == "config":
-                    _compose(argv[0], argv[1:])
-                    continue
-                proc = subprocess.run(argv, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600)
-                assert proc.returncode == 0, \
-                    f"{page.name}: {command}\n{' '.join(argv)}\n{proc.stdout}\n{proc.stderr}"
+            history += (mode, command)
+            if history in _DONE:
+                skipped.append((mode, command))
+                continue
+            _DONE.add(history)
+            for earlier_mode, earlier in skipped + [(mode, command)]:
+                _run(page, earlier, earlier_mode, tmp_path, env)
+            skipped = []
+
+
+def _run(page: Path, command: str, mode: str, cwd: Path, env: dict) -> None:
+    for argv in _argvs(command, mode, cwd):
+        if mode == "config":
+            _compose(argv[0], argv[1:])
+            continue
+        proc = subprocess.run(argv, cwd=cwd, env=env, capture_output=True, text=True, timeout=600)
+        assert proc.returncode == 0, f"{page.name}: {command}\n{' '.join(argv)}\n{proc.stdout}\n{proc.stderr}"
 
 
 def test_config_reference_is_current():
