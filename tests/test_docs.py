@@ -125,6 +125,9 @@ def test_runnable_blocks_run(page, blocks, tmp_path):
                 skipped.append((mode, command))
                 continue
             _DONE.add(history)
+            if mode == "config":  # composes from the page's files only, not from what commands made
+                _run(page, command, mode, tmp_path, env)
+                continue
             for earlier_mode, earlier in skipped + [(mode, command)]:
                 _run(page, earlier, earlier_mode, tmp_path, env)
             skipped = []
