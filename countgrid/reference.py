@@ -76,12 +76,13 @@ def yaml_comments(path: Path, prefix: str = "") -> dict[str, str]:
 
 
 def _field_comments(cls: type) -> dict[str, str]:
-    """The trailing comments of a dataclass's fields in schema.py's source."""
+    """The trailing comments of a dataclass's fields in schema.py's source, inherited ones included."""
     comments = {}
-    for line in inspect.getsource(cls).splitlines():
-        match = re.match(r"^\s+(\w+):[^#]*#\s*(.*)$", line)
-        if match:
-            comments[match[1]] = match[2].strip()
+    for base in reversed([c for c in cls.__mro__ if dataclasses.is_dataclass(c)]):
+        for line in inspect.getsource(base).splitlines():
+            match = re.match(r"^\s+(\w+):[^#]*#\s*(.*)$", line)
+            if match:
+                comments[match[1]] = match[2].strip()
     return comments
 
 
@@ -211,10 +212,7 @@ def generate() -> str:
             visual_rows.append((key, kind, f"{default} (visual=camera: {camera_default})"
                                 if key != "visual.source" else default, comments.get(key, "")))
         elif key.startswith("condition."):
-            doc = {"inputs": "input blocks: trigger, visual, gesture (the external gesture)",
-                   "outputs": "output blocks: numbers, gestures",
-                   "loop": "whether the Jordan loop feeds the gesture output back as an input",
-                   "description": "the condition's name in reports, e.g. \"V, G -> N, G\""}[key.split(".")[1]]
+            doc = _field_comments(schema.Condition).get(key.split(".")[1], "")
             condition_rows.append((key, kind, _show(_value(cfg, key)), doc))
         elif not key.startswith(skip) or key.startswith("gesture_pad."):
             rows.append((key, kind, _show(_value(cfg, key)), comments.get(key, "")))

@@ -19,32 +19,32 @@ from omegaconf import MISSING
 class Condition:
     """A condition (conf/condition/): its input and output blocks and whether the gesture loop exists."""
 
-    inputs: list[str] = MISSING
-    outputs: list[str] = MISSING
-    loop: bool = False
-    description: str = ""
+    inputs: list[str] = MISSING  # input blocks: trigger, visual, gesture (the external gesture)
+    outputs: list[str] = MISSING  # output blocks: numbers, gestures
+    loop: bool = False  # whether the Jordan loop feeds the gesture output back as an input
+    description: str = ""  # the condition's name in reports, e.g. "V, G -> N, G"
 
 
 @dataclass
 class Stage(Condition):
     """A pre-training stage of a study (conf/pretrain/): a condition trained on its own data first."""
 
-    name: str = MISSING
-    data: str = MISSING
-    hidden: int = MISSING
-    lr: float = MISSING
-    length: int = MISSING
-    paper: Any = None
+    name: str = MISSING  # the stage's name in reports and results.csv (1A, 1B)
+    data: str = MISSING  # recitation (the two fixed sequences) | sub_epochs (counting sub-epochs)
+    hidden: int = MISSING  # the stage's hidden units
+    lr: float = MISSING  # the stage's learning rate
+    length: int = MISSING  # Adam steps (epochs of the two sequences, or sub-epochs)
+    paper: Any = None  # the stage's published values: measure -> [mean, SD] (or per gesture_pad)
 
 
 @dataclass
 class Cell:
     """A cell of a study: a condition, its hidden size and learning rate, optionally pre-training stages."""
 
-    condition: Condition = MISSING
-    lr: float = MISSING
+    condition: Condition = MISSING  # composed from conf/condition/ by the study's defaults list
+    lr: float = MISSING  # the cell's learning rate
     hidden: Optional[int] = None  # a pre-trained cell's is the stages' side by side
-    pretrain: list[str] = field(default_factory=list)
+    pretrain: list[str] = field(default_factory=list)  # the stages (study.stages) pre-training the cell, in order
     sub_epochs: Optional[int] = None  # train.sub_epochs unless set
     tau: Optional[float] = None  # model.tau unless set
     paper: Any = None  # measure -> [mean, SD] (or per gesture_pad)
@@ -54,20 +54,20 @@ class Cell:
 class Claim:
     """One of the paper's statistical claims: groups a and b, a measure, what the paper found."""
 
-    id: str = MISSING
-    text: str = ""
-    measure: str = MISSING
-    a: dict[str, Any] = MISSING
-    b: dict[str, Any] = MISSING
-    expect: str = MISSING
-    alpha: float = MISSING
-    paper_p: Optional[float] = None
+    id: str = MISSING  # the claim's identifier
+    text: str = ""  # the claim as the report states it
+    measure: str = MISSING  # counting | gestures
+    a: dict[str, Any] = MISSING  # one group: {cell: ..., gesture_pad: ...}
+    b: dict[str, Any] = MISSING  # the other group
+    expect: str = MISSING  # greater (a > b at p < alpha) | differ (p < alpha) | same (p >= alpha)
+    alpha: float = MISSING  # the claim's significance level
+    paper_p: Optional[float] = None  # the p the paper reports, where it gives one
 
 
 @dataclass
 class Study:
-    name: str = MISSING
-    title: str = ""
+    name: str = MISSING  # the study's name in results.csv and reports
+    title: str = ""  # the report's title
     cells: dict[str, Cell] = MISSING
     stages: dict[str, Stage] = field(default_factory=dict)
     stage2: Any = None  # Study 2: the order of the stages' hidden units and the rates a cell can take
