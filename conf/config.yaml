@@ -1,4 +1,4 @@
-# countgrid's root config. Every key here is a documented default (see README.md, "Configuration").
+# countgrid's root config. Every key here is a documented default (docs/reference/config.md, generated from these comments).
 # A run without +study trains one cell: the selected condition with model.hidden and model.lr.
 # (`python -m countgrid.tune` adds its search space, conf/tune.yaml; `python -m countgrid.robot` has
 # its own root, conf/robot_gestures.yaml.)
@@ -9,7 +9,7 @@ defaults:
   - visual: ideal            # visual=camera: the map from the iCub's eye camera (conf/visual/camera.yaml)
   - optional hparams: null   # hparams=tuned | tuned_shared: what `python -m countgrid.tune` found (sweeps/hparams/)
   - _self_
-  # reading=spec | inferred: how the paper's open questions (SPEC section 8) are answered; after _self_
+  # reading=spec | inferred: how the paper's open questions (docs/model.md#open-questions-and-readings) are answered; after _self_
   # so that a reading's keys replace the defaults below (command-line overrides still win)
   - reading: spec
   # debug=smoke: a run of seconds (conf/debug/smoke.yaml), to check a config or the install
@@ -29,7 +29,7 @@ keep_weights: false   # also write every repetition's trained network to network
 model:
   hidden: 68          # hidden units (cells of a study may set their own)
   lr: 0.005           # Adam learning rate (cells of a study may set their own)
-  hidden_activation: sigmoid   # sigmoid (SPEC) | tanh
+  hidden_activation: sigmoid   # sigmoid (docs/model.md#the-network) | tanh
   loop_feed: output   # Jordan loop input at step t: the network's own gesture output at t-1 (output),
                       # or the gesture target at t-1 (target: teacher forcing)
   tau: 1.0            # hidden units' time constant (>= 1): h_t = (1 - 1/tau) h_{t-1} + (1/tau) f(...), leaky
@@ -55,7 +55,7 @@ train:
                       # the lag in substeps from the gesture reaching its target to the word (any engine)
 
 numbers:
-  encoding: one_hot   # one_hot: one output unit per number word (SPEC) | phonetic: each word a vector of
+  encoding: one_hot   # one_hot: one output unit per number word (the paper's) | phonetic: each word a vector of
                       # phonological features (numbers.words), sigmoid units trained on those targets and read
                       # as the nearest word (scoring.word_threshold); the paper's future work
   words: english      # phonetic: the word table, a name in conf/words/ (english) or the path of a YAML file of
@@ -66,14 +66,14 @@ scoring:
                       # word is said if the output's projection on its vector, o.w/|w|^2, exceeds this (at 0.5:
                       # the output is nearer to the word than to silence, the zero vector; for one-hot words
                       # the same rule as above)
-  gesture_window: n_plus_1   # the steps a sequence's gesture score counts: n_plus_1 (the first n+1, SPEC) |
+  gesture_window: n_plus_1   # the steps a sequence's gesture score counts: n_plus_1 (the first n+1, the paper's rule) |
                              # pointing (those of the first n+1 whose target is a location: the home step
                              # is not scored under base) | n (the first n) | all (every step)
 
 gestures:
   table: null         # CSV of gesture prototypes; null = the shipped robot table countgrid/robot/postures.csv
   scale: 1.0          # the table's PCA scores multiplied by this factor (inputs, targets, loop start and the
-                      # scoring prototypes alike); a sensitivity of SPEC section 8, not a reading
+                      # scoring prototypes alike); a sensitivity, not a reading
 
 # The learning rate of a Study 2 cell, by what it was pre-trained with: a name from the study's
 # `stage2.rates` (conf/study/2.yaml: stage2 = the Stage 2 rate, 0.001; no_pretraining = the "No" cells'
@@ -100,10 +100,10 @@ hydra:
       countgrid: Pecyna & Cangelosi's model of learning to count with gestures, as a grid of cells.
       python -m countgrid [+study=1|2] [key=value ...]    (-m: a sweep over comma-separated values)
     footer: |
-      Overrides a user reaches for (all keys and their documentation: conf/config.yaml, README.md):
+      Overrides a user reaches for (all keys and their documentation: conf/config.yaml, docs/reference/config.md):
         +study=1 | +study=2 gesture_pad=stay|base   the paper's studies (Table I; Tables II and III)
         condition=c1..c8                            one cell (a file of conf/condition/)
-        reading=spec|inferred                       the answers to the paper's open questions (SPEC section 8)
+        reading=spec|inferred                       the answers to the paper's open questions (docs/model.md#open-questions-and-readings)
         repetitions=15 test_sets=50 seed=0          repetitions per cell, test sets per repetition, seed
         train.sub_epochs=20000                      Adam steps of one fresh sub-epoch each
         model.hidden=68 model.lr=0.005              hidden units, learning rate

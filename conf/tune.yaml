@@ -1,5 +1,5 @@
 # Root config of `python -m countgrid.tune`: the training config, the search space (conf/search/) and
-# the search's own keys. Optuna search of learning rate and hidden size per cell (see README).
+# the search's own keys. Optuna search of learning rate and hidden size per cell (docs/search.md).
 defaults:
   - config
   - countgrid_tune_schema    # the run's schema with the search's own keys (countgrid/schema.py)

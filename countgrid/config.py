@@ -50,7 +50,8 @@ STAGE_DATA = ("recitation", "sub_epochs")
 
 
 READINGS_DIR = Path(CONF_DIR) / "reading"
-# Not a reading, but SPEC section 8's sensitivity: recorded beside a reading's keys wherever they are.
+# Not a reading but a sensitivity (docs/model.md#open-questions-and-readings): recorded beside a
+# reading's keys wherever they are.
 SENSITIVITY_KEYS = ("gestures.scale",)
 
 
@@ -78,7 +79,7 @@ def reading_settings(cfg: DictConfig, choices: dict) -> dict:
 
 
 def scoring_rules(cfg: DictConfig) -> Rules:
-    """The run's scoring rules (SPEC section 4, or a reading's)."""
+    """The run's scoring rules (docs/model.md#scoring, or a reading's)."""
     return Rules(float(cfg.scoring.word_threshold), str(cfg.scoring.gesture_window))
 
 

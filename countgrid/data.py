@@ -1,4 +1,4 @@
-"""Sub-epochs: the 22 sequences of one Adam step (SPEC sections 1-2), drawn vectorised.
+"""Sub-epochs: the 22 sequences of one Adam step (docs/model.md#the-sub-epoch), drawn vectorised.
 
 A sub-epoch holds, for every number of objects n = 0..max_objects, a trigger-off and a trigger-on
 sequence that share the same random locations. Only the locations are random, so a draw is one
@@ -126,10 +126,10 @@ class Layout:
     # Network steps per step of a sequence (train.substeps): inputs held and targets repeated over them,
     # a step scored at its last. Not keyed at 1: records from before it existed stay valid.
     substeps: int = field(default=1, metadata={"unkeyed_default": True})
-    # The number words' targets (numbers.encoding: phonetic): each word's feature vector; None is SPEC's one
+    # The number words' targets (numbers.encoding: phonetic): each word's feature vector; None is one
     # unit per word. Not keyed when None, as substeps.
     words: Vocabulary | None = field(default=None, metadata={"unkeyed_default": True})
-    # The visual maps from the robot's camera (visual.source: camera); None is SPEC's ideal map. Not keyed
+    # The visual maps from the robot's camera (visual.source: camera); None is the ideal map. Not keyed
     # when None.
     camera: CameraMaps | None = field(default=None, metadata={"unkeyed_default": True})
 

@@ -1,4 +1,4 @@
-"""The Elman + Jordan network (SPEC section 3), as a population of independent networks.
+"""The Elman + Jordan network (docs/model.md#the-network), as a population of independent networks.
 
 Every weight carries a leading population dimension P: repetition k of a cell is slice k of every
 tensor, so a whole cell trains as one batched computation. Weights are whole matrices, as a Keras

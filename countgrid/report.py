@@ -278,7 +278,7 @@ def write_report(a: Analysis, out_dir: Path) -> None:
     windows = sorted({str(r.info["reading"]["keys"].get("scoring.gesture_window")) for r in a.runs})
     lines += [f"- versions: {a.runs[0].info['versions']}",
               "- scores in percent over the test sets; mean (SD, ddof = 1) over non-diverged repetitions;",
-              f"  gestures scored over the window {', '.join(windows)} (scoring.gesture_window; SPEC section 4: "
+              f"  gestures scored over the window {', '.join(windows)} (scoring.gesture_window; docs/model.md#scoring: "
               "n_plus_1, the first n+1 elements)", ""]
     for pad in a.pads:
         lines += [f"## Results, gesture_pad {pad}", "", table_markdown(a.summary[a.summary.gesture_pad == pad]), ""]

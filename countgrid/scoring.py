@@ -1,13 +1,13 @@
-"""Scoring a network's responses (SPEC section 4).
+"""Scoring a network's responses (docs/model.md#scoring).
 
 Counting: the word at a step is the most active number unit if it exceeds the threshold, else
 silence; a response is correct only if all steps match. Phonetic words (numbers.encoding: phonetic) are
 read the same way in their own space: the nearest word, said if the output is nearer to it than to
 silence by the threshold's measure (decode_words); for one-hot words that is exactly the rule above.
 Gestures: each output is read as its nearest prototype (20 locations, base, zero); a sequence scores the
-share of the elements in its window that match. SPEC's window is the first n+1 elements (the paper's
+share of the elements in its window that match. The default window is the first n+1 elements (the paper's
 example, 3 of 10 = 30 %, divides by n; n+1 includes the first padding step: the network must also stop
-pointing, or stay, correctly); the readings of SPEC section 8 may choose another
+pointing, or stay, correctly); a reading (docs/model.md#open-questions-and-readings) may choose another
 (`scoring.gesture_window`). Both accuracies are taken over trigger-on sequences with n = 1..max_objects.
 """
 
@@ -22,7 +22,7 @@ from countgrid.words import NUMBER_WORDS, Vocabulary
 SILENCE = 0
 MEASURES = ("counting", "gestures")  # the two scores, one per output block
 # Which steps of a sequence with n objects its gesture score counts:
-#   n_plus_1: the first n+1 (SPEC section 4); n: the first n (the pointing steps only);
+#   n_plus_1: the first n+1 (the default, docs/model.md#scoring); n: the first n (the pointing steps only);
 #   pointing: those of the first n+1 whose target is a location (= n_plus_1 under stay, where the
 #     (n+1)-th target repeats the last location; = n under base, where it is the home posture);
 #   all: every step.

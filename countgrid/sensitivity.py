@@ -1,4 +1,4 @@
-"""How the paper's values move with a setting: the report of a sweep (SPEC section 8's sensitivities).
+"""How the paper's values move with a setting: the report of a sweep (docs/model.md#open-questions-and-readings).
 
 A multirun whose jobs differ in their overrides (`-m +study=1 gestures.scale=0.5,0.75,1`, `-m +study=2
 gesture_pad=stay,base reading=spec,inferred`) is grouped by the settings that differ; jobs that differ

@@ -1,4 +1,4 @@
-"""Pre-training stages and the weight transplant into a Stage 2 network (SPEC section 6).
+"""Pre-training stages and the weight transplant into a Stage 2 network (docs/model.md#study-2-tables-ii-and-iii).
 
 A Stage 2 network's hidden layer is the stages' hidden layers side by side, in the declared order.
 The transplant is one rule over blocks, whatever the stages: for each pre-trained stage, its input

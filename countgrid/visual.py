@@ -1,7 +1,8 @@
 """The visual input of a sub-epoch from the camera (visual.source: camera): each scene's 20-unit map
 composed from what the robot's eye saw of each object alone (countgrid.robot.camera renders them once).
 
-SPEC section 1's ideal map puts 1/n at each object's location; the camera's puts there the share of the
+The ideal map puts 1/n at each object's location (docs/model.md#sequences-and-targets); the camera's
+puts there the share of the
 scene's object pixels in that location's image region, which is near 1/n and varies with perspective,
 jitter and noise. Both are L1-normalised; a scene without objects is all zero (plus noise).
 """

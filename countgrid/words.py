@@ -1,4 +1,4 @@
-"""The number words one..ten as the network says them: one unit per word (SPEC section 3), or a vector of
+"""The number words one..ten as the network says them: one unit per word (docs/model.md#the-network), or a vector of
 phonological features (`numbers.encoding: phonetic`, the paper's future work: words "more similar to
 names used in human language", which "could be swapped").
 
@@ -64,7 +64,7 @@ class Vocabulary:
 
 
 def one_hot() -> Vocabulary:
-    """SPEC's words: one unit per word (what the one-hot encoding trains; its distances are all equal)."""
+    """The one-hot words: one unit per word (what the one-hot encoding trains; its distances are all equal)."""
     names = tuple(str(k) for k in range(1, NUMBER_WORDS + 1))
     return Vocabulary("one_hot", names, names, tuple(tuple(int(i == k) for i in range(NUMBER_WORDS))
                                                      for k in range(NUMBER_WORDS)))

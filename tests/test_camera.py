@@ -28,7 +28,7 @@ def visual(*overrides):
 
 def test_the_eye_frame_looks_forward_with_x_right_and_y_down(robot):
     T = camera.eye_chain(robot, "right").frames(np.zeros(8))[-1]
-    # the root frame has x backward, y to the robot's right, z up (icub_kinematics.md section 1)
+    # the root frame has x backward, y to the robot's right, z up (docs/robot.md#1-root-frame-and-dh-convention)
     np.testing.assert_allclose(T[:3, 2], [-1, 0, 0], atol=1e-12)  # optical axis: forward
     np.testing.assert_allclose(T[:3, 0], [0, 1, 0], atol=1e-12)  # image right: the robot's right
     np.testing.assert_allclose(T[:3, 1], [0, 0, -1], atol=1e-12)  # image down
@@ -155,7 +155,7 @@ def test_a_camera_run_draws_its_scene_and_reports_the_check(app, tmp_path):
 
 @pytest.mark.parametrize("visual", ["camera", "ideal"])
 def test_the_camera_studys_title_names_the_map_it_ran_with(visual):
-    """`+study=camera visual=ideal` is the same cells with SPEC's map: its report must not say camera."""
+    """`+study=camera visual=ideal` is the same cells with the ideal map: its report must not say camera."""
     with initialize_config_dir(config_dir=CONF_DIR, version_base=None):
         cfg = compose("config", ["+study=camera", f"visual={visual}"])
     assert f"the visual map from {visual} " in cfg.study.title

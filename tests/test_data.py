@@ -1,4 +1,4 @@
-"""SPEC sections 1-2: one sequence and one sub-epoch."""
+"""docs/model.md#sequences-and-targets and #the-sub-epoch: one sequence and one sub-epoch."""
 
 import numpy as np
 import pytest

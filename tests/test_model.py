@@ -1,5 +1,5 @@
-"""SPEC section 3 and the population contract: one batched population trains each repetition exactly as
-the plain per-network trainer does, whatever the split."""
+"""The network (docs/model.md#the-network) and the population contract: one batched population trains
+each repetition exactly as the plain per-network trainer does, whatever the split."""
 
 import numpy as np
 import pytest

@@ -1,4 +1,4 @@
-"""SPEC section 5: the gesture signal from the simulated iCub arm."""
+"""docs/model.md#the-gesture-signal-and-the-robot: the gesture signal from the simulated iCub arm."""
 
 import numpy as np
 import pandas as pd

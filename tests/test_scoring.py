@@ -1,4 +1,4 @@
-"""SPEC section 4: scoring counting responses and gestures, on hand-built outputs."""
+"""docs/model.md#scoring: scoring counting responses and gestures, on hand-built outputs."""
 
 import numpy as np
 import pytest

@@ -1,4 +1,4 @@
-"""SPEC section 6: pre-training stages and the transplant into Stage 2 networks."""
+"""docs/model.md#study-2-tables-ii-and-iii: pre-training stages and the transplant into Stage 2 networks."""
 
 import numpy as np
 import pytest

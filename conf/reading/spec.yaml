@@ -1,5 +1,5 @@
 # @package _global_
-# The spec reading (SPEC sections 1-6, the default): each of the paper's open questions answered once,
+# The spec reading (docs/model.md, the default): each of the paper's open questions answered once,
 # from its words. It sets the keys every reading sets, to the values conf/config.yaml documents.
 scoring:
   # "we will only consider n+1 first elements of the sequence, where n is the number of counted

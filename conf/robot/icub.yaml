@@ -1,5 +1,5 @@
 # The iCub right arm (kinematic version 1, as in iCub_SIM) with torso, pointing at the 20 visual
-# locations. Sources for every number: ../shared/icub_kinematics.md (sections in brackets).
+# locations. Sources for every number: docs/robot.md (sections in brackets).
 # `python -m countgrid.robot` regenerates countgrid/robot/postures.csv from this config.
 name: icub_right_arm_v1
 

@@ -48,7 +48,7 @@ study:
       hidden: ${model.hidden}
       lr: ${model.lr}
       paper: {counting: [98.6, 1.2], gestures: [92.0, 4.4]}   # mean, SD
-  claims:   # SPEC section 7; expect: greater (a > b at p < alpha) | differ | same (p >= alpha)
+  claims:   # docs/model.md#the-papers-claims; expect: greater (a > b at p < alpha) | differ | same (p >= alpha)
     - {id: c7_gt_c1, text: "counting: 7 > 1", measure: counting, a: {cell: c7}, b: {cell: c1},
        expect: greater, alpha: 0.001, paper_p: null}
     - {id: c8_gt_c3, text: "counting: 8 > 3", measure: counting, a: {cell: c8}, b: {cell: c3},

@@ -73,7 +73,7 @@ study:
       lr: ${study.stage2.rates[${pretrained_lr.both}]}
       paper: {counting: {stay: [97.8, 1.0], base: [99.5, 0.6]},
               gestures: {stay: [65.1, 3.1], base: [56.9, 2.2]}}
-  claims:   # SPEC section 7; expect: greater (a > b at p < alpha) | differ | same (p >= alpha)
+  claims:   # docs/model.md#the-papers-claims; expect: greater (a > b at p < alpha) | differ | same (p >= alpha)
     - {id: count_SL_No_1A, text: "counting S+L: No vs 1A n.s.", measure: counting, a: {cell: L_No, gesture_pad: stay}, b: {cell: L_1A, gesture_pad: stay},
        expect: same, alpha: 0.05, paper_p: null}
     - {id: count_SL_1B_No, text: "counting S+L: 1B > No", measure: counting, a: {cell: L_1B, gesture_pad: stay}, b: {cell: L_No, gesture_pad: stay},

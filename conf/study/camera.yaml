@@ -2,7 +2,7 @@
 # The robot sees (the paper's conclusions: "a more complex visual input"): Study 1's conditions with a
 # visual input, 1 (V -> N), 3 (V -> N, G), 4 (V + the gesture loop -> N, G), 7 (V, G -> N) and 8
 # (V, G -> N, G), the visual map computed from the iCub's right-eye image of objects on the table
-# (visual=camera, conf/visual/camera.yaml) instead of SPEC's ideal map. Everything else is Study 1's; the
+# (visual=camera, conf/visual/camera.yaml) instead of the ideal map. Everything else is Study 1's; the
 # paper's Study 1 values are shown beside them. `python -m countgrid +study=camera`
 # (visual.scene.jitter=..., visual.camera.noise=... for a harder view).
 defaults:
@@ -15,7 +15,7 @@ defaults:
 
 study:
   name: camera
-  title: "The robot sees: Study 1's visual conditions, the visual map from ${visual.source} (camera: the iCub's eye; ideal: SPEC's map)"
+  title: "The robot sees: Study 1's visual conditions, the visual map from ${visual.source} (camera: the iCub's eye; ideal: the paper's map)"
   cells:
     c1: {hidden: "${model.hidden}", lr: "${model.lr}", paper: {counting: [90.3, 4.9], gestures: null}}
     c3: {hidden: "${model.hidden}", lr: "${model.lr}", paper: {counting: [86.8, 6.8], gestures: [34.2, 2.9]}}

@@ -3,8 +3,8 @@
 # (conf/robot/icub.yaml `targets`), rendered headless by PyBullet's TinyRenderer from the right eye of
 # iKin's iCubEye chain (conf/robot/icub.yaml `eye`). The map: the object mask (the render's
 # segmentation: pixels where an object is seen) pooled into each location's image region (a pixel goes
-# to the location whose projection is nearest along the line's image), L1-normalised as SPEC section 1
-# normalises the ideal map. Each location's object is rendered alone once (at each jitter position); a
+# to the location whose projection is nearest along the line's image), L1-normalised as
+# the ideal map is (docs/model.md#sequences-and-targets). Each location's object is rendered alone once (at each jitter position); a
 # scene's map is the sum of its objects', checked at start-up against real renders of random full scenes
 # (the largest difference is logged and recorded in run.json). `python -m countgrid.robot` draws a scene.
 source: camera

@@ -576,7 +576,7 @@ void countgrid_adam_step(int count, float* const* params, const float* const* gr
 // inputs (each input's sub-epoch c at its sub-epoch 0 + c * its step, in floats), the losses into
 // losses[c] ([count, P, 2]) and Adam's step (countgrid_adam_step, as compiled.Adam.step takes it, so a chunk
 // trains the same networks either way). Sub-epoch 0's core call is the caller's (its checked path). In Python this loop cost 27-63 us a sub-epoch, whatever the
-// population's size (README, "Speed").
+// population's size (docs/speed.md).
 struct Training {
   int count;
   Matrix constant, varying, gesture_targets;  // sub-epoch 0 of each input

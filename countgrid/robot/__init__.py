@@ -1,1 +1,1 @@
-"""The iCub arm in PyBullet and the gesture table it produces (SPEC section 5)."""
+"""The iCub arm in PyBullet and the gesture table it produces (docs/model.md#the-gesture-signal-and-the-robot)."""

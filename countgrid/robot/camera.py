@@ -7,7 +7,7 @@
   object's centre at the location's pointing target, rendered headless by PyBullet's TinyRenderer.
 - The map: the object mask (PyBullet's segmentation of the render: the pixels where an object is seen)
   pooled into the locations' image regions (each pixel goes to the location whose projection is nearest
-  along the line's image), then L1-normalised as SPEC section 1 normalises the ideal map.
+  along the line's image), then L1-normalised as the ideal map is (docs/model.md#sequences-and-targets).
 Training cannot render 22 images a step, so `bank` renders each location's object alone (at each jitter
 position) once; a scene's map is the sum of its objects' (exact while objects neither overlap nor hide
 one another in the image, which `bank` checks against real renders of random full scenes).

@@ -1,4 +1,7 @@
-"""From the robot config to the gesture table: solve, simulate, read back, reduce by PCA (SPEC section 5)."""
+"""From the robot config to the gesture table: solve, simulate, read back, reduce by PCA.
+
+What the table is for: docs/model.md#the-gesture-signal-and-the-robot; the robot's facts: docs/robot.md.
+"""
 
 from __future__ import annotations
 

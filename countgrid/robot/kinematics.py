@@ -1,6 +1,6 @@
 """The iCub arm chain from its DH table: forward kinematics in numpy, and a URDF written from it.
 
-Conventions (../shared/icub_kinematics.md section 1): standard DH, A_i = Rz(q_i + offset_i) Tz(d_i)
+Conventions (docs/robot.md#1-root-frame-and-dh-convention): standard DH, A_i = Rz(q_i + offset_i) Tz(d_i)
 Tx(a_i) Rx(alpha_i); T_root_hand = H0 A_0 ... A_9. In the URDF, joint k is a revolute joint about its
 local z whose origin is H0 (k = 0) or Rz(offset) Tz(d) Tx(a) Rx(alpha) of DH row k-1; a joint held at
 a fixed angle becomes a fixed joint with that rotation folded into its origin.

@@ -1,4 +1,4 @@
-"""The posture the iCub Cartesian solver would pick for a pointing target (icub_kinematics.md 5a-5c).
+"""The posture the iCub Cartesian solver would pick for a pointing target (docs/robot.md, sections 5a-5c).
 
 iKin solves, from the current posture, with IPOPT:
     min  w2 (z_elbow - z2)^2 + w3 sum_i (qr_i - q_i)^2
