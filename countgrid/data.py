@@ -1,4 +1,4 @@
-"""Sub-epochs: the 22 sequences of one Adam step (SPEC sections 1-2), drawn vectorised.
+"""Sub-epochs: the 22 sequences of one Adam step (docs/model.md#the-sub-epoch), drawn vectorised.
 
 A sub-epoch holds, for every number of objects n = 0..max_objects, a trigger-off and a trigger-on
 sequence that share the same random locations. Only the locations are random, so a draw is one
@@ -115,10 +115,10 @@ class Layout:
     # Network steps per step of a sequence (train.substeps): inputs held and targets repeated over them,
     # a step scored at its last.
     substeps: int = 1
-    # The number words' targets (numbers.encoding: phonetic): each word's feature vector; None is SPEC's one
-    # unit per word.
+    # The number words' targets (numbers.encoding: phonetic): each word's feature vector; None is one unit
+    # per word.
     words: Vocabulary | None = None
-    # The visual maps from the robot's camera (visual.source: camera); None is SPEC's ideal map.
+    # The visual maps from the robot's camera (visual.source: camera); None is the ideal map.
     camera: CameraMaps | None = None
 
     @property

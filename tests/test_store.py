@@ -131,8 +131,8 @@ def test_a_run_whose_networks_are_stored_only_scores_them_again(paper):
     assert "0 to train" in log and "16 stored networks scored again" in log
     before, after = (pd.read_csv(paper / run / "results.csv") for run in ("s1", "window"))
     gestures = [c for c in before.columns if c.startswith("gestures")]
-    pd.testing.assert_frame_equal(before.drop(columns=gestures + ["scoring.gesture_window"], errors="ignore"),
-                                  after.drop(columns=gestures + ["scoring.gesture_window"], errors="ignore"))
+    pd.testing.assert_frame_equal(before.drop(columns=gestures + ["scoring_gesture_window"], errors="ignore"),
+                                  after.drop(columns=gestures + ["scoring_gesture_window"], errors="ignore"))
     scored = before.gestures.notna()
     assert (before.gestures[scored] != after.gestures[scored]).any()  # all steps are scored, not n + 1
 
