@@ -8,17 +8,21 @@ import dataclasses
 import functools
 import os
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from omegaconf import DictConfig, ListConfig, OmegaConf
 
+# Only what checking a config needs: --help and a config error pass through here before torch, scipy
+# or pandas would be of any use (countgrid.choices names the values those modules act on).
 from countgrid import schema  # noqa: F401 - registers the config schema with Hydra's ConfigStore
-from countgrid.data import GestureTable, TableError
+from countgrid.choices import ACTIVATIONS, DTYPES, INPUT_BLOCKS, LEVELS, LOOP_FEEDS, OUTPUT_BLOCKS
 from countgrid.engines import CONTINUOUS_TIME, ENGINES
-from countgrid.model import ACTIVATIONS, INPUT_BLOCKS, LOOP_FEEDS, OUTPUT_BLOCKS
+from countgrid.errors import InputError
 from countgrid.scoring import GESTURE_WINDOWS, MEASURES, Rules
-from countgrid.statistics import LEVELS
-from countgrid.training import DTYPES
 from countgrid.words import ENCODINGS, Vocabulary, WordsError, load, table_path
+
+if TYPE_CHECKING:
+    from countgrid.data import GestureTable
 
 _PACKAGE = Path(__file__).resolve().parent
 # A wheel carries the configs inside the package; a source checkout (editable install) has them at ./conf.
@@ -82,7 +86,7 @@ def scoring_rules(cfg: DictConfig) -> Rules:
     return Rules(float(cfg.scoring.word_threshold), str(cfg.scoring.gesture_window))
 
 
-class ConfigError(ValueError):
+class ConfigError(InputError, ValueError):
     """A config value countgrid cannot run with; the message names the key, the value and what is allowed."""
 
     def __init__(self, key: str, value, allowed: str):
@@ -143,6 +147,8 @@ def validate_condition(key: str, condition, keys=CONDITION_KEYS) -> None:
 
 def gesture_table(cfg: DictConfig) -> GestureTable:
     """The run's gesture table, checked: readable, well-formed and with train.locations locations."""
+    from countgrid.data import GestureTable, TableError
+
     try:
         table = GestureTable.from_csv(cfg.gestures.table, float(cfg.gestures.scale))
     except TableError as error:
@@ -247,9 +253,9 @@ def validate(cfg: DictConfig) -> None:
     if cfg.train.locations < cfg.train.max_objects:
         raise ConfigError("train.locations", cfg.train.locations, "at least train.max_objects locations")
     require_choice("gesture_pad.name", cfg.gesture_pad.name, GESTURE_PADS)
-    require_choice("model.hidden_activation", cfg.model.hidden_activation, tuple(ACTIVATIONS))
+    require_choice("model.hidden_activation", cfg.model.hidden_activation, ACTIVATIONS)
     require_choice("model.loop_feed", cfg.model.loop_feed, LOOP_FEEDS)
-    require_choice("train.dtype", cfg.train.dtype, tuple(DTYPES))
+    require_choice("train.dtype", cfg.train.dtype, DTYPES)
     require_choice("train.engine", cfg.train.engine, ENGINES)
     require_choice("scoring.gesture_window", cfg.scoring.gesture_window, GESTURE_WINDOWS)
     threshold = cfg.scoring.word_threshold

@@ -15,12 +15,11 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
+from countgrid import choices
+from countgrid.choices import INPUT_BLOCKS, LOOP_FEEDS, OUTPUT_BLOCKS  # noqa: F401 - the model's names for them
 from countgrid.data import GESTURE_DIMS, NUMBER_WORDS, GestureTable, Layout, SubEpochs
 
-INPUT_BLOCKS = ("trigger", "visual", "gesture")
-OUTPUT_BLOCKS = ("numbers", "gestures")
-ACTIVATIONS = {"sigmoid": torch.sigmoid, "tanh": torch.tanh}
-LOOP_FEEDS = ("output", "target")
+ACTIVATIONS = {name: getattr(torch, name) for name in choices.ACTIVATIONS}
 
 
 @dataclass(frozen=True)

@@ -23,6 +23,7 @@ from tqdm.contrib.logging import logging_redirect_tqdm
 
 from countgrid import scoring
 from countgrid.data import GestureTable
+from countgrid.errors import Interrupted
 from countgrid.grid import Cell, Settings
 from countgrid.stages import transplant
 from countgrid.store import Store, record_key
@@ -127,10 +128,6 @@ def run_job(cell: Cell, job: Job, table: GestureTable, test_sets: int, rules: sc
         weights_k = {name: p[i].numpy() for name, p in trained.params.items()}
         results.append(RepetitionResult(row, trained.losses[:, i].astype(np.float32), weights_k))
     return results
-
-
-class Interrupted(Exception):
-    """A run stopped by SIGINT or SIGTERM after recording what had finished."""
 
 
 @contextmanager

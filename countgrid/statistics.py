@@ -20,7 +20,6 @@ import warnings
 import numpy as np
 import pandas as pd
 
-LEVELS = ("greater", "differ", "same")
 PAPER_REPETITIONS = 15  # the paper's n behind every published mean (SD): 15 repetitions per cell
 FIDELITY_ALPHA = 0.05   # a published value and ours are indistinguishable when Welch's p exceeds this
 

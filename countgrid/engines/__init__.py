@@ -16,7 +16,10 @@ and `engine.core` names the recurrent core of its forward pass (evaluation runs 
 
 from __future__ import annotations
 
-import torch
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:  # torch is imported where it is used: config.validate reads ENGINES without it
+    import torch
 
 ENGINES = ("compiled", "backprop", "autograd")
 # The engines with leaky-integrator units (model.tau > 1); the compiled one refuses the key when the
@@ -45,6 +48,8 @@ class TorchAdam:
     update (half the time of foreach here), the same arithmetic."""
 
     def __init__(self, params: dict[str, torch.Tensor], lr: float, betas, eps: float):
+        import torch
+
         self.params = params
         self.optimiser = torch.optim.Adam(list(params.values()), fused=True, lr=lr, betas=betas, eps=eps)
 
@@ -60,6 +65,8 @@ class TorchAdam:
 def set_torch_moments(optimiser: torch.optim.Adam, params: dict[str, torch.Tensor], done: int, exp_avg: dict,
                       exp_avg_sq: dict) -> None:
     """A torch Adam's state as after `done` steps with these moments (also the reference trainer's)."""
+    import torch
+
     for name, p in params.items():
         optimiser.state[p] = {"step": torch.tensor(float(done), dtype=torch.float32),
                               "exp_avg": exp_avg[name].clone(), "exp_avg_sq": exp_avg_sq[name].clone()}
