@@ -1,8 +1,9 @@
 """How every command starts and ends. The Hydra entry points (`countgrid`, `countgrid.tune`,
 `countgrid.robot`) are each one task function under `command(config_name)`, which gives them the same
 start (`+study=1` quoted, the preflight of the files the command composes) and the same ending for what
-goes wrong: a config error is one line and exit 2, an interruption exit 130 (finished repetitions are
-in the store), a failing disk or store exit 1, never a traceback."""
+goes wrong (countgrid.errors): a config error is one line and exit 2, an interruption exit 130 (finished
+repetitions are in the store), a failing disk or store exit 1, never a traceback. The module imports
+only Hydra and countgrid.config: `--help` and a config error end before any heavy library is loaded."""
 
 from __future__ import annotations
 
@@ -18,8 +19,8 @@ import hydra
 from omegaconf import DictConfig, OmegaConf
 
 from countgrid import schema
-from countgrid.config import CONF_DIR, ConfigError
-from countgrid.runner import Interrupted
+from countgrid.config import CONF_DIR
+from countgrid.errors import BAD_INPUT, FAULT, INTERRUPTED, InputError, Interrupted, fail, fault_message
 
 _GROUP_OVERRIDE = re.compile(r"^(\+{0,2}study)=([0-9][0-9,]*)$")
 
@@ -45,7 +46,7 @@ def _yaml_problem(path: Path) -> str | None:
     import yaml
 
     try:
-        yaml.safe_load(path.read_text())
+        yaml.load(path.read_text(), Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader))  # libyaml's: 10x faster
     except yaml.YAMLError as error:
         where = getattr(error, "problem_mark", None)
         line = f", line {where.line + 1}" if where is not None else ""
@@ -62,7 +63,7 @@ def _roots(argv: list[str]) -> list[Path]:
     return roots
 
 
-def _writable(folder: Path) -> bool:
+def writable(folder: Path) -> bool:
     """Whether a folder could be made and written: its nearest existing ancestor is writable."""
     while not folder.exists() and folder != folder.parent:
         folder = folder.parent
@@ -94,31 +95,115 @@ def schema_problem(error: Exception) -> str | None:
     return f"config error: {key.group(1)}{where}: {problem}{allowed}"
 
 
-def preflight(argv: list[str], config_name: str = "config") -> str | None:
+_NOT_OVERRIDDEN = re.compile(r"Could not override '([^']+)'")
+
+
+def group_options(group: str, config_name: str) -> list[str]:
+    """The options of a config group on the command's search path (sweeps/ and hydra.searchpath too)."""
+    from hydra import initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+
+    with initialize_config_dir(config_dir=CONF_DIR, version_base=None, job_name=config_name):
+        return sorted(GlobalHydra.instance().config_loader().get_group_options(group))
+
+
+def composition_problem(error: Exception, config_name: str, overrides: list[str]) -> str:
+    """Any other error composing the command's config, as one line: an unknown option of a config group
+    (`gesture_pad=bse`) names the group's options; Hydra's own words otherwise, without its search path."""
+    missing = getattr(error, "missing_cfg_file", None)
+    if missing and "/" in missing:
+        group, value = missing.rsplit("/", 1)
+        options = getattr(error, "options", None) or group_options(group, config_name)
+        return f"config error: {group}={value}: no such option; available: {', '.join(options) or 'none'}"
+    text = str(error).split("\nConfig search path:")[0]
+    if found := _NOT_OVERRIDDEN.search(text):
+        key = found.group(1)
+        given = next((o for o in overrides if o.lstrip("+~").split("=", 1)[0] == key), key)
+        options = group_options(key, config_name)
+        if options:
+            return f"config error: {given.lstrip('+~')}: no such option; available: {', '.join(options)}"
+        return f"config error: {given}: {key} is neither a key nor a config group of this command (see --help)"
+    return "config error: " + " ".join(line.strip() for line in text.splitlines() if line.strip())
+
+
+def wants_help(argv: list[str]) -> bool:
+    return any(a in ("--help", "-h") for a in argv) and "--hydra-help" not in argv
+
+
+def app_help(cfg: DictConfig) -> str:
+    """The command's --help: Hydra's help template (hydra.help.template) with its $APP_CONFIG_GROUPS and
+    $CONFIG, as Hydra's app help fills them in. Hydra 1.3's own help copies the ConfigStore, with the
+    countgrid schema in it, at every one of the hundred questions it asks of the config repository (about
+    2 s here); one walk of the search path's groups gives the same list."""
+    import copy
+    import string
+
+    from hydra.core.global_hydra import GlobalHydra
+    from hydra.core.object_type import ObjectType
+
+    loader = GlobalHydra.instance().config_loader()
+    repo = loader.repository
+    if cfg.hydra.searchpath:  # as Hydra adds them: before the structured configs, the last source
+        search_path = copy.deepcopy(loader.get_search_path())
+        schema = search_path.get_path().pop(-1)
+        for path in cfg.hydra.searchpath:
+            search_path.append(provider="hydra.searchpath", path=path)
+        search_path.append(schema.provider, schema.path)
+        repo.initialize_sources(search_path)
+
+    def groups(parent: str = "") -> list[str]:
+        found = []
+        for name in repo.get_group_options(parent, ObjectType.GROUP):
+            group = f"{parent}/{name}" if parent else name
+            if repo.get_group_options(group, ObjectType.CONFIG):
+                found.append(group)
+            found += groups(group)
+        return found
+
+    listed = "".join(f"{g}: {', '.join(sorted(repo.get_group_options(g, ObjectType.CONFIG)))}\n"
+                     for g in sorted(g for g in groups() if g != "hydra" and not g.startswith("hydra/")))
+    job = OmegaConf.masked_copy(cfg, [k for k in cfg if k != "hydra"])
+    return string.Template(cfg.hydra.help.template).safe_substitute(
+        APP_CONFIG_GROUPS=listed, CONFIG=OmegaConf.to_yaml(job))
+
+
+def preflight(argv: list[str], config_name: str = "config", shown: list[str] | None = None) -> str | None:
     """What would stop the command inside Hydra with a traceback, as one message; None if nothing does:
     the first malformed YAML file it composes (named with its line), or an output folder it cannot
     write. A malformed file on the search path that the command does not compose is only warned about.
 
     Each job of a sweep composes its own files, so every value of every swept config group is composed
-    once (with the first value of the other sweeps); Hydra's own composition does the rest.
+    once (with the first value of the other sweeps); Hydra's own composition does the rest. With `shown`,
+    the command's --help (app_help) of the first job is appended to it.
     """
     import warnings
 
     import yaml
     from hydra import compose, initialize_config_dir
     from hydra.core.override_parser.overrides_parser import OverridesParser
-    from hydra.errors import ConfigCompositionException
+    from hydra.errors import ConfigCompositionException, OverrideParseException
 
     args = [a for a in argv if not a.startswith("-")]
     try:
         overrides = OverridesParser.create().parse_overrides(args)
-    except Exception:  # noqa: BLE001 - not ours to word: Hydra reports a malformed override itself
+    except OverrideParseException:
+        for arg in args:  # the one it is: Hydra's message quotes only the character it stopped at
+            try:
+                OverridesParser.create().parse_overrides([arg])
+            except OverrideParseException as error:
+                why = str(error).splitlines()[0]
+                return f"config error: {arg}: not an override Hydra can read ({why}); write key=value, " \
+                       "group=option or +key=value, and quote values with spaces or brackets"
         return None
     fixed = [o.input_line for o in overrides if not o.is_sweep_override()]
     sweeps = [[f"{o.get_key_element()}={v}" for v in o.sweep_string_iterator()]
               for o in overrides if o.is_sweep_override()]
     firsts = [values[0] for values in sweeps]
     jobs = [firsts] + [firsts[:i] + [v] + firsts[i + 1:] for i, values in enumerate(sweeps) for v in values[1:]]
+    for root in _roots(argv)[1:]:
+        if not root.is_dir():
+            return f"config error: hydra.searchpath: {root}: no such folder; give folders of config groups as " \
+                   "hydra.searchpath=[file:///absolute/folder]"
     broken = {str(path): problem for root in _roots(argv) for path in sorted(root.rglob("*.yaml"))
               if (problem := _yaml_problem(path))}
     multirun = any(a in ("-m", "--multirun") for a in argv)
@@ -128,7 +213,9 @@ def preflight(argv: list[str], config_name: str = "config") -> str | None:
                 warnings.simplefilter("ignore")
                 cfg = compose(config_name=config_name, overrides=fixed + list(job), return_hydra_config=True)
                 out = Path(str(cfg.hydra.sweep.dir if multirun else cfg.hydra.run.dir))
-            if not _writable(out):
+                if shown is not None and job is jobs[0]:
+                    shown.append(app_help(cfg))
+            if not writable(out):
                 return f"config error: hydra.{'sweep' if multirun else 'run'}.dir = {str(out)!r} cannot be written " \
                        "(a read-only or missing place); choose another folder"
         except yaml.YAMLError as error:
@@ -136,8 +223,7 @@ def preflight(argv: list[str], config_name: str = "config") -> str | None:
             name = getattr(mark, "name", None)
             return f"config error: {broken.get(name) or error}"
         except ConfigCompositionException as error:
-            if (problem := schema_problem(error)) is not None:
-                return problem
+            return schema_problem(error) or composition_problem(error, config_name, fixed + list(job))
         except Exception:  # noqa: BLE001 - any other composition error is Hydra's to report, as it does
             continue
     for problem in broken.values():
@@ -152,35 +238,36 @@ def command(config_name: str):
         def handled(cfg: DictConfig) -> None:
             try:
                 task(cfg)
-            except ConfigError as error:
+            except InputError as error:
                 # One clear line and a non-zero exit, not a traceback: the config is the user's interface.
-                print(error, file=sys.stderr)
-                sys.exit(2)
-            except Interrupted as stop:
-                print(stop, file=sys.stderr)
-                sys.exit(130)
+                text = str(error)
+                fail(text if text.startswith("config error") else f"error: {text}", BAD_INPUT)
+            except (Interrupted, KeyboardInterrupt) as stop:
+                fail(str(stop) if isinstance(stop, Interrupted) else "interrupted; rerun the same command to resume",
+                     INTERRUPTED)
             except (OSError, sqlite3.Error) as error:
-                # e.g. a disk that filled up while writing: every file is written whole or not at all, and
-                # finished repetitions are in the store
                 store = OmegaConf.select(cfg, "store", default=None)
                 kept = f"finished repetitions are kept in the store (store={store}): " if store else ""
-                print(f"error: {error}; {kept}free the space or choose another place and rerun the same command",
-                      file=sys.stderr)
-                sys.exit(1)
+                fail(fault_message(error, kept), FAULT)
 
         hydra_main = hydra.main(version_base=None, config_path=CONF_DIR, config_name=config_name)(handled)
 
         @functools.wraps(task)
         def start() -> None:
             sys.argv = quote_study_overrides(sys.argv)
-            if (problem := preflight(sys.argv[1:], config_name)) is not None:
-                print(problem, file=sys.stderr)
-                sys.exit(2)
+            shown = [] if wants_help(sys.argv[1:]) else None
             try:
-                hydra_main()
+                if (problem := preflight(sys.argv[1:], config_name, shown)) is not None:
+                    fail(problem, BAD_INPUT)
+                if shown:
+                    print(shown[0])
+                else:
+                    hydra_main()
             except BrokenPipeError:  # e.g. `countgrid --help | head`: the reader left; no traceback (Python docs)
                 os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-                sys.exit(1)
+                sys.exit(FAULT)
+            except KeyboardInterrupt:  # before the task started (composing, importing): nothing was written
+                fail("interrupted before anything was written", INTERRUPTED)
 
         return start
 
