@@ -18,3 +18,12 @@ hydra:
     chdir: false
   run:
     dir: outputs/robot/${now:%Y-%m-%d}/${now:%H-%M-%S}
+  help:
+    app_name: countgrid-robot
+    header: |
+      countgrid-robot: regenerate the gesture table (postures.csv, reach.csv, pointing.png) from the simulated
+      iCub arm, and draw what the robot's eye sees of a scene (scene.png).
+      python -m countgrid.robot [robot.<key>=...] [visual.<key>=...] [output=DIR] [scene_picture=[1,4,5]]
+    footer: |
+      output=countgrid/robot refreshes the table shipped in the package; every key above is documented in
+      conf/robot_gestures.yaml, conf/robot/icub.yaml and conf/visual/camera.yaml.

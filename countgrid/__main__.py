@@ -10,7 +10,6 @@ from pathlib import Path
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
-from countgrid import figures, grid, report, runner
 from countgrid.cli import command
 from countgrid.config import (
     CONF_DIR,
@@ -23,7 +22,6 @@ from countgrid.config import (
     validate,
     vocabulary,
 )
-from countgrid.store import StoreError, open_store
 from countgrid.words import table_path
 
 log = logging.getLogger("countgrid")
@@ -31,8 +29,12 @@ log = logging.getLogger("countgrid")
 
 def run(cfg: DictConfig, out_dir: Path, choices: dict) -> None:
     validate(cfg)
-    prepare_engine(cfg)
     table = gesture_table(cfg)
+    # torch, scipy and matplotlib come with these: after the config and its files are known to be good
+    from countgrid import grid, report, runner
+    from countgrid.store import StoreError, open_store
+
+    prepare_engine(cfg)
     cells = grid.cells(cfg, choices)
     started = time.perf_counter()
     try:
@@ -65,6 +67,7 @@ def run(cfg: DictConfig, out_dir: Path, choices: dict) -> None:
 
 
 def scene_picture(cfg: DictConfig, path: Path) -> None:
+    from countgrid import figures
     from countgrid.robot.camera import EXAMPLE, picture
 
     path.parent.mkdir(parents=True, exist_ok=True)

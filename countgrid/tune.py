@@ -15,21 +15,18 @@ from __future__ import annotations
 import dataclasses
 import logging
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import numpy as np
-import optuna
-import pandas as pd
-import torch
-import yaml
 from hydra.core.hydra_config import HydraConfig
-from joblib import Parallel, delayed
 from omegaconf import DictConfig, OmegaConf
 
-from countgrid import grid
 from countgrid.cli import command
 from countgrid.config import ConfigError, gesture_table, prepare_engine, sweeps_dir, validate
-from countgrid.grid import Cell, Settings
-from countgrid.training import evaluate, train_population
+
+# numpy, optuna, pandas and torch are imported by the functions that use them: `countgrid-tune --help` and
+# a config error end before any of them would be needed
+if TYPE_CHECKING:
+    from countgrid.grid import Cell, Settings
 
 log = logging.getLogger("countgrid.tune")
 
@@ -41,6 +38,10 @@ class Stop(Exception):
 def validation_score(cell: Cell, settings: Settings, table, lr: float, hidden: int, sp: dict, trial=None) -> float:
     """Mean validation score (percent; the mean of counting and gestures where both exist) of a trial's
     repetitions, reporting intermediate scores to the trial for pruning."""
+    import numpy as np
+
+    from countgrid.training import evaluate, train_population
+
     arch = dataclasses.replace(cell.arch, hidden=hidden)
     trial_cell = dataclasses.replace(cell, arch=arch, lr=lr)
     job = trial_cell.job(settings, tuple(range(int(sp["repetitions"]))))
@@ -73,6 +74,9 @@ def _suggest(trial, sp: dict, tune_hidden: bool) -> tuple[float, int | None]:
 
 def objective(cells: list[Cell], settings: Settings, table, sp: dict):
     """Per-cell study: one cell; shared study: the mean over cells of one (lr, hidden)."""
+    import numpy as np
+    import optuna
+
     tune_hidden = all(not c.pretrained for c in cells)
 
     def run(trial) -> float:
@@ -106,6 +110,8 @@ def _storage(cfg: DictConfig) -> str:
 
 def _open(storage: str):
     """An Optuna storage URL as it is; a journal file path as its JournalStorage."""
+    import optuna
+
     if "://" in storage:
         return storage
     return optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(storage))
@@ -117,6 +123,9 @@ def _worker(name: str, cells, settings: Settings, table, sp: dict, trials: int, 
     A seeded sampler is seeded per worker and per number of trials already in the study: identically
     seeded workers (or reruns) would otherwise propose the same points.
     """
+    import optuna
+    import torch
+
     torch.set_num_threads(1)
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     storage = _open(storage)
@@ -136,13 +145,19 @@ def _worker(name: str, cells, settings: Settings, table, sp: dict, trials: int, 
 
 def search(cfg: DictConfig, out: Path, choices: dict) -> dict:
     validate(cfg)
-    prepare_engine(cfg)
     if cfg.get("study") is None:
         raise ConfigError("study", None, "name a study to tune, e.g. +study=1")
     if cfg.tune.rule not in ("per_cell", "shared"):
         raise ConfigError("tune.rule", cfg.tune.rule, "allowed values: per_cell, shared")
-    sp = OmegaConf.to_container(cfg.search, resolve=True)
     table = gesture_table(cfg)
+    # the search's libraries, after the config and its files are known to be good
+    import optuna
+    from joblib import Parallel, delayed
+
+    from countgrid import grid
+
+    prepare_engine(cfg)
+    sp = OmegaConf.to_container(cfg.search, resolve=True)
     all_cells = [c for c in grid.cells(cfg, choices) if not c.is_stage and not c.pretrained]
     names = list(cfg.tune.cells) if cfg.tune.cells else [c.name for c in all_cells]
     by_name = {c.name: c for c in all_cells}
@@ -174,6 +189,10 @@ def search(cfg: DictConfig, out: Path, choices: dict) -> dict:
 def best_mean_rank(study, cells: list[Cell]) -> dict:
     """The paper's rule for a shared choice: the complete trial whose per-cell validation scores have the
     best mean rank over the cells (rank 1 = best in that cell)."""
+    import numpy as np
+    import optuna
+    import pandas as pd
+
     trials = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
     scores = pd.DataFrame([{c.name: t.user_attrs.get(f"score_{c.name}", np.nan) for c in cells} for t in trials])
     ranks = scores.rank(ascending=False).mean(axis=1)
@@ -185,6 +204,9 @@ def write_results(cfg: DictConfig, best: dict, out: Path) -> Path:
     import warnings
 
     import matplotlib
+    import optuna
+    import pandas as pd
+    import yaml
 
     matplotlib.use("Agg")
     from optuna.visualization.matplotlib import plot_optimization_history

@@ -6,18 +6,11 @@ from __future__ import annotations
 import logging
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
-from countgrid import figures
-from countgrid.cli import command
+from countgrid.cli import command, writable
 from countgrid.config import ConfigError
-from countgrid.robot.camera import EXAMPLE, SceneError, picture
-from countgrid.robot.gestures import point, write_table
 
 log = logging.getLogger("countgrid.robot")
 
@@ -26,6 +19,18 @@ log = logging.getLogger("countgrid.robot")
 def main(cfg: DictConfig) -> None:
     """The `countgrid-robot` command (and `python -m countgrid.robot`)."""
     out = Path(cfg.output) if cfg.output else Path(HydraConfig.get().runtime.output_dir)
+    if not writable(out):
+        raise ConfigError("output", cfg.output, "a folder that can be written (it is made if missing)")
+    # pybullet and matplotlib only here: --help and a config error end without them
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from countgrid import figures
+    from countgrid.robot.camera import EXAMPLE, SceneError, picture
+    from countgrid.robot.gestures import point, write_table
+
     out.mkdir(parents=True, exist_ok=True)
     pointing = point(cfg.robot)
     write_table(out / "postures.csv", pointing)
