@@ -16,9 +16,37 @@ from omegaconf import OmegaConf
 
 from countgrid import grid, statistics
 from countgrid.config import CONF_DIR, ConfigError, reading_settings
+from countgrid.errors import InputError
 from countgrid.grid import STAGE_2
 from countgrid.scoring import ERRORS, MEASURES, confusion_column
 from countgrid.words import NUMBER_WORDS, Vocabulary, table_path
+
+
+def read_results(file: Path) -> pd.DataFrame:
+    """A run's results.csv, or InputError naming it: one row per repetition, with its cell and scores."""
+    try:
+        # copied to consolidate it: read_csv leaves a block per column, and with a phonetic run's 110 confusion
+        # columns pandas warns of fragmentation at every column added
+        frame = pd.read_csv(file, keep_default_na=True).copy()
+    except (OSError, UnicodeDecodeError, pd.errors.ParserError, pd.errors.EmptyDataError) as error:
+        why = getattr(error, "strerror", None) or str(error).splitlines()[0]
+        raise InputError(f"{file} cannot be read as the results table python -m countgrid writes ({why})") from None
+    if missing := [c for c in ("cell", "repetition", "diverged") if c not in frame.columns]:
+        raise InputError(f"{file} is not a results table python -m countgrid writes: it has no column "
+                         f"{', '.join(missing)}")
+    return frame
+
+
+def read_info(file: Path) -> dict:
+    """A run's run.json, or InputError naming it."""
+    try:
+        info = json.loads(file.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
+        why = getattr(error, "strerror", None) or str(error).splitlines()[0]
+        raise InputError(f"{file} cannot be read as the run.json python -m countgrid writes ({why})") from None
+    if not isinstance(info, dict):
+        raise InputError(f"{file} is not the run.json python -m countgrid writes (a JSON object)")
+    return info
 
 
 class Run:
@@ -32,18 +60,16 @@ class Run:
         except (OSError, yaml.YAMLError) as error:
             # one line, not a traceback: a folder that only looks like a run (results.csv copied alone)
             why = getattr(error, "strerror", None) or str(error).splitlines()[0]
-            raise SystemExit(f"{path} is not a whole run directory: its .hydra/config.yaml and hydra.yaml, which "
+            raise InputError(f"{path} is not a whole run directory: its .hydra/config.yaml and hydra.yaml, which "
                              f"python -m countgrid writes, cannot be read ({why})") from None
         choices = OmegaConf.to_container(hydra_cfg.hydra.runtime.choices)
         self.cfg, self.choices = cfg, choices
         overrides = path / ".hydra" / "overrides.yaml"
         self.overrides = [str(o) for o in OmegaConf.load(overrides)] if overrides.exists() else []
-        # copied to consolidate it: read_csv leaves a block per column, and with a phonetic run's 110 confusion
-        # columns pandas warns of fragmentation at every column added
-        self.frame = pd.read_csv(path / "results.csv", keep_default_na=True).copy()
+        self.frame = read_results(path / "results.csv")
         info = path / "run.json"
         # run.json records what the config does not (checksum, versions, wall time); older runs lack it.
-        self.info = json.loads(info.read_text()) if info.exists() else {
+        self.info = read_info(info) if info.exists() else {
             "title": cfg.study.title if cfg.get("study") else None, "seed": cfg.seed,
             "repetitions": cfg.repetitions, "test_sets": cfg.test_sets, "gesture_pad": cfg.gesture_pad.name,
             "gesture_table": cfg.gestures.table or "robot table", "gesture_checksum": "not recorded",
@@ -55,7 +81,7 @@ class Run:
         try:
             self.cells = grid.cells(cfg, choices)
         except ConfigError as error:
-            raise SystemExit(f"{path}: {error}") from None
+            raise InputError(f"{path}: {error}") from None
         claims = cfg.study.get("claims") if cfg.get("study") else None
         if cfg.get("study") and claims is None:  # a run saved before its study declared claims
             declared = Path(CONF_DIR) / "study" / f"{cfg.study.name}.yaml"
@@ -76,7 +102,7 @@ def find_runs(paths: list[Path]) -> list[Run]:
             subs = sorted((p for p in path.iterdir() if (p / "results.csv").exists()),
                           key=lambda p: (not p.name.isdigit(), int(p.name) if p.name.isdigit() else 0, p.name))
             if not subs:
-                raise SystemExit(f"no results.csv in {path} or its job folders")
+                raise InputError(f"no results.csv in {path} or its job folders: not a run or multirun directory")
             runs += [Run(p) for p in subs]
     return runs
 

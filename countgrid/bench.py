@@ -21,26 +21,27 @@ three windows' per-sub-epoch costs, (start + 2 middle + end) / 4; `speedup:` is 
 those. The baseline runs shorter windows (its cost per sub-epoch within a window is flat).
 
 `--visual` measures something else: the camera's visual maps (visual=camera) against the ideal map, the
-data of a population's sub-epochs and its training, each timed with both in the same command.
+data of a population's sub-epochs and its training, each timed with both in the same command. `--startup`
+times how long the commands take to start (countgrid.startup).
 """
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
+import pickle
 import time
+from argparse import RawDescriptionHelpFormatter
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import torch
-from joblib import Parallel, delayed
+from countgrid.errors import InputError, Parser, guarded
 
-from countgrid.data import GestureTable, Layout, SubEpochStream, draw_sub_epochs, repetition_rng
-from countgrid.engines.backprop import Inputs
-from countgrid.engines.compiled import cache_dir, library
-from countgrid.model import Architecture
-from countgrid.runner import populations
-from countgrid.store import record_key
-from countgrid.training import Job, Optimiser, State, evaluate, initial_weights, train_population, train_reference
+# torch and the trainers are imported by the functions that use them: --help, --startup and a bad option
+# end before any of them would be needed
+if TYPE_CHECKING:
+    from countgrid.data import GestureTable, Layout
+    from countgrid.model import Architecture
+    from countgrid.training import Job, State
 
 PHASES = ("start", "middle", "end")
 
@@ -63,6 +64,8 @@ def flops_per_sub_epoch(arch: Architecture, sequences: int, steps: int) -> float
 
 def matmul_rate(seconds: float = 1.0) -> float:
     """FLOP/s of one thread on a large square product (the machine's practical limit per core)."""
+    import torch
+
     torch.set_num_threads(1)
     a, b = torch.randn(1024, 1024), torch.randn(1024, 1024)
     a @ b
@@ -80,6 +83,10 @@ def positions(schedule: int, window: int) -> dict[str, int]:
 
 def _states(job: Job, table: GestureTable, stops: list[int]) -> list[dict]:
     """Train the population from its Glorot draw, keeping its state at each stop."""
+    import torch
+
+    from countgrid.training import train_population
+
     torch.set_num_threads(1)
     out, state = [], None
     for stop in stops:
@@ -88,14 +95,32 @@ def _states(job: Job, table: GestureTable, stops: list[int]) -> list[dict]:
     return out
 
 
+def states_file(jobs: list[Job], table: GestureTable, stops: list[int], folder: Path) -> Path:
+    """Where states() keeps the states of these populations: keyed by the workload, the gesture table, the
+    stops and the compiled core's build."""
+    from countgrid.engines.compiled import library
+    from countgrid.store import record_key
+
+    key = record_key(jobs=jobs, gestures=table.checksum, stops=stops, core=Path(library()._name).name)
+    return folder / f"states-{key[:16]}.pt"
+
+
 def states(jobs: list[Job], table: GestureTable, stops: list[int], n_jobs: int,
            folder: Path) -> list[dict[int, State | None]]:
     """Each population's state at each stop (None at 0: the Glorot draw), made once and kept in `folder`."""
-    key = record_key(jobs=jobs, gestures=table.checksum, stops=stops, core=Path(library()._name).name)
-    path = folder / f"states-{key[:16]}.pt"
+    import torch
+    from joblib import Parallel, delayed
+
+    from countgrid.training import State
+
+    path = states_file(jobs, table, stops, folder)
     late = [s for s in stops if s > 0]
     if path.exists():
-        made = torch.load(path, weights_only=True)
+        try:
+            made = torch.load(path, weights_only=True)
+        except (OSError, RuntimeError, EOFError, ValueError, pickle.UnpicklingError) as error:
+            raise InputError(f"{path} is not a states file countgrid-bench wrote ({type(error).__name__}); "
+                             "delete it to train the states again") from None
     else:
         print(f"  (training the states at sub-epochs {late} once; cached in {path})", flush=True)
         made = Parallel(n_jobs=n_jobs)(delayed(_states)(job, table, late) for job in jobs)
@@ -107,12 +132,21 @@ def states(jobs: list[Job], table: GestureTable, stops: list[int], n_jobs: int,
 
 def _countgrid_window(job: Job, table: GestureTable, state: State | None) -> None:
     """countgrid's trainer takes the job's population from `state` to job.sub_epochs."""
+    import torch
+
+    from countgrid.training import train_population
+
     torch.set_num_threads(1)
     train_population(job, table, resume=state)
 
 
 def _reference_window(job: Job, table: GestureTable, state: State | None, count: int) -> None:
     """The plain trainer trains each of the job's networks `count` sub-epochs on from `state`."""
+    import torch
+
+    from countgrid.data import SubEpochStream, repetition_rng
+    from countgrid.training import initial_weights, train_reference
+
     torch.set_num_threads(1)
     start = 0 if state is None else state.done
     for i, (k, w) in enumerate(zip(job.repetitions, initial_weights(job))):
@@ -124,6 +158,8 @@ def _reference_window(job: Job, table: GestureTable, state: State | None, count:
 def _fastest(calls, n_jobs: int, rounds: int) -> float:
     """Wall seconds of the fastest of `rounds` runs of calls() (a fresh batch of delayed calls each time): a
     shared machine's neighbours slow single windows by up to 40 %."""
+    from joblib import Parallel
+
     best = float("inf")
     for _ in range(rounds):
         t0 = time.perf_counter()
@@ -135,6 +171,13 @@ def _fastest(calls, n_jobs: int, rounds: int) -> float:
 def _warm_worker(table: GestureTable) -> None:
     """Neither the one-time build of the compiled core (cached per machine) nor either trainer's first,
     slower steps (allocations, torch's first calls) are part of the timing."""
+    import torch
+
+    from countgrid.data import Layout
+    from countgrid.engines.compiled import library
+    from countgrid.model import Architecture
+    from countgrid.training import Job, Optimiser, train_population
+
     torch.set_num_threads(1)
     library()
     for blocks in CONDITIONS.values():
@@ -144,6 +187,10 @@ def _warm_worker(table: GestureTable) -> None:
 
 
 def _warm(n_jobs: int, table: GestureTable) -> None:
+    from joblib import Parallel, delayed
+
+    from countgrid.engines.compiled import library
+
     library()
     Parallel(n_jobs=n_jobs)(delayed(_warm_worker)(table) for _ in range(n_jobs))
 
@@ -151,6 +198,12 @@ def _warm(n_jobs: int, table: GestureTable) -> None:
 def shares(name: str, arch: Architecture, layout: Layout, table: GestureTable, job: Job, schedule: int) -> dict:
     """Shares of one worker's population run of a full-length training: data (drawn and laid out as the
     training loop does it) and evaluation, against training steps timed at the start."""
+    import torch
+
+    from countgrid.data import draw_sub_epochs, repetition_rng
+    from countgrid.engines.backprop import Inputs
+    from countgrid.training import evaluate, train_population
+
     torch.set_num_threads(1)
     n = job.chunk
 
@@ -176,6 +229,13 @@ def shares(name: str, arch: Architecture, layout: Layout, table: GestureTable, j
 
 def bench_condition(name, blocks, table, layout, args) -> dict:
     """Per phase, each trainer's wall seconds per network per 1000 sub-epochs, and the schedule's."""
+    from joblib import delayed
+
+    from countgrid.engines.compiled import cache_dir
+    from countgrid.model import Architecture
+    from countgrid.runner import populations
+    from countgrid.training import Job, Optimiser
+
     inputs, outputs, loop = blocks
     arch = Architecture(inputs, outputs, loop, args.hidden)
     reps = args.repetitions
@@ -204,6 +264,11 @@ def bench_condition(name, blocks, table, layout, args) -> dict:
 
 def _data_seconds(layout: Layout, table: GestureTable, arch: Architecture, count: int) -> float:
     """Seconds to draw and lay out `count` sub-epochs for a population of 15, as the training loop does."""
+    import torch
+
+    from countgrid.data import SubEpochStream, repetition_rng
+    from countgrid.engines.backprop import Inputs
+
     def run():
         parts = [SubEpochStream(repetition_rng(0, "c1", k, "train"), layout, 500).take(count) for k in range(15)]
         Inputs.of_sub_epochs(arch, parts, layout, table, torch.float32)
@@ -216,10 +281,13 @@ def _data_seconds(layout: Layout, table: GestureTable, arch: Architecture, count
 
 def visual_cost(table: GestureTable, layout: Layout, count: int) -> None:
     """`--visual`: the camera map (visual=camera) against the ideal map, per sub-epoch of a population."""
+    import torch
     from omegaconf import OmegaConf
 
     from countgrid.config import CONF_DIR, robot_description
+    from countgrid.model import Architecture
     from countgrid.robot.camera import bank
+    from countgrid.training import Job, Optimiser, train_population
 
     torch.set_num_threads(1)
     arch = Architecture(("trigger", "visual"), ("numbers",), False, 68)
@@ -247,8 +315,9 @@ def visual_cost(table: GestureTable, layout: Layout, count: int) -> None:
               f"{train['ideal'] * 1000 / count:.3f} (ratio {train[label] / train['ideal']:.2f}x)")
 
 
+@guarded
 def main(argv=None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = Parser(prog="countgrid-bench", description=__doc__, formatter_class=RawDescriptionHelpFormatter)
     parser.add_argument("--repetitions", type=int, default=15)
     parser.add_argument("--schedule", type=int, default=20000, help="the training's length in sub-epochs")
     parser.add_argument("--sub-epochs", type=int, default=2000, help="countgrid trainer's sub-epochs per window")
@@ -256,16 +325,32 @@ def main(argv=None) -> None:
                         help="reference trainer's sub-epochs per window")
     parser.add_argument("--hidden", type=int, default=68)
     parser.add_argument("--rounds", type=int, default=3,
-                        help="times each window is run, for each trainer; the fastest is kept")
+                        help="times each window (or, with --startup, each command) is run; the fastest is kept")
     parser.add_argument("--n-jobs", type=int, default=2)
     parser.add_argument("--max-population", type=int, default=15)
     parser.add_argument("--states", type=Path, default=None,
                         help="folder of the stored training states (default: the build cache's bench/)")
     parser.add_argument("--visual", action="store_true",
                         help="only compare the camera's visual maps with the ideal map (data and training cost)")
+    parser.add_argument("--startup", action="store_true",
+                        help="only time how long the commands take to start: --help, a config error, the report's "
+                             "--help (countgrid.startup)")
     args = parser.parse_args(argv)
     if args.rounds < 1:
         parser.error(f"--rounds must be at least 1 (got {args.rounds})")
+    for name in ("repetitions", "schedule", "sub_epochs", "baseline_sub_epochs", "hidden", "n_jobs", "max_population"):
+        if getattr(args, name) < 1:
+            parser.error(f"--{name.replace('_', '-')} must be at least 1 (got {getattr(args, name)})")
+    if args.states is not None and args.states.exists() and not args.states.is_dir():
+        raise InputError(f"--states {args.states}: not a folder; give the folder the training states are kept in "
+                         "(it is made if missing)")
+    if args.startup:
+        from countgrid.startup import report
+
+        report(args.rounds)
+        return
+    from countgrid.data import GestureTable, Layout
+
     table = GestureTable.from_csv()
     layout = Layout(12, 10, 20, "stay")
     if args.visual:

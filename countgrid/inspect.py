@@ -16,27 +16,28 @@ differ from the compiled core's).
 
 from __future__ import annotations
 
-import argparse
-import sys
+from argparse import RawDescriptionHelpFormatter
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pandas as pd
-import torch
 
-from countgrid import grid
-from countgrid.analysis import Run
-from countgrid.config import ConfigError, gesture_table
-from countgrid.model import forward, make_batch, stack_population
-from countgrid.report import write_atomic
-from countgrid.training import scored_sub_epochs
+from countgrid.errors import InputError, Parser, guarded
+
+# torch, pandas and the run's analysis are imported by the functions that use them: --help and a missing
+# folder end before any of them would be needed
+if TYPE_CHECKING:
+    import pandas as pd
+
+    from countgrid import grid
+    from countgrid.analysis import Run
 
 # The read-out's ridge, relative to the mean variance of a hidden unit: enough to keep the normal
 # equations well posed when saturated sigmoid units are nearly constant, far too small to bias the fit.
 RIDGE = 1e-3
 
 
-class InspectError(Exception):
+class InspectError(InputError):
     """A run that cannot be inspected; the message says why and what to do."""
 
 
@@ -61,6 +62,11 @@ def hidden_states(cell: grid.Cell, settings: grid.Settings, table, weights: list
                   sets: int) -> np.ndarray:
     """Hidden states [P, sets, S, T, H] of the given repetitions on their own test sets (with substeps,
     each step's last, the one its outputs are scored at)."""
+    import torch
+
+    from countgrid.model import forward, make_batch, stack_population
+    from countgrid.training import scored_sub_epochs
+
     job = cell.job(settings, tuple(repetitions))
     batch = make_batch(scored_sub_epochs(job, sets), job.layout, table, torch.float64, repeat=sets)
     with torch.no_grad():
@@ -165,7 +171,12 @@ def markdown(title: str, path: Path, sets: int, summary: pd.DataFrame, by_step: 
 
 def inspect_run(path: Path, out: Path, drawn: int = 3) -> Path:
     """inspect.md, inspect.csv and figures/inspect/ for one run; returns inspect.md's path."""
-    from countgrid import figures
+    import pandas as pd
+
+    from countgrid import figures, grid
+    from countgrid.analysis import Run
+    from countgrid.config import ConfigError, gesture_table
+    from countgrid.report import write_atomic
 
     run = Run(path)
     networks = load_networks(path)
@@ -197,8 +208,9 @@ def inspect_run(path: Path, out: Path, drawn: int = 3) -> Path:
     return out / "inspect.md"
 
 
+@guarded
 def main(argv=None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = Parser(prog="countgrid-inspect", description=__doc__, formatter_class=RawDescriptionHelpFormatter)
     parser.add_argument("run", type=Path, help="a run directory of a run with keep_weights=true")
     parser.add_argument("--out", type=Path, default=None, help="where to write (default: the run directory)")
     parser.add_argument("--repetitions", type=int, default=3,
@@ -206,13 +218,11 @@ def main(argv=None) -> None:
     args = parser.parse_args(argv)
     if args.repetitions < 1:
         parser.error(f"--repetitions must be at least 1, got {args.repetitions}")
+    if not args.run.is_dir():
+        raise InspectError(f"{args.run}: no such folder; give the run directory of a run with keep_weights=true")
     if not (args.run / "results.csv").exists():
-        parser.error(f"{args.run} is not a run directory (no results.csv)")
-    try:
-        print(f"wrote {inspect_run(args.run, args.out or args.run, args.repetitions)}")
-    except InspectError as error:
-        print(f"error: {error}", file=sys.stderr)
-        raise SystemExit(2) from None
+        raise InspectError(f"{args.run} is not a run directory (no results.csv)")
+    print(f"wrote {inspect_run(args.run, args.out or args.run, args.repetitions)}")
 
 
 if __name__ == "__main__":

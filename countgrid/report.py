@@ -10,18 +10,23 @@ get one report each, in a folder named by the setting, and sensitivity.md beside
 
 from __future__ import annotations
 
-import argparse
 import json
+from argparse import RawDescriptionHelpFormatter
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pandas as pd
 
-from countgrid import figures, sensitivity, statistics
-from countgrid.analysis import Analysis, analyse, find_runs, loss_groups, recorded_words
-from countgrid.grid import STAGE_2
+from countgrid.errors import InputError, Parser, guarded
 from countgrid.scoring import ERRORS, MEASURES, confusion_column
 from countgrid.words import NUMBER_WORDS
+
+# pandas, scipy, pingouin and matplotlib are imported by the functions that use them: `countgrid-report
+# --help` and a missing run folder end before any of them would be needed
+if TYPE_CHECKING:
+    import pandas as pd
+
+    from countgrid.analysis import Analysis
 
 FIRST = ["study", "cell", "condition", "repetition", "seed", "counting", "gestures", "diverged", "final_loss"]
 DETAILS = ["stage", "pretrain", "gesture_pad", "loop", "hidden", "lr", "tau", "substeps", "sub_epochs", "synchrony",
@@ -38,6 +43,8 @@ def versions() -> str:
 
 def results_frame(rows: list[dict]) -> pd.DataFrame:
     """One row per (cell, repetition), in a fixed column order whatever produced the rows."""
+    import pandas as pd
+
     frame = pd.DataFrame(rows)
     by_n = [f"{m}_n{n}" for m in MEASURES for n in range(1, 100) if f"{m}_n{n}" in frame.columns]
     errors = [c for c in ["responses"] + [f"errors_{k}" for k in ERRORS] if c in frame.columns]
@@ -85,6 +92,8 @@ def write_run(out_dir: Path, results, info: dict, networks: bool = False) -> Non
 # ----------------------------------------------------------------------------- tables
 
 def _ms(mean, sd) -> str:
+    import pandas as pd
+
     if mean is None or pd.isna(mean):
         return "-"
     return f"{mean:.1f} ({sd:.1f})" if not pd.isna(sd) else f"{mean:.1f}"
@@ -92,6 +101,8 @@ def _ms(mean, sd) -> str:
 
 def headline(fidelity: pd.DataFrame, claims: pd.DataFrame) -> str:
     """The report's first line: how many published values and claims this run reproduces."""
+    from countgrid import statistics
+
     same = int((fidelity.verdict == "indistinguishable").sum()) if len(fidelity) else 0
     line = (f"**{same} of {len(fidelity)} published values indistinguishable** (Welch's t-test, p > "
             f"{statistics.FIDELITY_ALPHA}); ")
@@ -103,6 +114,10 @@ def headline(fidelity: pd.DataFrame, claims: pd.DataFrame) -> str:
 
 
 def fidelity_markdown(f: pd.DataFrame) -> str:
+    import pandas as pd
+
+    from countgrid import statistics
+
     if f.empty:
         return "This run covers none of the paper's published values."
     lines = [f"Each published value against ours: Welch's t-test from the two summaries (ours over the non-diverged "
@@ -118,6 +133,8 @@ def fidelity_markdown(f: pd.DataFrame) -> str:
 
 
 def table_markdown(s: pd.DataFrame) -> str:
+    import pandas as pd
+
     head = ["cell", "condition", "loop"]
     for m in MEASURES:
         head += [f"{m} (ours)", f"{m} (paper)", "diff"]
@@ -136,6 +153,8 @@ def table_markdown(s: pd.DataFrame) -> str:
 
 def pretraining_tables(s: pd.DataFrame) -> str:
     """Tables II and III: rows padding x loop, columns pre-training, 'ours (paper)'."""
+    from countgrid.grid import STAGE_2
+
     stage2 = s[s.stage.astype(str) == STAGE_2]
     if stage2.empty:
         return ""
@@ -159,6 +178,8 @@ def pretraining_tables(s: pd.DataFrame) -> str:
 
 
 def claims_markdown(claims: pd.DataFrame) -> str:
+    import pandas as pd
+
     if claims.empty:
         return "No claims are declared for this study."
     counts = claims.verdict.value_counts()
@@ -175,6 +196,8 @@ def claims_markdown(claims: pd.DataFrame) -> str:
 
 
 def errors_markdown(e: pd.DataFrame) -> str:
+    import pandas as pd
+
     if e.empty:
         return "No counting output in this run."
     kinds = [k for k in ERRORS if k in e.columns]
@@ -209,12 +232,19 @@ def words_markdown(w: pd.DataFrame) -> str:
 
 
 def _num(value, digits: int, kind: str = "f") -> str:
+    import pandas as pd
+
     return "-" if pd.isna(value) else f"{value:.{digits}{kind}}"
 
 
 # ----------------------------------------------------------------------------- the report
 
 def draw(a: Analysis, fig_dir: Path, title: str) -> None:
+    import pandas as pd
+
+    from countgrid import figures
+    from countgrid.analysis import loss_groups, recorded_words
+
     fig_dir.mkdir(exist_ok=True)
     s = a.summary
     figures.bars(s.set_index(a.labelled(s.cell, s.gesture_pad)), fig_dir / "results.png", title)
@@ -319,6 +349,9 @@ def build(paths: list[Path], out_dir: Path) -> list[Path]:
     """The report of the given runs in out_dir; where their settings differ (a sweep), one report per
     setting in out_dir/<setting>/ and sensitivity.md, .csv and figures/sensitivity.png in out_dir.
     Returns the report files written."""
+    from countgrid import figures, sensitivity
+    from countgrid.analysis import analyse, find_runs
+
     runs = find_runs(paths)
     swept, groups = sensitivity.groups(runs)
     if not swept:
@@ -337,11 +370,16 @@ def build(paths: list[Path], out_dir: Path) -> list[Path]:
     return [out_dir / sensitivity.folder(label) / "report.md" for label in groups] + [out_dir / "sensitivity.md"]
 
 
+@guarded
 def main(argv=None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = Parser(prog="countgrid-report", description=__doc__, formatter_class=RawDescriptionHelpFormatter)
     parser.add_argument("runs", nargs="+", type=Path, help="run directories or multirun directories")
     parser.add_argument("--out", type=Path, default=None, help="where to write (default: the first run directory)")
     args = parser.parse_args(argv)
+    for path in args.runs:
+        if not path.is_dir():
+            raise InputError(f"{path}: no such folder; give a run directory (python -m countgrid writes "
+                             "outputs/<date>/<time>/) or a multirun directory")
     out = args.out or args.runs[0]
     for written in build(args.runs, out):
         print(f"wrote {written}")
