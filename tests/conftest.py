@@ -37,7 +37,9 @@ def table() -> GestureTable:
 
 def run_countgrid(*args: str, cwd: Path, module: str = "countgrid", check: bool = True, env: dict | None = None):
     """Run `python -m countgrid ...` in a fresh process, as a user would (env: extra variables)."""
-    env = {**os.environ, "HYDRA_FULL_ERROR": "0", **(env or {})}
+    # this checkout's countgrid whatever the folder the command runs in (an installed one may be another)
+    path = os.pathsep.join(p for p in (str(ROOT), os.environ.get("PYTHONPATH")) if p)
+    env = {**os.environ, "HYDRA_FULL_ERROR": "0", "PYTHONPATH": path, **(env or {})}
     proc = subprocess.run([sys.executable, "-m", module, *args], cwd=cwd, capture_output=True, text=True,
                           env=env, timeout=600, check=False)
     if check and proc.returncode != 0:

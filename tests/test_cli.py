@@ -1,6 +1,7 @@
 """The commands of the README, run as a user runs them."""
 
 import importlib
+import re
 import sys
 import textwrap
 
@@ -181,3 +182,269 @@ def test_every_command_starts_with_the_preflight(tmp_path, monkeypatch, capsys):
         assert stop.value.code == 2
         err = capsys.readouterr().err
         assert "bad.yaml, line 2: malformed YAML" in err and "Traceback" not in err
+
+
+# ----------------------------------------------------------------------------- first contact: start-up and errors
+
+HEAVY = ("torch", "scipy", "matplotlib", "pingouin", "pybullet")
+
+
+def imported(stderr: str) -> set[str]:
+    """The modules `python -X importtime` says were imported."""
+    return {line.rsplit("|", 1)[1].strip() for line in stderr.splitlines() if line.startswith("import time:")}
+
+
+@pytest.mark.parametrize("module, args, code", [
+    ("countgrid", ["--help"], 0),
+    ("countgrid", ["gesture_pad=bse"], 2),
+    ("countgrid", ["model.hiden=80"], 2),
+    ("countgrid", ["model.hidden=-5"], 2),
+    ("countgrid.tune", ["--help"], 0),
+    ("countgrid.robot", ["--help"], 0),
+    ("countgrid.report", ["--help"], 0),
+    ("countgrid.report", ["no/such/folder"], 2),
+    ("countgrid.inspect", ["--help"], 0),
+    ("countgrid.bench", ["--help"], 0),
+])
+def test_help_and_a_config_error_import_none_of_the_heavy_libraries(module, args, code, tmp_path):
+    proc = run_countgrid(*args, cwd=tmp_path, module=module, check=False, env={"PYTHONPROFILEIMPORTTIME": "1"})
+    assert proc.returncode == code, proc.stderr[-2000:]
+    names = imported(proc.stderr)
+    assert "countgrid" in names  # the importtime report is there to be read
+    loaded = sorted(n for n in names for h in HEAVY if n == h or n.startswith(h + "."))
+    assert not loaded, f"python -m {module} {' '.join(args)} imported {loaded[:5]}"
+
+
+def error_of(proc, code: int = 2) -> str:
+    """The one line a failing command says: the exit code asked for, no traceback, no Hydra search path."""
+    assert proc.returncode == code, f"exit {proc.returncode}\n{proc.stderr}"
+    err = proc.stderr.strip()
+    assert "Traceback" not in err and "Config search path" not in err and "usage:" not in err
+    assert len(err.splitlines()) == 1, err
+    return err
+
+
+@pytest.mark.parametrize("module, override, says", [
+    ("countgrid", "condition=c99", "condition=c99: no such option; available: c1, c2, c3, c4, c5, c6, c7, c8"),
+    ("countgrid", "gesture_pad=bse", "gesture_pad=bse: no such option; available: base, stay"),
+    ("countgrid", "+study=3", "study=3: no such option; available: 1, 2, camera, continuous, phonetic"),
+    ("countgrid", "reading=nope", "reading=nope: no such option; available: inferred, spec"),
+    ("countgrid", "visual=x", "visual=x: no such option; available: camera, ideal"),
+    ("countgrid.tune", "search=wide", "search=wide: no such option; available: lr_hidden"),
+    ("countgrid.tune", "+study=3", "study=3: no such option; available: 1, 2, camera, continuous, phonetic"),
+    ("countgrid.robot", "robot=nao", "robot=nao: no such option; available: icub"),
+])
+def test_an_unknown_group_option_names_the_group_and_its_options(module, override, says, tmp_path):
+    err = error_of(run_countgrid(override, cwd=tmp_path, module=module, check=False))
+    assert err == f"config error: {says}"
+    assert not (tmp_path / "outputs").exists()
+
+
+def test_an_override_hydra_cannot_read_is_named(tmp_path):
+    err = error_of(run_countgrid("debug=smoke", "model.hidden=[", cwd=tmp_path, check=False))
+    assert err.startswith("config error: model.hidden=[: not an override Hydra can read")
+
+
+@pytest.mark.parametrize("module", ["countgrid", "countgrid.tune", "countgrid.robot"])
+def test_a_missing_config_folder_is_named(module, tmp_path):
+    missing = tmp_path / "no" / "such"
+    err = error_of(run_countgrid(f"hydra.searchpath=[file://{missing}]", cwd=tmp_path, module=module, check=False))
+    assert err.startswith(f"config error: hydra.searchpath: {missing}: no such folder")
+
+
+@pytest.fixture
+def garbage(tmp_path):
+    """A file that is no table, no YAML and no JSON."""
+    path = tmp_path / "garbage.csv"
+    path.write_bytes(b"\x00\x01\xff garbage: [\n\t;;\x00\n")
+    return path
+
+
+@pytest.mark.parametrize("module, args", [
+    ("countgrid", ["debug=smoke", "store=null"]),
+    ("countgrid.tune", ["+study=1", "debug=smoke", "search.trials=1"]),
+])
+def test_a_gesture_table_that_is_garbage_is_named(module, args, garbage, tmp_path):
+    err = error_of(run_countgrid(*args, f"gestures.table={garbage}", cwd=tmp_path, module=module, check=False))
+    assert err.startswith(f"config error: gestures.table = '{garbage}' is not allowed;") and str(garbage) in err
+    assert not list(tmp_path.rglob("results.csv")) and not (tmp_path / "outputs" / "optuna").exists()
+
+
+def test_a_robot_yaml_file_that_is_garbage_is_named(tmp_path):
+    (tmp_path / "mine" / "robot").mkdir(parents=True)
+    (tmp_path / "mine" / "robot" / "nao.yaml").write_text("name: nao\ndh: {torso: [0, 1\n")
+    err = error_of(run_countgrid("robot=nao", f"hydra.searchpath=[file://{tmp_path / 'mine'}]", cwd=tmp_path,
+                                 module="countgrid.robot", check=False))
+    assert "nao.yaml, line 3: malformed YAML" in err
+
+
+def test_a_robot_output_that_is_a_file_is_named(garbage, tmp_path):
+    err = error_of(run_countgrid(f"output={garbage}", cwd=tmp_path, module="countgrid.robot", check=False))
+    assert err.startswith(f"config error: output = '{garbage}' is not allowed; a folder that can be written")
+
+
+@pytest.fixture
+def fake_run(tmp_path):
+    """A folder with what python -m countgrid writes first (.hydra/), and an empty results table of its columns,
+    made without training: for the report and inspect commands' checks of what they read."""
+    from hydra import compose, initialize_config_dir
+    from omegaconf import OmegaConf
+
+    from countgrid.config import CONF_DIR
+
+    with initialize_config_dir(config_dir=CONF_DIR, version_base=None):
+        cfg = compose(config_name="config", overrides=["debug=smoke"], return_hydra_config=True)
+    run = tmp_path / "run"
+    (run / ".hydra").mkdir(parents=True)
+    OmegaConf.save({"hydra": cfg.hydra}, run / ".hydra" / "hydra.yaml")
+    OmegaConf.save(OmegaConf.masked_copy(cfg, [k for k in cfg if k != "hydra"]), run / ".hydra" / "config.yaml")
+    (run / "results.csv").write_text("study,cell,condition,repetition,seed,counting,gestures,diverged,final_loss\n")
+    return run
+
+
+@pytest.mark.parametrize("module, broken", [
+    ("countgrid.report", "results.csv"), ("countgrid.report", "run.json"),
+    ("countgrid.inspect", "results.csv"), ("countgrid.inspect", "run.json"), ("countgrid.inspect", "networks.npz"),
+])
+def test_a_run_file_that_is_garbage_is_named(module, broken, fake_run, garbage, tmp_path):
+    (fake_run / broken).write_bytes(garbage.read_bytes())
+    err = error_of(run_countgrid(str(fake_run), cwd=tmp_path, module=module, check=False))
+    assert err.startswith("error: ") and str(fake_run / broken) in err
+    assert not (fake_run / "report.md").exists() and not (fake_run / "inspect.md").exists()
+
+
+@pytest.mark.parametrize("module", ["countgrid.report", "countgrid.inspect"])
+def test_a_missing_run_folder_is_named(module, tmp_path):
+    err = error_of(run_countgrid("no/such/folder", cwd=tmp_path, module=module, check=False))
+    assert err.startswith("error: no/such/folder: no such folder")
+
+
+@pytest.mark.parametrize("module, args, says", [
+    ("countgrid.report", ["--outt", "x", "run"], "unrecognized arguments: --outt"),
+    ("countgrid.report", [], "the following arguments are required: runs"),
+    ("countgrid.inspect", ["--repetitions", "0", "run"], "--repetitions must be at least 1, got 0"),
+    ("countgrid.inspect", ["--repetitions", "many", "run"], "argument --repetitions: invalid int value: 'many'"),
+    ("countgrid.bench", ["--rounds", "0"], "--rounds must be at least 1 (got 0)"),
+    ("countgrid.bench", ["--n-jobs", "two"], "argument --n-jobs: invalid int value: 'two'"),
+    ("countgrid.bench", ["--schedule", "-3"], "--schedule must be at least 1 (got -3)"),
+])
+def test_an_argparse_command_names_a_bad_option_in_one_line(module, args, says, tmp_path):
+    err = error_of(run_countgrid(*args, cwd=tmp_path, module=module, check=False))
+    command = "countgrid-" + module.split(".")[1]
+    assert err == f"{command}: error: {says} (see {command} --help)"
+
+
+def test_the_benchmark_names_a_states_folder_that_is_a_file(garbage, tmp_path):
+    err = error_of(run_countgrid("--states", str(garbage), cwd=tmp_path, module="countgrid.bench", check=False))
+    assert err.startswith(f"error: --states {garbage}: not a folder")
+
+
+def test_the_benchmark_names_a_states_file_that_is_garbage(garbage, table, tmp_path, monkeypatch):
+    from countgrid import bench
+    from countgrid.errors import InputError
+
+    monkeypatch.setattr(bench, "states_file", lambda *args: garbage)
+    with pytest.raises(InputError, match="is not a states file countgrid-bench wrote") as error:
+        bench.states([], table, [0, 10], 1, tmp_path)
+    assert str(garbage) in str(error.value) and "delete it" in str(error.value)
+
+
+@pytest.mark.parametrize("error, code, says", [
+    (KeyboardInterrupt(), 130, "interrupted"),
+    (OSError(28, "No space left on device"), 1, "No space left on device"),
+    (FileNotFoundError(2, "No such file or directory", "x/report.md"), 1, "x/report.md"),
+])
+def test_the_argparse_commands_end_an_interruption_or_a_disk_fault_the_same_way(error, code, says, capsys):
+    from countgrid.errors import guarded
+
+    @guarded
+    def failing(argv=None):
+        raise error
+
+    with pytest.raises(SystemExit) as stop:
+        failing([])
+    assert stop.value.code == code
+    err = capsys.readouterr().err
+    assert says in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+
+
+def leaves(node, prefix: str) -> list[str]:
+    return [key for name, value in node.items()
+            for key in (leaves(value, f"{prefix}{name}.") if isinstance(value, dict) else [f"{prefix}{name}"])]
+
+
+def test_the_search_help_shows_every_key_of_the_search_with_its_default(tmp_path):
+    from hydra import compose, initialize_config_dir
+    from omegaconf import OmegaConf
+
+    from countgrid.config import CONF_DIR
+
+    text = run_countgrid("--help", cwd=tmp_path, module="countgrid.tune").stdout
+    assert text.startswith("countgrid-tune: ") and "Overrides a user reaches for" not in text
+    with initialize_config_dir(config_dir=CONF_DIR, version_base=None):
+        cfg = OmegaConf.to_container(compose(config_name="tune"), resolve=False)
+    keys = leaves(cfg["tune"], "tune.") + leaves(cfg["search"], "search.")
+    for key in keys:
+        assert key + "=" in text, f"{key} is not in countgrid-tune --help"
+    defaults = OmegaConf.create(cfg)
+    for key, given in re.findall(r"\b((?:tune|search)\.[\w.]+)=([^\s|]+)(?=\s)", text):
+        value = OmegaConf.select(defaults, key)
+        if isinstance(value, (int, float)) and not isinstance(value, bool):
+            assert float(given) == value, f"the help says {key}={given}, the default is {value}"
+
+
+@pytest.mark.parametrize("module, shows", [
+    ("countgrid.robot", ["countgrid-robot: ", "== Config ==", "output: null", "scene_picture: null", "robot:",
+                         "  dh:", "visual:"]),
+    ("countgrid.report", ["usage: countgrid-report", "--out OUT", "runs"]),
+    ("countgrid.inspect", ["usage: countgrid-inspect", "--repetitions", "keep_weights=true"]),
+    ("countgrid.bench", ["usage: countgrid-bench", "--startup", "--rounds", "--states"]),
+])
+def test_each_command_has_its_own_help(module, shows, tmp_path):
+    text = run_countgrid("--help", cwd=tmp_path, module=module).stdout
+    for part in shows:
+        assert part in text, f"{part!r} is not in python -m {module} --help"
+    assert "Overrides a user reaches for" not in text
+
+
+@pytest.mark.parametrize("module", ["countgrid.__main__", "countgrid.tune", "countgrid.robot.__main__"])
+def test_the_help_is_hydras_template_filled_in_as_hydra_fills_it(module, tmp_path, monkeypatch, capsys):
+    """The fast --help (cli.app_help) says what Hydra's own app help says."""
+    from countgrid import cli
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(sys, "argv", [module, "+study=1", "--help"])
+    importlib.import_module(module).main()
+    ours = capsys.readouterr().out
+    monkeypatch.setattr(cli, "wants_help", lambda argv: False)  # Hydra's own help, which ends with sys.exit(0)
+    with pytest.raises(SystemExit) as stop:
+        importlib.import_module(module).main()
+    assert stop.value.code == 0 and capsys.readouterr().out == ours
+
+
+def test_the_help_lists_the_options_a_search_path_adds(tmp_path, monkeypatch, capsys):
+    extra = tmp_path / "mine" / "condition"
+    extra.mkdir(parents=True)
+    (extra / "mine.yaml").write_text("inputs: [trigger, visual]\noutputs: [numbers]\n")
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(sys, "argv", ["countgrid", f"hydra.searchpath=[file://{tmp_path / 'mine'}]", "--help"])
+    importlib.import_module("countgrid.__main__").main()
+    assert "\ncondition: c1, c2, c3, c4, c5, c6, c7, c8, mine\n" in capsys.readouterr().out
+
+
+def test_the_startup_benchmark_prints_a_line_per_command(tmp_path, monkeypatch, capsys):
+    """countgrid-bench --startup, on two of its commands and one run each: what it prints, not how fast."""
+    from countgrid import startup
+
+    monkeypatch.setattr(startup, "COMMANDS", (startup.COMMANDS[0], startup.COMMANDS[-1]))
+    bench_main(["--startup", "--rounds", "1"])
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert lines[0].startswith("start-up: wall seconds, the fastest of 1 runs each")
+    assert len(lines) == 3
+    for line, label in zip(lines[1:], ("countgrid --help", "countgrid-report no/such/folder")):
+        assert line.strip().startswith(label) and " s   largest imports (s): " in line
+        assert "; loads" not in line  # none of the heavy libraries
+    top = startup.largest_imports("import time: self [us] | cumulative | imported package\n"
+                                  "import time:       5 |        10 |   numpy.core\n"
+                                  "import time:      20 |      2000 | numpy\nimport time:  3 | 500000 | hydra\n")
+    assert top == [("hydra", 0.5), ("numpy", 0.002)]
