@@ -20,7 +20,16 @@ from omegaconf import DictConfig, OmegaConf
 
 from countgrid import schema
 from countgrid.config import CONF_DIR
-from countgrid.errors import BAD_INPUT, FAULT, INTERRUPTED, InputError, Interrupted, fail, fault_message
+from countgrid.errors import (
+    BAD_INPUT,
+    FAULT,
+    INTERRUPTED,
+    InputError,
+    Interrupted,
+    fail,
+    fault_message,
+    input_message,
+)
 
 _GROUP_OVERRIDE = re.compile(r"^(\+{0,2}study)=([0-9][0-9,]*)$")
 
@@ -240,8 +249,7 @@ def command(config_name: str):
                 task(cfg)
             except InputError as error:
                 # One clear line and a non-zero exit, not a traceback: the config is the user's interface.
-                text = str(error)
-                fail(text if text.startswith("config error") else f"error: {text}", BAD_INPUT)
+                fail(input_message(error), BAD_INPUT)
             except (Interrupted, KeyboardInterrupt) as stop:
                 fail(str(stop) if isinstance(stop, Interrupted) else "interrupted; rerun the same command to resume",
                      INTERRUPTED)

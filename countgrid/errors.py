@@ -12,6 +12,7 @@ import argparse
 import functools
 import sqlite3
 import sys
+from typing import NoReturn
 
 BAD_INPUT = 2
 FAULT = 1
@@ -27,9 +28,15 @@ class Interrupted(Exception):
     """A run stopped by SIGINT or SIGTERM after recording what had finished."""
 
 
-def fail(message: str, code: int) -> None:
+def fail(message: str, code: int) -> NoReturn:
     print(message, file=sys.stderr)
     sys.exit(code)
+
+
+def input_message(error: InputError) -> str:
+    """Bad input's one line: a config error (config.ConfigError) says so itself."""
+    text = str(error)
+    return text if text.startswith("config error") else f"error: {text}"
 
 
 def fault_message(error: BaseException, kept: str = "") -> str:
@@ -52,8 +59,7 @@ def guarded(main):
         try:
             return main(argv)
         except InputError as error:
-            text = str(error)
-            fail(text if text.startswith("config error") else f"error: {text}", BAD_INPUT)
+            fail(input_message(error), BAD_INPUT)
         except (Interrupted, KeyboardInterrupt):
             fail("interrupted; what was written is whole, rerun the same command to finish", INTERRUPTED)
         except BrokenPipeError:  # e.g. `countgrid-report --help | head`: the reader left (Python docs)
