@@ -448,3 +448,10 @@ def test_the_startup_benchmark_prints_a_line_per_command(tmp_path, monkeypatch, 
                                   "import time:       5 |        10 |   numpy.core\n"
                                   "import time:      20 |      2000 | numpy\nimport time:  3 | 500000 | hydra\n")
     assert top == [("hydra", 0.5), ("numpy", 0.002)]
+
+
+def test_the_names_validate_checks_are_the_ones_the_model_and_the_trainer_act_on():
+    from countgrid import choices, model, training
+
+    assert tuple(model.ACTIVATIONS) == choices.ACTIVATIONS and tuple(training.DTYPES) == choices.DTYPES
+    assert all(callable(f) for f in model.ACTIVATIONS.values())

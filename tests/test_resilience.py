@@ -10,7 +10,7 @@ import time
 
 import pandas as pd
 import pytest
-from conftest import run_countgrid
+from conftest import ROOT, run_countgrid
 
 SMALL = ["+study=1", "repetitions=2", "test_sets=2", "train.sub_epochs=400", "train.max_population=1"]
 
@@ -38,6 +38,7 @@ def test_an_interrupted_study_resumes_to_the_uninterrupted_results(sig, tmp_path
     proc = subprocess.Popen(
         [sys.executable, "-m", "countgrid", *SMALL, f"store={store}", f"hydra.run.dir={tmp_path / 'first'}"],
         cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
+        env={**os.environ, "PYTHONPATH": os.pathsep.join(p for p in (str(ROOT), os.environ.get("PYTHONPATH")) if p)},
         # a shell running the suite in the background ignores SIGINT, and children inherit that (Python
         # then installs no KeyboardInterrupt): the run must see SIGINT as a user's Ctrl-C would send it
         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
