@@ -116,22 +116,62 @@ def group_options(group: str, config_name: str) -> list[str]:
         return sorted(GlobalHydra.instance().config_loader().get_group_options(group))
 
 
-def composition_problem(error: Exception, config_name: str, overrides: list[str]) -> str:
-    """Any other error composing the command's config, as one line: an unknown option of a config group
-    (`gesture_pad=bse`) names the group's options; Hydra's own words otherwise, without its search path."""
+def default_groups(config_name: str) -> dict[str, bool]:
+    """The config groups a command's defaults lists name, its own file's and those of the configs it starts
+    from (conf/tune.yaml's `config`), each with whether it is optional (`optional hparams: null`)."""
+    path = Path(CONF_DIR) / f"{config_name}.yaml"
+    defaults = (OmegaConf.load(path).get("defaults") or []) if path.is_file() else []
+    groups = {}
+    for entry in defaults:
+        if isinstance(entry, str) and entry != "_self_" and "/" not in entry:
+            groups.update(default_groups(entry))
+        elif isinstance(entry, DictConfig):
+            groups.update({str(key).split()[-1]: str(key).startswith("optional ") for key in entry})
+    return groups
+
+
+def optional_problem(overrides: list[str], config_name: str, cfg: DictConfig) -> str | None:
+    """An option an optional config group does not have: Hydra leaves such a group out without a word, so
+    `hparams=tunde` would run with none of the values a search found. (Inside Hydra's initialize context
+    `cfg` was composed in.)"""
+    from hydra.core.object_type import ObjectType
+
+    optional = [g for g, is_optional in default_groups(config_name).items() if is_optional]
+    for override in overrides:
+        key, _, value = override.lstrip("+~").partition("=")
+        if key not in optional or value in ("", "null"):
+            continue
+        options = sorted(search_repository(cfg).get_group_options(key, ObjectType.CONFIG))
+        if value not in options:
+            available = f"available: {', '.join(options)}" if options else \
+                f"the config group {key} has none on the search path yet"
+            return f"config error: {key}={value}: no such option; {available}"
+    return None
+
+
+def group_problem(error: Exception, config_name: str, overrides: list[str]) -> str | None:
+    """An option a config group does not have (`gesture_pad=bse`), naming the group's options; None for any
+    other composition error."""
     missing = getattr(error, "missing_cfg_file", None)
     if missing and "/" in missing:
         group, value = missing.rsplit("/", 1)
         options = getattr(error, "options", None) or group_options(group, config_name)
         return f"config error: {group}={value}: no such option; available: {', '.join(options) or 'none'}"
+    found = _NOT_OVERRIDDEN.search(str(error))
+    if found is None:
+        return None
+    key = found.group(1)
+    given = next((o for o in overrides if o.lstrip("+~").split("=", 1)[0] == key), key).lstrip("+~")
+    if options := group_options(key, config_name):
+        return f"config error: {given}: no such option; available: {', '.join(options)}"
+    if key in default_groups(config_name):  # an optional group with no file yet, e.g. hparams before a search
+        return f"config error: {given}: no such option; the config group {key} has none on the search path yet"
+    return None
+
+
+def composition_problem(error: Exception) -> str:
+    """Any other error composing the command's config, in Hydra's words on one line, without its search path."""
     text = str(error).split("\nConfig search path:")[0]
-    if found := _NOT_OVERRIDDEN.search(text):
-        key = found.group(1)
-        given = next((o for o in overrides if o.lstrip("+~").split("=", 1)[0] == key), key)
-        options = group_options(key, config_name)
-        if options:
-            return f"config error: {given.lstrip('+~')}: no such option; available: {', '.join(options)}"
-        return f"config error: {given}: {key} is neither a key nor a config group of this command (see --help)"
     return "config error: " + " ".join(line.strip() for line in text.splitlines() if line.strip())
 
 
@@ -139,16 +179,12 @@ def wants_help(argv: list[str]) -> bool:
     return any(a in ("--help", "-h") for a in argv) and "--hydra-help" not in argv
 
 
-def app_help(cfg: DictConfig) -> str:
-    """The command's --help: Hydra's help template (hydra.help.template) with its $APP_CONFIG_GROUPS and
-    $CONFIG, as Hydra's app help fills them in. Hydra 1.3's own help copies the ConfigStore, with the
-    countgrid schema in it, at every one of the hundred questions it asks of the config repository (about
-    2 s here); one walk of the search path's groups gives the same list."""
+def search_repository(cfg: DictConfig):
+    """Hydra's config repository of the search path `cfg` was composed with (its hydra.searchpath too), inside
+    the initialize context it was composed in."""
     import copy
-    import string
 
     from hydra.core.global_hydra import GlobalHydra
-    from hydra.core.object_type import ObjectType
 
     loader = GlobalHydra.instance().config_loader()
     repo = loader.repository
@@ -159,6 +195,19 @@ def app_help(cfg: DictConfig) -> str:
             search_path.append(provider="hydra.searchpath", path=path)
         search_path.append(schema.provider, schema.path)
         repo.initialize_sources(search_path)
+    return repo
+
+
+def app_help(cfg: DictConfig) -> str:
+    """The command's --help: Hydra's help template (hydra.help.template) with its $APP_CONFIG_GROUPS and
+    $CONFIG, as Hydra's app help fills them in. Hydra 1.3's own help copies the ConfigStore, with the
+    countgrid schema in it, at every one of the hundred questions it asks of the config repository (about
+    2 s here); one walk of the search path's groups gives the same list."""
+    import string
+
+    from hydra.core.object_type import ObjectType
+
+    repo = search_repository(cfg)
 
     def groups(parent: str = "") -> list[str]:
         found = []
@@ -222,8 +271,11 @@ def preflight(argv: list[str], config_name: str = "config", shown: list[str] | N
                 warnings.simplefilter("ignore")
                 cfg = compose(config_name=config_name, overrides=fixed + list(job), return_hydra_config=True)
                 out = Path(str(cfg.hydra.sweep.dir if multirun else cfg.hydra.run.dir))
+                unknown = optional_problem(fixed + list(job), config_name, cfg)
                 if shown is not None and job is jobs[0]:
                     shown.append(app_help(cfg))
+            if unknown is not None:
+                return unknown
             if not writable(out):
                 return f"config error: hydra.{'sweep' if multirun else 'run'}.dir = {str(out)!r} cannot be written " \
                        "(a read-only or missing place); choose another folder"
@@ -232,7 +284,8 @@ def preflight(argv: list[str], config_name: str = "config", shown: list[str] | N
             name = getattr(mark, "name", None)
             return f"config error: {broken.get(name) or error}"
         except ConfigCompositionException as error:
-            return schema_problem(error) or composition_problem(error, config_name, fixed + list(job))
+            return (group_problem(error, config_name, fixed + list(job)) or schema_problem(error)
+                    or composition_problem(error))
         except Exception:  # noqa: BLE001 - any other composition error is Hydra's to report, as it does
             continue
     for problem in broken.values():

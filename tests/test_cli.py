@@ -240,6 +240,32 @@ def test_an_unknown_group_option_names_the_group_and_its_options(module, overrid
     assert not (tmp_path / "outputs").exists()
 
 
+def test_an_optional_group_without_options_says_so_and_lists_them_once_there(tmp_path):
+    sweeps = tmp_path / "sweeps"
+    sweeps.mkdir()
+    env = {"COUNTGRID_SWEEPS": str(sweeps)}
+    err = error_of(run_countgrid("hparams=tuned", "debug=smoke", "store=null", cwd=tmp_path, check=False, env=env))
+    assert err == "config error: hparams=tuned: no such option; the config group hparams has none on the search " \
+                  "path yet"
+    (sweeps / "hparams").mkdir()
+    (sweeps / "hparams" / "tuned.yaml").write_text("# @package _global_\ntuned: {}\n")
+    # an optional group: Hydra would leave it out without a word
+    err = error_of(run_countgrid("hparams=tunde", "debug=smoke", "store=null", cwd=tmp_path, check=False, env=env))
+    assert err == "config error: hparams=tunde: no such option; available: tuned"
+    assert not (tmp_path / "outputs").exists()
+
+
+def test_an_optional_group_option_on_a_users_search_path_is_found(tmp_path, monkeypatch):
+    from countgrid.cli import preflight
+
+    (tmp_path / "mine" / "hparams").mkdir(parents=True)
+    (tmp_path / "mine" / "hparams" / "mine.yaml").write_text("# @package _global_\ntuned: {}\n")
+    monkeypatch.setenv("COUNTGRID_SWEEPS", str(tmp_path / "sweeps"))
+    searchpath = f"hydra.searchpath=[file://{tmp_path / 'mine'}]"
+    assert preflight(["hparams=mine", searchpath]) is None
+    assert preflight(["hparams=mien", searchpath]) == "config error: hparams=mien: no such option; available: mine"
+
+
 def test_an_override_hydra_cannot_read_is_named(tmp_path):
     err = error_of(run_countgrid("debug=smoke", "model.hidden=[", cwd=tmp_path, check=False))
     assert err.startswith("config error: model.hidden=[: not an override Hydra can read")
