@@ -33,6 +33,7 @@ from tqdm.contrib.logging import logging_redirect_tqdm
 
 from countgrid import keys, scoring
 from countgrid.data import GestureTable
+from countgrid.errors import Interrupted
 from countgrid.grid import Cell, Settings
 from countgrid.model import stack_population
 from countgrid.stages import transplant
@@ -152,10 +153,6 @@ def row_of(cell: Cell, job: Job, k: int, network: Network, scores: dict) -> dict
         "final_loss_numbers": float(final[0]), "final_loss_gestures": float(final[1]),
         **scores,
     }
-
-
-class Interrupted(Exception):
-    """A run stopped by SIGINT or SIGTERM after recording what had finished."""
 
 
 @contextmanager
