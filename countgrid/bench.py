@@ -59,6 +59,8 @@ class Cell:
     substeps: int = 1
 
     def arch(self, hidden: int) -> Architecture:
+        from countgrid.model import Architecture
+
         return Architecture(self.inputs, self.outputs, self.loop, hidden, tau=self.tau)
 
     def layout(self, layout: Layout) -> Layout:
