@@ -52,6 +52,7 @@ nav:
   - What a run leaves: outputs.md
   - When something goes wrong: troubleshooting.md
   - Speed: speed.md
+  - Start-up: startup.md
   - For contributors: contributing.md
   - Reference:
       - Configuration: reference/config.md

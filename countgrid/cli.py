@@ -51,6 +51,16 @@ def quote_study_overrides(argv: list[str]) -> list[str]:
     return fixed
 
 
+def multirun_first(argv: list[str]) -> list[str]:
+    """Move `-m` (`--multirun`) before the overrides: Hydra's argparse takes the overrides as one list of
+    positionals, so `+study=2 gesture_pad=base -m scoring.gesture_window=n,all` would end in "unrecognized
+    arguments" although it names a sweep as plainly as `-m` typed first."""
+    flags = [a for a in argv[1:] if a in ("-m", "--multirun")]
+    if not flags:
+        return argv
+    return [argv[0], flags[0], *[a for a in argv[1:] if a not in ("-m", "--multirun")]]
+
+
 def _yaml_problem(path: Path) -> str | None:
     import yaml
 
@@ -308,14 +318,17 @@ def command(config_name: str):
                      INTERRUPTED)
             except (OSError, sqlite3.Error) as error:
                 store = OmegaConf.select(cfg, "store", default=None)
-                kept = f"finished repetitions are kept in the store (store={store}): " if store else ""
+                kept = f"finished networks are kept in the store (store={store}): " if store else ""
                 fail(fault_message(error, kept), FAULT)
 
         hydra_main = hydra.main(version_base=None, config_path=CONF_DIR, config_name=config_name)(handled)
 
         @functools.wraps(task)
         def start() -> None:
-            sys.argv = quote_study_overrides(sys.argv)
+            from countgrid import provenance
+
+            provenance.TYPED = sys.argv[1:]
+            sys.argv = multirun_first(quote_study_overrides(sys.argv))
             shown = [] if wants_help(sys.argv[1:]) else None
             try:
                 if (problem := preflight(sys.argv[1:], config_name, shown)) is not None:

@@ -45,8 +45,8 @@ def load_networks(path: Path) -> dict[tuple[str, int], dict[str, np.ndarray]]:
     """networks.npz -> (cell, repetition) -> that network's weights."""
     file = path / "networks.npz"
     if not file.exists():
-        raise InspectError(f"{path} has no networks.npz: rerun it with keep_weights=true (finished repetitions "
-                           "are trained again once to keep their networks)")
+        raise InspectError(f"{path} has no networks.npz: rerun it with keep_weights=true (the networks in the "
+                           "store are written out without training them again)")
     networks: dict[tuple[str, int], dict[str, np.ndarray]] = {}
     try:
         with np.load(file) as arrays:

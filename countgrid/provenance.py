@@ -22,11 +22,15 @@ def now() -> str:
     return datetime.now(timezone.utc).isoformat(timespec="seconds")
 
 
+# The arguments as typed, before countgrid.cli quotes `+study=1` for Hydra's grammar (set by the cli).
+TYPED: list[str] | None = None
+
+
 def command() -> str:
     """The command line as typed (`python -m countgrid +study=1 ...`), quoted so a shell can run it again;
     called from inside another program (a test, a notebook setting sys.argv), the arguments it was given."""
     typed = getattr(sys, "orig_argv", None) or []
-    arguments = sys.argv[1:]
+    arguments = TYPED if TYPED is not None else sys.argv[1:]
     if typed and typed[len(typed) - len(arguments):] == arguments:
         return shlex.join(typed)
     return shlex.join([Path(sys.argv[0]).name, *arguments])

@@ -307,8 +307,8 @@ class _Run:
         log.info("%s: waiting for %d networks that another job is training", self.label, len(theirs))
         while True:
             found = self.store.networks(theirs)
-            for nk, network in found.items():
-                self.networks[nk] = network
+            self.networks.update(found)
+            self.scores.update(self.store.scores([self.skey[nk] for nk in found]))  # the other job's scores
             self.tally.reused += len(found)
             theirs = [nk for nk in theirs if nk not in found]
             if not theirs:

@@ -85,6 +85,7 @@ def test_study_2_smoke_run_has_eight_stage_2_cells_and_the_stage_rows(tmp_path, 
     assert "99.6 (0.4)" in report and "45.3 (4.0)" in report  # the base-padding columns of the paper
 
 
+@pytest.mark.slow
 def test_multirun_over_both_paddings(tmp_path, app):
     app("-m", "+study=2", "gesture_pad=stay,base", "repetitions=1", "test_sets=1", "train.sub_epochs=100",
         "study.stages.recite.length=100", "n_jobs=1", f"hydra.sweep.dir={tmp_path / 'multi'}",
@@ -483,3 +484,11 @@ def test_the_names_validate_checks_are_the_ones_the_model_and_the_trainer_act_on
 
     assert tuple(model.ACTIVATIONS) == choices.ACTIVATIONS and tuple(training.DTYPES) == choices.DTYPES
     assert all(callable(f) for f in model.ACTIVATIONS.values())
+
+
+def test_a_multirun_flag_after_the_overrides_is_a_multirun_as_if_typed_first():
+    from countgrid.cli import multirun_first
+
+    assert multirun_first(["countgrid", "+study=2", "gesture_pad=base", "-m", "scoring.gesture_window=n,all"]) == \
+        ["countgrid", "-m", "+study=2", "gesture_pad=base", "scoring.gesture_window=n,all"]
+    assert multirun_first(["countgrid", "+study=1"]) == ["countgrid", "+study=1"]

@@ -203,14 +203,20 @@ def _autograd_truth(arch, table, pad="base", networks=3, substeps=1):
 @pytest.mark.parametrize("activation", ["sigmoid", "tanh"])
 def test_compiled_backward_equals_autograd(condition, loop_feed, activation, hidden, table):
     """The compiled core in float32 against float64 autograd: relative 1e-5 of each gradient's scale."""
+    inputs, outputs, loop = CONDITIONS[condition]
+    _compiled_matches_autograd(Architecture(inputs, outputs, loop, hidden, activation=activation,
+                                            loop_feed=loop_feed), table)
+
+
+def _compiled_matches_autograd(arch, table, pad="base", substeps=1):
+    """The compiled core's float32 losses and gradients against float64 autograd's: relative 1e-5 of each
+    gradient's scale."""
     import torch
 
     from countgrid.engines.backprop import Pass
     from countgrid.model import make_batch, stack_population
 
-    inputs, outputs, loop = CONDITIONS[condition]
-    arch = Architecture(inputs, outputs, loop, hidden, activation=activation, loop_feed=loop_feed)
-    weights, sub, layout, expected, truth = _autograd_truth(arch, table)
+    weights, sub, layout, expected, truth = _autograd_truth(arch, table, pad, substeps=substeps)
     params = stack_population(weights, torch.float32)
     losses, grads = Pass(params, arch, make_batch(sub, layout, table, torch.float32), "compiled").backward()
     for block in expected:
@@ -234,22 +240,9 @@ LEAKY_CELLS = [("V->N", "output"), ("V->G", "output"), ("V->N,G loop", "output")
 def test_compiled_leaky_backward_equals_autograd(pad, condition, loop_feed, activation, hidden, table):
     """Leaky units (tau 2.5) over steps of 3 substeps, the compiled core in float32 against float64
     autograd, as for discrete-time units."""
-    import torch
-
-    from countgrid.engines.backprop import Pass
-    from countgrid.model import make_batch, stack_population
-
     inputs, outputs, loop = CONDITIONS[condition]
-    arch = Architecture(inputs, outputs, loop, hidden, activation=activation, loop_feed=loop_feed, tau=2.5)
-    weights, sub, layout, expected, truth = _autograd_truth(arch, table, pad, substeps=3)
-    params = stack_population(weights, torch.float32)
-    losses, grads = Pass(params, arch, make_batch(sub, layout, table, torch.float32), "compiled").backward()
-    for block in expected:
-        torch.testing.assert_close(losses[block].double(), expected[block], rtol=1e-5, atol=0)
-    assert set(grads) == set(params)
-    for name, g in truth.items():
-        scale = g.abs().max().item()
-        torch.testing.assert_close(grads[name].double(), g, rtol=1e-5, atol=1e-5 * scale, msg=name)
+    _compiled_matches_autograd(Architecture(inputs, outputs, loop, hidden, activation=activation,
+                                            loop_feed=loop_feed, tau=2.5), table, pad, substeps=3)
 
 
 @pytest.mark.parametrize("tau", [2.0, 4.0])
@@ -353,7 +346,9 @@ def other_builds(tmp_path_factory):
 
 
 @pytest.mark.parametrize("flags, condition, hidden", [
-    ("-mno-avx512f", "V->N,G loop", 68), ("-mtune=znver2", "V->N,G loop", 68), ("-mtune=generic", "V->N,G loop", 68),
+    # -mtune=znver2 and -mtune=generic alone with the slow tests: -mno-avx512f -mtune=znver2 is both at once
+    ("-mno-avx512f", "V->N,G loop", 68), pytest.param("-mtune=znver2", "V->N,G loop", 68, marks=pytest.mark.slow),
+    pytest.param("-mtune=generic", "V->N,G loop", 68, marks=pytest.mark.slow),
     ("-mno-avx512f -mtune=znver2", "V->G", 33),  # a Zen 2 or 3: AVX2 and GCC's splitting of multiply-add chains
     # the AVX-512 layout (16 lanes, 4 x 6 blocks) emulated where there is no AVX-512: V -> N packs its 10
     # outputs into the 68 hidden units' last vector (80 columns for 78), the loop cell's 13 do not fit;

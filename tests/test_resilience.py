@@ -32,7 +32,9 @@ def uninterrupted(tmp_path_factory):
     return pd.read_csv(tmp / "run" / "results.csv")
 
 
-@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM, signal.SIGKILL])
+# SIGINT in the default suite; SIGTERM and SIGKILL (the same resume, by other signals) with the slow tests
+@pytest.mark.parametrize("sig", [signal.SIGINT, pytest.param(signal.SIGTERM, marks=pytest.mark.slow),
+                                 pytest.param(signal.SIGKILL, marks=pytest.mark.slow)])
 def test_an_interrupted_study_resumes_to_the_uninterrupted_results(sig, tmp_path, uninterrupted):
     store = tmp_path / "store.sqlite"
     proc = subprocess.Popen(
@@ -65,6 +67,7 @@ def test_an_interrupted_study_resumes_to_the_uninterrupted_results(sig, tmp_path
     pd.testing.assert_frame_equal(resumed, uninterrupted)
 
 
+@pytest.mark.slow  # the default suite has it in tests/test_store.py (a run whose networks are stored)
 def test_a_rerun_in_a_new_directory_reuses_everything(tmp_path, uninterrupted):
     store = tmp_path / "store.sqlite"
     run_countgrid(*SMALL, f"store={store}", f"hydra.run.dir={tmp_path / 'a'}", cwd=tmp_path)

@@ -2,6 +2,7 @@
 
 import json
 import multiprocessing
+import os
 import socket
 import sqlite3
 import subprocess
@@ -10,7 +11,7 @@ import sys
 import numpy as np
 import pandas as pd
 import pytest
-from conftest import run_countgrid
+from conftest import ROOT, run_countgrid
 
 from countgrid.store import FolderStore, Network, Store, open_store
 
@@ -156,22 +157,25 @@ def test_stage_1a_is_one_set_of_networks_for_both_paddings(paper):
 
 def test_two_jobs_on_one_store_at_once_train_each_network_once(tmp_path):
     store = f"store={tmp_path / 'store.sqlite'}"
-    jobs = [subprocess.Popen([sys.executable, "-m", "countgrid", "+study=1", *SMOKE, store,
-                              f"hydra.run.dir={tmp_path / name}"], cwd=tmp_path, stdout=subprocess.DEVNULL,
+    # four populations of one network each, so that each job has some to claim when the other starts
+    args = ["condition=c4", *SMOKE, "repetitions=4", "train.max_population=1", store]
+    jobs = [subprocess.Popen([sys.executable, "-m", "countgrid", *args, f"hydra.run.dir={tmp_path / name}"],
+                             cwd=tmp_path, env={**os.environ, "PYTHONPATH": str(ROOT)}, stdout=subprocess.DEVNULL,
                              stderr=subprocess.DEVNULL) for name in ("a", "b")]
     assert [job.wait(timeout=300) for job in jobs] == [0, 0]
     a, b = networks_of(tmp_path / "a"), networks_of(tmp_path / "b")
-    assert a["trained"] + b["trained"] == 16 and a["reused"] + b["reused"] == 16
+    assert a["trained"] + b["trained"] == 4 and a["reused"] + b["reused"] == 4
     a, b = (pd.read_csv(tmp_path / name / "results.csv") for name in ("a", "b"))
     pd.testing.assert_frame_equal(a, b)
 
 
+@pytest.mark.slow
 def test_a_network_trained_twice_into_two_folder_stores_is_the_same_record(tmp_path):
     for name in ("one", "two"):
-        run_countgrid("condition=c4", *SMOKE, f"store={tmp_path / name}/", f"hydra.run.dir={tmp_path / name}-run",
-                      cwd=tmp_path)
+        run_countgrid("condition=c4", *SMOKE, "repetitions=1", f"store={tmp_path / name}/",
+                      f"hydra.run.dir={tmp_path / name}-run", cwd=tmp_path)
     one, two = (sorted(p.relative_to(tmp_path / n) for p in (tmp_path / n).rglob("*.npz")) for n in ("one", "two"))
-    assert len(one) == 2 and one == two
+    assert len(one) == 1 and one == two
     files = one
     for file in files:
         with np.load(tmp_path / "one" / file) as one, np.load(tmp_path / "two" / file) as two:

@@ -1,6 +1,7 @@
 """The Optuna search, what it writes, and the launchers that take a grid to a cluster."""
 
 import pandas as pd
+import pytest
 import yaml
 from conftest import run_countgrid
 from hydra import compose, initialize_config_dir
@@ -63,6 +64,7 @@ def test_the_slurm_launcher_config_composes():
     assert launcher.cpus_per_task == 2 and launcher.timeout_min == 240 and launcher.partition
 
 
+@pytest.mark.slow
 def test_a_two_job_multirun_with_submitit_local(tmp_path):
     run_countgrid("-m", "hydra/launcher=submitit_local", "condition=c1,c5", "repetitions=1", "test_sets=1",
                   "train.sub_epochs=50", "n_jobs=1", "store=null", f"hydra.sweep.dir={tmp_path / 'multi'}",
@@ -99,6 +101,7 @@ def test_the_shared_choice_is_the_trial_with_the_best_mean_rank():
     assert best_mean_rank(study, [C("c1"), C("c5")]) == {"lr": 0.03}
 
 
+@pytest.mark.slow
 def test_parallel_search_workers_propose_different_points(tmp_path):
     import optuna
 
