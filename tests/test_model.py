@@ -245,10 +245,9 @@ def test_compiled_leaky_backward_equals_autograd(pad, condition, loop_feed, acti
                                             loop_feed=loop_feed, tau=2.5), table, pad, substeps=3)
 
 
-@pytest.mark.parametrize("tau", [2.0, 4.0])
-@pytest.mark.parametrize("pad", ["stay", "base"])
-def test_compiled_leaky_outputs_equal_the_torch_core(pad, tau, table):
-    """Forward only (evaluation) with leaky units and substeps, on many sub-epochs at once."""
+def _compiled_outputs_match_the_torch_core(table, hidden, layout, sets, tau=1.0):
+    """Every condition's forward outputs (the evaluation's path) from the compiled core and from torch's, on
+    `sets` sub-epochs at once, as the test sets are."""
     import torch
 
     from countgrid.data import draw_sub_epochs
@@ -257,39 +256,28 @@ def test_compiled_leaky_outputs_equal_the_torch_core(pad, tau, table):
 
     for condition in CONDITIONS:
         inputs, outputs, loop = CONDITIONS[condition]
-        arch = Architecture(inputs, outputs, loop, 68, tau=tau)
-        layout = Layout(12, 10, 20, pad, substeps=3)
+        arch = Architecture(inputs, outputs, loop, hidden, tau=tau)
         params = stack_population([glorot_init(arch, np.random.default_rng(k)) for k in range(2)], torch.float32)
-        sub = draw_sub_epochs(np.random.default_rng(1), layout, 2 * 10)
-        flat = type(sub)(sub.visual.reshape(2, 10 * 22, -1), sub.gesture_index.reshape(2, 10 * 22, -1))
-        batch = make_batch(flat, layout, table, torch.float32, repeat=10)
+        sub = draw_sub_epochs(np.random.default_rng(1), layout, 2 * sets)
+        flat = type(sub)(sub.visual.reshape(2, sets * 22, -1), sub.gesture_index.reshape(2, sets * 22, -1))
+        batch = make_batch(flat, layout, table, torch.float32, repeat=sets)
         compiled = Pass(params, arch, batch, "compiled").outputs()
         reference = Pass(params, arch, batch, "torch").outputs()
         for block in reference:
             torch.testing.assert_close(compiled[block], reference[block], rtol=1e-5, atol=1e-6)
+
+
+@pytest.mark.parametrize("tau", [2.0, 4.0])
+@pytest.mark.parametrize("pad", ["stay", "base"])
+def test_compiled_leaky_outputs_equal_the_torch_core(pad, tau, table):
+    """Forward only (evaluation) with leaky units and substeps, on many sub-epochs at once."""
+    _compiled_outputs_match_the_torch_core(table, 68, Layout(12, 10, 20, pad, substeps=3), 10, tau)
 
 
 @pytest.mark.parametrize("hidden", [17, 108])
 def test_compiled_outputs_equal_the_torch_core(hidden, table):
     """Forward only (the evaluation's path), on a batch of many sub-epochs as the test sets are."""
-    import torch
-
-    from countgrid.data import draw_sub_epochs
-    from countgrid.engines.backprop import Pass
-    from countgrid.model import make_batch, stack_population
-
-    for condition in CONDITIONS:
-        inputs, outputs, loop = CONDITIONS[condition]
-        arch = Architecture(inputs, outputs, loop, hidden)
-        layout = Layout(12, 10, 20, "stay")
-        params = stack_population([glorot_init(arch, np.random.default_rng(k)) for k in range(2)], torch.float32)
-        sub = draw_sub_epochs(np.random.default_rng(1), layout, 2 * 50)
-        flat = type(sub)(sub.visual.reshape(2, 50 * 22, -1), sub.gesture_index.reshape(2, 50 * 22, -1))
-        batch = make_batch(flat, layout, table, torch.float32, repeat=50)
-        compiled = Pass(params, arch, batch, "compiled").outputs()
-        reference = Pass(params, arch, batch, "torch").outputs()
-        for block in reference:
-            torch.testing.assert_close(compiled[block], reference[block], rtol=1e-5, atol=1e-6)
+    _compiled_outputs_match_the_torch_core(table, hidden, Layout(12, 10, 20, "stay"), 50)
 
 
 def test_compiled_adam_follows_torch_adam_over_many_steps():
