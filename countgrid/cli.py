@@ -235,6 +235,41 @@ def app_help(cfg: DictConfig) -> str:
         APP_CONFIG_GROUPS=listed, CONFIG=OmegaConf.to_yaml(job))
 
 
+def overrides_of(argv: list[str]) -> list[str]:
+    """The overrides of a command line, as Hydra's own parser splits it from its options (`--cfg job`,
+    `-cn name`, `--info`, ...); a line it cannot parse is left to Hydra to refuse."""
+    from hydra._internal.utils import get_args_parser
+
+    try:
+        return list(get_args_parser().parse_args(argv).overrides)
+    except SystemExit:
+        return [a for a in argv if not a.startswith("-")]
+
+
+def value_problem(cfg: DictConfig, config_name: str) -> str | None:
+    """The run's own check of its values (config.validate), on the composed job config without its `hydra`
+    node, as the task would see it: a bad value is refused here, before Hydra composes again and makes the
+    run folder and its log (which the refused run would leave behind). Only the commands whose task
+    validates the whole config (countgrid, countgrid-tune); what cannot be resolved outside a Hydra run
+    (a ${hydra:...} value) is left to the task's own check."""
+    if config_name not in ("config", "tune"):
+        return None
+    from omegaconf import open_dict
+
+    from countgrid.config import validate
+
+    job = cfg.copy()
+    with open_dict(job):
+        job.pop("hydra", None)
+    try:
+        validate(job)
+    except InputError as error:
+        return input_message(error)
+    except Exception:  # noqa: BLE001 - e.g. a resolver of Hydra's: the task validates inside the run
+        return None
+    return None
+
+
 def preflight(argv: list[str], config_name: str = "config", shown: list[str] | None = None) -> str | None:
     """What would stop the command inside Hydra with a traceback, as one message; None if nothing does:
     the first malformed YAML file it composes (named with its line), or an output folder it cannot
@@ -251,7 +286,7 @@ def preflight(argv: list[str], config_name: str = "config", shown: list[str] | N
     from hydra.core.override_parser.overrides_parser import OverridesParser
     from hydra.errors import ConfigCompositionException, OverrideParseException
 
-    args = [a for a in argv if not a.startswith("-")]
+    args = overrides_of(argv)
     try:
         overrides = OverridesParser.create().parse_overrides(args)
     except OverrideParseException:
@@ -286,6 +321,8 @@ def preflight(argv: list[str], config_name: str = "config", shown: list[str] | N
                     shown.append(app_help(cfg))
             if unknown is not None:
                 return unknown
+            if (bad := value_problem(cfg, config_name)) is not None:
+                return bad
             if not writable(out):
                 return f"config error: hydra.{'sweep' if multirun else 'run'}.dir = {str(out)!r} cannot be written " \
                        "(a read-only or missing place); choose another folder"

@@ -15,14 +15,23 @@ from omegaconf import DictConfig, ListConfig, OmegaConf
 # Only what checking a config needs: --help and a config error pass through here before torch, scipy
 # or pandas would be of any use (countgrid.choices names the values those modules act on).
 from countgrid import schema  # noqa: F401 - registers the config schema with Hydra's ConfigStore
-from countgrid.choices import ACTIVATIONS, DTYPES, INPUT_BLOCKS, LEVELS, LOOP_FEEDS, OUTPUT_BLOCKS
+from countgrid.choices import (
+    ACTIVATIONS,
+    DTYPES,
+    GESTURE_WINDOWS,
+    INPUT_BLOCKS,
+    LEVELS,
+    LOOP_FEEDS,
+    MEASURES,
+    OUTPUT_BLOCKS,
+)
 from countgrid.engines import ENGINES
 from countgrid.errors import InputError
-from countgrid.scoring import GESTURE_WINDOWS, MEASURES, Rules
 from countgrid.words import ENCODINGS, Vocabulary, WordsError, load, table_path
 
 if TYPE_CHECKING:
     from countgrid.data import GestureTable
+    from countgrid.scoring import Rules
 
 _PACKAGE = Path(__file__).resolve().parent
 # A wheel carries the configs inside the package; a source checkout (editable install) has them at ./conf.
@@ -84,6 +93,8 @@ def reading_settings(cfg: DictConfig, choices: dict) -> dict:
 
 def scoring_rules(cfg: DictConfig) -> Rules:
     """The run's scoring rules (docs/model.md#scoring, or a reading's)."""
+    from countgrid.scoring import Rules
+
     return Rules(float(cfg.scoring.word_threshold), str(cfg.scoring.gesture_window))
 
 

@@ -17,16 +17,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from countgrid.choices import GESTURE_WINDOWS, MEASURES  # noqa: F401 - the scores and windows, by name
 from countgrid.words import NUMBER_WORDS, Vocabulary
 
 SILENCE = 0
-MEASURES = ("counting", "gestures")  # the two scores, one per output block
-# Which steps of a sequence with n objects its gesture score counts:
-#   n_plus_1: the first n+1 (the default, docs/model.md#scoring); n: the first n (the pointing steps only);
-#   pointing: those of the first n+1 whose target is a location (= n_plus_1 under stay, where the
-#     (n+1)-th target repeats the last location; = n under base, where it is the home posture);
-#   all: every step.
-GESTURE_WINDOWS = ("n_plus_1", "pointing", "n", "all")
 
 
 @dataclass(frozen=True)

@@ -14,9 +14,12 @@ import hashlib
 import json
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import numpy as np
 import yaml
+
+if TYPE_CHECKING:
+    import numpy as np
 
 NUMBER_WORDS = 10
 ENCODINGS = ("one_hot", "phonetic")
@@ -41,16 +44,22 @@ class Vocabulary:
     @property
     def vectors(self) -> np.ndarray:
         """[10, units] the target of each word (row k-1: word k)."""
+        import numpy as np  # here, not at the top: checking a config loads a table without numpy
+
         return np.array(self.code, dtype=float)
 
     def distances(self) -> np.ndarray:
         """[11, 11] Euclidean distances between silence (index 0, the zero vector) and the words 1..10."""
+        import numpy as np
+
         points = np.vstack([np.zeros(len(self.units)), self.vectors])
         return np.sqrt(((points[:, None] - points[None]) ** 2).sum(axis=-1))
 
     def similar(self) -> np.ndarray:
         """[11, 11] which pairs of different words are similar: nearer than the median distance between two
         different words (silence is similar to nothing). Equidistant words (one-hot) are never similar."""
+        import numpy as np
+
         d = self.distances()
         words = d[1:, 1:]
         median = np.median(words[~np.eye(len(words), dtype=bool)])

@@ -58,13 +58,28 @@ def test_a_new_condition_is_one_yaml_file_on_the_search_path(tmp_path, app):
     assert results.gestures.between(0, 100).all() and results.counting.isna().all()
 
 
-def test_a_bad_value_exits_non_zero_with_one_message_and_no_results(tmp_path):
+def test_a_bad_value_exits_non_zero_with_one_message_and_leaves_no_run_folder(tmp_path):
     run = tmp_path / "run"
-    proc = run_countgrid("model.hidden=-5", f"hydra.run.dir={run}", cwd=tmp_path, check=False)
-    assert proc.returncode != 0
-    assert "model.hidden" in proc.stderr and "positive integer" in proc.stderr
-    assert "Traceback" not in proc.stderr
-    assert not (run / "results.csv").exists()
+    err = error_of(run_countgrid("model.hidden=-5", f"hydra.run.dir={run}", cwd=tmp_path, check=False))
+    assert err == "config error: model.hidden = -5 is not allowed; it must be a positive integer"
+    assert not run.exists()  # refused before Hydra makes the folder and its log
+
+
+@pytest.mark.parametrize("module, args", [
+    ("countgrid", ["-m", "model.hidden=80,-5"]),  # the second job's value
+    ("countgrid.tune", ["+study=1", "model.lr=0"]),
+])
+def test_a_bad_value_in_any_job_is_refused_before_the_first_job_starts(module, args, tmp_path):
+    err = error_of(run_countgrid(*args, cwd=tmp_path, module=module, check=False))
+    assert err.startswith("config error: model.") and "is not allowed" in err
+    assert not (tmp_path / "outputs").exists() and not (tmp_path / "multirun").exists()
+
+
+def test_hydra_options_with_a_value_are_not_taken_for_overrides(tmp_path):
+    proc = run_countgrid("model.hidden=80", "--cfg", "job", "--package", "model", cwd=tmp_path)
+    assert proc.stdout.splitlines()[:2] == ["# @package model", "hidden: 80"]
+    err = error_of(run_countgrid("--cfg", "job", "model.hidden=-5", cwd=tmp_path, check=False))
+    assert err.startswith("config error: model.hidden = -5")
 
 
 def test_study_2_smoke_run_has_eight_stage_2_cells_and_the_stage_rows(tmp_path, app):
