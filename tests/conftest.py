@@ -47,17 +47,23 @@ def run_countgrid(*args: str, cwd: Path, module: str = "countgrid", check: bool 
     return proc
 
 
-@pytest.fixture
-def app(tmp_path, monkeypatch):
-    """A command run inside the test's process, as `python -m <module> ...` runs it (the preflight,
-    Hydra, the task), from tmp_path: for tests that check what a run writes, without a process to start.
-    Exit codes and signals are run_countgrid's to test; here a non-zero exit raises SystemExit."""
+def in_process(monkeypatch: pytest.MonkeyPatch, cwd: Path):
+    """`python -m <module> ...` run inside this process, from cwd: the preflight, Hydra, the task, as the
+    command runs them, without a process to start (imports and joblib's workers are the suite's, already
+    there). Exit codes and signals are run_countgrid's to test; here a non-zero exit raises SystemExit."""
     import importlib
 
     def run(*args: str, module: str = "countgrid") -> None:
         command = importlib.import_module("countgrid.__main__" if module == "countgrid" else module).main
-        monkeypatch.chdir(tmp_path)
+        monkeypatch.chdir(cwd)
         monkeypatch.setattr(sys, "argv", [module, *args])
         command()
 
     return run
+
+
+@pytest.fixture
+def app(tmp_path, monkeypatch):
+    """A command run inside the test's process from tmp_path (in_process): for tests that check what a
+    run writes."""
+    return in_process(monkeypatch, tmp_path)

@@ -8,11 +8,10 @@ import dataclasses
 import os
 import re
 import shlex
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
+from conftest import in_process
 
 from countgrid import reference, schema
 
@@ -68,7 +67,7 @@ def _argvs(command: str, mode: str, cwd: Path) -> list[list[str]]:
         place = "hydra.sweep.dir" if multirun else "hydra.run.dir"
         if place not in keys:
             args.append(f"{place}=outputs/docs")
-    return [[sys.executable, "-m", module, *args]]
+    return [[module, *args]]
 
 
 _ROOTS = {"countgrid": "config", "countgrid.tune": "tune"}
@@ -108,9 +107,9 @@ _DONE: set[tuple] = set()  # what earlier pages ran: the same steps from the sam
 @pytest.mark.parametrize("page, blocks", _runnable())
 def test_runnable_blocks_run(page, blocks, tmp_path):
     """Each page's runnable blocks, in order, in one fresh folder (a file block is there for the commands
-    after it), with the worktree's countgrid first on the path. A command that another page ran after the
+    after it), each command in this process as `python -m` runs it. A command that another page ran after the
     same files and commands is not run again (README.md and getting-started.md share their smoke run)."""
-    env = {**os.environ, "PYTHONPATH": str(ROOT), "HYDRA_FULL_ERROR": "0", "PWD": str(tmp_path)}
+    env = {"HYDRA_FULL_ERROR": "0", "PWD": str(tmp_path)}
     history: tuple = ()
     skipped: list[tuple[str, str]] = []  # run only if a later command of this page needs what they made
     for mode, path, body in blocks:
@@ -138,8 +137,14 @@ def _run(page: Path, command: str, mode: str, cwd: Path, env: dict) -> None:
         if mode == "config":
             _compose(argv[0], argv[1:])
             continue
-        proc = subprocess.run(argv, cwd=cwd, env=env, capture_output=True, text=True, timeout=600)
-        assert proc.returncode == 0, f"{page.name}: {command}\n{' '.join(argv)}\n{proc.stdout}\n{proc.stderr}"
+        # in this process (conftest.in_process): the command's own code path, without a process's start
+        with pytest.MonkeyPatch.context() as monkeypatch:
+            for key, value in env.items():
+                monkeypatch.setenv(key, value)
+            try:
+                in_process(monkeypatch, cwd)(*argv[1:], module=argv[0])
+            except SystemExit as stop:
+                assert stop.code in (0, None), f"{page.name}: {command}\n{' '.join(argv)}: exit {stop.code}"
 
 
 def test_config_reference_is_current():

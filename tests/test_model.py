@@ -354,7 +354,9 @@ def test_builds_for_other_cpus_train_the_same_networks(flags, condition, hidden,
 
 
 @pytest.mark.parametrize("flags, condition, hidden", [
-    ("-mno-avx512f", "V->N,G loop", 68), ("-mtune=znver2", "V->N,G loop", 68), ("-mtune=generic", "V->N,G loop", 68),
+    # the default suite's builds only (a build takes 15-20 s): the tunings alone with the slow tests, as above
+    ("-mno-avx512f", "V->N,G loop", 68), pytest.param("-mtune=znver2", "V->N,G loop", 68, marks=pytest.mark.slow),
+    pytest.param("-mtune=generic", "V->N,G loop", 68, marks=pytest.mark.slow),
     ("-mno-avx512f -mtune=znver2", "V->G", 33), ("-DCOUNTGRID_LANES=16 -O2", "V->N", 68),
     ("-DCOUNTGRID_LANES=16 -O2", "V->N,G loop", 68),
 ])

@@ -10,7 +10,7 @@ import time
 
 import pandas as pd
 import pytest
-from conftest import ROOT, run_countgrid
+from conftest import ROOT, in_process, run_countgrid
 
 SMALL = ["+study=1", "repetitions=2", "test_sets=2", "train.sub_epochs=400", "train.max_population=1"]
 
@@ -28,7 +28,8 @@ def stored(store) -> int:
 @pytest.fixture(scope="module")
 def uninterrupted(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("uninterrupted")
-    run_countgrid(*SMALL, f"store={tmp / 'store.sqlite'}", f"hydra.run.dir={tmp / 'run'}", cwd=tmp)
+    with pytest.MonkeyPatch.context() as monkeypatch:  # in this process; the runs it is compared with are not
+        in_process(monkeypatch, tmp)(*SMALL, f"store={tmp / 'store.sqlite'}", f"hydra.run.dir={tmp / 'run'}")
     return pd.read_csv(tmp / "run" / "results.csv")
 
 
@@ -85,9 +86,9 @@ def test_same_config_and_seed_give_identical_results(tmp_path):
     assert "torch 2." in report and "sha256" in report
 
 
-def test_a_diverging_learning_rate_is_recorded_not_averaged(tmp_path):
-    run_countgrid("condition=c2", "model.lr=1e30", "repetitions=2", "test_sets=2", "train.sub_epochs=50",
-                  "store=null", f"hydra.run.dir={tmp_path / 'run'}", cwd=tmp_path)
+def test_a_diverging_learning_rate_is_recorded_not_averaged(tmp_path, app):
+    app("condition=c2", "model.lr=1e30", "repetitions=2", "test_sets=2", "train.sub_epochs=50", "store=null",
+        f"hydra.run.dir={tmp_path / 'run'}")
     results = pd.read_csv(tmp_path / "run" / "results.csv")
     assert results.diverged.all() and results.gestures.isna().all()
     assert (results.diverged_at >= 0).all()

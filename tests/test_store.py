@@ -11,7 +11,7 @@ import sys
 import numpy as np
 import pandas as pd
 import pytest
-from conftest import ROOT, run_countgrid
+from conftest import ROOT, in_process, run_countgrid
 
 from countgrid.store import FolderStore, Network, Store, open_store
 
@@ -94,11 +94,10 @@ def test_a_store_of_an_earlier_format_is_read_and_none_of_its_records_is_found(t
         assert store.networks(["k"]) == {} and store.scores(["k"]) == {}
 
 
-def test_jobs_sharing_a_folder_store_reuse_each_others_repetitions(tmp_path):
+def test_jobs_sharing_a_folder_store_reuse_each_others_repetitions(tmp_path, app):
     store = f"{tmp_path / 'shared'}/"
     small = ["repetitions=2", "test_sets=2", "train.sub_epochs=60", "n_jobs=1"]
-    run_countgrid("-m", "condition=c1,c2", *small, f"store={store}", f"hydra.sweep.dir={tmp_path / 'jobs'}",
-                  cwd=tmp_path)
+    app("-m", "condition=c1,c2", *small, f"store={store}", f"hydra.sweep.dir={tmp_path / 'jobs'}")
     again = run_countgrid("condition=c2", *small, f"store={store}", f"hydra.run.dir={tmp_path / 'c2'}", cwd=tmp_path)
     assert "2 networks in" in again.stdout and "0 to train" in again.stdout
     pd.testing.assert_frame_equal(pd.read_csv(tmp_path / "c2" / "results.csv"),
@@ -117,10 +116,12 @@ def paper(tmp_path_factory):
     """Study 1, then Study 2 under stay and under base, into one store; then Study 1 scored otherwise."""
     tmp = tmp_path_factory.mktemp("paper")
     store = f"store={tmp / 'store.sqlite'}"
-    for name, args in (("s1", ["+study=1"]), ("stay", ["+study=2", "gesture_pad=stay"]),
-                       ("base", ["+study=2", "gesture_pad=base"]),
-                       ("window", ["+study=1", "scoring.gesture_window=all"])):
-        run_countgrid(*args, *SMOKE, store, f"hydra.run.dir={tmp / name}", cwd=tmp)
+    with pytest.MonkeyPatch.context() as monkeypatch:
+        run = in_process(monkeypatch, tmp)
+        for name, args in (("s1", ["+study=1"]), ("stay", ["+study=2", "gesture_pad=stay"]),
+                           ("base", ["+study=2", "gesture_pad=base"]),
+                           ("window", ["+study=1", "scoring.gesture_window=all"])):
+            run(*args, *SMOKE, store, f"hydra.run.dir={tmp / name}")
     return tmp
 
 
