@@ -18,6 +18,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from countgrid.words import NUMBER_WORDS
+
 if TYPE_CHECKING:
     from countgrid.scoring import Rules
     from countgrid.training import Job
@@ -43,6 +45,9 @@ def data_description(job: Job, k: int) -> dict:
     """What determines repetition k's sequences: the draws of its test and validation sets, and (with the
     rest of the network description) of its training sub-epochs."""
     layout, gestures = job.layout, has_gestures(job)
+    # the words only reach a network that says them, the camera only one that sees: a network without a
+    # numbers output (without a visual input) trains on the same draws whatever the words (the camera)
+    numbers, sees = "numbers" in job.arch.outputs, "visual" in job.arch.inputs
     return {
         "steps": layout.steps,  # the sequence length
         "max_objects": layout.max_objects,  # which numbers of objects a sub-epoch holds
@@ -50,9 +55,9 @@ def data_description(job: Job, k: int) -> dict:
         "recitation": layout.recitation,  # Stage 1A's two fixed sequences instead of random sub-epochs
         "substeps": layout.substeps,  # network steps per step of a sequence (inputs held, targets repeated)
         # the number targets: one unit per word, or a phonetic vocabulary's feature vectors
-        "words": None if layout.words is None else layout.words.checksum,
+        "words": None if layout.words is None or not numbers else layout.words.checksum,
         # the visual source: the ideal map, or the camera's maps (their pixels and noise)
-        "camera": None if layout.camera is None else [layout.camera.checksum, layout.camera.noise],
+        "camera": None if layout.camera is None or not sees else [layout.camera.checksum, layout.camera.noise],
         # the gesture padding and the prototypes set every gesture input, target and the loop's start
         "gesture_pad": layout.gesture_pad if gestures else None,
         "gesture_table": job.gestures if gestures else None,
@@ -70,7 +75,8 @@ def network_description(job: Job, k: int, draws: bool = False) -> dict:
         "inputs": list(a.inputs),  # the input blocks (their order is the input kernel's rows)
         "outputs": list(a.outputs),  # the output blocks
         "hidden": a.hidden,  # the hidden layer's size
-        "number_units": a.number_units,  # the numbers output's size (one-hot or phonetic)
+        # the numbers output's size (one-hot or phonetic); without that output, the one-hot size whatever the words
+        "number_units": a.number_units if "numbers" in a.outputs else NUMBER_WORDS,
         "activation": a.activation,  # the hidden units' function
         "tau": a.tau,  # the hidden units' time constant (1: discrete time)
         "loop": a.loop,  # the Jordan gesture loop

@@ -100,6 +100,29 @@ def test_without_a_gesture_block_neither_the_padding_nor_the_gesture_table_is_in
         job(arch=recite, layout=layout(gesture_pad="base"), gestures="table-b"), 0)
 
 
+WORDS = Vocabulary("w", tuple(f"w{i}" for i in range(10)), ("a:b", "a:c"), tuple((i % 2, i // 5) for i in range(10)))
+CAMERA = CameraMaps.of(np.random.default_rng(0).random((20, 1, 20)), 0.0)
+
+
+@pytest.mark.parametrize("blocks, other", [
+    (dict(outputs=("gestures",), loop=False), dict(words=WORDS)),  # no numbers output: the words are not said
+    (dict(inputs=("trigger", "gesture")), dict(camera=CAMERA)),  # no visual input: the camera is not seen
+])
+def test_words_a_network_does_not_say_and_a_camera_it_does_not_see_are_not_in_its_key(blocks, other, table):
+    plain = job(arch=arch(**blocks), gestures=table.checksum)
+    varied = dataclasses.replace(plain, layout=layout(**other),
+                                 arch=arch(**blocks, number_units=len(WORDS.units)) if "words" in other else plain.arch)
+    assert keys.network_key(varied, 0) == keys.network_key(plain, 0)
+    assert keys.data_key(varied, 0) == keys.data_key(plain, 0)
+    first, second = train_population(plain, table), train_population(varied, table)  # and it trains the same
+    for name in first.params:
+        assert torch.equal(first.params[name], second.params[name])
+    scored = [evaluate(t.params, j, table, 3) for t, j in ((first, plain), (second, varied))]
+    assert scored[0].keys() == scored[1].keys()
+    for measure in scored[0]:
+        assert np.array_equal(scored[0][measure], scored[1][measure], equal_nan=True)
+
+
 def test_a_scoring_field_changes_only_the_score_key():
     network = keys.network_key(job(), 0)
     plain = keys.score_key(network, 50, Rules())
