@@ -237,7 +237,8 @@ def app_help(cfg: DictConfig) -> str:
 
 def overrides_of(argv: list[str]) -> list[str]:
     """The overrides of a command line, as Hydra's own parser splits it from its options (`--cfg job`,
-    `-cn name`, `--info`, ...); a line it cannot parse is left to Hydra to refuse."""
+    `-cn name`, `--info`, ...); a line it cannot parse is left to Hydra to refuse. Hydra's parser is not
+    public API, but it is the one `hydra.main` parses the same line with: options it adds are known here."""
     from hydra._internal.utils import get_args_parser
 
     try:
@@ -266,7 +267,7 @@ def value_problem(cfg: DictConfig, config_name: str) -> str | None:
     except InputError as error:
         return input_message(error)
     except Exception:  # noqa: BLE001 - e.g. a resolver of Hydra's: the task validates inside the run
-        return None
+        pass
     return None
 
 
