@@ -225,6 +225,8 @@ class _Run:
             with stop_on_signals():
                 while missing:
                     ours, theirs = self.store.claim(missing) if self.store is not None else (missing, [])
+                    if stored := [nk for nk in missing if nk not in ours and nk not in theirs]:
+                        self._take(stored)  # another job stored them after this one looked
                     if ours:
                         self._train(set(ours))
                     if theirs:
@@ -301,16 +303,20 @@ class _Run:
             queue.put(None)
             listener.join()
 
+    def _take(self, keys: list[str]) -> list[str]:
+        """Take what the store has of `keys`, another job's networks with their scores; the keys it has not."""
+        found = self.store.networks(keys)
+        self.networks.update(found)
+        self.scores.update(self.store.scores([self.skey[nk] for nk in found]))
+        self.tally.reused += len(found)
+        return [nk for nk in keys if nk not in found]
+
     def _wait(self, theirs: list[str]) -> None:
         """Wait until another job has stored the networks it claimed (or has stopped: then they are claimed
         again by the loop in `run`)."""
         log.info("%s: waiting for %d networks that another job is training", self.label, len(theirs))
         while True:
-            found = self.store.networks(theirs)
-            self.networks.update(found)
-            self.scores.update(self.store.scores([self.skey[nk] for nk in found]))  # the other job's scores
-            self.tally.reused += len(found)
-            theirs = [nk for nk in theirs if nk not in found]
+            theirs = self._take(theirs)
             if not theirs:
                 return
             if self.store.claim(theirs)[0]:  # its job stopped before storing them: `run` trains them

@@ -3,6 +3,7 @@
 import json
 import multiprocessing
 import os
+import signal
 import socket
 import sqlite3
 import subprocess
@@ -154,6 +155,38 @@ def test_stage_1a_is_one_set_of_networks_for_both_paddings(paper):
     stay, base = (pd.read_csv(paper / run / "results.csv").set_index(["cell", "repetition"]).loc["1A"]
                   for run in ("stay", "base"))
     pd.testing.assert_frame_equal(stay[["counting", "final_loss"]], base[["counting", "final_loss"]])
+
+
+class Hung(Exception):
+    pass
+
+
+def test_networks_another_job_stored_after_this_one_looked_are_taken_not_waited_for(tmp_path, app, monkeypatch):
+    args = ["condition=c1", *SMOKE, f"store={tmp_path / 'store.sqlite'}"]
+    app(*args, f"hydra.run.dir={tmp_path / 'first'}")
+    looked, read = [], Store.networks
+
+    def late(store, keys):  # the first look finds nothing: the other job stores them just after it
+        if not looked:
+            looked.append(keys)
+            return {}
+        return read(store, keys)
+
+    def hung(*_):
+        raise Hung("the run did not end: it kept claiming networks that were stored")
+
+    monkeypatch.setattr(Store, "networks", late)
+    previous = signal.signal(signal.SIGALRM, hung)
+    signal.alarm(120)
+    try:
+        app(*args, f"hydra.run.dir={tmp_path / 'second'}")
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, previous)
+    assert looked and networks_of(tmp_path / "second")["trained"] == 0
+    assert networks_of(tmp_path / "second")["reused"] == 2
+    pd.testing.assert_frame_equal(pd.read_csv(tmp_path / "second" / "results.csv"),
+                                  pd.read_csv(tmp_path / "first" / "results.csv"))
 
 
 def test_two_jobs_on_one_store_at_once_train_each_network_once(tmp_path):
