@@ -237,14 +237,22 @@ def app_help(cfg: DictConfig) -> str:
 
 def overrides_of(argv: list[str]) -> list[str]:
     """The overrides of a command line, as Hydra's own parser splits it from its options (`--cfg job`,
-    `-cn name`, `--info`, ...); a line it cannot parse is left to Hydra to refuse. Hydra's parser is not
-    public API, but it is the one `hydra.main` parses the same line with: options it adds are known here."""
+    `-cn name`, `--info`, ...). Hydra's parser is not public API, but it is the one `hydra.main` parses the
+    same line with: options it adds are known here. An option it does not know raises ValueError with
+    argparse's one line; `--version` and the like are left to Hydra to print."""
+    import contextlib
+    import io
+
     from hydra._internal.utils import get_args_parser
 
-    try:
-        return list(get_args_parser().parse_args(argv).overrides)
-    except SystemExit:
-        return [a for a in argv if not a.startswith("-")]
+    said = io.StringIO()
+    with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(said):
+        try:
+            return list(get_args_parser().parse_args(argv).overrides)
+        except SystemExit as stop:
+            if stop.code:  # a usage error: argparse's last line names it
+                raise ValueError(said.getvalue().strip().splitlines()[-1].split("error: ", 1)[-1]) from None
+            return [a for a in argv if not a.startswith("-")]
 
 
 def value_problem(cfg: DictConfig, config_name: str) -> str | None:
@@ -287,7 +295,10 @@ def preflight(argv: list[str], config_name: str = "config", shown: list[str] | N
     from hydra.core.override_parser.overrides_parser import OverridesParser
     from hydra.errors import ConfigCompositionException, OverrideParseException
 
-    args = overrides_of(argv)
+    try:
+        args = overrides_of(argv)
+    except ValueError as error:
+        return f"error: {error}; `--help` lists the options and keys"
     try:
         overrides = OverridesParser.create().parse_overrides(args)
     except OverrideParseException:

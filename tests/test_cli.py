@@ -5,6 +5,7 @@ import re
 import sys
 import textwrap
 
+import hydra
 import pandas as pd
 import pytest
 from conftest import run_countgrid
@@ -80,6 +81,13 @@ def test_hydra_options_with_a_value_are_not_taken_for_overrides(tmp_path):
     assert proc.stdout.splitlines()[:2] == ["# @package model", "hidden: 80"]
     err = error_of(run_countgrid("--cfg", "job", "model.hidden=-5", cwd=tmp_path, check=False))
     assert err.startswith("config error: model.hidden = -5")
+
+
+@pytest.mark.parametrize("module", ["countgrid", "countgrid.tune", "countgrid.robot"])
+def test_an_unknown_option_is_one_line_and_version_is_said_once(module, tmp_path):
+    err = error_of(run_countgrid("--bogus", cwd=tmp_path, module=module, check=False))
+    assert err == "error: unrecognized arguments: --bogus; `--help` lists the options and keys"
+    assert run_countgrid("--version", cwd=tmp_path, module=module).stdout.split() == ["Hydra", hydra.__version__]
 
 
 def test_study_2_smoke_run_has_eight_stage_2_cells_and_the_stage_rows(tmp_path, app):
