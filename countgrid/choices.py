@@ -15,3 +15,4 @@ MEASURES = ("counting", "gestures")  # the two scores, one per output block
 #     (n+1)-th target repeats the last location; = n under base, where it is the home posture);
 #   all: every step.
 GESTURE_WINDOWS = ("n_plus_1", "pointing", "n", "all")
+MAX_OUTPUTS = 64  # the compiled core's output columns (core.cpp's MAX_OUTPUTS): number units and gesture components

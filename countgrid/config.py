@@ -22,6 +22,7 @@ from countgrid.choices import (
     INPUT_BLOCKS,
     LEVELS,
     LOOP_FEEDS,
+    MAX_OUTPUTS,
     MEASURES,
     OUTPUT_BLOCKS,
 )
@@ -269,8 +270,6 @@ def validate(cfg: DictConfig) -> None:
     require_choice("numbers.encoding", cfg.numbers.encoding, ENCODINGS)
     words = vocabulary(cfg)
     if words is not None and cfg.train.engine == "compiled":
-        from countgrid.engines.compiled import MAX_OUTPUTS
-
         if len(words.units) + 3 > MAX_OUTPUTS:
             raise ConfigError("numbers.words", cfg.numbers.words,
                               f"its {len(words.units)} units and the 3 gesture units exceed the compiled core's "

@@ -22,7 +22,7 @@ COMMANDS = (
     ("countgrid-report --help", ["countgrid.report", "--help"], 0),
     ("countgrid-report no/such/folder", ["countgrid.report", "no/such/folder"], 2),
 )
-# the libraries a start must not wait for (the import-hygiene test checks the same)
+# the libraries a start must not wait for (tests/test_cli.py's import-hygiene test checks these too)
 HEAVY = ("torch", "scipy", "matplotlib", "pingouin", "pybullet", "pandas", "optuna")
 
 
@@ -57,7 +57,9 @@ def largest_imports(stderr: str, count: int = 3) -> list[tuple[str, float]]:
 
 
 def heavy_imports(stderr: str) -> list[str]:
-    names = {line.split("|")[-1].strip() for line in stderr.splitlines() if line.startswith("import time:")}
+    """The heavy libraries (or any module of theirs) `python -X importtime` says were imported."""
+    names = {line.split("|")[-1].strip().split(".")[0]
+             for line in stderr.splitlines() if line.startswith("import time:")}
     return [h for h in HEAVY if h in names]
 
 

@@ -16,6 +16,7 @@ from countgrid.cli import command
 from countgrid.config import ConfigError
 from countgrid.report import main as report_main
 from countgrid.runner import Interrupted
+from countgrid.startup import heavy_imports
 
 
 def test_study_1_smoke_run_writes_results_and_report(tmp_path, app):
@@ -212,9 +213,6 @@ def test_every_command_starts_with_the_preflight(tmp_path, monkeypatch, capsys):
 
 # ----------------------------------------------------------------------------- first contact: start-up and errors
 
-HEAVY = ("torch", "scipy", "matplotlib", "pingouin", "pybullet")
-
-
 def imported(stderr: str) -> set[str]:
     """The modules `python -X importtime` says were imported."""
     return {line.rsplit("|", 1)[1].strip() for line in stderr.splitlines() if line.startswith("import time:")}
@@ -225,6 +223,7 @@ def imported(stderr: str) -> set[str]:
     ("countgrid", ["gesture_pad=bse"], 2),
     ("countgrid", ["model.hiden=80"], 2),
     ("countgrid", ["model.hidden=-5"], 2),
+    ("countgrid", ["numbers.encoding=phonetic", "gestures.scale=0"], 2),  # a value checked after the words
     ("countgrid.tune", ["--help"], 0),
     ("countgrid.robot", ["--help"], 0),
     ("countgrid.report", ["--help"], 0),
@@ -237,8 +236,8 @@ def test_help_and_a_config_error_import_none_of_the_heavy_libraries(module, args
     assert proc.returncode == code, proc.stderr[-2000:]
     names = imported(proc.stderr)
     assert "countgrid" in names  # the importtime report is there to be read
-    loaded = sorted(n for n in names for h in HEAVY if n == h or n.startswith(h + "."))
-    assert not loaded, f"python -m {module} {' '.join(args)} imported {loaded[:5]}"
+    loaded = heavy_imports(proc.stderr)
+    assert not loaded, f"python -m {module} {' '.join(args)} imported {loaded}"
 
 
 def error_of(proc, code: int = 2) -> str:

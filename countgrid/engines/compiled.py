@@ -24,6 +24,7 @@ from pathlib import Path
 
 import torch
 
+from countgrid.choices import MAX_OUTPUTS  # core.cpp's, checked by config.validate too
 from countgrid.data import GestureTable, Layout, SubEpochs
 from countgrid.engines import LOSS_PARTS
 from countgrid.engines.backprop import Inputs, Pass
@@ -62,7 +63,6 @@ class Matrix(ctypes.Structure):
     _fields_ = [("data", ctypes.c_void_p), ("stride", ctypes.c_long)]
 
 
-MAX_OUTPUTS = 64  # core.cpp's MAX_OUTPUTS: number units and gesture components together
 SIZES = ("P", "T", "S", "H", "Ic", "Iv", "Kn", "Kg", "activation", "backward", "loop_row")
 INPUTS = ("constant", "varying", "number_targets", "gesture_targets", "loop_start")
 SHARED = ("number_targets", "loop_start")  # the same for every network: a plain pointer, not a Matrix
