@@ -43,7 +43,7 @@ def run(cfg: DictConfig, out_dir: Path, choices: dict, overrides: list[str] = ()
     except (StoreError, OSError, sqlite3.Error) as error:
         raise ConfigError("store", cfg.store, f"cannot be opened: {error}") from None
     try:
-        results, tally = runner.run_study(grid.settings(cfg), cells, table, store)
+        results, tally = runner.run_study(grid.settings(cfg, table), cells, table, store)
     finally:
         if store is not None:
             store.close()

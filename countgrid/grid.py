@@ -14,8 +14,8 @@ from pathlib import Path
 
 from omegaconf import DictConfig, OmegaConf
 
-from countgrid.config import CONF_DIR, ConfigError, camera_maps, gesture_table, scoring_rules, vocabulary
-from countgrid.data import Layout
+from countgrid.config import CONF_DIR, ConfigError, camera_maps, scoring_rules, vocabulary
+from countgrid.data import GestureTable, Layout
 from countgrid.model import Architecture
 from countgrid.scoring import Rules
 from countgrid.stages import Segment, fits, segments
@@ -44,11 +44,10 @@ class Settings:
     chunk: int
     engine: str
     gestures: str = ""  # the gesture table's checksum, part of every network key that has a gesture block
-    keep_weights: bool = False  # also write every repetition's trained network into the run (countgrid.inspect)
 
 
-def settings(cfg: DictConfig) -> Settings:
-    """The run's settings, read once from its (validated) config."""
+def settings(cfg: DictConfig, table: GestureTable) -> Settings:
+    """The run's settings, read once from its (validated) config and its gesture table (config.gesture_table)."""
     t = cfg.train
     return Settings(
         seed=int(cfg.seed), repetitions=int(cfg.repetitions), test_sets=int(cfg.test_sets), rules=scoring_rules(cfg),
@@ -56,7 +55,7 @@ def settings(cfg: DictConfig) -> Settings:
         layout=Layout(int(t.steps), int(t.max_objects), int(t.locations), str(cfg.gesture_pad.name),
                       substeps=int(t.get("substeps", 1)), words=vocabulary(cfg), camera=camera_maps(cfg)[0]),
         betas=tuple(float(b) for b in t.adam_betas), eps=float(t.adam_eps), dtype=str(t.dtype), chunk=int(t.chunk),
-        engine=str(t.engine), gestures=gesture_table(cfg).checksum, keep_weights=bool(cfg.get("keep_weights", False)),
+        engine=str(t.engine), gestures=table.checksum,
     )
 
 

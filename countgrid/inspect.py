@@ -180,11 +180,11 @@ def inspect_run(path: Path, out: Path, drawn: int = 3) -> Path:
 
     run = Run(path)
     networks = load_networks(path)
-    settings = grid.settings(run.cfg)
     try:
         table = gesture_table(run.cfg)
     except ConfigError as error:
         raise InspectError(f"{path}: {error}") from None
+    settings = grid.settings(run.cfg, table)
     sets = int(run.cfg.test_sets)
     if sets < 2:
         raise InspectError(f"{path} was scored on {sets} test set: the read-out needs two (one to fit, one to score)")

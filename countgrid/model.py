@@ -16,7 +16,7 @@ import numpy as np
 import torch
 
 from countgrid import choices
-from countgrid.choices import INPUT_BLOCKS, LOOP_FEEDS, OUTPUT_BLOCKS  # noqa: F401 - the model's names for them
+from countgrid.choices import INPUT_BLOCKS
 from countgrid.data import GESTURE_DIMS, NUMBER_WORDS, GestureTable, Layout, SubEpochs
 
 ACTIVATIONS = {name: getattr(torch, name) for name in choices.ACTIVATIONS}

@@ -171,7 +171,7 @@ def search(cfg: DictConfig, out: Path, choices: dict) -> dict:
               if cfg.tune.rule == "per_cell" else
               {f"countgrid-study{cfg.study.name}-shared-" + "-".join(names): [by_name[n] for n in names]})
     n_jobs, trials = int(cfg.tune.n_jobs), int(sp["trials"])
-    settings = grid.settings(cfg)
+    settings = grid.settings(cfg, table)
     best = {}
     for name, cells in groups.items():
         study = optuna.create_study(study_name=name, storage=storage, direction="maximize", load_if_exists=True)

@@ -74,10 +74,11 @@ def test_a_run_that_keeps_its_networks_writes_each_repetition_that_scores_as_rep
     networks = look.load_networks(kept_run)
     assert sorted(networks) == [("c8", 0), ("c8", 1)]
     run = Run(kept_run)
-    settings = grid.settings(run.cfg)
+    table = gesture_table(run.cfg)
+    settings = grid.settings(run.cfg, table)
     job = run.cells[0].job(settings, (0, 1))
     params = stack_population([networks[("c8", k)] for k in (0, 1)], torch.float32)
-    scores = evaluate(params, job, gesture_table(run.cfg), settings.test_sets, "test", settings.rules)
+    scores = evaluate(params, job, table, settings.test_sets, "test", settings.rules)
     assert np.allclose(scores["counting"], run.frame.sort_values("repetition").counting, rtol=0, atol=1e-9)
 
 

@@ -4,13 +4,13 @@ population when halving it would finish sooner (a repetition trains the same in 
 from hydra import compose, initialize_config_dir
 
 from countgrid import grid, runner
-from countgrid.config import CONF_DIR
+from countgrid.config import CONF_DIR, gesture_table
 
 
 def planned(*overrides):
     with initialize_config_dir(config_dir=CONF_DIR, version_base=None):
         cfg = compose("config", list(overrides))
-    settings, cells = grid.settings(cfg), grid.cells(cfg)
+    settings, cells = grid.settings(cfg, gesture_table(cfg)), grid.cells(cfg)
     return settings, cells
 
 

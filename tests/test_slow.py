@@ -21,8 +21,8 @@ def study1():
 
 def test_visual_counting_is_learned_at_full_length(study1):
     cfg, cells = study1
-    job = cells["c1"].job(grid.settings(cfg), (0, 1, 2))
     table = GestureTable.from_csv()
+    job = cells["c1"].job(grid.settings(cfg, table), (0, 1, 2))
     trained = train_population(job, table)
     scores = evaluate(trained.params, job, table, 50)
     assert (trained.diverged_at < 0).all()
@@ -32,7 +32,7 @@ def test_visual_counting_is_learned_at_full_length(study1):
 @pytest.mark.parametrize("cell", [f"c{k}" for k in range(1, 9)])
 def test_every_study_1_condition_trains_as_the_reference_for_500_steps(study1, cell):
     cfg, cells = study1
-    job = cells[cell].job(grid.settings(cfg), (0, 1))
+    job = cells[cell].job(grid.settings(cfg, GestureTable.from_csv()), (0, 1))
     job = type(job)(**{**job.__dict__, "sub_epochs": 500})
     table = GestureTable.from_csv()
     population = train_population(job, table)
