@@ -333,8 +333,9 @@ def other_builds(tmp_path_factory):
     return tmp_path_factory.mktemp("other-builds")
 
 
-@pytest.mark.parametrize("flags, condition, hidden", [
-    # -mtune=znver2 and -mtune=generic alone with the slow tests: -mno-avx512f -mtune=znver2 is both at once
+# Each build takes 15-20 s: -mtune=znver2 and -mtune=generic alone are slow tests, as -mno-avx512f
+# -mtune=znver2 is both at once.
+BUILDS = [
     ("-mno-avx512f", "V->N,G loop", 68), pytest.param("-mtune=znver2", "V->N,G loop", 68, marks=pytest.mark.slow),
     pytest.param("-mtune=generic", "V->N,G loop", 68, marks=pytest.mark.slow),
     ("-mno-avx512f -mtune=znver2", "V->G", 33),  # a Zen 2 or 3: AVX2 and GCC's splitting of multiply-add chains
@@ -342,7 +343,10 @@ def other_builds(tmp_path_factory):
     # outputs into the 68 hidden units' last vector (80 columns for 78), the loop cell's 13 do not fit;
     # -O2 builds it in a third of -O3's 38 s, to the same numbers (not -O1: it fuses fewer multiply-adds)
     ("-DCOUNTGRID_LANES=16 -O2", "V->N", 68), ("-DCOUNTGRID_LANES=16 -O2", "V->N,G loop", 68),
-])
+]
+
+
+@pytest.mark.parametrize("flags, condition, hidden", BUILDS)
 def test_builds_for_other_cpus_train_the_same_networks(flags, condition, hidden, other_builds, monkeypatch, table):
     """The core is built with -march=native: the vector width (AVX-512 or AVX2, -mno-avx512f) and the
     compiler's tuning for the CPU (an AMD Zen 2's, a generic one) differ between machines, each element's
@@ -353,13 +357,7 @@ def test_builds_for_other_cpus_train_the_same_networks(flags, condition, hidden,
                                       other_builds, monkeypatch, table)
 
 
-@pytest.mark.parametrize("flags, condition, hidden", [
-    # the default suite's builds only (a build takes 15-20 s): the tunings alone with the slow tests, as above
-    ("-mno-avx512f", "V->N,G loop", 68), pytest.param("-mtune=znver2", "V->N,G loop", 68, marks=pytest.mark.slow),
-    pytest.param("-mtune=generic", "V->N,G loop", 68, marks=pytest.mark.slow),
-    ("-mno-avx512f -mtune=znver2", "V->G", 33), ("-DCOUNTGRID_LANES=16 -O2", "V->N", 68),
-    ("-DCOUNTGRID_LANES=16 -O2", "V->N,G loop", 68),
-])
+@pytest.mark.parametrize("flags, condition, hidden", BUILDS)
 def test_builds_for_other_cpus_train_the_same_leaky_networks(flags, condition, hidden, other_builds, monkeypatch,
                                                              table):
     """The same builds on leaky units (tau 2, 3 substeps a step): their leak forward and back is
