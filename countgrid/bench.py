@@ -220,7 +220,7 @@ def _warm(n_jobs: int, table: GestureTable) -> None:
     Parallel(n_jobs=n_jobs)(delayed(_warm_worker)(table) for _ in range(n_jobs))
 
 
-def shares(name: str, arch: Architecture, layout: Layout, table: GestureTable, job: Job, schedule: int) -> dict:
+def shares(job: Job, table: GestureTable, schedule: int) -> dict:
     """Shares of one worker's population run of a full-length training: data (drawn and laid out as the
     training loop does it) and evaluation, against training steps timed at the start."""
     import torch
@@ -230,7 +230,7 @@ def shares(name: str, arch: Architecture, layout: Layout, table: GestureTable, j
     from countgrid.training import evaluate, train_population
 
     torch.set_num_threads(1)
-    n = job.chunk
+    n, arch, layout = job.chunk, job.arch, job.layout
 
     def draw_and_lay_out():
         parts = [draw_sub_epochs(job.rng(k, "train"), layout, n) for k in job.repetitions]
@@ -280,7 +280,7 @@ def bench_condition(name: str, cell: Cell, table, layout, args) -> dict:
     for trainer in ("baseline", "countgrid"):
         t = {ph: v[trainer] for ph, v in out["phases"].items()}
         out[trainer] = (t["start"] + 2 * t["middle"] + t["end"]) / 4
-    out.update(shares(name, arch, layout, table, jobs[0], args.schedule))
+    out.update(shares(jobs[0], table, args.schedule))
     out["flops"] = flops_per_sub_epoch(arch, layout.sequences, layout.steps * layout.substeps)
     return out
 
