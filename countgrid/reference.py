@@ -204,17 +204,17 @@ def generate() -> str:
         "",
     ]
     rows, visual_rows, condition_rows = [], [], []
-    skip = ("study", "tuned", "condition.", "visual.", "gesture_pad.")
-    for key, kind, owner in _leaves(schema.Root, ""):
+    condition_docs = _field_comments(schema.Condition)
+    for key, kind, _ in _leaves(schema.Root, ""):
         if key.startswith("visual."):
             default = _show(_value(cfg, key))
             camera_default = _show(_value(camera, key[len("visual."):]))
             visual_rows.append((key, kind, f"{default} (visual=camera: {camera_default})"
                                 if key != "visual.source" else default, comments.get(key, "")))
         elif key.startswith("condition."):
-            doc = _field_comments(schema.Condition).get(key.split(".")[1], "")
+            doc = condition_docs.get(key.split(".")[1], "")
             condition_rows.append((key, kind, _show(_value(cfg, key)), doc))
-        elif not key.startswith(skip) or key.startswith("gesture_pad."):
+        elif not key.startswith(("study", "tuned")):  # a study and a search's results: docs/conditions.md, search.md
             rows.append((key, kind, _show(_value(cfg, key)), comments.get(key, "")))
     out += _table(rows)
     out += ["", "## The visual input (conf/visual/)", "",
