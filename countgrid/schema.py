@@ -189,11 +189,19 @@ class TuneRoot(Root):
     tune: Any = None
 
 
+@dataclass
+class FitRoot(Root):
+    """conf/fit.yaml: the run's config, the space of open choices (conf/fit/) and the fit's own keys."""
+
+    fit: Any = None
+
+
 def register() -> None:
     """Put the schemas where the YAML defaults lists find them (idempotent: the store is keyed by name)."""
     store = ConfigStore.instance()
     store.store(name="countgrid_schema", node=Root, provider="countgrid")
     store.store(name="countgrid_tune_schema", node=TuneRoot, provider="countgrid")
+    store.store(name="countgrid_fit_schema", node=FitRoot, provider="countgrid")
 
 
 register()

@@ -1,0 +1,44 @@
+# Root config of `python -m countgrid.fit`: the training config, the space of open choices (conf/fit/)
+# and the search's own keys (docs/fit.md). Every key of countgrid (python -m countgrid --help) applies to
+# every trial's runs too (repetitions, store, n_jobs ...); +study is the fit's to choose.
+defaults:
+  - config
+  - countgrid_fit_schema     # the run's schema with the fit's own keys (countgrid/schema.py)
+  - fit: catalogue           # the space: conf/fit/catalogue.yaml (every dimension), scoring.yaml (rescoring only)
+  - _self_
+
+fit:
+  split: fixed        # fixed: fit on fit.fit_on, judged on fit.held_out | leave_one_table_out: three folds,
+                      # each holding out one of Tables I, II, III and fitted on the other two
+  fit_on: [I]         # the published values the objective sees: tables (I, II, III) or single values by the
+                      # name a report's fidelity table gives them ("base L_1A counting")
+  held_out: [II, III] # the published values that judge the chosen trial, never seen by the search; a value the
+                      # paper prints twice (Study 2 stay's No cells and Stage 1B are Table I's) counts once, fitted
+  mode: search        # search: Optuna over the space | screen: each candidate alone against the spec reading |
+                      # screen_then_search: a screen, then a search over the candidates that beat the spec reading
+  only: null          # the dimensions of the space to use (a list of keys); null = all
+  penalty: 2.0        # added to the fitted distance per dimension moved off the spec reading (2: Akaike's criterion)
+  grid_limit: 64      # a space with at most this many combinations is searched whole (Optuna's grid sampler)
+  trials: 50          # trials of a larger space (a seeded TPE)
+  seed: 0             # the samplers' seed
+  storage: null       # an Optuna storage URL, or a journal file; null = outputs/optuna/fit-<space>.journal
+
+hydra:
+  job:
+    name: countgrid-fit
+  run:
+    dir: outputs/fit/${now:%Y-%m-%d}/${now:%H-%M-%S}
+  help:
+    app_name: countgrid-fit
+    header: |
+      countgrid-fit: which reading explains the paper: its open choices searched, fitted on some published values
+      and judged on the others.
+      python -m countgrid.fit [fit=catalogue|scoring] [fit.<key>=...] [any key of countgrid --help]
+    footer: |
+      The fit's own keys (conf/fit.yaml; the space conf/fit/<name>.yaml):
+        fit=catalogue|scoring           the space of open choices
+        fit.split=fixed|leave_one_table_out   one split, or each table held out in turn
+        fit.fit_on=[I] fit.held_out=[II,III]  tables or values on each side
+        fit.mode=search|screen|screen_then_search
+        fit.only=[key,...] fit.penalty=2.0 fit.grid_limit=64 fit.trials=50 fit.seed=0 fit.storage=FILE|URL
+      Writes fit.csv, fit.md, fit.png and fit.json in the run folder (outputs/fit/<date>/<time>/).

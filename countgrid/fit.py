@@ -1,0 +1,313 @@
+"""`python -m countgrid.fit [fit=catalogue] [fit.split=...] [fit.mode=...]`: which reading explains the paper.
+
+A search over the paper's open choices (a space of conf/fit/: each dimension a config key with its
+candidate values, the spec reading's among them, each argued from the paper's words), fitted on some
+published values and judged on others it never sees (countgrid.split). A trial is the paper's runs under
+one combination of choices (countgrid.trial); its objective is the distance over the fitted values
+(countgrid.agreement: the sum of squared Welch t) plus `fit.penalty` for every dimension moved off the
+spec reading, so a choice must earn its place (with the default 2, Akaike's criterion). Optuna proposes
+the trials: every combination where the space is small (its grid sampler), a seeded TPE otherwise; or,
+with `fit.mode=screen`, each candidate alone against the spec reading. Trials live in an Optuna storage
+with their values, so a rerun resumes and a repeated trial is not run again; their networks live in the
+store, so a scoring choice only scores stored networks again.
+
+Writes fit.csv (a row per trial and fold), fit.md (the ranking, the chosen trial judged on the held-out
+values beside the spec and inferred readings, each candidate's effect on its own) and fit.png.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import DictConfig, OmegaConf
+
+from countgrid import trial
+from countgrid.cli import command
+from countgrid.config import ConfigError, validate
+
+log = logging.getLogger("countgrid.fit")
+
+MODES = ("search", "screen", "screen_then_search")
+KINDS = ("scoring", "training")
+
+
+@dataclass(frozen=True)
+class Dimension:
+    """One open choice: a config key, the studies it can change, its spec value and its candidates."""
+
+    key: str
+    kind: str
+    studies: tuple[str, ...]
+    spec: object
+    values: tuple
+    arguments: tuple[tuple[str, str], ...]  # (section, argument) per value
+
+
+def dimensions(space: DictConfig) -> list[Dimension]:
+    """The space's dimensions, as written (conf/fit/*.yaml), checked for shape."""
+    out = []
+    for i, node in enumerate(space.dimensions or []):
+        where = f"fit.dimensions[{i}]"
+        d = OmegaConf.to_container(node, resolve=True) if isinstance(node, DictConfig) else node
+        if not isinstance(d, dict) or not {"key", "spec", "candidates"} <= set(d):
+            raise ConfigError(where, d, "a dimension has key, kind, studies, spec and candidates")
+        cands = d["candidates"]
+        if not isinstance(cands, list) or not all(isinstance(c, dict) and "value" in c for c in cands):
+            raise ConfigError(f"{where}.candidates", cands, "a list of {value, section, argument}")
+        values = tuple(c["value"] for c in cands)
+        if d["spec"] not in values:
+            raise ConfigError(f"{where}.spec", d["spec"], f"the spec reading's value must be a candidate: {values}")
+        if d.get("kind", "training") not in KINDS:
+            raise ConfigError(f"{where}.kind", d.get("kind"), f"allowed values: {', '.join(KINDS)}")
+        out.append(Dimension(str(d["key"]), d.get("kind", "training"), tuple(str(s) for s in d.get("studies", [1, 2])),
+                             d["spec"], values, tuple((str(c.get("section", "")), str(c.get("argument", "")))
+                                                      for c in cands)))
+    if len({d.key for d in out}) != len(out):
+        raise ConfigError("fit.dimensions", [d.key for d in out], "each key once")
+    return out
+
+
+def restricted(dims: list[Dimension], only) -> list[Dimension]:
+    """fit.only: the dimensions of the space to search (null: all)."""
+    if not only:
+        return dims
+    known = {d.key: d for d in dims}
+    for key in only:
+        if key not in known:
+            raise ConfigError("fit.only", key, f"dimensions of this space: {', '.join(known)}")
+    return [known[k] for k in only]
+
+
+def moved(choices: dict, dims: list[Dimension]) -> list[str]:
+    """The dimensions a trial moves off the spec reading."""
+    return [d.key for d in dims if d.key in choices and choices[d.key] != d.spec]
+
+
+def grid_size(dims: list[Dimension]) -> int:
+    return math.prod(len(d.values) for d in dims)
+
+
+def screen_points(dims: list[Dimension]) -> list[dict]:
+    """The spec reading, then each candidate alone against it."""
+    spec = {d.key: d.spec for d in dims}
+    return [spec] + [{**spec, d.key: v} for d in dims for v in d.values if v != d.spec]
+
+
+def storage_of(cfg: DictConfig):
+    """fit.storage (an Optuna storage URL), or a JournalStorage file outputs/optuna/fit-<space>.journal."""
+    import optuna
+
+    if cfg.fit.storage and "://" in str(cfg.fit.storage):
+        return str(cfg.fit.storage)
+    path = Path(str(cfg.fit.storage or Path("outputs") / "optuna" / f"fit-{cfg.fit.name}.journal"))
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        return optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(str(path)))
+    except (OSError, ValueError) as error:  # a folder in its place, an unwritable place, a broken journal
+        raise ConfigError("fit.storage", str(path), f"cannot be opened as an Optuna journal: {error}") from None
+
+
+def study_name(cfg: DictConfig, fold, base: list[str], dims: list[Dimension], mode: str) -> str:
+    """A search's Optuna study: its space, fold and mode, and a digest of what its values depend on."""
+    digest = hashlib.sha256(json.dumps([base, [d.key for d in dims], [list(map(str, d.values)) for d in dims]],
+                                       sort_keys=True).encode()).hexdigest()[:10]
+    return f"fit-{cfg.fit.name}-{mode}-{fold.label.replace(' ', '_')}-{digest}"
+
+
+def reading_points(dims: list[Dimension]) -> dict[str, dict]:
+    """The shipped readings (conf/reading/) as choices: every dimension at its spec value but for the keys
+    the reading sets."""
+    from countgrid.config import READINGS_DIR, _flat_keys
+
+    spec = {d.key: d.spec for d in dims}
+    out = {}
+    for path in sorted(READINGS_DIR.glob("*.yaml")):
+        node = OmegaConf.to_container(OmegaConf.load(path))
+        out[path.stem] = {**spec, **{k: OmegaConf.select(OmegaConf.create(node), k) for k in _flat_keys(node)}}
+    return out
+
+
+class Search:
+    """A search over one space with one split: its folds, the paper's runs they need, the store, the storage
+    of its trials and the values of every trial evaluated so far (this run's and the storage's)."""
+
+    def __init__(self, cfg: DictConfig, base: list[str]):
+        from countgrid import split
+        from countgrid.store import open_store
+
+        self.cfg, self.base, f = cfg, base, cfg.fit
+        if f.mode not in MODES:
+            raise ConfigError("fit.mode", f.mode, f"allowed values: {', '.join(MODES)}")
+        self.dims = restricted(dimensions(f), f.only)
+        if not self.dims:
+            raise ConfigError("fit.dimensions", [], "a space needs at least one dimension")
+        self.catalogue = trial.catalogue(base)
+        self.folds = split.folds(str(f.split), list(f.fit_on), list(f.held_out), self.catalogue)
+        names = {n for fold in self.folds for n in fold.fit + fold.held_out}
+        needed = self.catalogue[self.catalogue.value.isin(names)]
+        self.runs = [r for r in trial.PAPER_RUNS if (r.study, r.pad) in set(zip(needed.study, needed.gesture_pad))]
+        self.studies = {d.key: list(d.studies) for d in self.dims}
+        self.spec = self.check()
+        self.storage = storage_of(cfg)
+        self.store = trial.Remembered(open_store(cfg.store)) if cfg.store else None
+        self.cache = self.stored_evaluations()
+
+    def check(self) -> dict:
+        """Every dimension a key of the runs it changes, its spec value the spec reading's, every candidate
+        one the run accepts: refused here, before anything trains. Returns each key's default."""
+        defaults = {}
+        for d in self.dims:
+            runs = [r for r in self.runs if r.study in d.studies]
+            if not runs:
+                raise ConfigError(f"fit: {d.key}", list(d.studies), "it changes none of the runs the split needs")
+            cfg, _ = trial.compose_run(runs[0], self.base)
+            missing = object()
+            default = OmegaConf.select(cfg, d.key, default=missing)
+            if default is missing:
+                raise ConfigError("fit.dimensions", d.key, "not a key of the run's config (python -m countgrid "
+                                  "--help lists them)")
+            if default != d.spec:
+                raise ConfigError(f"fit: {d.key}.spec", d.spec, f"the spec reading's value is {default!r}")
+            defaults[d.key] = default
+            for value in d.values:
+                if value != d.spec:
+                    trial.check_candidate(runs[0], self.base, d.key, value)
+        cfg, _ = trial.compose_run(self.runs[-1], self.base)
+        from countgrid.config import reading_keys
+
+        return {**{k: OmegaConf.select(cfg, k, default=None) for k in reading_keys()}, **defaults}
+
+    def stored_evaluations(self) -> dict:
+        """The values of every trial the storage holds, by what they depend on (trial.cache_key)."""
+        import optuna
+
+        cache = {}
+        for name in optuna.study.get_all_study_names(self.storage):
+            for t in optuna.load_study(study_name=name, storage=self.storage).get_trials(deepcopy=False):
+                if (ev := t.user_attrs.get("evaluation")) is not None:
+                    cache[ev["key"]] = ev
+        return cache
+
+    def values(self, choices: dict) -> dict:
+        """A trial's values: from this search or its storage when the same choices ran before, else run."""
+        off = {k: v for k, v in choices.items() if v != self.spec.get(k)}
+        key = trial.cache_key(self.runs, self.base, off)
+        if key not in self.cache:
+            self.cache[key] = {"key": key, **trial.evaluate(self.runs, self.base, off, self.studies, self.store)}
+        return self.cache[key]
+
+    def judge(self, values: dict, names) -> dict:
+        """The agreement of our values with the paper's over some published values."""
+        import pandas as pd
+
+        from countgrid import agreement, statistics
+
+        rows = self.catalogue[self.catalogue.value.isin(set(names))]
+        ours = pd.DataFrame([{"value": k, "mean": v[0], "sd": v[1], "n": v[2]} for k, v in values.items()])
+        merged = rows.merge(ours, on="value", how="left")
+        columns = ["value", "gesture_pad", "cell", "measure", "mean", "sd", "n", "paper_mean", "paper_sd"]
+        return agreement.summary(statistics.fidelity(merged[columns]))
+
+    def objective(self, fold, dims: list[Dimension]):
+        penalty = float(self.cfg.fit.penalty)
+
+        def run(t) -> float:
+            choices = {d.key: t.suggest_categorical(d.key, list(d.values)) for d in dims}
+            ev = self.values(choices)
+            t.set_user_attr("evaluation", ev)
+            fit = self.judge(ev["values"], fold.fit)
+            t.set_user_attr("fit", fit)
+            t.set_user_attr("held_out", self.judge(ev["values"], fold.held_out))  # recorded, never the objective
+            return fit["distance"] + penalty * len(moved(choices, dims))
+
+        return run
+
+    def optimise(self, fold, dims: list[Dimension], mode: str, points: list[dict] | None = None):
+        """One Optuna study of this fold: the points given (a screen), or every combination of a small space
+        (the grid sampler), or fit.trials trials of a seeded TPE; resumed from the storage."""
+        import optuna
+        from tqdm import tqdm
+
+        optuna.logging.set_verbosity(optuna.logging.WARNING)
+        f, name = self.cfg.fit, study_name(self.cfg, fold, self.base, dims, mode)
+        grid = points is None and grid_size(dims) <= int(f.grid_limit)
+        total = len(points) if points is not None else grid_size(dims) if grid else int(f.trials)
+        existing = optuna.create_study(study_name=name, storage=self.storage, direction="minimize",
+                                       load_if_exists=True)
+        done = [t for t in existing.get_trials(deepcopy=False) if t.state == optuna.trial.TrialState.COMPLETE]
+        sampler = (optuna.samplers.GridSampler({d.key: list(d.values) for d in dims}, seed=int(f.seed)) if grid
+                   else optuna.samplers.TPESampler(seed=int(f.seed) + len(done)))
+        study = optuna.load_study(study_name=name, storage=self.storage, sampler=sampler)
+        seen = [t.params for t in done]
+        for point in points if points is not None else [{d.key: d.spec for d in dims}]:
+            if point not in seen:
+                study.enqueue_trial(point, skip_if_exists=True)
+        left = max(total - len(done), 0)
+        with tqdm(total=total, initial=min(len(done), total), desc=f"fit {fold.label} ({mode})", unit="trial",
+                  dynamic_ncols=True, disable=None) as bar:
+            study.optimize(self.objective(fold, dims), n_trials=left, catch=(),
+                           callbacks=[lambda s, t: bar.update(1)])
+        log.info("%s: %d trials (%d before this run), best %.2f with %s", name, len(study.trials), len(done),
+                 study.best_value, study.best_params)
+        return study
+
+    def helping(self, study, dims: list[Dimension]) -> list[Dimension]:
+        """After a screen: the dimensions with the candidates that beat the spec reading on the fitted values
+        alone (its penalty included), each with its spec value."""
+        import optuna
+
+        trials = [t for t in study.get_trials(deepcopy=False) if t.state == optuna.trial.TrialState.COMPLETE]
+        spec = next(t.value for t in trials if not moved(t.params, dims))
+        kept = []
+        for d in dims:
+            better = [t.params[d.key] for t in trials if moved(t.params, dims) == [d.key] and t.value < spec]
+            if better:
+                values = (d.spec,) + tuple(v for v in d.values if v in better)
+                kept.append(Dimension(d.key, d.kind, d.studies, d.spec, values,
+                                      tuple(a for v, a in zip(d.values, d.arguments) if v in values)))
+        return kept
+
+    def run(self, out: Path) -> None:
+        from countgrid import fit_report
+
+        studies = []
+        for fold in self.folds:
+            mode = str(self.cfg.fit.mode)
+            if mode == "search":
+                studies.append((fold, "search", self.optimise(fold, self.dims, "search")))
+                continue
+            screen = self.optimise(fold, self.dims, "screen", screen_points(self.dims))
+            studies.append((fold, "screen", screen))
+            if mode == "screen_then_search" and (kept := self.helping(screen, self.dims)):
+                studies.append((fold, "search", self.optimise(fold, kept, "search")))
+        readings = {}
+        for name, choices in reading_points(self.dims).items():
+            ev = self.values(choices)
+            readings[name] = (choices, {fold.label: (self.judge(ev["values"], fold.fit),
+                                                     self.judge(ev["values"], fold.held_out)) for fold in self.folds})
+        if self.store is not None:
+            self.store.close()
+        fit_report.write(out, self, studies, readings)
+
+
+@command("fit")
+def main(cfg: DictConfig) -> None:
+    """The `countgrid-fit` command (and `python -m countgrid.fit`)."""
+    hc = HydraConfig.get()
+    base = [o for o in hc.overrides.task if not o.lstrip("+~").startswith(("fit", "hydra"))]
+    if any(o.lstrip("+~").startswith("study") for o in base):
+        raise ConfigError("study", next(o for o in base if o.lstrip("+~").startswith("study")),
+                          "the fit runs the studies its split needs (Study 1, Study 2 under stay and base); "
+                          "leave +study out")
+    validate(cfg)
+    Search(cfg, base).run(Path(hc.runtime.output_dir))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,157 @@
+"""What `python -m countgrid.fit` leaves: fit.csv (a row per trial and fold, and per reading), fit.md (per
+fold the ranking, the chosen trial judged on the held-out values beside the readings, each candidate's
+effect on its own, the catalogue's arguments) and fit.png (held-out against fitted distance per trial)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+SHOWN = 15  # trials in each fold's ranking table
+
+
+def _judged(prefix: str, summary: dict) -> dict:
+    return {f"{prefix}_{k}": v for k, v in summary.items()}
+
+
+def rows(search, studies, readings) -> list[dict]:
+    """One row per complete trial of every fold's studies, then one per reading and fold."""
+    import optuna
+
+    from countgrid.fit import moved
+
+    out = []
+    for fold, mode, study in studies:
+        for t in study.get_trials(deepcopy=False):
+            if t.state != optuna.trial.TrialState.COMPLETE:
+                continue
+            off = moved(t.params, search.dims)
+            ev = t.user_attrs["evaluation"]
+            out.append({"fold": fold.label, "mode": mode, "trial": t.number, "reading": "",
+                        "moved": "; ".join(f"{k}={t.params[k]}" for k in off) or "(spec reading)", "k": len(off),
+                        **{d.key: t.params.get(d.key, d.spec) for d in search.dims}, "objective": t.value,
+                        **_judged("fit", t.user_attrs["fit"]), **_judged("held_out", t.user_attrs["held_out"]),
+                        **{f"networks_{k}": v for k, v in ev["networks"].items()}})
+    for name, (choices, by_fold) in readings.items():
+        off = [d.key for d in search.dims if choices.get(d.key, d.spec) != d.spec]
+        for label, (fit, held) in by_fold.items():
+            out.append({"fold": label, "mode": "reading", "trial": None, "reading": name,
+                        "moved": "; ".join(f"{k}={choices[k]}" for k in off) or "(spec reading)", "k": len(off),
+                        **{d.key: choices.get(d.key, d.spec) for d in search.dims},
+                        "objective": fit["distance"] + float(search.cfg.fit.penalty) * len(off),
+                        **_judged("fit", fit), **_judged("held_out", held)})
+    return out
+
+
+def _count(r, side: str) -> str:
+    return (f"{int(r[f'{side}_indistinguishable'])} / {int(r[f'{side}_equivalent'])} of {int(r[f'{side}_values'])}; "
+            f"{r[f'{side}_distance']:.1f}")
+
+
+def _line(r, label: str) -> str:
+    return f"| {label} | {r.moved} | {r.objective:.1f} | {_count(r, 'fit')} | {_count(r, 'held_out')} |"
+
+
+HEADER = ["| trial | choices off the spec reading | objective | fitted: indist. / equiv. of n; distance | "
+          "held out: indist. / equiv. of n; distance |", "|---|---|---|---|---|"]
+
+
+def fold_markdown(frame, fold, search) -> list[str]:
+    """One fold's sections: the ranking, the chosen trial beside the readings, each candidate alone."""
+    trials = frame[(frame.fold == fold.label) & (frame["mode"] != "reading")].sort_values("objective")
+    readings = frame[(frame.fold == fold.label) & (frame["mode"] == "reading")]
+    if trials.empty:
+        return [f"## {fold.label}", "", "No trial finished."]
+    best = trials.iloc[0]
+    lines = [f"## {fold.label}", "",
+             f"Fitted on {len(fold.fit)} published values, judged on {len(fold.held_out)} held-out values the "
+             f"search never saw ({', '.join(fold.held_out)}).", "",
+             "### The chosen trial, judged on the held-out values", ""] + HEADER
+    lines.append(_line(best, f"chosen ({best['mode']} {int(best.trial)})"))
+    lines += [_line(r, f"reading: {r.reading}") for _, r in readings.iterrows()]
+    lines += ["", f"### Ranking (the best {min(SHOWN, len(trials))} of {len(trials)} trials by objective)", ""]
+    lines += HEADER + [_line(r, f"{r['mode']} {int(r.trial)}") for _, r in trials.head(SHOWN).iterrows()]
+    spec = trials[trials.k == 0]
+    lines += ["", "### Each candidate on its own (against the spec reading)", ""]
+    if spec.empty:
+        return lines + ["The spec reading was not among this fold's trials."]
+    s = spec.iloc[0]
+    lines += ["| candidate | fitted distance (change) | held-out distance (change) | fitted indist. | held-out indist. |",
+              "|---|---|---|---|---|"]
+    alone = trials[trials.k == 1].drop_duplicates("moved")
+    for _, r in alone.iterrows():
+        lines.append(f"| {r.moved} | {r.fit_distance:.1f} ({r.fit_distance - s.fit_distance:+.1f}) | "
+                     f"{r.held_out_distance:.1f} ({r.held_out_distance - s.held_out_distance:+.1f}) | "
+                     f"{int(r.fit_indistinguishable)} of {int(r.fit_values)} | "
+                     f"{int(r.held_out_indistinguishable)} of {int(r.held_out_values)} |")
+    if alone.empty:
+        lines.append("| (no trial moved a single dimension) | | | | |")
+    return lines
+
+
+def catalogue_markdown(search) -> list[str]:
+    lines = ["## The space", "", "| key | kind | value | paper | argument |", "|---|---|---|---|---|"]
+    for d in search.dims:
+        for value, (section, argument) in zip(d.values, d.arguments):
+            spec = " (spec)" if value == d.spec else ""
+            lines.append(f"| `{d.key}` | {d.kind} | `{value}`{spec} | {section} | {argument.replace('|', '/')} |")
+    return lines
+
+
+def markdown(frame, search) -> str:
+    from countgrid import agreement
+
+    f = search.cfg.fit
+    lines = [f"# Which reading explains the paper: space `{f.name}`, split `{f.split}`, mode `{f.mode}`", "",
+             f"Objective: the distance over the fitted values (the sum of squared Welch t) plus {f.penalty} per "
+             "dimension moved off the spec reading. indist.: Welch p > 0.05; equiv.: equivalent within "
+             f"±{agreement.EQUIVALENCE_MARGIN} points (two one-sided tests). The held-out values never enter the "
+             "objective.", "", f"Command: `{search.command}`", "", "![held-out against fitted distance](fit.png)", ""]
+    for fold in search.folds:
+        lines += fold_markdown(frame, fold, search) + [""]
+    return "\n".join(lines + catalogue_markdown(search) + [""])
+
+
+def figure(frame, search, path: Path) -> None:
+    """Held-out against fitted distance, one panel per fold: every trial, the readings and the chosen trial."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    folds = list(dict.fromkeys(frame.fold))
+    fig, axes = plt.subplots(1, len(folds), figsize=(5 * len(folds), 4), squeeze=False)
+    for ax, label in zip(axes[0], folds):
+        part = frame[frame.fold == label]
+        trials, readings = part[part["mode"] != "reading"], part[part["mode"] == "reading"]
+        ax.scatter(trials.fit_distance, trials.held_out_distance, s=14, color="0.5", label="trials")
+        if not trials.empty:
+            best = trials.sort_values("objective").iloc[0]
+            ax.scatter([best.fit_distance], [best.held_out_distance], s=90, facecolors="none", edgecolors="C3",
+                       label="chosen")
+        for (_, r), marker in zip(readings.iterrows(), "*D^sv"):
+            ax.scatter([r.fit_distance], [r.held_out_distance], marker=marker, s=80, label=f"reading: {r.reading}")
+        ax.set(title=label, xlabel="fitted values' distance (sum of squared Welch t)",
+               ylabel="held-out values' distance")
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def write(out: Path, search, studies, readings) -> None:
+    import pandas as pd
+
+    from countgrid import provenance
+    from countgrid.report import tidy, write_atomic
+
+    frame = pd.DataFrame(rows(search, studies, readings))
+    search.command = "python -m countgrid.fit " + " ".join(provenance.TYPED)
+    out.mkdir(parents=True, exist_ok=True)
+    write_atomic(out / "fit.csv", lambda tmp: tidy(frame).to_csv(tmp, index=False))
+    figure(frame, search, out / "fit.png")
+    write_atomic(out / "fit.md", lambda tmp: tmp.write_text(markdown(frame, search)))
+    best = {label: part.sort_values("objective").iloc[0].moved
+            for label, part in frame[frame["mode"] != "reading"].groupby("fold", sort=False)}
+    write_atomic(out / "fit.json", lambda tmp: tmp.write_text(json.dumps({"chosen": best}, indent=1)))
+    print(f"wrote {out / 'fit.md'}")
