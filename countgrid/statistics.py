@@ -9,7 +9,8 @@ cells, with post-hoc pairs: the classic ANOVA and Tukey's pairs, or, where Leven
 variances, Welch's ANOVA and Games-Howell's pairs.
 
 Fidelity compares each published value with ours from the two summaries alone (the paper gives a mean
-and an SD per cell, not its repetitions): Welch's t-test, which does not assume equal variances.
+and an SD per cell, not its repetitions): Welch's t-test, which does not assume equal variances, and the
+equivalence test against a fixed margin (countgrid.agreement, which also sums the rows into a distance).
 """
 
 from __future__ import annotations
@@ -20,8 +21,10 @@ import warnings
 import numpy as np
 import pandas as pd
 
+from countgrid import agreement
+from countgrid.agreement import FIDELITY_ALPHA, INDISTINGUISHABLE
+
 PAPER_REPETITIONS = 15  # the paper's n behind every published mean (SD): 15 repetitions per cell
-FIDELITY_ALPHA = 0.05   # a published value and ours are indistinguishable when Welch's p exceeds this
 
 
 def _pingouin():
@@ -150,12 +153,16 @@ def welch(mean_a: float, sd_a: float, n_a: int, mean_b: float, sd_b: float, n_b:
 
 def fidelity(values: pd.DataFrame) -> pd.DataFrame:
     """One row per published value: `values` has gesture_pad, cell, measure, mean, sd, n (ours, over the
-    non-diverged repetitions) and paper_mean, paper_sd; adds diff, Welch's t and p and the verdict."""
+    non-diverged repetitions) and paper_mean, paper_sd; adds diff, Welch's t, t squared (the row's share of
+    the distance) and p, the verdict, and the equivalence test's p and outcome (countgrid.agreement)."""
     rows = []
     for _, v in values.iterrows():
-        t, p = welch(v["mean"], v["sd"], int(v["n"]), v.paper_mean, v.paper_sd, PAPER_REPETITIONS)
-        verdict = "not testable" if np.isnan(p) else ("indistinguishable" if p > FIDELITY_ALPHA else "differs")
-        rows.append({**v.to_dict(), "paper_n": PAPER_REPETITIONS, "diff": v["mean"] - v.paper_mean, "t": t, "p": p,
-                     "verdict": verdict})
-    columns = list(values.columns) + ["paper_n", "diff", "t", "p", "verdict"]
+        summaries = (v["mean"], v["sd"], int(v["n"]), v.paper_mean, v.paper_sd, PAPER_REPETITIONS)
+        t, p = welch(*summaries)
+        tost = agreement.equivalence(*summaries)
+        verdict = "not testable" if np.isnan(p) else (INDISTINGUISHABLE if p > FIDELITY_ALPHA else "differs")
+        rows.append({**v.to_dict(), "paper_n": PAPER_REPETITIONS, "diff": v["mean"] - v.paper_mean, "t": t,
+                     "t2": t * t, "p": p, "verdict": verdict, "tost_p": tost,
+                     "equivalent": bool(tost < agreement.EQUIVALENCE_ALPHA)})
+    columns = list(values.columns) + ["paper_n", "diff", "t", "t2", "p", "verdict", "tost_p", "equivalent"]
     return pd.DataFrame(rows, columns=columns)

@@ -1,0 +1,102 @@
+"""How close our values are to the published ones, in measures that do not flip with the seed
+(docs/agreement.md).
+
+The count of values with Welch's p > 0.05 jumps by one whenever a value crosses p = 0.05, and a value
+near the line crosses it with new random draws alone. Beside it:
+
+- the **distance**, the sum of squared Welch t over the testable values: under a Gaussian model of each
+  published mean around ours, with the two summaries' standard error, it is -2 log-likelihood up to a
+  term that does not depend on the means, so `distance + 2k` is Akaike's criterion for k choices moved
+  off the default reading; it moves continuously with every mean;
+- an **equivalence test** per value, two one-sided Welch tests (TOST) against a margin fixed in
+  percentage points: positive evidence that ours is within the margin of the paper's, which a large p
+  of Welch's test is not.
+
+Everything here works from the two summaries (mean, SD with ddof = 1, n): the paper gives no
+per-repetition scores, so pingouin's `tost` and statsmodels' `ttost_ind`, which take samples, do not apply.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+
+# The equivalence margin, in percentage points of accuracy (the unit of every published value), fixed
+# from the paper's design before any search and before seeing which of our values it passes.
+# - In points, not in SDs: all 46 published values are percentages on one scale, so a margin in points
+#   means the same for each. A standardised margin (delta pooled SDs) with n = 15 on both sides makes
+#   the TOST statistic delta * sqrt(n / 2) - |t|, a function of Welch's t alone, which the distance
+#   already gives; and it widens with our spread, so a noisier reading would pass more easily.
+# - 3 points: the smallest margin at which the paper's own design, 15 repetitions a side with the
+#   median published SD s = 2.85, shows a value equivalent to itself (ours drawn like the paper's) with
+#   the usual 80 % power at alpha = 0.05: (t(0.95, 28) + t(0.90, 28)) * s * sqrt(2 / 15) = 3.1 points,
+#   taken to the whole point below. A smaller margin a second run of the paper's own code would seldom
+#   meet; any larger one is a looser standard than the design needs.
+EQUIVALENCE_MARGIN = 3.0
+EQUIVALENCE_ALPHA = 0.05  # equivalent: both one-sided tests reject a difference beyond the margin at this level
+FIDELITY_ALPHA = 0.05  # indistinguishable: Welch's two-sided p exceeds this (countgrid.statistics.fidelity)
+INDISTINGUISHABLE = "indistinguishable"  # that verdict in a fidelity table
+
+
+def _welch_parts(sd_a: float, n_a: int, sd_b: float, n_b: int) -> tuple[float, float]:
+    """The standard error of the difference of two means and its Welch-Satterthwaite degrees of freedom."""
+    va, vb = sd_a**2 / n_a, sd_b**2 / n_b
+    se2 = va + vb
+    return math.sqrt(se2), se2**2 / (va**2 / (n_a - 1) + vb**2 / (n_b - 1))
+
+
+def equivalence(mean_a: float, sd_a: float, n_a: int, mean_b: float, sd_b: float, n_b: int,
+                margin: float = EQUIVALENCE_MARGIN) -> float:
+    """The TOST p that mean_a - mean_b lies within (-margin, +margin): the larger p of the two one-sided
+    Welch tests (H0: difference <= -margin; H0: difference >= +margin), on Welch-Satterthwaite degrees of
+    freedom, from two summaries (mean, SD with ddof = 1, n). NaN where untestable: fewer than two
+    repetitions on a side, no variance on either side, or a value missing."""
+    values = (mean_a, sd_a, mean_b, sd_b)
+    if any(v is None or pd.isna(v) for v in values) or min(n_a, n_b) < 2 or not (sd_a > 0 or sd_b > 0):
+        return np.nan
+    from scipy import stats  # on first use: training workers import this package and never test
+
+    se, df = _welch_parts(sd_a, n_a, sd_b, n_b)
+    diff = mean_a - mean_b
+    above_lower = stats.t.sf((diff + margin) / se, df)  # H0: diff <= -margin
+    below_upper = stats.t.cdf((diff - margin) / se, df)  # H0: diff >= +margin
+    return float(max(above_lower, below_upper))
+
+
+def _testable(fidelity: pd.DataFrame) -> pd.Series:
+    return fidelity["t"].notna() if len(fidelity) else pd.Series(dtype=bool)
+
+
+def distance(fidelity: pd.DataFrame) -> float:
+    """The sum of squared Welch t over the testable rows of a fidelity table (countgrid.statistics.fidelity);
+    NaN when no row is testable (a distance of 0 would read as a perfect match)."""
+    t = fidelity["t"][_testable(fidelity)] if len(fidelity) else pd.Series(dtype=float)
+    return float((t.astype(float) ** 2).sum()) if len(t) else np.nan
+
+
+def summary(fidelity: pd.DataFrame) -> dict:
+    """A fidelity table's agreement: `values` (rows), `testable` (rows with a Welch test),
+    `indistinguishable` (Welch p > FIDELITY_ALPHA), `equivalent` (TOST p < EQUIVALENCE_ALPHA), `distance`."""
+    if not len(fidelity):
+        return {"values": 0, "testable": 0, "indistinguishable": 0, "equivalent": 0, "distance": np.nan}
+    return {"values": len(fidelity), "testable": int(_testable(fidelity).sum()),
+            "indistinguishable": int((fidelity.verdict == INDISTINGUISHABLE).sum()),
+            "equivalent": int((fidelity.tost_p < EQUIVALENCE_ALPHA).sum()), "distance": distance(fidelity)}
+
+
+def distance_text(value: float, testable: int) -> str:
+    """`distance 123.4 (sum of squared Welch t over 12 values)`, or why there is none."""
+    if testable == 0:
+        return "no distance (no testable value)"
+    return f"distance {value:.1f} (sum of squared Welch t over {testable} value{'s' if testable != 1 else ''})"
+
+
+def line(fidelity: pd.DataFrame) -> str:
+    """The fidelity line of a report: the count, the equivalences and the distance."""
+    s = summary(fidelity)
+    n = s["values"]
+    return (f"{s['indistinguishable']} of {n} published values indistinguishable (Welch p > {FIDELITY_ALPHA:g}), "
+            f"{s['equivalent']} of {n} equivalent within ±{EQUIVALENCE_MARGIN:g} points (TOST), "
+            + distance_text(s["distance"], s["testable"]))
