@@ -65,6 +65,9 @@ def dimensions(space: DictConfig) -> list[Dimension]:
             raise ConfigError(f"{where}.spec", d["spec"], f"the spec reading's value must be a candidate: {values}")
         if d.get("kind", "training") not in KINDS:
             raise ConfigError(f"{where}.kind", d.get("kind"), f"allowed values: {', '.join(KINDS)}")
+        if (d.get("kind") == "scoring") != str(d["key"]).startswith(trial.SCORING):
+            raise ConfigError(f"{where}.kind", d.get("kind"), f"a scoring dimension is a key of {trial.SCORING}* "
+                              "(the scoring rules, which only score stored networks again), and only it")
         out.append(Dimension(str(d["key"]), d.get("kind", "training"), tuple(str(s) for s in d.get("studies", [1, 2])),
                              d["spec"], values, tuple((str(c.get("section", "")), str(c.get("argument", "")))
                                                       for c in cands)))
@@ -244,8 +247,9 @@ class Search:
         sampler = (optuna.samplers.GridSampler({d.key: list(d.values) for d in dims}, seed=int(f.seed)) if grid
                    else optuna.samplers.TPESampler(seed=int(f.seed) + len(done)))
         study = optuna.load_study(study_name=name, storage=self.storage, sampler=sampler)
+        # the spec reading first where a sampler would not be sure to propose it (the grid has every point)
         seen = [t.params for t in done]
-        for point in points if points is not None else [{d.key: d.spec for d in dims}]:
+        for point in points if points is not None else [] if grid else [{d.key: d.spec for d in dims}]:
             if point not in seen:
                 study.enqueue_trial(point, skip_if_exists=True)
         left = max(total - len(done), 0)

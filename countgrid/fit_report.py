@@ -33,7 +33,7 @@ def rows(search, studies, readings) -> list[dict]:
                         **_judged("fit", t.user_attrs["fit"]), **_judged("held_out", t.user_attrs["held_out"]),
                         **{f"networks_{k}": v for k, v in ev["networks"].items()}})
     for name, (choices, by_fold) in readings.items():
-        off = [d.key for d in search.dims if choices.get(d.key, d.spec) != d.spec]
+        off = [k for k, v in choices.items() if v != search.spec.get(k)]
         for label, (fit, held) in by_fold.items():
             out.append({"fold": label, "mode": "reading", "trial": None, "reading": name,
                         "moved": "; ".join(f"{k}={choices[k]}" for k in off) or "(spec reading)", "k": len(off),
@@ -76,8 +76,8 @@ def fold_markdown(frame, fold, search) -> list[str]:
     if spec.empty:
         return lines + ["The spec reading was not among this fold's trials."]
     s = spec.iloc[0]
-    lines += ["| candidate | fitted distance (change) | held-out distance (change) | fitted indist. | held-out indist. |",
-              "|---|---|---|---|---|"]
+    lines += ["| candidate | fitted distance (change) | held-out distance (change) | fitted indist. | "
+              "held-out indist. |", "|---|---|---|---|---|"]
     alone = trials[trials.k == 1].drop_duplicates("moved")
     for _, r in alone.iterrows():
         lines.append(f"| {r.moved} | {r.fit_distance:.1f} ({r.fit_distance - s.fit_distance:+.1f}) | "

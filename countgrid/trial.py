@@ -2,13 +2,17 @@
 the paper's runs (Study 1, Study 2 under stay and under base), each run's networks found in the store or
 trained, and our mean (SD) of every published value.
 
-A trial is a run of the main app by other means: the same composed config (Hydra's compose API, with
-the trial's choices as overrides), the same cells, runner and store. So a scoring choice only scores
+A trial is a run of the main app by other means: the same composed config (Hydra's compose API, the
+trial's choices set on it as a command line's overrides would set them), the same cells, runner and
+store. So a scoring choice only scores
 stored networks again, and a trial whose networks exist trains nothing.
 """
 
 from __future__ import annotations
 
+import copy
+import dataclasses
+import functools
 import json
 import logging
 from dataclasses import dataclass
@@ -17,7 +21,7 @@ from typing import TYPE_CHECKING
 
 from omegaconf import DictConfig, OmegaConf, open_dict
 
-from countgrid.config import ConfigError, gesture_table, prepare_engine, validate
+from countgrid.config import ConfigError, gesture_table, prepare_engine, scoring_rules, validate
 from countgrid.split import table_of
 
 if TYPE_CHECKING:  # pandas on first use: the fit's --help and a bad config end before it is needed
@@ -45,28 +49,34 @@ class PaperRun:
 PAPER_RUNS = (PaperRun("1", "stay"), PaperRun("2", "stay"), PaperRun("2", "base"))
 
 
-def override(key: str, value) -> str:
-    """A choice as a Hydra override: `scoring.gesture_window=pointing`, `train.adam_eps=1e-07`, `x=null`."""
-    if value is None:
-        return f"{key}=null"
-    if isinstance(value, bool):
-        return f"{key}={str(value).lower()}"
-    if isinstance(value, (list, tuple)):
-        return f"{key}=[{','.join(override('', v)[1:] for v in value)}]"
-    return f"{key}={value}"
-
-
-def compose_run(run: PaperRun, overrides: list[str]) -> tuple[DictConfig, dict]:
-    """The run's validated config and Hydra's group choices, as `python -m countgrid` would compose them
-    (inside the fit app, whose Hydra is initialised)."""
+@functools.lru_cache(maxsize=16)
+def _composed(run: PaperRun, base: tuple[str, ...]) -> tuple[DictConfig, dict]:
     from hydra import compose
 
-    cfg = compose(config_name="config", overrides=run.overrides + list(overrides), return_hydra_config=True)
+    cfg = compose(config_name="config", overrides=run.overrides + list(base), return_hydra_config=True)
     choices = OmegaConf.to_container(cfg.hydra.runtime.choices)
     with open_dict(cfg):
         del cfg["hydra"]
-    validate(cfg)
     return cfg, choices
+
+
+def compose_run(run: PaperRun, base: list[str], choices: dict | None = None) -> tuple[DictConfig, dict]:
+    """The run's validated config and Hydra's group choices, as `python -m countgrid` with these overrides
+    would compose them (inside the fit app, whose Hydra is initialised), with `choices` (key -> value) set.
+    A choice is a config key, not a group, so it is set on a copy of the run's composed config: composing
+    again for every trial would cost more than a scoring-only trial itself."""
+    from omegaconf.errors import OmegaConfBaseException
+
+    cfg, groups = _composed(run, tuple(base))
+    cfg = copy.deepcopy(cfg)
+    for key, value in (choices or {}).items():
+        try:
+            OmegaConf.update(cfg, key, value, merge=False)
+        except OmegaConfBaseException as error:
+            why = str(error).strip().splitlines()[0]
+            raise ConfigError(f"fit: candidate {key}", value, f"the run's schema refuses it: {why}") from None
+    validate(cfg)
+    return cfg, groups
 
 
 def catalogue(overrides: list[str]) -> pd.DataFrame:
@@ -109,18 +119,44 @@ class Remembered:
         return getattr(self.store, name)
 
 
-def run_values(run: PaperRun, overrides: list[str], store) -> tuple[pd.DataFrame, dict]:
-    """Our value of each published value of one run under these overrides, and how its networks came."""
-    from countgrid import grid, runner
-    from countgrid.analysis import published, summary
-    from countgrid.report import results_frame
+SCORING = "scoring."  # the keys a scoring choice may set: the scoring rules, nothing a network is trained from
 
-    cfg, choices = compose_run(run, overrides)
+
+@functools.lru_cache(maxsize=32)
+def _setup(run: PaperRun, base: tuple[str, ...], training: tuple[tuple[str, object], ...]):
+    """A run's config, cells, settings and gesture table under some training choices, made once: a
+    search's scoring-only trials differ from each other in the scoring rules alone."""
+    from countgrid import grid
+
+    cfg, groups = compose_run(run, list(base), dict(training))
     table = gesture_table(cfg)
     prepare_engine(cfg)
-    cells = grid.cells(cfg, choices)
-    results, tally = runner.run_study(grid.settings(cfg, table), cells, table, store)
-    frame = results_frame([r.row for r in results])
+    return cfg, grid.cells(cfg, groups), grid.settings(cfg, table), table
+
+
+def rules(cfg: DictConfig, scoring: dict):
+    """The scoring rules of a run's config with some scoring choices set (on a copy of its scoring node)."""
+    node = OmegaConf.create({"scoring": copy.deepcopy(cfg.scoring)})
+    for key, value in scoring.items():
+        OmegaConf.update(node, key, value, merge=False)
+    return scoring_rules(node)
+
+
+def run_values(run: PaperRun, base: list[str], choices: dict, store) -> tuple[pd.DataFrame, dict]:
+    """Our value of each published value of one run with these choices, and how its networks came."""
+    import pandas as pd
+
+    from countgrid import runner
+    from countgrid.analysis import published, summary
+    from countgrid.scoring import MEASURES
+
+    training = tuple(sorted((k, v) for k, v in choices.items() if not k.startswith(SCORING)))
+    cfg, cells, settings, table = _setup(run, tuple(base), training)
+    if scoring := {k: v for k, v in choices.items() if k.startswith(SCORING)}:
+        settings = dataclasses.replace(settings, rules=rules(cfg, scoring))
+    results, tally = runner.run_study(settings, cells, table, store)
+    # the columns the published values are made of, not results.csv's hundred
+    frame = pd.DataFrame([{k: r.row.get(k) for k in ("cell", "diverged", *MEASURES)} for r in results])
     values = published(summary([SimpleNamespace(frame=frame, cells=cells)]))
     return values[["value", "mean", "sd", "n"]], tally.as_dict()
 
@@ -133,8 +169,8 @@ def evaluate(runs: list[PaperRun], base: list[str], choices: dict, studies: dict
 
     parts, networks = [], {}
     for run in runs:
-        moved = [override(k, v) for k, v in choices.items() if run.study in studies.get(k, [run.study])]
-        values, tally = run_values(run, base + moved, store)
+        moved = {k: v for k, v in choices.items() if run.study in studies.get(k, [run.study])}
+        values, tally = run_values(run, base, moved, store)
         parts.append(values)
         for k, v in tally.items():
             networks[k] = networks.get(k, 0) + v
@@ -154,12 +190,9 @@ def cache_key(runs: list[PaperRun], base: list[str], choices: dict) -> str:
 def check_candidate(run: PaperRun, base: list[str], key: str, value) -> None:
     """A candidate value its key refuses (a wrong type, a value outside the allowed ones) as one ConfigError,
     before anything trains."""
-    from hydra.errors import HydraException
-
     try:
-        compose_run(run, base + [override(key, value)])
+        compose_run(run, base, {key: value})
     except ConfigError as error:
+        if str(error).startswith("config error: fit:"):
+            raise
         raise ConfigError(f"fit: candidate {key}", value, f"the run refuses it: {error}") from None
-    except HydraException as error:
-        why = str(error).strip().splitlines()[0]
-        raise ConfigError(f"fit: candidate {key}", value, f"Hydra refuses it: {why}") from None

@@ -1,0 +1,188 @@
+"""`python -m countgrid.fit`: a search over the paper's open choices, fitted on some published values and
+judged on held-out ones it never sees (docs/fit.md)."""
+
+import json
+
+import pandas as pd
+import pytest
+
+from countgrid import split, trial
+from tests.conftest import in_process, run_countgrid
+
+TINY = ["repetitions=2", "test_sets=2", "train.sub_epochs=60", "n_jobs=2"]
+WINDOW = "scoring.gesture_window"
+
+
+def fit_args(tmp_path, *more: str, run: str = "run") -> list[str]:
+    return ["fit=scoring", *TINY, f"store={tmp_path / 'store.sqlite'}", f"fit.storage={tmp_path / 'fit.journal'}",
+            f"hydra.run.dir={tmp_path / run}", *more]
+
+
+@pytest.fixture(scope="module")
+def searched(tmp_path_factory):
+    """One search of the scoring space over tiny trainings of the paper's three runs, run in this process."""
+    tmp = tmp_path_factory.mktemp("fit")
+    with pytest.MonkeyPatch.context() as mp:
+        in_process(mp, tmp)(*fit_args(tmp), module="countgrid.fit")
+    return tmp
+
+
+def frame(path):
+    return pd.read_csv(path / "fit.csv")
+
+
+def test_every_point_of_a_small_space_is_a_trial_and_a_scoring_choice_trains_nothing(searched):
+    f = frame(searched / "run")
+    trials = f[f["mode"] == "search"].sort_values("trial")
+    assert sorted(trials.scoring_gesture_window) == ["all", "n_plus_1", "pointing"]
+    first, later = trials.iloc[0], trials.iloc[1:]
+    assert first.networks_trained > 0  # the paper's networks, trained once
+    # every other trial only scores the stored networks again under its scoring rules
+    assert (later.networks_trained == 0).all() and (later.networks_rescored > 0).all()
+
+
+def test_the_objective_is_the_fitted_distance_plus_the_penalty_per_moved_dimension(searched):
+    f = frame(searched / "run")
+    trials = f[f["mode"] == "search"]
+    assert (trials.objective == trials.fit_distance + 2.0 * trials.k).all()
+    assert (trials.fit_values == 12).all()  # Table I
+    assert (trials.held_out_values == 29).all()  # Tables II and III less the five values Table I prints too
+
+
+def test_the_report_names_the_chosen_trial_beside_the_readings(searched):
+    text = (searched / "run" / "fit.md").read_text()
+    assert "### The chosen trial, judged on the held-out values" in text
+    assert "reading: inferred" in text and "reading: spec" in text
+    assert "pretrained_lr.recite=no_pretraining" in text  # the inferred reading's training key
+    assert (searched / "run" / "fit.png").stat().st_size > 0
+    chosen = json.loads((searched / "run" / "fit.json").read_text())["chosen"]
+    assert list(chosen) == ["fit I"]
+
+
+def test_a_rerun_resumes_from_the_storage_and_runs_no_trial_again(searched, monkeypatch):
+    def refuse(*args, **kwargs):
+        raise AssertionError("a trial ran again")
+
+    monkeypatch.setattr(trial, "evaluate", refuse)
+    in_process(monkeypatch, searched)(*fit_args(searched, run="again"), module="countgrid.fit")
+    before, after = frame(searched / "run"), frame(searched / "again")
+    assert len(after) == len(before)
+    pd.testing.assert_series_equal(before.objective, after.objective)
+
+
+def test_a_repeated_trial_of_a_screen_is_taken_from_the_storage(searched, monkeypatch):
+    monkeypatch.setattr(trial, "evaluate", lambda *a, **k: pytest.fail("a repeated trial ran again"))
+    in_process(monkeypatch, searched)(*fit_args(searched, "fit.mode=screen", run="screen"), module="countgrid.fit")
+    screen = frame(searched / "screen")
+    screen = screen[screen["mode"] == "screen"]
+    assert len(screen) == 3 and (screen.networks_trained == 0).all()
+
+
+def chosen(path) -> str:
+    return json.loads((path / "fit.json").read_text())["chosen"]["fit I"]
+
+
+def test_held_out_values_never_enter_the_objective_and_fitted_ones_do(searched, monkeypatch):
+    """The same trials (from the storage) judged against edited published values: moving every held-out
+    value leaves the chosen trial as it was; moving the fitted values to one trial's own makes it the chosen."""
+    real = trial.catalogue
+    first = chosen(searched / "run")
+    f = frame(searched / "run")
+    other = f[(f["mode"] == "search") & (f.moved != first)].iloc[0]
+
+    def edited(fitted: bool):
+        def catalogue(base):
+            c = real(base)
+            side = c.table == "I"
+            if not fitted:
+                c.loc[~side, "paper_mean"] = 50.0
+                return c
+            ours = search_values(searched, other.moved)
+            c.loc[side, "paper_mean"] = c.loc[side, "value"].map(lambda v: ours[v][0])
+            c.loc[side, "paper_sd"] = c.loc[side, "value"].map(lambda v: max(ours[v][1], 0.1))
+            return c
+        return catalogue
+
+    for fitted, run in ((False, "held"), (True, "fitted")):
+        monkeypatch.setattr(trial, "catalogue", edited(fitted))
+        in_process(monkeypatch, searched)(*fit_args(searched, "fit.penalty=0", run=run), module="countgrid.fit")
+    assert chosen(searched / "held") == first
+    assert chosen(searched / "fitted") == other.moved
+
+
+def search_values(path, moved: str) -> dict:
+    """Our values of one trial of the storage, by the choices it moved."""
+    import optuna
+
+    storage = optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(str(path / "fit.journal")))
+    for name in optuna.study.get_all_study_names(storage):
+        for t in optuna.load_study(study_name=name, storage=storage).trials:
+            off = "; ".join(f"{k}={v}" for k, v in t.params.items() if v != "n_plus_1") or "(spec reading)"
+            if off == moved and "evaluation" in t.user_attrs:
+                return t.user_attrs["evaluation"]["values"]
+    raise AssertionError(f"no trial {moved}")
+
+
+CATALOGUE = pd.DataFrame([
+    {"value": "stay c4 counting", "table": "I", "gesture_pad": "stay", "measure": "counting", "paper_mean": 84.9,
+     "paper_sd": 8.1, "study": "1"},
+    {"value": "stay L_No counting", "table": "II", "gesture_pad": "stay", "measure": "counting", "paper_mean": 84.9,
+     "paper_sd": 8.1, "study": "2"},
+    {"value": "base L_No counting", "table": "II", "gesture_pad": "base", "measure": "counting", "paper_mean": 85.0,
+     "paper_sd": 11.7, "study": "2"},
+    {"value": "stay L_No gestures", "table": "III", "gesture_pad": "stay", "measure": "gestures", "paper_mean": 32.5,
+     "paper_sd": 4.0, "study": "2"},
+])
+
+
+def test_a_value_the_paper_prints_twice_counts_once_on_the_fit_side():
+    fold = split.fold("f", ["I"], ["II", "III"], CATALOGUE)
+    assert fold.fit == ("stay c4 counting",)
+    assert fold.held_out == ("base L_No counting", "stay L_No gestures")
+    # fitted on Table II, its copy of Table I's value is fitted and Table I has nothing left to judge
+    with pytest.raises(split.ConfigError, match="no published value is left"):
+        split.fold("f", ["II"], ["I"], CATALOGUE)
+
+
+def test_leave_one_table_out_holds_out_each_table_in_turn():
+    folds = split.folds("leave_one_table_out", [], [], CATALOGUE.assign(
+        table=["I", "II", "II", "III"], value=["a", "b", "c", "d"], paper_mean=[1.0, 2.0, 3.0, 4.0]))
+    assert [(f.fit, f.held_out) for f in folds] == [(("b", "c", "d"), ("a",)), (("a", "d"), ("b", "c")),
+                                                   (("a", "b", "c"), ("d",))]
+
+
+@pytest.mark.parametrize("args, says", [
+    (["fit.only=[scoring.bogus]"], "fit.only"),
+    (["fit.held_out=[]"], "fit.held_out"),
+    (["fit.fit_on=[IV]"], "fit.fit_on"),
+    (["fit.held_out=['stay c9 counting']"], "fit.held_out"),
+    (["fit.split=halves"], "fit.split"),
+    (["+study=1"], "leave +study out"),
+])
+def test_bad_input_is_one_line_and_exit_2_before_anything_trains(tmp_path, args, says):
+    proc = run_countgrid(*fit_args(tmp_path), *args, module="countgrid.fit", cwd=tmp_path, check=False)
+    assert proc.returncode == 2, proc.stderr
+    assert says in proc.stderr and "Traceback" not in proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "store.sqlite").exists()
+
+
+@pytest.mark.parametrize("dimension, says", [
+    ({"key": "scoring.no_such_rule", "kind": "scoring", "spec": "a", "candidates": [{"value": "a"}]},
+     "not a key of the run's config"),
+    ({"key": WINDOW, "kind": "scoring", "spec": "n_plus_1", "candidates": [{"value": "n_plus_1"}, {"value": "most"}]},
+     "fit: candidate scoring.gesture_window"),
+    ({"key": "model.hidden", "kind": "training", "spec": 68, "candidates": [{"value": 68}, {"value": -5}]},
+     "fit: candidate model.hidden"),
+    ({"key": WINDOW, "kind": "scoring", "spec": "all", "candidates": [{"value": "all"}, {"value": "n"}]},
+     "spec reading's value is 'n_plus_1'"),
+    ({"key": "model.lr", "kind": "scoring", "spec": 0.005, "candidates": [{"value": 0.005}]}, "a scoring dimension"),
+])
+def test_a_bad_space_is_refused_naming_the_dimension(tmp_path, dimension, says):
+    (tmp_path / "conf" / "fit").mkdir(parents=True)
+    (tmp_path / "conf" / "fit" / "mine.yaml").write_text(json.dumps({"name": "mine", "dimensions": [dimension]}))
+    args = fit_args(tmp_path)[1:] + [f"hydra.searchpath=[file://{tmp_path / 'conf'}]", "fit=mine"]
+    proc = run_countgrid(*args, module="countgrid.fit", cwd=tmp_path, check=False)
+    assert proc.returncode == 2, proc.stderr
+    assert says in proc.stderr and "Traceback" not in proc.stderr
+    assert not (tmp_path / "store.sqlite").exists()
