@@ -123,12 +123,11 @@ def _ms(mean, sd) -> str:
 
 
 def headline(fidelity: pd.DataFrame, claims: pd.DataFrame) -> str:
-    """The report's first line: how many published values and claims this run reproduces."""
-    from countgrid import statistics
+    """The report's first line: how many published values this run reproduces (indistinguishable, and
+    equivalent within the margin), how far from them it is (the distance), and how many claims."""
+    from countgrid import agreement
 
-    same = int((fidelity.verdict == "indistinguishable").sum()) if len(fidelity) else 0
-    line = (f"**{same} of {len(fidelity)} published values indistinguishable** (Welch's t-test, p > "
-            f"{statistics.FIDELITY_ALPHA}); ")
+    line = f"**{agreement.line(fidelity)}**; "
     if claims.empty:
         return line + "no claims declared"
     reproduced, untestable = (int((claims.verdict == v).sum()) for v in ("reproduced", "not testable"))
@@ -139,20 +138,25 @@ def headline(fidelity: pd.DataFrame, claims: pd.DataFrame) -> str:
 def fidelity_markdown(f: pd.DataFrame) -> str:
     import pandas as pd
 
-    from countgrid import statistics
+    from countgrid import agreement, statistics
 
     if f.empty:
         return "This run covers none of the paper's published values."
+    margin = f"±{agreement.EQUIVALENCE_MARGIN:g}"
     lines = [f"Each published value against ours: Welch's t-test from the two summaries (ours over the non-diverged "
              f"repetitions, the paper's n = {statistics.PAPER_REPETITIONS}); indistinguishable at p > "
-             f"{statistics.FIDELITY_ALPHA}.", "",
-             "| pad | cell | measure | ours | paper | diff | t | p | verdict |", "|" + "---|" * 9]
+             f"{statistics.FIDELITY_ALPHA}. Equivalent: the two one-sided tests (TOST) put the difference within "
+             f"{margin} percentage points at p < {agreement.EQUIVALENCE_ALPHA}. The distance sums t² over the "
+             "testable values (docs/agreement.md).", "",
+             f"| pad | cell | measure | ours | paper | diff | t | t² | p | verdict | TOST p ({margin}) | equivalent |",
+             "|" + "---|" * 12]
     for _, r in f.iterrows():
-        stats = ["-", "-"] if pd.isna(r.p) else [f"{r.t:.2f}", f"{r.p:.2g}"]
+        stats = ["-", "-", "-"] if pd.isna(r.p) else [f"{r.t:.2f}", f"{r.t2:.2f}", f"{r.p:.2g}"]
+        tost = ["-", "-"] if pd.isna(r.tost_p) else [f"{r.tost_p:.2g}", "yes" if r.equivalent else "no"]
         ours, paper = f"{_ms(r['mean'], r.sd)} (n = {r.n})", _ms(r.paper_mean, r.paper_sd)
         lines.append(f"| {r.gesture_pad} | {r.cell} | {r.measure} | {ours} | {paper} | {r['diff']:+.1f} | "
-                     + " | ".join(stats) + f" | {r.verdict} |")
-    return "\n".join(lines)
+                     + " | ".join(stats) + f" | {r.verdict} | " + " | ".join(tost) + " |")
+    return "\n".join(lines + ["", agreement.line(f) + "."])
 
 
 def table_markdown(s: pd.DataFrame) -> str:

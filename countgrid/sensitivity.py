@@ -4,9 +4,11 @@ A multirun whose jobs differ in their overrides (`-m +study=1 gestures.scale=0.5
 gesture_pad=stay,base reading=spec,inferred`) is grouped by the settings that differ; jobs that differ
 only in the padding or the study are one group, reported together as the paper reports them. Each group
 gets its own report (countgrid.report); this module computes what compares them, which the report
-writes: sensitivity.csv (one row per group: its settings, the fidelity and claims counts, then our mean
-of each published value), sensitivity.md, and figures/sensitivity.png (each value against the swept
-setting, the paper's mean and SD as a band).
+writes: sensitivity.csv (one row per group: its settings, the fidelity counts, equivalences and
+distance (countgrid.agreement), the claims count, then our mean of each published value), sensitivity.md
+(with the spread of those over the groups: over the seeds, for a seed sweep, how much of a count is
+chance), and figures/sensitivity.png (each value against the swept setting, the paper's mean and SD as a
+band).
 """
 
 from __future__ import annotations
@@ -14,6 +16,8 @@ from __future__ import annotations
 import re
 
 import pandas as pd
+
+from countgrid import agreement
 
 COMBINED = ("gesture_pad", "study")  # jobs differing only in these are one group
 # Settings that change no number (where results are stored, how many workers, how repetitions are split
@@ -62,11 +66,17 @@ def table(analyses: dict, swept: list[str], grouped: dict[str, list]) -> pd.Data
     for label, a in analyses.items():
         f, claims = a.fidelity, a.claims
         paper.update(zip(f.value, f.paper_mean))
+        agree = agreement.summary(f)
         rows.append({"setting": label, **{k: grouped[label][0].setting(k) for k in swept},
-                     "indistinguishable": int((f.verdict == "indistinguishable").sum()), "published": len(f),
+                     "indistinguishable": agree["indistinguishable"], "equivalent": agree["equivalent"],
+                     "distance": agree["distance"], "testable": agree["testable"], "published": len(f),
                      "claims_reproduced": int((claims.verdict == "reproduced").sum()) if len(claims) else 0,
                      "claims": len(claims), **dict(zip(f.value, f["mean"]))})
-    return pd.DataFrame([paper] + rows)
+    # the groups' columns in their order (settings, counts, then the values), which the paper's row lacks
+    columns = list(dict.fromkeys(k for r in rows + [paper] for k in r))
+    t = pd.DataFrame([paper] + rows, columns=columns)
+    counts = ["indistinguishable", "equivalent", "testable", "published", "claims_reproduced", "claims"]
+    return t.astype({c: "Int64" for c in counts if c in t})  # integers, blank in the paper's row
 
 
 def long_frame(analyses: dict, swept: list[str], grouped: dict[str, list]) -> pd.DataFrame:
@@ -78,20 +88,67 @@ def long_frame(analyses: dict, swept: list[str], grouped: dict[str, list]) -> pd
     return pd.concat(parts, ignore_index=True)
 
 
+def _spread_of(column: pd.Series, digits: int, of: str, over: str, first: str | None) -> str:
+    """`4 of 12 at seed=0; 3 to 8 of 12 over 5 seeds (mean 5.2)`: the first group's figure where it is
+    named, then the range over the groups that have one."""
+    v = column.dropna().astype(float)
+    start = "" if first is None else ("-" if pd.isna(column.iloc[0]) else f"{column.iloc[0]:.{digits}f}") + \
+        f"{of} at {first}; "
+    return f"{start}{v.min():.{digits}f} to {v.max():.{digits}f}{of} {over} (mean {v.mean():.1f})"
+
+
+def spread(t: pd.DataFrame, swept: list[str]) -> list[str]:
+    """The fidelity count, the equivalences and the distance over the groups (none for fewer than two):
+    for a sweep of the seed alone, the first seed's figures and their range over the seeds, which is how
+    far new random draws alone move them; for another sweep, their range over the settings."""
+    g = t[t.setting != "paper"]
+    if len(g) < 2:
+        return []
+    seeds = swept == ["seed"]
+    over = f"over {len(g)} seeds" if seeds else f"over the {len(g)} settings"
+    first = g.setting.iloc[0] if seeds else None
+    totals = sorted(set(g.published.astype(int)))
+    of = f" of {totals[0]}" if len(totals) == 1 else f" of {totals[0]} to {totals[-1]}"
+    lines = ["## Spread " + ("over the seeds" if seeds else "over the settings"), "",
+             ("New random draws alone move these figures: each seed is another sample of the same model, so "
+              "a difference between two settings run at one seed that is smaller than this spread may be chance.")
+             if seeds else "The fidelity figures' range over the settings above.", "",
+             f"- published values indistinguishable (Welch p > {agreement.FIDELITY_ALPHA:g}): "
+             + _spread_of(g.indistinguishable, 0, of, over, first),
+             f"- equivalent within ±{agreement.EQUIVALENCE_MARGIN:g} points (TOST): "
+             + _spread_of(g.equivalent, 0, of, over, first)]
+    if g.distance.notna().any():
+        lines.append("- distance (sum of squared Welch t over the testable values): "
+                     + _spread_of(g.distance, 1, "", over, first))
+    return lines + [""]
+
+
+def _distance(value) -> str:
+    return "-" if pd.isna(value) else f"{value:.1f}"
+
+
 def markdown(t: pd.DataFrame, long: pd.DataFrame, swept: list[str]) -> str:
     groups_ = t[t.setting != "paper"]
+    margin = f"±{agreement.EQUIVALENCE_MARGIN:g}"
     lines = [f"# Sensitivity: the paper's values against {', '.join(swept)}", "",
              "Each setting's own report is in the folder of that name. A value is indistinguishable from the "
-             "paper's when Welch's p > 0.05 (see any report's fidelity table).", "",
-             "| setting | published values indistinguishable | claims reproduced | report |", "|---|---|---|---|"]
+             f"paper's when Welch's p > {agreement.FIDELITY_ALPHA:g}, equivalent when the two one-sided tests "
+             f"(TOST) put the difference within {margin} percentage points; the distance is the sum of squared "
+             "Welch t over the testable values, lower is closer (see any report's fidelity table, and "
+             "docs/agreement.md).", "",
+             f"| setting | published values indistinguishable | equivalent ({margin}) | distance | claims reproduced "
+             "| report |", "|---|---|---|---|---|---|"]
     for _, r in groups_.iterrows():
-        counts = {k: int(r[k]) for k in ("indistinguishable", "published", "claims_reproduced", "claims")}
+        counts = {k: int(r[k]) for k in ("indistinguishable", "equivalent", "published", "claims_reproduced",
+                                         "claims")}
         lines.append(f"| {r.setting} | {counts['indistinguishable']} of {counts['published']} | "
+                     f"{counts['equivalent']} of {counts['published']} | {_distance(r.distance)} | "
                      f"{counts['claims_reproduced']} of {counts['claims']} | "
                      f"[{folder(r.setting)}/report.md]({folder(r.setting)}/report.md) |")
+    lines += ["", *spread(t, swept)]
     settings = list(groups_.setting)
-    lines += ["", "Our mean (SD) of each published value under each setting; * marks a value indistinguishable "
-              "from the paper's.", "", "| value | paper | " + " | ".join(settings) + " |",
+    lines += ["Our mean (SD) of each published value under each setting; * marks a value indistinguishable "
+              "from the paper's, = one equivalent to it.", "", "| value | paper | " + " | ".join(settings) + " |",
               "|---|---|" + "---|" * len(settings)]
     for value, rows in long.groupby("value", sort=False):
         by = rows.set_index("setting")
@@ -102,7 +159,8 @@ def markdown(t: pd.DataFrame, long: pd.DataFrame, swept: list[str]) -> str:
                 cells.append("-")
                 continue
             r = by.loc[s]
-            cells.append(f"{r['mean']:.1f} ({r.sd:.1f})" + ("*" if r.verdict == "indistinguishable" else ""))
+            cells.append(f"{r['mean']:.1f} ({r.sd:.1f})" + ("*" if r.verdict == agreement.INDISTINGUISHABLE else "")
+                         + ("=" if r.equivalent else ""))
         lines.append(f"| {value} | {first.paper_mean:.1f} ({first.paper_sd:.1f}) | " + " | ".join(cells) + " |")
     lines += ["", "![each value against the setting](figures/sensitivity.png)", ""]
     return "\n".join(lines)
