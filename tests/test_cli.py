@@ -146,7 +146,9 @@ def test_a_sweep_gets_a_report_per_setting_and_a_sensitivity_report(tmp_path, ap
     text = (multi / "sensitivity.md").read_text()
     assert "gestures.scale=0.5" in text and "| stay c3 gestures | 34.2 (2.9) |" in text
     row = table[table.setting == "gestures.scale=0.5"].iloc[0]
-    assert f"| gestures.scale=0.5 | {int(row.indistinguishable)} of 12 | {int(row.claims_reproduced)} of 5 |" in text
+    assert (f"| gestures.scale=0.5 | {int(row.indistinguishable)} of 12 | {int(row.equivalent)} of 12 | "
+            f"{row.distance:.1f} | {int(row.claims_reproduced)} of 5 |") in text
+    assert "## Spread over the settings" in text
 
 
 def test_the_benchmark_times_the_start_middle_and_end_and_ends_with_the_speedup_line(tmp_path, capsys):

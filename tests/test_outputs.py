@@ -187,7 +187,7 @@ def test_a_single_condition_of_table_i_is_compared_with_its_published_values(tmp
     assert list(zip(fidelity.measure, fidelity.paper_mean, fidelity.paper_sd)) == [("counting", 86.8, 6.8),
                                                                                    ("gestures", 34.2, 2.9)]
     assert (tmp_path / "c3" / "report.md").read_text().splitlines()[2].startswith(
-        f"**{int((fidelity.verdict == 'indistinguishable').sum())} of 2 published values")
+        f"**{int((fidelity.verdict == 'indistinguishable').sum())} of 2 published values indistinguishable")
     # c2 at the default rate is not Table I's c2 (trained at 0.02): no published value to compare with
     app("condition=c2", "repetitions=2", "test_sets=1", "train.sub_epochs=30", "store=null",
         f"hydra.run.dir={tmp_path / 'c2'}")

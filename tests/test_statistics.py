@@ -7,7 +7,7 @@ import pandas as pd
 import pytest
 from scipy import stats as scipy_stats
 
-from countgrid import statistics
+from countgrid import agreement, statistics
 from countgrid.report import TABLES as KINDS
 
 TABLES = ["report.md", "fidelity.csv", *KINDS.values()]  # what the report command writes beside figures/
@@ -143,7 +143,8 @@ def test_the_report_command_regenerates_identical_files(tmp_path, app):
                                                  equal_var=False)
         assert r.p == pytest.approx(welch.pvalue, rel=1e-12) and r.n == 3
     same = int((fidelity.verdict == "indistinguishable").sum())
-    assert report.splitlines()[2].startswith(f"**{same} of 12 published values indistinguishable**")
+    assert report.splitlines()[2].startswith(f"**{same} of 12 published values indistinguishable (Welch p > 0.05), ")
+    assert f"**{agreement.line(fidelity)}**" in report.splitlines()[2]
     assert "claims reproduced**" in report.splitlines()[2]
     assert "counting: 7 > 1" in report and "![results beside the paper](figures/results.png)" in report
     claims, omnibus, posthoc = (pd.read_csv(run / f) for f in ("claims.csv", "omnibus.csv", "posthoc.csv"))
