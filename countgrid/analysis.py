@@ -1,6 +1,6 @@
 """What the report states, computed from saved runs before anything is written: each cell's summary
-beside the paper, the published values with Welch's test, the claims, the omnibus ANOVAs, the counting
-errors, the loss curves by group (countgrid.report writes them)."""
+beside the paper, the published values with Welch's test and the equivalence test, the claims, the
+omnibus ANOVAs, the counting errors, the loss curves by group (countgrid.report writes them)."""
 
 from __future__ import annotations
 
@@ -236,7 +236,7 @@ class Analysis:
     frame: pd.DataFrame  # all their results.csv rows
     summary: pd.DataFrame  # per (gesture_pad, cell): ours and the paper's
     claims: pd.DataFrame  # the paper's claims tested
-    fidelity: pd.DataFrame  # every published value covered, with Welch's test
+    fidelity: pd.DataFrame  # every published value covered, with Welch's test and the equivalence test
     omnibus: list[tuple[str, dict, pd.DataFrame]]  # per padding and stage: (padding, ANOVA, post-hoc pairs)
     errors: pd.DataFrame  # the counting errors' kinds per cell
     synchrony: pd.DataFrame  # the gesture-to-word lag per cell (runs with train.substeps > 1)
