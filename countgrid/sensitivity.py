@@ -97,30 +97,43 @@ def _spread_of(column: pd.Series, digits: int, of: str, over: str, first: str | 
     return f"{start}{v.min():.{digits}f} to {v.max():.{digits}f}{of} {over} (mean {v.mean():.1f})"
 
 
-def spread(t: pd.DataFrame, swept: list[str]) -> list[str]:
-    """The fidelity count, the equivalences and the distance over the groups (none for fewer than two):
-    for a sweep of the seed alone, the first seed's figures and their range over the seeds, which is how
-    far new random draws alone move them; for another sweep, their range over the settings."""
-    g = t[t.setting != "paper"]
-    if len(g) < 2:
-        return []
-    seeds = swept == ["seed"]
+def _bullets(g: pd.DataFrame, seeds: bool) -> list[str]:
+    """The three figures over the groups g: from the first seed, then over the seeds; or over the settings."""
     over = f"over {len(g)} seeds" if seeds else f"over the {len(g)} settings"
-    first = g.setting.iloc[0] if seeds else None
+    first = re.search(r"seed=[^,]*", g.setting.iloc[0]).group(0) if seeds else None  # its seed alone
     totals = sorted(set(g.published.astype(int)))
     of = f" of {totals[0]}" if len(totals) == 1 else f" of {totals[0]} to {totals[-1]}"
-    lines = ["## Spread " + ("over the seeds" if seeds else "over the settings"), "",
-             ("New random draws alone move these figures: each seed is another sample of the same model, so "
-              "a difference between two settings run at one seed that is smaller than this spread may be chance.")
-             if seeds else "The fidelity figures' range over the settings above.", "",
-             f"- published values indistinguishable (Welch p > {agreement.FIDELITY_ALPHA:g}): "
+    lines = [f"- published values indistinguishable (Welch p > {agreement.FIDELITY_ALPHA:g}): "
              + _spread_of(g.indistinguishable, 0, of, over, first),
              f"- equivalent within ±{agreement.EQUIVALENCE_MARGIN:g} points (TOST): "
              + _spread_of(g.equivalent, 0, of, over, first)]
     if g.distance.notna().any():
         lines.append("- distance (sum of squared Welch t over the testable values): "
                      + _spread_of(g.distance, 1, "", over, first))
-    return lines + [""]
+    return lines
+
+
+def spread(t: pd.DataFrame, swept: list[str]) -> list[str]:
+    """The fidelity count, the equivalences and the distance over the groups (none for fewer than two).
+    Where the seed is swept, the spread over the seeds, which is how far new random draws alone move them:
+    the first seed's figures and their range over the seeds, for each setting of the other swept keys
+    (`reading=spec,inferred seed=0,1,2`: one list per reading). Otherwise the range over the settings."""
+    g = t[t.setting != "paper"]
+    if len(g) < 2:
+        return []
+    if "seed" not in swept:
+        return ["## Spread over the settings", "", "The fidelity figures' range over the settings above.", "",
+                *_bullets(g, seeds=False), ""]
+    lines = ["## Spread over the seeds", "",
+             "New random draws alone move these figures: each seed is another sample of the same model, so a "
+             "difference between two settings run at one seed that is smaller than this spread may be chance.", ""]
+    others = [k for k in swept if k != "seed"]
+    if not others:
+        return lines + _bullets(g, seeds=True) + [""]
+    for _, part in g.groupby(others, sort=False, dropna=False):
+        name = re.sub(r"(^|, )seed=[^,]*", "", part.setting.iloc[0]).strip(", ")
+        lines += [f"{name}:", "", *_bullets(part, seeds=True), ""]
+    return lines
 
 
 def _distance(value) -> str:

@@ -158,6 +158,17 @@ def test_another_sweep_gets_the_range_over_its_settings_and_a_single_setting_non
     assert sensitivity.spread(table.iloc[:2], ["gestures.scale"]) == []
 
 
+def test_a_sweep_of_the_seed_and_a_reading_gets_the_spread_over_the_seeds_of_each_reading():
+    settings = [f"reading={r}, seed={k}" for r in ("spec", "inferred") for k in range(3)]
+    table = sweep_table([4, 6, 5, 8, 9, 7], [1, 1, 1, 2, 3, 2], [30.0, 20.0, 25.0, 10.0, 5.0, 9.0], settings)
+    table["reading"] = [None] + [s.split(",")[0].split("=")[1] for s in settings]
+    text = "\n".join(sensitivity.spread(table, ["reading", "seed"]))
+    spec, inferred = text.split("reading=spec:")[1].split("reading=inferred:")
+    assert "4 of 12 at seed=0; 4 to 6 of 12 over 3 seeds (mean 5.0)" in spec
+    assert "8 of 12 at seed=0; 7 to 9 of 12 over 3 seeds (mean 8.0)" in inferred
+    assert "10.0 at seed=0; 5.0 to 10.0 over 3 seeds (mean 8.0)" in inferred
+
+
 def test_a_seed_sweep_reports_the_spread_of_the_count_and_the_distance_over_the_seeds(tmp_path, app):
     """`python -m countgrid -m ... seed=0,1` then `python -m countgrid.report <multirun dir>`."""
     multi = tmp_path / "multi"
