@@ -27,8 +27,8 @@ import pandas as pd
 # from the paper's design before any search and before seeing which of our values it passes.
 # - In points, not in SDs: all 46 published values are percentages on one scale, so a margin in points
 #   means the same for each. A standardised margin (delta pooled SDs) with n = 15 on both sides makes
-#   the TOST statistic delta * sqrt(n / 2) - |t|, a function of Welch's t alone, which the distance
-#   already gives; and it widens with our spread, so a noisier reading would pass more easily.
+#   the TOST statistics delta * sqrt(n / 2) -/+ t, functions of Welch's t (and its df) alone, which the
+#   distance already gives; and it widens with our spread, so a noisier reading would pass more easily.
 # - 3 points: the smallest margin at which the paper's own design, 15 repetitions a side with the
 #   median published SD s = 2.85, shows a value equivalent to itself (ours drawn like the paper's) with
 #   the usual 80 % power at alpha = 0.05: (t(0.95, 28) + t(0.90, 28)) * s * sqrt(2 / 15) = 3.1 points,
