@@ -358,7 +358,15 @@ def main(argv=None) -> None:
     parser.add_argument("--startup", action="store_true",
                         help="only time how long the commands take to start: --help, a config error, the report's "
                              "--help (countgrid.startup)")
+    parser.add_argument("--fit", type=Path, default=None, metavar="STORE",
+                        help="only time a scoring-only search (countgrid.fit) over the paper's networks in STORE "
+                             "against a rescoring run of the main command (countgrid.fit_speed)")
+    parser.add_argument("--fit-trials", type=int, default=50, help="with --fit: the search's trials")
     args = parser.parse_args(argv)
+    if args.fit is not None:
+        from countgrid.fit_speed import report
+
+        return report(args.fit, args.fit_trials)
     if args.rounds < 1:
         parser.error(f"--rounds must be at least 1 (got {args.rounds})")
     for name in ("repetitions", "schedule", "sub_epochs", "baseline_sub_epochs", "hidden", "n_jobs", "max_population"):

@@ -192,8 +192,10 @@ class Search:
 
         cache = {}
         for name in optuna.study.get_all_study_names(self.storage):
-            for t in optuna.load_study(study_name=name, storage=self.storage).get_trials(deepcopy=False):
-                if (ev := t.user_attrs.get("evaluation")) is not None:
+            study = optuna.load_study(study_name=name, storage=self.storage)
+            found = [t.user_attrs.get("evaluation") for t in study.get_trials(deepcopy=False)]
+            for ev in found + list(study.user_attrs.values()):  # a study's own attributes: the readings'
+                if isinstance(ev, dict) and "key" in ev:
                     cache[ev["key"]] = ev
         return cache
 
@@ -201,8 +203,10 @@ class Search:
         """A trial's values: from this search or its storage when the same choices ran before, else run."""
         off = {k: v for k, v in choices.items() if v != self.spec.get(k)}
         key = trial.cache_key(self.runs, self.base, off)
-        if key not in self.cache:
-            self.cache[key] = {"key": key, **trial.evaluate(self.runs, self.base, off, self.studies, self.store)}
+        if key in self.cache:  # nothing trained or scored for it now
+            ev = self.cache[key]
+            return {**ev, "networks": dict.fromkeys(ev["networks"], 0), "repeated": True}
+        self.cache[key] = {"key": key, **trial.evaluate(self.runs, self.base, off, self.studies, self.store)}
         return self.cache[key]
 
     def judge(self, values: dict, names) -> dict:
@@ -227,7 +231,9 @@ class Search:
             fit = self.judge(ev["values"], fold.fit)
             t.set_user_attr("fit", fit)
             t.set_user_attr("held_out", self.judge(ev["values"], fold.held_out))  # recorded, never the objective
-            return fit["distance"] + penalty * len(moved(choices, dims))
+            # no testable fitted value (every repetition diverged, say): no distance, the worst objective
+            distance = fit["distance"] if fit["distance"] == fit["distance"] else math.inf
+            return distance + penalty * len(moved(choices, dims))
 
         return run
 
@@ -293,6 +299,7 @@ class Search:
         readings = {}
         for name, choices in reading_points(self.dims).items():
             ev = self.values(choices)
+            studies[0][2].set_user_attr(f"reading {name}", ev)  # kept with the trials: a rerun runs it no more
             readings[name] = (choices, {fold.label: (self.judge(ev["values"], fold.fit),
                                                      self.judge(ev["values"], fold.held_out)) for fold in self.folds})
         if self.store is not None:

@@ -7,7 +7,7 @@ import pandas as pd
 import pytest
 
 from countgrid import split, trial
-from tests.conftest import in_process, run_countgrid
+from tests.conftest import in_process
 
 TINY = ["repetitions=2", "test_sets=2", "train.sub_epochs=60", "n_jobs=2"]
 WINDOW = "scoring.gesture_window"
@@ -151,19 +151,27 @@ def test_leave_one_table_out_holds_out_each_table_in_turn():
                                                    (("a", "b", "c"), ("d",))]
 
 
+def refused(app, capsys, args) -> str:
+    """The command's one line of bad input (exit 2), run in this process."""
+    with pytest.raises(SystemExit) as stop:
+        app(*args, module="countgrid.fit")
+    err = capsys.readouterr().err
+    assert stop.value.code == 2, err
+    assert "Traceback" not in err and len(err.strip().splitlines()) == 1, err
+    return err
+
+
 @pytest.mark.parametrize("args, says", [
     (["fit.only=[scoring.bogus]"], "fit.only"),
     (["fit.held_out=[]"], "fit.held_out"),
     (["fit.fit_on=[IV]"], "fit.fit_on"),
     (["fit.held_out=['stay c9 counting']"], "fit.held_out"),
     (["fit.split=halves"], "fit.split"),
+    (["fit.mode=everything"], "fit.mode"),
     (["+study=1"], "leave +study out"),
 ])
-def test_bad_input_is_one_line_and_exit_2_before_anything_trains(tmp_path, args, says):
-    proc = run_countgrid(*fit_args(tmp_path), *args, module="countgrid.fit", cwd=tmp_path, check=False)
-    assert proc.returncode == 2, proc.stderr
-    assert says in proc.stderr and "Traceback" not in proc.stderr
-    assert len(proc.stderr.strip().splitlines()) == 1
+def test_bad_input_is_one_line_and_exit_2_before_anything_trains(tmp_path, app, capsys, args, says):
+    assert says in refused(app, capsys, fit_args(tmp_path) + args)
     assert not (tmp_path / "store.sqlite").exists()
 
 
@@ -174,15 +182,16 @@ def test_bad_input_is_one_line_and_exit_2_before_anything_trains(tmp_path, args,
      "fit: candidate scoring.gesture_window"),
     ({"key": "model.hidden", "kind": "training", "spec": 68, "candidates": [{"value": 68}, {"value": -5}]},
      "fit: candidate model.hidden"),
+    ({"key": "model.hidden", "kind": "training", "spec": 68, "candidates": [{"value": 68}, {"value": "many"}]},
+     "fit: candidate model.hidden"),
     ({"key": WINDOW, "kind": "scoring", "spec": "all", "candidates": [{"value": "all"}, {"value": "n"}]},
      "spec reading's value is 'n_plus_1'"),
     ({"key": "model.lr", "kind": "scoring", "spec": 0.005, "candidates": [{"value": 0.005}]}, "a scoring dimension"),
+    ({"key": WINDOW, "spec": "n_plus_1"}, "a dimension has key"),
 ])
-def test_a_bad_space_is_refused_naming_the_dimension(tmp_path, dimension, says):
+def test_a_bad_space_is_refused_naming_the_dimension(tmp_path, app, capsys, dimension, says):
     (tmp_path / "conf" / "fit").mkdir(parents=True)
     (tmp_path / "conf" / "fit" / "mine.yaml").write_text(json.dumps({"name": "mine", "dimensions": [dimension]}))
     args = fit_args(tmp_path)[1:] + [f"hydra.searchpath=[file://{tmp_path / 'conf'}]", "fit=mine"]
-    proc = run_countgrid(*args, module="countgrid.fit", cwd=tmp_path, check=False)
-    assert proc.returncode == 2, proc.stderr
-    assert says in proc.stderr and "Traceback" not in proc.stderr
+    assert says in refused(app, capsys, args)
     assert not (tmp_path / "store.sqlite").exists()
