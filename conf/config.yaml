@@ -69,11 +69,26 @@ scoring:
   gesture_window: n_plus_1   # the steps a sequence's gesture score counts: n_plus_1 (the first n+1, the paper's rule) |
                              # pointing (those of the first n+1 whose target is a location: the home step
                              # is not scored under base) | n (the first n) | all (every step)
+  word_rule: most_active     # how a step's word is read: most_active (the most active number unit, if it exceeds
+                             # word_threshold) | every_unit (each unit on its own side of word_threshold: the word's
+                             # unit above, every other below; one-hot words only)
+  gesture_tolerance: null    # how a gesture output is judged right: null (its nearest prototype is the target's) | a
+                             # number t in (0, 1] (it lies within t times the distance from the target's prototype
+                             # to the nearest other one; 0.5: nearer than half-way)
+  empty_set: false           # also score the trigger-on sequences with no object (n = 0: silence, one gesture step)
+  trigger_off: false         # also score the trigger-off sequences (silence; the padding's gesture in the window)
 
 gestures:
   table: null         # CSV of gesture prototypes; null = the shipped robot table countgrid/robot/postures.csv
   scale: 1.0          # the table's PCA scores multiplied by this factor (inputs, targets, loop start and the
                       # scoring prototypes alike); a sensitivity, not a reading
+  robot:              # with table null: the robot's choices the paper leaves open (docs/robot.md#7-what-the-paper-does-not-pin-down,
+                      # conf/robot_variants.yaml); another combination reads its shipped table, countgrid/robot/tables/
+    base: home        # the arm's base posture: home (the simulator's) | zero (hanging, every joint 0) | elbow_limit
+                      # (hanging, the elbow at its 15.5-degree limit)
+    line_height: root # "15 cm above its hip": root (the waist, the root frame) | hip_joints (the legs' joints, 12 cm lower)
+    line_centre: midline   # the line's centre: midline (the body's) | shoulder (in front of the right shoulder)
+    record: simulated # the joints stored: simulated (read back after the simulated motion) | solver (the solver's solution)
 
 # The learning rate of a Study 2 cell, by what it was pre-trained with: a name from the study's
 # `stage2.rates` (conf/study/2.yaml: stage2 = the Stage 2 rate, 0.001; no_pretraining = the "No" cells'

@@ -15,4 +15,8 @@ MEASURES = ("counting", "gestures")  # the two scores, one per output block
 #     (n+1)-th target repeats the last location; = n under base, where it is the home posture);
 #   all: every step.
 GESTURE_WINDOWS = ("n_plus_1", "pointing", "n", "all")
+# How a step's number word is read (scoring.word_rule): most_active (the most active unit, if it exceeds the
+# threshold; the default) | every_unit (each unit on its own side of the threshold: the word's unit above,
+# every other below; two or more above is no word).
+WORD_RULES = ("most_active", "every_unit")
 MAX_OUTPUTS = 64  # the compiled core's output columns (core.cpp's MAX_OUTPUTS): number units and gesture components

@@ -25,6 +25,7 @@ from countgrid.choices import (
     MAX_OUTPUTS,
     MEASURES,
     OUTPUT_BLOCKS,
+    WORD_RULES,
 )
 from countgrid.engines import ENGINES
 from countgrid.errors import InputError
@@ -96,7 +97,10 @@ def scoring_rules(cfg: DictConfig) -> Rules:
     """The run's scoring rules (docs/model.md#scoring, or a reading's)."""
     from countgrid.scoring import Rules
 
-    return Rules(float(cfg.scoring.word_threshold), str(cfg.scoring.gesture_window))
+    s = cfg.scoring
+    tolerance = None if s.gesture_tolerance is None else float(s.gesture_tolerance)
+    return Rules(float(s.word_threshold), str(s.gesture_window), str(s.word_rule), tolerance, bool(s.empty_set),
+                 bool(s.trigger_off))
 
 
 class ConfigError(InputError, ValueError):
@@ -150,12 +154,37 @@ def validate_condition(key: str, condition, keys=CONDITION_KEYS) -> None:
         raise ConfigError(f"{key}.loop", loop, "the gesture loop needs the gestures output block")
 
 
+def robot_table(cfg: DictConfig) -> Path | None:
+    """The shipped table of the run's gestures.robot choices (checked), or None for postures.csv."""
+    from countgrid.robot import variants
+
+    picked = cfg.gestures.get("robot") or variants.defaults()  # runs made before the choices existed
+    for name, values in variants.choices().items():
+        require_choice(f"gestures.robot.{name}", picked[name], values)
+    if variants.is_default(picked):
+        return None
+    if cfg.gestures.table is not None:
+        changed = next(n for n, v in variants.defaults().items() if picked[n] != v)
+        raise ConfigError(f"gestures.robot.{changed}", picked[changed],
+                          "it picks a shipped robot table; with gestures.table=FILE leave gestures.robot alone")
+    return _PACKAGE / "robot" / "tables" / variants.table_name(picked)
+
+
+def gesture_table_name(cfg: DictConfig) -> str:
+    """How run.json names the run's gesture table."""
+    shipped = robot_table(cfg)
+    if shipped is not None:
+        return f"robot table {shipped.name} (countgrid/robot/tables/)"
+    return cfg.gestures.table or "robot table (countgrid/robot/postures.csv)"
+
+
 def gesture_table(cfg: DictConfig) -> GestureTable:
     """The run's gesture table, checked: readable, well-formed and with train.locations locations."""
     from countgrid.data import GestureTable, TableError
 
+    shipped = robot_table(cfg)
     try:
-        table = GestureTable.from_csv(cfg.gestures.table, float(cfg.gestures.scale))
+        table = GestureTable.from_csv(shipped or cfg.gestures.table, float(cfg.gestures.scale))
     except TableError as error:
         raise ConfigError("gestures.table", cfg.gestures.table, str(error)) from None
     if table.locations != cfg.train.locations:
@@ -267,6 +296,7 @@ def validate(cfg: DictConfig) -> None:
     if not (isinstance(threshold, (int, float)) and not isinstance(threshold, bool) and 0 < threshold < 1):
         raise ConfigError("scoring.word_threshold", threshold,
                           "it must lie in (0, 1): a number unit's sigmoid output exceeds it to count as a word")
+    validate_scoring(cfg)
     require_choice("numbers.encoding", cfg.numbers.encoding, ENCODINGS)
     words = vocabulary(cfg)
     if words is not None and cfg.train.engine == "compiled":
@@ -293,6 +323,23 @@ def validate(cfg: DictConfig) -> None:
         validate_study(cfg)
     else:
         validate_condition("condition", cfg.condition)
+
+
+def validate_scoring(cfg: DictConfig) -> None:
+    """The scoring rules the paper's text leaves open (docs/model.md#scoring)."""
+    s = cfg.scoring
+    require_choice("scoring.word_rule", s.word_rule, WORD_RULES)
+    if s.word_rule != "most_active" and cfg.numbers.encoding != "one_hot":
+        raise ConfigError("scoring.word_rule", s.word_rule,
+                          "every_unit reads one-hot words; phonetic words are read as the nearest word (most_active)")
+    tolerance = s.gesture_tolerance
+    if tolerance is not None and not (isinstance(tolerance, (int, float)) and not isinstance(tolerance, bool)
+                                      and 0 < tolerance <= 1):
+        raise ConfigError("scoring.gesture_tolerance", tolerance, "null (the nearest prototype) or a number in (0, 1]: "
+                          "the share of the distance from the target's prototype to its nearest other prototype")
+    for key in ("empty_set", "trigger_off"):
+        if not isinstance(s[key], bool):
+            raise ConfigError(f"scoring.{key}", s[key], "true or false")
 
 
 def prepare_engine(cfg: DictConfig) -> None:

@@ -122,6 +122,9 @@ def score_key(network: str, test_sets: int, rules: Rules) -> str:
         "sets": ["test", test_sets],  # the stream scored and how many sub-epochs of it
         "word_threshold": rules.word_threshold,  # when a number unit counts as a word
         "gesture_window": rules.gesture_window,  # which steps a gesture score counts
+        # the rules added since (how a word and a gesture are read, which sequences are scored), each only
+        # where it differs from its default: every score stored before they existed keeps its key
+        **rules.changed(),
     })
 
 

@@ -138,12 +138,27 @@ class Visual:
 class Scoring:
     word_threshold: float = MISSING
     gesture_window: str = MISSING
+    word_rule: str = MISSING
+    gesture_tolerance: Optional[float] = None
+    empty_set: bool = MISSING
+    trigger_off: bool = MISSING
+
+
+@dataclass
+class GestureRobot:
+    """gestures.robot: the robot's open choices (conf/robot_variants.yaml), each a shipped table."""
+
+    base: str = MISSING
+    line_height: str = MISSING
+    line_centre: str = MISSING
+    record: str = MISSING
 
 
 @dataclass
 class Gestures:
     table: Optional[str] = None
     scale: float = MISSING
+    robot: GestureRobot = field(default_factory=GestureRobot)
 
 
 @dataclass

@@ -9,6 +9,11 @@ share of the elements in its window that match. The default window is the first 
 example, 3 of 10 = 30 %, divides by n; n+1 includes the first padding step: the network must also stop
 pointing, or stay, correctly); a reading (docs/model.md#open-questions-and-readings) may choose another
 (`scoring.gesture_window`). Both accuracies are taken over trigger-on sequences with n = 1..max_objects.
+
+Rules the paper's text leaves open, each a key whose default is the rule above (docs/model.md#scoring):
+how a word is read (`scoring.word_rule`), whether a gesture must be the nearest prototype or within a
+tolerance of its target (`scoring.gesture_tolerance`), and which sequences are scored (`scoring.empty_set`,
+the trigger-on sequences with no object; `scoring.trigger_off`, the trigger-off ones).
 """
 
 from __future__ import annotations
@@ -17,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from countgrid.choices import GESTURE_WINDOWS, MEASURES  # noqa: F401 - the scores and windows, by name
+from countgrid.choices import GESTURE_WINDOWS, MEASURES, WORD_RULES  # noqa: F401 - the scores and rules, by name
 from countgrid.words import NUMBER_WORDS, Vocabulary
 
 SILENCE = 0
@@ -29,18 +34,44 @@ class Rules:
 
     word_threshold: float = 0.5
     gesture_window: str = "n_plus_1"
+    word_rule: str = "most_active"  # WORD_RULES
+    # None: a gesture is right if its nearest prototype is the target's; a number t: if it lies within t times
+    # the distance from the target's prototype to the nearest other prototype (0.5: half-way to it)
+    gesture_tolerance: float | None = None
+    empty_set: bool = False  # also score the trigger-on sequences with n = 0 (the network must stay silent)
+    trigger_off: bool = False  # also score the trigger-off sequences (silence, the padding's gesture)
 
     def __post_init__(self):
         if self.gesture_window not in GESTURE_WINDOWS:
             raise ValueError(f"gesture_window {self.gesture_window!r}; allowed: {', '.join(GESTURE_WINDOWS)}")
+        if self.word_rule not in WORD_RULES:
+            raise ValueError(f"word_rule {self.word_rule!r}; allowed: {', '.join(WORD_RULES)}")
+        if self.gesture_tolerance is not None and not 0 < self.gesture_tolerance <= 1:
+            raise ValueError(f"gesture_tolerance {self.gesture_tolerance!r}; allowed: null or a number in (0, 1]")
+
+    def changed(self) -> dict:
+        """The rules added since the score key's fields were fixed, where they differ from their defaults:
+        a score under the default rules keeps the key it always had."""
+        default = Rules()
+        return {name: getattr(self, name) for name in ("word_rule", "gesture_tolerance", "empty_set", "trigger_off")
+                if getattr(self, name) != getattr(default, name)}
 
 
-def decode_words(numbers: np.ndarray, threshold: float = 0.5, words: Vocabulary | None = None) -> np.ndarray:
+NO_WORD = -1  # every_unit: more than one unit above the threshold, which no target is
+
+
+def decode_words(numbers: np.ndarray, threshold: float = 0.5, words: Vocabulary | None = None,
+                 rule: str = "most_active") -> np.ndarray:
     """[..., T, units] activations -> [..., T] words (1..10), 0 for silence.
 
-    One-hot (words None): the most active unit, if it exceeds the threshold. Phonetic: the nearest word w
+    One-hot (words None): the most active unit, if it exceeds the threshold; under rule every_unit, the
+    one unit above the threshold (silence if none is, NO_WORD if several are). Phonetic: the nearest word w
     (Euclidean), said if the output o's projection on it, o.w / |w|^2, exceeds the threshold: at 0.5, if o
     is nearer to w than to silence (the zero vector). With one-hot vectors both rules are the same rule."""
+    if words is None and rule == "every_unit":
+        above = numbers > threshold
+        on = above.sum(axis=-1)
+        return np.where(on == 1, above.argmax(axis=-1) + 1, np.where(on == 0, SILENCE, NO_WORD))
     if words is None:
         best = numbers.argmax(axis=-1)
         return np.where(numbers.max(axis=-1) > threshold, best + 1, SILENCE)
@@ -59,14 +90,28 @@ def target_words(objects: np.ndarray, trigger: np.ndarray, steps: int) -> np.nda
     return np.where(on, step + 1, SILENCE)
 
 
-def counted(objects: np.ndarray, trigger: np.ndarray) -> np.ndarray:
-    """Which sequences are scored: trigger on and at least one object."""
-    return (trigger > 0) & (objects >= 1)
+def counted(objects: np.ndarray, trigger: np.ndarray, rules: Rules = Rules()) -> np.ndarray:
+    """Which sequences are scored: trigger on and at least one object; with rules.empty_set also trigger on
+    and none, with rules.trigger_off also every trigger-off sequence."""
+    on = trigger > 0
+    return (on & (objects >= (0 if rules.empty_set else 1))) | (~on if rules.trigger_off else False)
 
 
 def counting_correct(words: np.ndarray, objects: np.ndarray, trigger: np.ndarray) -> np.ndarray:
     """[..., S, T] decoded words -> [..., S] whether each whole response is right."""
     return (words == target_words(objects, trigger, words.shape[-1])).all(axis=-1)
+
+
+def within_tolerance(gestures: np.ndarray, target_index: np.ndarray, prototypes: np.ndarray,
+                     tolerance: float) -> np.ndarray:
+    """[..., 3] gesture outputs and [...] target prototype indices -> [...] whether each output lies within
+    `tolerance` times the distance from its target's prototype to the nearest other prototype (False where
+    the output is not finite)."""
+    gaps = np.sqrt(((prototypes[:, None] - prototypes[None]) ** 2).sum(axis=-1))
+    np.fill_diagonal(gaps, np.inf)
+    radius = tolerance * gaps.min(axis=1)  # [prototypes]
+    distance = np.sqrt(((gestures - prototypes[target_index]) ** 2).sum(axis=-1))
+    return distance <= radius[target_index]
 
 
 def nearest_prototype(gestures: np.ndarray, prototypes: np.ndarray) -> np.ndarray:
@@ -155,13 +200,15 @@ def error_kind(words: np.ndarray, n: int, similar: np.ndarray | None = None) -> 
 
 
 def error_counts(words: np.ndarray, objects: np.ndarray, trigger: np.ndarray,
-                 similar: np.ndarray | None = None) -> np.ndarray:
-    """[P, S, T] decoded words -> [P, len(ERRORS)] numbers of scored responses of each error kind."""
-    mask = counted(objects, trigger)
+                 similar: np.ndarray | None = None, rules: Rules = Rules()) -> np.ndarray:
+    """[P, S, T] decoded words -> [P, len(ERRORS)] numbers of scored responses of each error kind (a
+    trigger-off response is due silence, as for n = 0)."""
+    mask = counted(objects, trigger, rules)
+    due = np.where(trigger > 0, objects, 0)
     counts = np.zeros((words.shape[0], len(ERRORS)), dtype=int)
     for p in range(words.shape[0]):
         for s in np.flatnonzero(mask):
-            kind = error_kind(words[p, s], int(objects[s]), similar)
+            kind = error_kind(words[p, s], int(due[s]), similar)
             if kind is not None:
                 counts[p, ERRORS.index(kind)] += 1
     return counts
@@ -185,7 +232,7 @@ def confusions(words: np.ndarray, objects: np.ndarray, trigger: np.ndarray) -> n
 
 def synchrony(outputs: dict[str, np.ndarray], gesture_index: np.ndarray, objects: np.ndarray, trigger: np.ndarray,
               prototypes: np.ndarray, substeps: int, threshold: float = 0.5,
-              vocabulary: Vocabulary | None = None) -> np.ndarray:
+              vocabulary: Vocabulary | None = None, rule: str = "most_active") -> np.ndarray:
     """[P] the mean lag, in substeps, from the gesture output reaching a pointing step's target to the
     number word of that step being said (positive: the word comes after the gesture), over the pointing
     steps (trigger on, t < n) where both happen within the step; NaN for a network with no such step.
@@ -193,7 +240,7 @@ def synchrony(outputs: dict[str, np.ndarray], gesture_index: np.ndarray, objects
     outputs: both blocks at every substep [P, S, T x substeps, units]; gesture_index [P, S, T] per step."""
     P, S = gesture_index.shape[:2]
     T = gesture_index.shape[2]
-    words = decode_words(outputs["numbers"], threshold, vocabulary).reshape(P, S, T, substeps)
+    words = decode_words(outputs["numbers"], threshold, vocabulary, rule).reshape(P, S, T, substeps)
     read = nearest_prototype(outputs["gestures"], prototypes).reshape(P, S, T, substeps)
     target = target_words(objects, trigger, T)  # [S, T]
     said = words == target[None, :, :, None]
@@ -220,20 +267,30 @@ def score(
     outputs: block -> [P, S, T, units] over all test sequences; gesture_index [P, S, T]; objects and
     trigger [S]. Blocks a network does not have are absent from the result.
     """
-    mask = counted(objects, trigger)
+    mask = counted(objects, trigger, rules)
+    profile = mask & (trigger > 0)  # the by-n profiles: trigger-on responses whatever else is scored
     result = {}
     if "numbers" in outputs:
-        words = decode_words(outputs["numbers"], rules.word_threshold, vocabulary)
+        words = decode_words(outputs["numbers"], rules.word_threshold, vocabulary, rules.word_rule)
         correct = counting_correct(words, objects, trigger).astype(float)
         result["counting"] = 100 * correct[..., mask].mean(axis=-1)
-        result["counting_by_n"] = 100 * by_objects(correct, objects, mask, max_objects)
-        result["errors"] = error_counts(words, objects, trigger, None if vocabulary is None else vocabulary.similar())
+        result["counting_by_n"] = 100 * by_objects(correct, objects, profile, max_objects)
+        similar = None if vocabulary is None else vocabulary.similar()
+        result["errors"] = error_counts(words, objects, trigger, similar, rules)
         result["responses"] = int(mask.sum())
         if vocabulary is not None:
             result["confusions"] = confusions(words[..., mask, :], objects[mask], trigger[mask])
     if "gestures" in outputs:
-        read = nearest_prototype(outputs["gestures"], prototypes)
-        share = gesture_share(read, gesture_index, objects, len(prototypes) - 2, rules.gesture_window)
-        result["gestures"] = 100 * share[..., mask].mean(axis=-1)
-        result["gestures_by_n"] = 100 * by_objects(share, objects, mask, max_objects)
+        locations = len(prototypes) - 2
+        if rules.gesture_tolerance is None:
+            read = nearest_prototype(outputs["gestures"], prototypes)
+        else:  # the target's index where the output is near enough to it, else no prototype's
+            near = within_tolerance(outputs["gestures"], gesture_index, prototypes, rules.gesture_tolerance)
+            read = np.where(near, gesture_index, -1)
+        share = gesture_share(read, gesture_index, objects, locations, rules.gesture_window)
+        # a sequence whose window holds no step (`pointing`: n = 0, trigger off) is not a gesture response
+        steps = gesture_window(gesture_index, objects, locations, rules.gesture_window).any(axis=-1)
+        scored = mask & steps.reshape(-1, len(objects)).any(axis=0)
+        result["gestures"] = 100 * share[..., scored].mean(axis=-1)
+        result["gestures_by_n"] = 100 * by_objects(share, objects, scored & profile, max_objects)
     return result

@@ -194,7 +194,7 @@ def evaluate(
                            trigger, table.prototypes, job.layout.max_objects, rules, words)
     if k > 1 and len(outputs) == 2:
         scores["synchrony"] = scoring.synchrony(outputs, flat.gesture_index, objects, trigger, table.prototypes,
-                                                k, rules.word_threshold, words)
+                                                k, rules.word_threshold, words, rules.word_rule)
     return scores
 
 

@@ -158,3 +158,105 @@ def test_error_counts_cover_every_wrong_scored_response():
     words[0, 2, :4] = [1, 2, 3, 4]  # correct
     counts = scoring.error_counts(words, objects, trigger)
     assert dict(zip(scoring.ERRORS, counts[0])) == {kind: int(kind == "stopped_early") for kind in scoring.ERRORS}
+
+
+# The rules the paper's text leaves open (docs/model.md#scoring): each a key whose default is the rule above.
+
+def test_two_units_above_threshold_are_the_most_active_word_but_no_word_when_every_unit_is_read():
+    numbers = np.full((1, 3, 10), 0.1)
+    numbers[0, 0, [1, 4]] = [0.9, 0.6]  # units 2 and 5 both above 0.5
+    numbers[0, 1, 2] = 0.7  # unit 3 alone
+    assert list(scoring.decode_words(numbers)[0]) == [2, 3, scoring.SILENCE]
+    assert list(scoring.decode_words(numbers, rule="every_unit")[0]) == [scoring.NO_WORD, 3, scoring.SILENCE]
+
+
+def test_every_unit_reads_exactly_what_most_active_reads_when_at_most_one_unit_is_above_threshold():
+    rng = np.random.default_rng(3)
+    numbers = rng.random((4, 22, T, 10)) * 0.55  # at most one unit above 0.5 at a step, by construction below
+    numbers[numbers.argsort(axis=-1) < 9] *= 0.9  # every unit but the most active one under 0.5
+    assert np.array_equal(scoring.decode_words(numbers), scoring.decode_words(numbers, rule="every_unit"))
+
+
+def test_a_gesture_nearest_its_target_but_past_half_way_to_a_neighbour_is_wrong_within_a_tolerance_of_one_half():
+    outputs = np.array([[3.2, 0, 0], [3.45, 0, 0.3], [2.4, 0, 0]])  # location 3 sits at x = 3, 1 from each neighbour
+    target = np.array([2, 2, 2])
+    assert list(scoring.nearest_prototype(outputs, PROTOTYPES) == target) == [True, True, False]
+    assert list(scoring.within_tolerance(outputs, target, PROTOTYPES, 0.5)) == [True, False, False]
+    assert list(scoring.within_tolerance(outputs, target, PROTOTYPES, 0.1)) == [False, False, False]
+    assert not scoring.within_tolerance(np.array([[np.nan, 0, 0]]), target[:1], PROTOTYPES, 1.0)[0]
+
+
+def test_the_scored_sequences_are_trigger_on_with_one_object_or_more_unless_the_rules_add_the_others():
+    objects = np.repeat(np.arange(11), 2)
+    trigger = np.tile([0.0, 1.0], 11)
+    on = trigger > 0
+    assert np.array_equal(scoring.counted(objects, trigger), on & (objects >= 1))
+    assert np.array_equal(scoring.counted(objects, trigger, scoring.Rules(empty_set=True)), on)
+    assert np.array_equal(scoring.counted(objects, trigger, scoring.Rules(trigger_off=True)), (objects >= 1) | ~on)
+    assert scoring.counted(objects, trigger, scoring.Rules(empty_set=True, trigger_off=True)).all()
+
+
+def sub_epoch_outputs(seed=0, networks=3):
+    """Random outputs of a few networks for one sub-epoch, with the targets the scorer compares them to."""
+    rng = np.random.default_rng(seed)
+    objects = np.repeat(np.arange(11), 2)
+    trigger = np.tile([0.0, 1.0], 11)
+    targets = scoring.target_words(objects, trigger, T)
+    numbers = np.stack([activations(w) for w in targets])[None].repeat(networks, axis=0)
+    numbers = numbers + rng.normal(0, 0.15, numbers.shape)
+    gesture_index = rng.integers(0, 22, (networks, 22, T))
+    gestures = PROTOTYPES[gesture_index] + rng.normal(0, 0.4, gesture_index.shape + (3,))
+    return {"numbers": numbers, "gestures": gestures}, gesture_index, objects, trigger
+
+
+def test_the_default_rules_score_as_the_rules_before_them():
+    outputs, gesture_index, objects, trigger = sub_epoch_outputs()
+    result = scoring.score(outputs, gesture_index, objects, trigger, PROTOTYPES, 10, scoring.Rules())
+    mask = (trigger > 0) & (objects >= 1)  # n = 1..10, trigger on
+    words = scoring.decode_words(outputs["numbers"], 0.5)  # the most active unit over 0.5
+    correct = scoring.counting_correct(words, objects, trigger).astype(float)
+    share = scoring.gesture_share(scoring.nearest_prototype(outputs["gestures"], PROTOTYPES), gesture_index, objects, 20)
+    assert np.array_equal(result["counting"], 100 * correct[..., mask].mean(axis=-1))
+    assert np.array_equal(result["gestures"], 100 * share[..., mask].mean(axis=-1))
+    assert np.array_equal(result["errors"], scoring.error_counts(words, objects, trigger))
+    assert result["responses"] == 10
+
+
+@pytest.mark.parametrize("rule", [{"word_rule": "every_unit"}, {"gesture_tolerance": 0.5}, {"empty_set": True},
+                                  {"trigger_off": True}])
+def test_each_other_rule_scores_otherwise_and_keeps_the_by_n_profiles_on_trigger_on_sequences(rule):
+    outputs, gesture_index, objects, trigger = sub_epoch_outputs()
+    plain = scoring.score(outputs, gesture_index, objects, trigger, PROTOTYPES, 10)
+    other = scoring.score(outputs, gesture_index, objects, trigger, PROTOTYPES, 10, scoring.Rules(**rule))
+    measure = "counting" if "word_rule" in rule else "gestures"
+    assert not np.array_equal(plain[measure], other[measure])
+    if "word_rule" not in rule and "gesture_tolerance" not in rule:  # only the sequences scored changed
+        assert other["responses"] > plain["responses"]
+        for by_n in ("counting_by_n", "gestures_by_n"):
+            assert np.array_equal(plain[by_n], other[by_n])
+
+
+def test_a_window_without_a_step_is_not_a_gesture_response():
+    """Under `pointing`, an n = 0 or trigger-off sequence has no location target: it is left out, not scored 0."""
+    outputs, gesture_index, objects, trigger = sub_epoch_outputs()
+    stay = np.where(np.arange(T)[None, :] < np.maximum(objects, 1)[:, None], 3, 21)  # locations, then zero
+    stay = np.where((trigger > 0)[:, None], stay, 21)[None].repeat(3, axis=0)
+    outputs["gestures"] = PROTOTYPES[stay]  # every gesture exactly right
+    for rule in ({}, {"empty_set": True}, {"trigger_off": True}):
+        result = scoring.score(outputs, stay, objects, trigger, PROTOTYPES, 10,
+                               scoring.Rules(gesture_window="pointing", **rule))
+        assert (result["gestures"] == 100).all()
+
+
+def test_error_counts_read_a_trigger_off_response_as_due_silence():
+    objects, trigger = np.array([3, 3]), np.array([0.0, 0.0])
+    words = np.zeros((1, 2, T), dtype=int)
+    words[0, 1, :3] = [1, 2, 3]  # counted with the trigger off
+    counts = scoring.error_counts(words, objects, trigger, rules=scoring.Rules(trigger_off=True))
+    assert dict(zip(scoring.ERRORS, counts[0])) == {kind: int(kind == "counted_past") for kind in scoring.ERRORS}
+
+
+@pytest.mark.parametrize("bad", [{"word_rule": "argmax"}, {"gesture_tolerance": 0.0}, {"gesture_tolerance": 1.5}])
+def test_a_rule_the_scorer_does_not_know_is_refused(bad):
+    with pytest.raises(ValueError, match=next(iter(bad))):
+        scoring.Rules(**bad)

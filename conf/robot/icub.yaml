@@ -58,6 +58,8 @@ solver:
   shoulder_constraints: true
   max_abduction: 100.0    # shoulder roll at most this, degrees
   start: base             # each target solved from the base posture (independent solves)
+  guess: null             # the optimiser's first posture (degrees, controlled joints): null = the base posture
+                          # (iKin starts there); a variant whose base SLSQP cannot leave names one (conf/robot_variants.yaml)
 
 # PyBullet: the arm is moved to the solved posture under position control, then read back.
 simulation:
@@ -68,6 +70,8 @@ simulation:
   gravity: -9.81          # m/s^2 along the root z axis
 
 pca_components: 3
+record: simulated         # the postures stored: simulated (the joints read back from the simulated arm) | solver
+                          # (the solver's solution, the posture the controller was sent) [5d]
 
 # The picture of the robot pointing (offscreen TinyRenderer), like the paper's Figure 1.
 picture:

@@ -15,6 +15,18 @@ from countgrid.config import ConfigError
 log = logging.getLogger("countgrid.robot")
 
 
+def variant_robot(cfg: DictConfig) -> DictConfig:
+    """The robot config with the command's `variant` choices applied, each checked."""
+    from countgrid.robot import variants
+
+    for name, values in variants.choices().items():
+        if str(cfg.variant[name]) not in values:
+            raise ConfigError(f"variant.{name}", cfg.variant[name], f"allowed values: {', '.join(values)}")
+    if unknown := set(cfg.variant) - set(variants.choices()):
+        raise ConfigError(f"variant.{sorted(unknown)[0]}", None, f"allowed keys: {', '.join(variants.choices())}")
+    return variants.apply(cfg.robot, cfg.variant)
+
+
 @command("robot_gestures")
 def main(cfg: DictConfig) -> None:
     """The `countgrid-robot` command (and `python -m countgrid.robot`)."""
@@ -32,7 +44,7 @@ def main(cfg: DictConfig) -> None:
     from countgrid.robot.gestures import point, write_table
 
     out.mkdir(parents=True, exist_ok=True)
-    pointing = point(cfg.robot)
+    pointing = point(variant_robot(cfg))
     write_table(out / "postures.csv", pointing)
     pointing.reach.to_csv(out / "reach.csv", index=False, float_format="%.8f")
     plt.imsave(out / "pointing.png", pointing.picture)

@@ -56,15 +56,23 @@ def problem(cfg, chain: Chain) -> Problem:
                    float(s.max_abduction))
 
 
+def posture(chain: Chain, degrees: dict) -> np.ndarray:
+    """A full posture (radians) from joint angles in degrees; joints not named are at 0."""
+    q = np.zeros(len(chain.joints))
+    for name, deg in degrees.items():
+        q[chain.joints.index(name)] = np.deg2rad(deg)
+    return q
+
+
 def point(cfg, render: bool = True) -> Pointing:
     """Solve every target from the base posture, move the simulated arm there, and record the posture."""
     chain = Chain.from_config({k: list(v) for k, v in cfg.dh.items()})
     missing = [n for n in RECORDED if n not in cfg.controlled]
     if missing:
         raise ValueError(f"robot.controlled must include the recorded joints; missing: {', '.join(missing)}")
-    base = np.zeros(len(chain.joints))
-    for name, deg in {**cfg.fixed, **cfg.base}.items():
-        base[chain.joints.index(name)] = np.deg2rad(deg)
+    base = posture(chain, {**cfg.fixed, **cfg.base})
+    guess = None if cfg.solver.get("guess") is None else posture(chain, {**cfg.fixed, **cfg.base, **cfg.solver.guess})
+    solver_record = cfg.get("record", "simulated") == "solver"
     prob = problem(cfg, chain)
     goals = targets(cfg)
     sim = cfg.simulation
@@ -72,11 +80,11 @@ def point(cfg, render: bool = True) -> Pointing:
     with Arm(urdf(chain, dict(cfg.limits), dict(cfg.fixed)), sim.gravity) as arm:
         base_controlled = {n: base[chain.joints.index(n)] for n in arm.joints}
         for i, goal in enumerate(goals):
-            q = solve(prob, goal, base)  # independent solves, each from the base posture
+            q = solve(prob, goal, base, guess)  # independent solves, each from the base posture
             arm.set(base_controlled)
             read = arm.move({n: q[chain.joints.index(n)] for n in arm.joints}, sim.trajectory_time,
                             sim.settle_time, sim.max_force, sim.position_gain)
-            recorded = dict(zip(arm.joints, read))
+            recorded = {n: q[chain.joints.index(n)] for n in RECORDED} if solver_record else dict(zip(arm.joints, read))
             rows.append([recorded[n] for n in RECORDED])
             hand = arm.hand()
             reach.append({"location": f"loc{i:02d}", "x": goal[0], "y": goal[1], "z": goal[2],
@@ -87,7 +95,7 @@ def point(cfg, render: bool = True) -> Pointing:
         if render:
             pic = cfg.picture
             arm.set(base_controlled)
-            q = solve(prob, goals[pic.target], base)
+            q = solve(prob, goals[pic.target], base, guess)
             arm.set({n: q[chain.joints.index(n)] for n in arm.joints})
             picture = arm.render(goals, pic.target, pic.width, pic.height)
     rows.append([base[chain.joints.index(n)] for n in RECORDED])

@@ -56,8 +56,9 @@ class Problem:
         return [self.chain.joints[i] for i in self.controlled]
 
 
-def solve(problem: Problem, target: np.ndarray, start: np.ndarray) -> np.ndarray:
-    """The full 10-joint posture (radians) reaching `target` from `start` (10 joints, radians)."""
+def solve(problem: Problem, target: np.ndarray, start: np.ndarray, guess: np.ndarray | None = None) -> np.ndarray:
+    """The full 10-joint posture (radians) reaching `target` from `start` (10 joints, radians): the rest
+    posture is the start's; the optimiser's first point is `guess` (10 joints) if given, else the start."""
     chain, idx = problem.chain, list(problem.controlled)
     names = problem.names()
     rest = start[idx].copy()
@@ -83,7 +84,7 @@ def solve(problem: Problem, target: np.ndarray, start: np.ndarray) -> np.ndarray
             "type": "ineq",
             "fun": lambda x: shoulder_margins(*np.rad2deg(x[sh]), problem.max_abduction),
         })
-    x0 = np.clip(start[idx], problem.lower, problem.upper)
+    x0 = np.clip((start if guess is None else guess)[idx], problem.lower, problem.upper)
     result = minimize(cost, x0, method="SLSQP", bounds=list(zip(problem.lower, problem.upper)),
                       constraints=constraints, options={"ftol": 1e-12, "maxiter": 1000})
     reach = np.linalg.norm(chain.hand(full(result.x)) - target)

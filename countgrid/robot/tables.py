@@ -1,0 +1,39 @@
+"""`python -m countgrid.robot.tables [output=DIR] [robot.<key>=...]`: write the gesture table of every
+combination of the robot's open choices but the shipped robot's (conf/robot_variants.yaml), named
+<base>-<line_height>-<line_centre>-<record>.csv; `output=countgrid/robot/tables` refreshes the shipped ones."""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import DictConfig
+
+from countgrid.cli import command, writable
+from countgrid.config import ConfigError
+
+log = logging.getLogger("countgrid.robot.tables")
+
+
+@command("robot_gestures")
+def main(cfg: DictConfig) -> None:
+    out = Path(cfg.output) if cfg.output else Path(HydraConfig.get().runtime.output_dir)
+    if not writable(out):
+        raise ConfigError("output", cfg.output, "a folder that can be written (it is made if missing)")
+    from tqdm import tqdm
+
+    from countgrid.robot import variants
+    from countgrid.robot.gestures import point, write_table
+
+    out.mkdir(parents=True, exist_ok=True)
+    for picked in tqdm(variants.combinations(), desc="robot tables"):
+        pointing = point(variants.apply(cfg.robot, picked), render=False)
+        write_table(out / variants.table_name(picked), pointing)
+        log.info("%s: explained variance %.4f, worst reach error %.2f mm", variants.table_name(picked),
+                 pointing.explained.sum(), 1000 * pointing.reach.hand_error_m.max())
+    log.info("wrote %d tables to %s", len(variants.combinations()), out)
+
+
+if __name__ == "__main__":
+    main()
