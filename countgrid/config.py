@@ -314,6 +314,7 @@ def validate(cfg: DictConfig) -> None:
                 raise ConfigError(f"visual.{part}.{given[0]}", node[given[0]],
                                   "the ideal map has no scene or camera; add visual=camera to see one")
     require_positive(cfg, "gestures.scale", integer=False)
+    robot_table(cfg)
     require_positive(cfg, "train.substeps", integer=True)
     require_tau(cfg, "model.tau")
     if cfg.train.engine == "compiled" and cfg.train.dtype != "float32":

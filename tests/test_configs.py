@@ -157,6 +157,12 @@ def test_bare_study_numbers_are_quoted_for_hydra():
     ("gestures.scale=-1", "gestures.scale"),
     ("scoring.word_threshold=2", "scoring.word_threshold"),
     ("scoring.word_threshold=0", "scoring.word_threshold"),
+    ("scoring.word_rule=argmax", "scoring.word_rule"),
+    ("scoring.gesture_tolerance=0", "scoring.gesture_tolerance"),
+    ("scoring.gesture_tolerance=1.5", "scoring.gesture_tolerance"),
+    ("gestures.robot.base=standing", "gestures.robot.base"),
+    ("gestures.robot.line_height=knee", "gestures.robot.line_height"),
+    ("gestures.robot.record=both", "gestures.robot.record"),
     ("model.lr=inf", "model.lr"),
     ("train.adam_betas=[0.9,1.0]", "train.adam_betas"),
     ("train.adam_betas=[0.9]", "train.adam_betas"),
@@ -175,6 +181,31 @@ def test_bad_values_are_refused_naming_the_key(hydra_conf, override, key):
     with pytest.raises(ConfigError) as error:
         validate(cfg)
     assert error.value.key == key and key in str(error.value)
+
+
+@pytest.mark.parametrize("overrides, key", [
+    (["gestures.robot.base=zero", "gestures.table=mine.csv"], "gestures.robot.base"),
+    (["scoring.word_rule=every_unit", "numbers.encoding=phonetic"], "scoring.word_rule"),
+])
+def test_a_rule_or_robot_choice_that_cannot_go_with_another_key_is_refused(hydra_conf, overrides, key):
+    with pytest.raises(ConfigError) as error:
+        validate(compose(config_name="config", overrides=overrides))
+    assert error.value.key == key
+
+
+def test_the_robots_default_choices_read_todays_table_and_every_other_choice_a_shipped_table_of_its_own(hydra_conf):
+    from countgrid.config import gesture_table
+    from countgrid.data import GestureTable
+    from countgrid.robot import variants
+
+    today = GestureTable.from_csv()
+    assert gesture_table(compose(config_name="config")).checksum == today.checksum
+    seen = {today.checksum}
+    for name, values in variants.choices().items():
+        for value in values[1:]:
+            table = gesture_table(compose(config_name="config", overrides=[f"gestures.robot.{name}={value}"]))
+            assert table.checksum not in seen  # another table, so other networks (their key holds it)
+            seen.add(table.checksum)
 
 
 @pytest.mark.parametrize("tuned, key", [

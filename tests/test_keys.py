@@ -133,6 +133,22 @@ def test_a_scoring_field_changes_only_the_score_key():
     assert keys.data_key(job(), 0) == keys.data_key(job(arch=arch(hidden=30), optimiser=Optimiser(0.1)), 0)
 
 
+def test_the_default_rules_keep_the_score_key_of_every_score_stored_before_the_new_rules():
+    import hashlib
+    import json
+
+    network = "f" * 64
+    # the score key's description as it was before word_rule, gesture_tolerance, empty_set and trigger_off
+    before = {"format": keys.FORMAT, "network": network, "sets": ["test", 50], "word_threshold": 0.5,
+              "gesture_window": "n_plus_1"}
+    today = hashlib.sha256(json.dumps(before, sort_keys=True).encode()).hexdigest()
+    assert keys.score_key(network, 50, Rules()) == today
+    others = [Rules(word_rule="every_unit"), Rules(gesture_tolerance=0.5), Rules(gesture_tolerance=0.25),
+              Rules(empty_set=True), Rules(trigger_off=True)]
+    scored = {keys.score_key(network, 50, rules) for rules in others}
+    assert len(scored) == len(others) and keys.score_key(network, 50, Rules()) not in scored
+
+
 def test_init_and_train_streams_follow_the_network_test_streams_the_data():
     def first(j, stream):
         return j.rng(0, stream).random(4).tobytes()

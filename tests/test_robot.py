@@ -91,3 +91,64 @@ def test_the_command_writes_table_reach_pointing_and_scene_pictures(tmp_path):
     assert {"postures.csv", "reach.csv", "pointing.png", "scene.png"} <= {p.name for p in tmp_path.iterdir()}
     regenerated = pd.read_csv(tmp_path / "postures.csv", comment="#", index_col=0)
     np.testing.assert_allclose(regenerated.to_numpy(), shipped().to_numpy(), atol=1e-6)
+
+
+# The robot's open choices (conf/robot_variants.yaml): every other combination ships its table in tables/.
+
+def variant_cfg(robot_cfg, **picked):
+    from countgrid.robot import variants
+
+    return variants.apply(robot_cfg, {**variants.defaults(), **picked})
+
+
+def shipped_variant(**picked):
+    from countgrid.robot import variants
+
+    path = ROOT / "countgrid" / "robot" / "tables" / variants.table_name({**variants.defaults(), **picked})
+    return pd.read_csv(path, comment="#", index_col=0)
+
+
+# every choice away from the shipped robot at once: the solver's first point, the line, the recorded joints
+ALL_OTHER = {"base": "zero", "line_height": "hip_joints", "line_centre": "shoulder", "record": "solver"}
+
+
+def test_a_variant_table_is_what_the_documented_command_writes(robot_cfg):
+    regenerated = gestures.point(variant_cfg(robot_cfg, **ALL_OTHER), render=False)
+    np.testing.assert_allclose(regenerated.postures.to_numpy(), shipped_variant(**ALL_OTHER).to_numpy(), atol=1e-6)
+    assert (regenerated.reach.solver_error_m < 1e-6).all() and regenerated.explained.sum() > 0.97
+    # the solver's solutions are what it stores: no motion in between
+    solved = regenerated.reach[[f"solver_{n}" for n in gestures.RECORDED]].to_numpy()
+    np.testing.assert_allclose(regenerated.postures[list(gestures.RECORDED)].to_numpy()[:20], solved, atol=1e-12)
+
+
+@pytest.mark.slow
+def test_every_variant_table_is_what_the_documented_command_writes(robot_cfg):
+    from countgrid.robot import variants
+
+    for picked in variants.combinations():
+        regenerated = gestures.point(variants.apply(robot_cfg, picked), render=False)
+        np.testing.assert_allclose(regenerated.postures.to_numpy(), shipped_variant(**picked).to_numpy(), atol=1e-6)
+
+
+def test_the_solvers_first_point_changes_no_solution_it_reaches_from_the_hanging_arm(robot_cfg):
+    """The zero and elbow-limit bases start SLSQP at the home posture: where SLSQP does converge from the
+    hanging arm itself, both starts find the same posture."""
+    from countgrid.robot.solver import solve
+
+    for base in ("zero", "elbow_limit"):
+        cfg = variant_cfg(robot_cfg, base=base)
+        chain = Chain.from_config({k: list(v) for k, v in cfg.dh.items()})
+        start = gestures.posture(chain, {**cfg.fixed, **cfg.base})
+        guess = gestures.posture(chain, {**cfg.fixed, **cfg.base, **cfg.solver.guess})
+        goal = gestures.targets(cfg)[0]  # the far left one: SLSQP converges from the hanging arm there
+        np.testing.assert_allclose(solve(gestures.problem(cfg, chain), goal, start, guess),
+                                   solve(gestures.problem(cfg, chain), goal, start), atol=1e-4)
+
+
+def test_the_variant_keys_of_the_command_reach_the_robot_and_a_bad_one_is_refused(tmp_path):
+    from conftest import run_countgrid
+
+    bad = run_countgrid("variant.base=standing", f"output={tmp_path}", cwd=tmp_path, module="countgrid.robot",
+                        check=False)
+    assert bad.returncode == 2 and "variant.base" in bad.stderr and "Traceback" not in bad.stderr
+    assert not (tmp_path / "postures.csv").exists()

@@ -215,7 +215,8 @@ def test_the_default_rules_score_as_the_rules_before_them():
     mask = (trigger > 0) & (objects >= 1)  # n = 1..10, trigger on
     words = scoring.decode_words(outputs["numbers"], 0.5)  # the most active unit over 0.5
     correct = scoring.counting_correct(words, objects, trigger).astype(float)
-    share = scoring.gesture_share(scoring.nearest_prototype(outputs["gestures"], PROTOTYPES), gesture_index, objects, 20)
+    read = scoring.nearest_prototype(outputs["gestures"], PROTOTYPES)
+    share = scoring.gesture_share(read, gesture_index, objects, 20)
     assert np.array_equal(result["counting"], 100 * correct[..., mask].mean(axis=-1))
     assert np.array_equal(result["gestures"], 100 * share[..., mask].mean(axis=-1))
     assert np.array_equal(result["errors"], scoring.error_counts(words, objects, trigger))

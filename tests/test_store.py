@@ -121,9 +121,21 @@ def paper(tmp_path_factory):
         run = in_process(monkeypatch, tmp)
         for name, args in (("s1", ["+study=1"]), ("stay", ["+study=2", "gesture_pad=stay"]),
                            ("base", ["+study=2", "gesture_pad=base"]),
-                           ("window", ["+study=1", "scoring.gesture_window=all"])):
+                           ("window", ["+study=1", "scoring.gesture_window=all"]),
+                           ("rules", ["+study=1", "scoring.word_rule=every_unit", "scoring.gesture_tolerance=0.5",
+                                      "scoring.empty_set=true", "scoring.trigger_off=true"])):
             run(*args, *SMOKE, store, f"hydra.run.dir={tmp / name}")
     return tmp
+
+
+def test_the_scoring_rules_the_text_leaves_open_only_score_the_stored_networks_again(paper):
+    rules = networks_of(paper / "rules")
+    assert rules["trained"] == 0 and rules["reused"] == 16 and rules["rescored"] == 16
+    assert "0 to train" in (paper / "rules" / "countgrid.log").read_text()
+    before, after = (pd.read_csv(paper / run / "results.csv") for run in ("s1", "rules"))
+    for measure in ("counting", "gestures"):
+        scored = before[measure].notna()
+        assert (before[measure][scored] != after[measure][scored]).any()
 
 
 def test_a_run_whose_networks_are_stored_only_scores_them_again(paper):

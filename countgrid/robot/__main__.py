@@ -33,6 +33,7 @@ def main(cfg: DictConfig) -> None:
     out = Path(cfg.output) if cfg.output else Path(HydraConfig.get().runtime.output_dir)
     if not writable(out):
         raise ConfigError("output", cfg.output, "a folder that can be written (it is made if missing)")
+    robot = variant_robot(cfg)
     # pybullet and matplotlib only here: --help and a config error end without them
     import matplotlib
 
@@ -44,7 +45,7 @@ def main(cfg: DictConfig) -> None:
     from countgrid.robot.gestures import point, write_table
 
     out.mkdir(parents=True, exist_ok=True)
-    pointing = point(variant_robot(cfg))
+    pointing = point(robot)
     write_table(out / "postures.csv", pointing)
     pointing.reach.to_csv(out / "reach.csv", index=False, float_format="%.8f")
     plt.imsave(out / "pointing.png", pointing.picture)
