@@ -97,10 +97,12 @@ def scoring_rules(cfg: DictConfig) -> Rules:
     """The run's scoring rules (docs/model.md#scoring, or a reading's)."""
     from countgrid.scoring import Rules
 
-    s = cfg.scoring
-    tolerance = None if s.gesture_tolerance is None else float(s.gesture_tolerance)
-    return Rules(float(s.word_threshold), str(s.gesture_window), str(s.word_rule), tolerance, bool(s.empty_set),
-                 bool(s.trigger_off))
+    s, default = cfg.scoring, Rules()
+    # a run made before a rule existed (`python -m countgrid.inspect` of an older run) was scored by its default
+    tolerance = s.get("gesture_tolerance", default.gesture_tolerance)
+    return Rules(float(s.word_threshold), str(s.gesture_window), str(s.get("word_rule", default.word_rule)),
+                 None if tolerance is None else float(tolerance), bool(s.get("empty_set", default.empty_set)),
+                 bool(s.get("trigger_off", default.trigger_off)))
 
 
 class ConfigError(InputError, ValueError):

@@ -250,3 +250,14 @@ def test_checking_a_config_builds_nothing_the_engine_is_prepared_after(hydra_con
             prepare_engine(cfg)
     finally:
         compiled.library.cache_clear()
+
+
+def test_a_run_config_from_before_the_new_rules_and_robot_choices_reads_their_defaults():
+    from omegaconf import OmegaConf
+
+    from countgrid.config import robot_table, scoring_rules
+    from countgrid.scoring import Rules
+
+    older = OmegaConf.create({"scoring": {"word_threshold": 0.5, "gesture_window": "n_plus_1"},
+                              "gestures": {"table": None, "scale": 1.0}})
+    assert scoring_rules(older) == Rules() and robot_table(older) is None
