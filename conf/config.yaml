@@ -75,6 +75,9 @@ scoring:
   gesture_tolerance: null    # how a gesture output is judged right: null (its nearest prototype is the target's) | a
                              # number t in (0, 1] (it lies within t times the distance from the target's prototype
                              # to the nearest other one; 0.5: nearer than half-way)
+  gesture_prototypes: all    # the prototypes a gesture output is read among: all (the 20 locations, the base and the
+                             # zero gesture) | targets (those due at some scored step: the locations, and the base
+                             # under base padding)
   empty_set: false           # also score the trigger-on sequences with no object (n = 0: silence, one gesture step)
   trigger_off: false         # also score the trigger-off sequences (silence; the padding's gesture in the window)
 

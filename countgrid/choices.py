@@ -19,4 +19,8 @@ GESTURE_WINDOWS = ("n_plus_1", "pointing", "n", "all")
 # threshold; the default) | every_unit (each unit on its own side of the threshold: the word's unit above,
 # every other below; two or more above is no word).
 WORD_RULES = ("most_active", "every_unit")
+# Which prototypes a gesture output is read among (scoring.gesture_prototypes): all (the 20 locations, the base
+# and the zero gesture; the default) | targets (those due at some scored step: the locations, and the base
+# under base padding).
+GESTURE_PROTOTYPES = ("all", "targets")
 MAX_OUTPUTS = 64  # the compiled core's output columns (core.cpp's MAX_OUTPUTS): number units and gesture components

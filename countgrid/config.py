@@ -18,6 +18,7 @@ from countgrid import schema  # noqa: F401 - registers the config schema with Hy
 from countgrid.choices import (
     ACTIVATIONS,
     DTYPES,
+    GESTURE_PROTOTYPES,
     GESTURE_WINDOWS,
     INPUT_BLOCKS,
     LEVELS,
@@ -100,9 +101,12 @@ def scoring_rules(cfg: DictConfig) -> Rules:
     s, default = cfg.scoring, Rules()
     # a run made before a rule existed (`python -m countgrid.inspect` of an older run) was scored by its default
     tolerance = s.get("gesture_tolerance", default.gesture_tolerance)
-    return Rules(float(s.word_threshold), str(s.gesture_window), str(s.get("word_rule", default.word_rule)),
-                 None if tolerance is None else float(tolerance), bool(s.get("empty_set", default.empty_set)),
-                 bool(s.get("trigger_off", default.trigger_off)))
+    return Rules(word_threshold=float(s.word_threshold), gesture_window=str(s.gesture_window),
+                 word_rule=str(s.get("word_rule", default.word_rule)),
+                 gesture_tolerance=None if tolerance is None else float(tolerance),
+                 gesture_prototypes=str(s.get("gesture_prototypes", default.gesture_prototypes)),
+                 empty_set=bool(s.get("empty_set", default.empty_set)),
+                 trigger_off=bool(s.get("trigger_off", default.trigger_off)))
 
 
 class ConfigError(InputError, ValueError):
@@ -332,6 +336,7 @@ def validate_scoring(cfg: DictConfig) -> None:
     """The scoring rules the paper's text leaves open (docs/model.md#scoring)."""
     s = cfg.scoring
     require_choice("scoring.word_rule", s.word_rule, WORD_RULES)
+    require_choice("scoring.gesture_prototypes", s.gesture_prototypes, GESTURE_PROTOTYPES)
     if s.word_rule != "most_active" and cfg.numbers.encoding != "one_hot":
         raise ConfigError("scoring.word_rule", s.word_rule,
                           "every_unit reads one-hot words; phonetic words are read as the nearest word (most_active)")

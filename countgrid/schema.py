@@ -140,6 +140,7 @@ class Scoring:
     gesture_window: str = MISSING
     word_rule: str = MISSING
     gesture_tolerance: Optional[float] = None
+    gesture_prototypes: str = MISSING
     empty_set: bool = MISSING
     trigger_off: bool = MISSING
 

@@ -12,7 +12,8 @@ pointing, or stay, correctly); a reading (docs/model.md#open-questions-and-readi
 
 Rules the paper's text leaves open, each a key whose default is the rule above (docs/model.md#scoring):
 how a word is read (`scoring.word_rule`), whether a gesture must be the nearest prototype or within a
-tolerance of its target (`scoring.gesture_tolerance`), and which sequences are scored (`scoring.empty_set`,
+tolerance of its target (`scoring.gesture_tolerance`), among which prototypes (`scoring.gesture_prototypes`),
+and which sequences are scored (`scoring.empty_set`,
 the trigger-on sequences with no object; `scoring.trigger_off`, the trigger-off ones).
 """
 
@@ -22,10 +23,19 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from countgrid.choices import GESTURE_WINDOWS, MEASURES, WORD_RULES  # noqa: F401 - the scores and rules, by name
+from countgrid.choices import (  # noqa: F401 - the scores and rules, by name
+    GESTURE_PROTOTYPES,
+    GESTURE_WINDOWS,
+    MEASURES,
+    WORD_RULES,
+)
 from countgrid.words import NUMBER_WORDS, Vocabulary
 
 SILENCE = 0
+
+
+# The rules added after the score key's first fields; each enters the key only where it is not its default.
+NEW_RULES = ("word_rule", "gesture_tolerance", "gesture_prototypes", "empty_set", "trigger_off")
 
 
 @dataclass(frozen=True)
@@ -38,6 +48,8 @@ class Rules:
     # None: a gesture is right if its nearest prototype is the target's; a number t: if it lies within t times
     # the distance from the target's prototype to the nearest other prototype (0.5: half-way to it)
     gesture_tolerance: float | None = None
+    # all: a gesture is read among the 22 prototypes; targets: among those due at some scored step
+    gesture_prototypes: str = "all"
     empty_set: bool = False  # also score the trigger-on sequences with n = 0 (the network must stay silent)
     trigger_off: bool = False  # also score the trigger-off sequences (silence, the padding's gesture)
 
@@ -46,6 +58,9 @@ class Rules:
             raise ValueError(f"gesture_window {self.gesture_window!r}; allowed: {', '.join(GESTURE_WINDOWS)}")
         if self.word_rule not in WORD_RULES:
             raise ValueError(f"word_rule {self.word_rule!r}; allowed: {', '.join(WORD_RULES)}")
+        if self.gesture_prototypes not in GESTURE_PROTOTYPES:
+            raise ValueError(f"gesture_prototypes {self.gesture_prototypes!r}; "
+                             f"allowed: {', '.join(GESTURE_PROTOTYPES)}")
         if self.gesture_tolerance is not None and not 0 < self.gesture_tolerance <= 1:
             raise ValueError(f"gesture_tolerance {self.gesture_tolerance!r}; allowed: null or a number in (0, 1]")
 
@@ -53,7 +68,7 @@ class Rules:
         """The rules added since the score key's fields were fixed, where they differ from their defaults:
         a score under the default rules keeps the key it always had."""
         default = Rules()
-        return {name: getattr(self, name) for name in ("word_rule", "gesture_tolerance", "empty_set", "trigger_off")
+        return {name: getattr(self, name) for name in NEW_RULES
                 if getattr(self, name) != getattr(default, name)}
 
 
@@ -103,13 +118,14 @@ def counting_correct(words: np.ndarray, objects: np.ndarray, trigger: np.ndarray
 
 
 def within_tolerance(gestures: np.ndarray, target_index: np.ndarray, prototypes: np.ndarray,
-                     tolerance: float) -> np.ndarray:
+                     tolerance: float, candidates: np.ndarray | None = None) -> np.ndarray:
     """[..., 3] gesture outputs and [...] target prototype indices -> [...] whether each output lies within
-    `tolerance` times the distance from its target's prototype to the nearest other prototype (False where
-    the output is not finite)."""
+    `tolerance` times the distance from its target's prototype to the nearest other prototype (of the
+    `candidates` indices, default all; False where the output is not finite)."""
     gaps = np.sqrt(((prototypes[:, None] - prototypes[None]) ** 2).sum(axis=-1))
     np.fill_diagonal(gaps, np.inf)
-    radius = tolerance * gaps.min(axis=1)  # [prototypes]
+    others = gaps if candidates is None else gaps[:, candidates]
+    radius = tolerance * others.min(axis=1)  # [prototypes]
     distance = np.sqrt(((gestures - prototypes[target_index]) ** 2).sum(axis=-1))
     return distance <= radius[target_index]
 
@@ -135,6 +151,20 @@ def nearest_prototype(gestures: np.ndarray, prototypes: np.ndarray) -> np.ndarra
         best[closer] = j
         np.copyto(nearest, d, where=closer)
     return best
+
+
+def read_gestures(gestures: np.ndarray, target_index: np.ndarray, prototypes: np.ndarray, rules: Rules,
+                  due: np.ndarray) -> np.ndarray:
+    """[..., S, T, 3] gesture outputs -> [..., S, T] the prototype each is read as, or -1 for none (within a
+    tolerance: the target's where the output is near enough to it). Under gesture_prototypes=targets only the
+    prototypes due at some scored step (`due` [..., S, T]) are candidates."""
+    candidates = np.unique(target_index[due]) if rules.gesture_prototypes == "targets" else None
+    if rules.gesture_tolerance is not None:
+        near = within_tolerance(gestures, target_index, prototypes, rules.gesture_tolerance, candidates)
+        return np.where(near, target_index, -1)
+    if candidates is None:
+        return nearest_prototype(gestures, prototypes)
+    return candidates[nearest_prototype(gestures, prototypes[candidates])]
 
 
 def gesture_window(target_index: np.ndarray, objects: np.ndarray, locations: int, window: str) -> np.ndarray:
@@ -282,15 +312,12 @@ def score(
             result["confusions"] = confusions(words[..., mask, :], objects[mask], trigger[mask])
     if "gestures" in outputs:
         locations = len(prototypes) - 2
-        if rules.gesture_tolerance is None:
-            read = nearest_prototype(outputs["gestures"], prototypes)
-        else:  # the target's index where the output is near enough to it, else no prototype's
-            near = within_tolerance(outputs["gestures"], gesture_index, prototypes, rules.gesture_tolerance)
-            read = np.where(near, gesture_index, -1)
-        share = gesture_share(read, gesture_index, objects, locations, rules.gesture_window)
+        window = np.broadcast_to(gesture_window(gesture_index, objects, locations, rules.gesture_window),
+                                 gesture_index.shape)
         # a sequence whose window holds no step (`pointing`: n = 0, trigger off) is not a gesture response
-        steps = gesture_window(gesture_index, objects, locations, rules.gesture_window).any(axis=-1)
-        scored = mask & steps.reshape(-1, len(objects)).any(axis=0)
+        scored = mask & window.any(axis=-1).reshape(-1, len(objects)).any(axis=0)
+        read = read_gestures(outputs["gestures"], gesture_index, prototypes, rules, window & scored[:, None])
+        share = gesture_share(read, gesture_index, objects, locations, rules.gesture_window)
         result["gestures"] = 100 * share[..., scored].mean(axis=-1)
         result["gestures_by_n"] = 100 * by_objects(share, objects, scored & profile, max_objects)
     return result

@@ -160,6 +160,7 @@ def test_bare_study_numbers_are_quoted_for_hydra():
     ("scoring.word_rule=argmax", "scoring.word_rule"),
     ("scoring.gesture_tolerance=0", "scoring.gesture_tolerance"),
     ("scoring.gesture_tolerance=1.5", "scoring.gesture_tolerance"),
+    ("scoring.gesture_prototypes=postures", "scoring.gesture_prototypes"),
     ("gestures.robot.base=standing", "gestures.robot.base"),
     ("gestures.robot.line_height=knee", "gestures.robot.line_height"),
     ("gestures.robot.record=both", "gestures.robot.record"),

@@ -138,13 +138,13 @@ def test_the_default_rules_keep_the_score_key_of_every_score_stored_before_the_n
     import json
 
     network = "f" * 64
-    # the score key's description as it was before word_rule, gesture_tolerance, empty_set and trigger_off
+    # the score key's description as it was before the rules of scoring.NEW_RULES
     before = {"format": keys.FORMAT, "network": network, "sets": ["test", 50], "word_threshold": 0.5,
               "gesture_window": "n_plus_1"}
     today = hashlib.sha256(json.dumps(before, sort_keys=True).encode()).hexdigest()
     assert keys.score_key(network, 50, Rules()) == today
     others = [Rules(word_rule="every_unit"), Rules(gesture_tolerance=0.5), Rules(gesture_tolerance=0.25),
-              Rules(empty_set=True), Rules(trigger_off=True)]
+              Rules(gesture_prototypes="targets"), Rules(empty_set=True), Rules(trigger_off=True)]
     scored = {keys.score_key(network, 50, rules) for rules in others}
     assert len(scored) == len(others) and keys.score_key(network, 50, Rules()) not in scored
 

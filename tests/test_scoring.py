@@ -186,6 +186,17 @@ def test_a_gesture_nearest_its_target_but_past_half_way_to_a_neighbour_is_wrong_
     assert not scoring.within_tolerance(np.array([[np.nan, 0, 0]]), target[:1], PROTOTYPES, 1.0)[0]
 
 
+def test_among_the_prototypes_due_a_gesture_nearest_an_unused_one_is_read_as_the_nearest_one_due():
+    objects, trigger = np.array([2]), np.array([1.0])
+    due = np.array([[[0, 1, 1] + [1] * (T - 3)]])  # stay: locations 1, 2, then location 2 repeated
+    outputs = PROTOTYPES[due].copy()
+    outputs[0, 0, 1] = [2.0, 3.0, 0.0]  # nearest the base (0, 5, 0), then location 2 (2, 0, 0)
+    plain = scoring.score({"gestures": outputs}, due, objects, trigger, PROTOTYPES, 10)
+    targets = scoring.score({"gestures": outputs}, due, objects, trigger, PROTOTYPES, 10,
+                            scoring.Rules(gesture_prototypes="targets"))
+    assert plain["gestures"][0] == pytest.approx(100 * 2 / 3) and targets["gestures"][0] == 100
+
+
 def test_the_scored_sequences_are_trigger_on_with_one_object_or_more_unless_the_rules_add_the_others():
     objects = np.repeat(np.arange(11), 2)
     trigger = np.tile([0.0, 1.0], 11)
@@ -257,7 +268,8 @@ def test_error_counts_read_a_trigger_off_response_as_due_silence():
     assert dict(zip(scoring.ERRORS, counts[0])) == {kind: int(kind == "counted_past") for kind in scoring.ERRORS}
 
 
-@pytest.mark.parametrize("bad", [{"word_rule": "argmax"}, {"gesture_tolerance": 0.0}, {"gesture_tolerance": 1.5}])
+@pytest.mark.parametrize("bad", [{"word_rule": "argmax"}, {"gesture_tolerance": 0.0}, {"gesture_tolerance": 1.5},
+                                 {"gesture_prototypes": "postures"}])
 def test_a_rule_the_scorer_does_not_know_is_refused(bad):
     with pytest.raises(ValueError, match=next(iter(bad))):
         scoring.Rules(**bad)

@@ -123,7 +123,8 @@ def paper(tmp_path_factory):
                            ("base", ["+study=2", "gesture_pad=base"]),
                            ("window", ["+study=1", "scoring.gesture_window=all"]),
                            ("rules", ["+study=1", "scoring.word_rule=every_unit", "scoring.gesture_tolerance=0.5",
-                                      "scoring.empty_set=true", "scoring.trigger_off=true"])):
+                                      "scoring.gesture_prototypes=targets", "scoring.empty_set=true",
+                                      "scoring.trigger_off=true"])):
             run(*args, *SMOKE, store, f"hydra.run.dir={tmp / name}")
     return tmp
 
