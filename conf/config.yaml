@@ -126,6 +126,10 @@ hydra:
         train.sub_epochs=20000                      Adam steps of one fresh sub-epoch each
         model.hidden=68 model.lr=0.005              hidden units, learning rate
         scoring.gesture_window=n_plus_1|pointing|n|all   gesture steps scored
+        scoring.word_rule=most_active|every_unit scoring.gesture_tolerance=null|0.5 scoring.gesture_prototypes=all|targets
+        scoring.empty_set=false|true scoring.trigger_off=false|true   the other scoring rules (stored networks only rescored)
+        gestures.robot.base=home|zero|elbow_limit gestures.robot.line_height=root|hip_joints
+        gestures.robot.line_centre=midline|shoulder gestures.robot.record=simulated|solver   the robot's table
         numbers.encoding=one_hot|phonetic numbers.words=english|FILE   the number words (conf/words/)
         visual=ideal|camera visual.scene.jitter=0.002 visual.camera.noise=0.05   the visual input's source
         gestures.scale=1.0 gestures.table=FILE      gesture table: scale, a CSV of your own
