@@ -145,10 +145,14 @@ def test_the_solvers_first_point_changes_no_solution_it_reaches_from_the_hanging
                                    solve(gestures.problem(cfg, chain), goal, start), atol=1e-4)
 
 
-def test_the_variant_keys_of_the_command_reach_the_robot_and_a_bad_one_is_refused(tmp_path):
+def test_a_bad_variant_or_output_of_the_robot_commands_is_one_line_and_exit_2(tmp_path):
     from conftest import run_countgrid
 
     bad = run_countgrid("variant.base=standing", f"output={tmp_path}", cwd=tmp_path, module="countgrid.robot",
                         check=False)
     assert bad.returncode == 2 and "variant.base" in bad.stderr and "Traceback" not in bad.stderr
     assert not (tmp_path / "postures.csv").exists()
+    for args in (["variant.base=zero"], [f"output={tmp_path / 'robot.log'}"]):
+        (tmp_path / "robot.log").write_text("a file, not a folder")
+        bad = run_countgrid(*args, cwd=tmp_path, module="countgrid.robot.tables", check=False)
+        assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1, bad.stderr

@@ -24,6 +24,11 @@ def main(cfg: DictConfig) -> None:
     from tqdm import tqdm
 
     from countgrid.robot import variants
+
+    if not variants.is_default(cfg.variant):  # it would be ignored: every combination is written
+        changed = next(n for n, v in variants.defaults().items() if str(cfg.variant[n]) != v)
+        raise ConfigError(f"variant.{changed}", cfg.variant[changed],
+                          "this command writes every combination; one is python -m countgrid.robot's variant.*")
     from countgrid.robot.gestures import point, write_table
 
     out.mkdir(parents=True, exist_ok=True)
