@@ -148,9 +148,9 @@ def test_the_solvers_first_point_changes_no_solution_it_reaches_from_the_hanging
 def test_a_bad_variant_or_output_of_the_robot_commands_is_one_line_and_exit_2(tmp_path):
     from conftest import run_countgrid
 
-    bad = run_countgrid("variant.base=standing", f"output={tmp_path}", cwd=tmp_path, module="countgrid.robot",
-                        check=False)
-    assert bad.returncode == 2 and "variant.base" in bad.stderr and "Traceback" not in bad.stderr
+    for arg, key in (("variant.base=standing", "variant.base"), ("robot.record=encoders", "robot.record")):
+        bad = run_countgrid(arg, f"output={tmp_path}", cwd=tmp_path, module="countgrid.robot", check=False)
+        assert bad.returncode == 2 and key in bad.stderr and len(bad.stderr.strip().splitlines()) == 1, bad.stderr
     assert not (tmp_path / "postures.csv").exists()
     for args in (["variant.base=zero"], [f"output={tmp_path / 'robot.log'}"]):
         (tmp_path / "robot.log").write_text("a file, not a folder")

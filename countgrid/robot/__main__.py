@@ -13,6 +13,7 @@ from countgrid.cli import command, writable
 from countgrid.config import ConfigError
 
 log = logging.getLogger("countgrid.robot")
+RECORDS = ("simulated", "solver")  # robot.record: the joints read back from the simulated arm, or the solver's
 
 
 def variant_robot(cfg: DictConfig) -> DictConfig:
@@ -24,7 +25,10 @@ def variant_robot(cfg: DictConfig) -> DictConfig:
             raise ConfigError(f"variant.{name}", cfg.variant[name], f"allowed values: {', '.join(values)}")
     if unknown := set(cfg.variant) - set(variants.choices()):
         raise ConfigError(f"variant.{sorted(unknown)[0]}", None, f"allowed keys: {', '.join(variants.choices())}")
-    return variants.apply(cfg.robot, cfg.variant)
+    robot = variants.apply(cfg.robot, cfg.variant)
+    if robot.get("record", "simulated") not in RECORDS:
+        raise ConfigError("robot.record", robot.record, f"allowed values: {', '.join(RECORDS)}")
+    return robot
 
 
 @command("robot_gestures")

@@ -41,8 +41,7 @@ def is_default(picked: dict) -> bool:
 
 def apply(robot: DictConfig, picked: dict) -> DictConfig:
     """The robot config with each picked value's keys replaced (robot is not changed)."""
-    merged = OmegaConf.merge(robot, *(_choices()[name][str(picked[name])] for name in choices()))
-    return merged
+    return OmegaConf.merge(robot, *(_choices()[name][str(picked[name])] for name in choices()))
 
 
 def table_name(picked: dict) -> str:
