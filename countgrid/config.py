@@ -297,11 +297,6 @@ def validate(cfg: DictConfig) -> None:
     require_choice("model.loop_feed", cfg.model.loop_feed, LOOP_FEEDS)
     require_choice("train.dtype", cfg.train.dtype, DTYPES)
     require_choice("train.engine", cfg.train.engine, ENGINES)
-    require_choice("scoring.gesture_window", cfg.scoring.gesture_window, GESTURE_WINDOWS)
-    threshold = cfg.scoring.word_threshold
-    if not (isinstance(threshold, (int, float)) and not isinstance(threshold, bool) and 0 < threshold < 1):
-        raise ConfigError("scoring.word_threshold", threshold,
-                          "it must lie in (0, 1): a number unit's sigmoid output exceeds it to count as a word")
     validate_scoring(cfg)
     require_choice("numbers.encoding", cfg.numbers.encoding, ENCODINGS)
     words = vocabulary(cfg)
@@ -333,8 +328,13 @@ def validate(cfg: DictConfig) -> None:
 
 
 def validate_scoring(cfg: DictConfig) -> None:
-    """The scoring rules the paper's text leaves open (docs/model.md#scoring)."""
+    """The scoring rules (docs/model.md#scoring)."""
     s = cfg.scoring
+    require_choice("scoring.gesture_window", s.gesture_window, GESTURE_WINDOWS)
+    threshold = s.word_threshold
+    if not (isinstance(threshold, (int, float)) and not isinstance(threshold, bool) and 0 < threshold < 1):
+        raise ConfigError("scoring.word_threshold", threshold,
+                          "it must lie in (0, 1): a number unit's sigmoid output exceeds it to count as a word")
     require_choice("scoring.word_rule", s.word_rule, WORD_RULES)
     require_choice("scoring.gesture_prototypes", s.gesture_prototypes, GESTURE_PROTOTYPES)
     if s.word_rule != "most_active" and cfg.numbers.encoding != "one_hot":
