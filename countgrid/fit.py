@@ -116,10 +116,11 @@ def storage_of(cfg: DictConfig):
         raise ConfigError("fit.storage", str(path), f"cannot be opened as an Optuna journal: {error}") from None
 
 
-def study_name(cfg: DictConfig, fold, base: list[str], dims: list[Dimension], mode: str) -> str:
-    """A search's Optuna study: its space, fold and mode, and a digest of what its values depend on."""
-    digest = hashlib.sha256(json.dumps([base, [d.key for d in dims], [list(map(str, d.values)) for d in dims]],
-                                       sort_keys=True).encode()).hexdigest()[:10]
+def study_name(cfg: DictConfig, fold, base: list[str], dims: list[Dimension], mode: str, fitted: list) -> str:
+    """A search's Optuna study: its space, fold and mode, and a digest of what its objective depends on (the
+    runs' settings, the space, the fitted published values and the penalty; never a held-out value)."""
+    what = [base, [d.key for d in dims], [list(map(str, d.values)) for d in dims], fitted, float(cfg.fit.penalty)]
+    digest = hashlib.sha256(json.dumps(what, sort_keys=True).encode()).hexdigest()[:10]
     return f"fit-{cfg.fit.name}-{mode}-{fold.label.replace(' ', '_')}-{digest}"
 
 
@@ -221,19 +222,19 @@ class Search:
         columns = ["value", "gesture_pad", "cell", "measure", "mean", "sd", "n", "paper_mean", "paper_sd"]
         return agreement.summary(statistics.fidelity(merged[columns]))
 
-    def objective(self, fold, dims: list[Dimension]):
-        penalty = float(self.cfg.fit.penalty)
+    def score(self, values: dict, fold, k: int) -> float:
+        """The objective: the fitted values' distance plus the penalty per dimension moved off the spec
+        reading; the held-out values never enter it."""
+        distance = self.judge(values, fold.fit)["distance"]
+        # no testable fitted value (every repetition diverged, say): no distance, the worst objective
+        return (distance if distance == distance else math.inf) + float(self.cfg.fit.penalty) * k
 
+    def objective(self, fold, dims: list[Dimension]):
         def run(t) -> float:
             choices = {d.key: t.suggest_categorical(d.key, list(d.values)) for d in dims}
             ev = self.values(choices)
             t.set_user_attr("evaluation", ev)
-            fit = self.judge(ev["values"], fold.fit)
-            t.set_user_attr("fit", fit)
-            t.set_user_attr("held_out", self.judge(ev["values"], fold.held_out))  # recorded, never the objective
-            # no testable fitted value (every repetition diverged, say): no distance, the worst objective
-            distance = fit["distance"] if fit["distance"] == fit["distance"] else math.inf
-            return distance + penalty * len(moved(choices, dims))
+            return self.score(ev["values"], fold, len(moved(choices, dims)))
 
         return run
 
@@ -244,7 +245,8 @@ class Search:
         from tqdm import tqdm
 
         optuna.logging.set_verbosity(optuna.logging.WARNING)
-        f, name = self.cfg.fit, study_name(self.cfg, fold, self.base, dims, mode)
+        fitted = self.catalogue[self.catalogue.value.isin(set(fold.fit))][["value", "paper_mean", "paper_sd"]]
+        f, name = self.cfg.fit, study_name(self.cfg, fold, self.base, dims, mode, fitted.values.tolist())
         grid = points is None and grid_size(dims) <= int(f.grid_limit)
         total = len(points) if points is not None else grid_size(dims) if grid else int(f.trials)
         existing = optuna.create_study(study_name=name, storage=self.storage, direction="minimize",
@@ -300,8 +302,7 @@ class Search:
         for name, choices in reading_points(self.dims).items():
             ev = self.values(choices)
             studies[0][2].set_user_attr(f"reading {name}", ev)  # kept with the trials: a rerun runs it no more
-            readings[name] = (choices, {fold.label: (self.judge(ev["values"], fold.fit),
-                                                     self.judge(ev["values"], fold.held_out)) for fold in self.folds})
+            readings[name] = (choices, ev["values"])
         if self.store is not None:
             self.store.close()
         fit_report.write(out, self, studies, readings)

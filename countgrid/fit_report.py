@@ -14,32 +14,34 @@ def _judged(prefix: str, summary: dict) -> dict:
     return {f"{prefix}_{k}": v for k, v in summary.items()}
 
 
+def _row(search, fold, values: dict, off: dict) -> dict:
+    """A trial's or a reading's columns of one fold, judged against the published values as they are now."""
+    return {"moved": "; ".join(f"{k}={v}" for k, v in off.items()) or "(spec reading)", "k": len(off),
+            **{d.key: off.get(d.key, d.spec) for d in search.dims},
+            "objective": search.score(values, fold, len(off)),
+            **_judged("fit", search.judge(values, fold.fit)),
+            **_judged("held_out", search.judge(values, fold.held_out))}
+
+
 def rows(search, studies, readings) -> list[dict]:
     """One row per complete trial of every fold's studies, then one per reading and fold."""
     import optuna
-
-    from countgrid.fit import moved
 
     out = []
     for fold, mode, study in studies:
         for t in study.get_trials(deepcopy=False):
             if t.state != optuna.trial.TrialState.COMPLETE:
                 continue
-            off = moved(t.params, search.dims)
             ev = t.user_attrs["evaluation"]
+            off = {d.key: t.params[d.key] for d in search.dims if t.params.get(d.key, d.spec) != d.spec}
             out.append({"fold": fold.label, "mode": mode, "trial": t.number, "reading": "",
-                        "moved": "; ".join(f"{k}={t.params[k]}" for k in off) or "(spec reading)", "k": len(off),
-                        **{d.key: t.params.get(d.key, d.spec) for d in search.dims}, "objective": t.value,
-                        **_judged("fit", t.user_attrs["fit"]), **_judged("held_out", t.user_attrs["held_out"]),
+                        **_row(search, fold, ev["values"], off),
                         **{f"networks_{k}": v for k, v in ev["networks"].items()}})
-    for name, (choices, by_fold) in readings.items():
-        off = [k for k, v in choices.items() if v != search.spec.get(k)]
-        for label, (fit, held) in by_fold.items():
-            out.append({"fold": label, "mode": "reading", "trial": None, "reading": name,
-                        "moved": "; ".join(f"{k}={choices[k]}" for k in off) or "(spec reading)", "k": len(off),
-                        **{d.key: choices.get(d.key, d.spec) for d in search.dims},
-                        "objective": fit["distance"] + float(search.cfg.fit.penalty) * len(off),
-                        **_judged("fit", fit), **_judged("held_out", held)})
+    for name, (choices, values) in readings.items():
+        off = {k: v for k, v in choices.items() if v != search.spec.get(k)}
+        for fold in search.folds:
+            out.append({"fold": fold.label, "mode": "reading", "trial": None, "reading": name,
+                        **_row(search, fold, values, off)})
     return out
 
 

@@ -14,8 +14,8 @@ WINDOW = "scoring.gesture_window"
 
 
 def fit_args(tmp_path, *more: str, run: str = "run") -> list[str]:
-    return ["fit=scoring", *TINY, f"store={tmp_path / 'store.sqlite'}", f"fit.storage={tmp_path / 'fit.journal'}",
-            f"hydra.run.dir={tmp_path / run}", *more]
+    return ["fit=scoring", f"fit.only=[{WINDOW}]", *TINY, f"store={tmp_path / 'store.sqlite'}",
+            f"fit.storage={tmp_path / 'fit.journal'}", f"hydra.run.dir={tmp_path / run}", *more]
 
 
 @pytest.fixture(scope="module")
@@ -88,7 +88,9 @@ def test_held_out_values_never_enter_the_objective_and_fitted_ones_do(searched, 
     real = trial.catalogue
     first = chosen(searched / "run")
     f = frame(searched / "run")
-    other = f[(f["mode"] == "search") & (f.moved != first)].iloc[0]
+    trials = f[f["mode"] == "search"]
+    # another trial whose fitted values are its own (under stay `pointing` scores as the spec reading does)
+    other = trials[trials.k == 0 if first != "(spec reading)" else trials.moved.str.endswith("=all")].iloc[0]
 
     def edited(fitted: bool):
         def catalogue(base):
@@ -105,7 +107,7 @@ def test_held_out_values_never_enter_the_objective_and_fitted_ones_do(searched, 
 
     for fitted, run in ((False, "held"), (True, "fitted")):
         monkeypatch.setattr(trial, "catalogue", edited(fitted))
-        in_process(monkeypatch, searched)(*fit_args(searched, "fit.penalty=0", run=run), module="countgrid.fit")
+        in_process(monkeypatch, searched)(*fit_args(searched, run=run), module="countgrid.fit")
     assert chosen(searched / "held") == first
     assert chosen(searched / "fitted") == other.moved
 
@@ -192,6 +194,23 @@ def test_bad_input_is_one_line_and_exit_2_before_anything_trains(tmp_path, app, 
 def test_a_bad_space_is_refused_naming_the_dimension(tmp_path, app, capsys, dimension, says):
     (tmp_path / "conf" / "fit").mkdir(parents=True)
     (tmp_path / "conf" / "fit" / "mine.yaml").write_text(json.dumps({"name": "mine", "dimensions": [dimension]}))
-    args = fit_args(tmp_path)[1:] + [f"hydra.searchpath=[file://{tmp_path / 'conf'}]", "fit=mine"]
+    args = fit_args(tmp_path)[2:] + [f"hydra.searchpath=[file://{tmp_path / 'conf'}]", "fit=mine"]
     assert says in refused(app, capsys, args)
     assert not (tmp_path / "store.sqlite").exists()
+
+
+def test_every_candidate_of_the_catalogue_is_argued_from_the_paper_and_on_the_docs_page():
+    import yaml
+
+    from tests.conftest import ROOT
+
+    page = (ROOT / "docs" / "fit.md").read_text()
+    dims = yaml.safe_load((ROOT / "conf" / "fit" / "catalogue.yaml").read_text())["dimensions"]
+    assert len([d for d in dims if d["key"] not in ("scoring.gesture_window", "pretrained_lr.recite")]) >= 10
+    for d in dims:
+        assert f"| `{d['key']}` |" in page, d["key"]
+        assert d["spec"] in [c["value"] for c in d["candidates"]]
+        for c in d["candidates"]:
+            assert c["section"] and '"' in c["argument"], (d["key"], c["value"])  # a quote of the paper's words
+    scoring = yaml.safe_load((ROOT / "conf" / "fit" / "scoring.yaml").read_text())["dimensions"]
+    assert scoring == [d for d in dims if d["kind"] == "scoring"]
