@@ -33,6 +33,11 @@ model:
   hidden_activation: sigmoid   # sigmoid (docs/model.md#the-network) | tanh
   loop_feed: output   # Jordan loop input at step t: the network's own gesture output at t-1 (output),
                       # or the gesture target at t-1 (target: teacher forcing)
+  loop_start: pad     # Jordan loop input at t = 0: the padding's trigger-off gesture (pad: zero under stay, the
+                      # base under base) | zero (the zero gesture under both paddings; the same as pad under stay)
+  recurrent_init: glorot_uniform   # the context (hidden -> hidden) weights' initialiser: glorot_uniform (the
+                      # paper's "Glorot uniform initializer", like every other weight matrix) | orthogonal
+                      # (Keras' recurrent layers' default, drawn after the Glorot draws: the other weights stay)
   tau: 1.0            # hidden units' time constant (>= 1): h_t = (1 - 1/tau) h_{t-1} + (1/tau) f(...), leaky
                       # integrators in continuous time (the paper's future work); 1 = discrete-time units.
                       # A study's cell may set its own (study.cells.<name>.tau). Every engine has them.
@@ -43,7 +48,11 @@ train:
   max_objects: 10     # sequences for n = 0..max_objects objects
   locations: 20       # visual locations (must match the gesture table)
   adam_betas: [0.9, 0.999]
-  adam_eps: 1.0e-8
+  adam_eps: 1.0e-8    # TensorFlow 1's AdamOptimizer default (Keras': 1.0e-7)
+  loss: sum           # how the numbers' and the gestures' squared errors make the loss trained on: sum (over
+                      # units, steps and sequences, both blocks unweighted: the paper's "sum squared error") |
+                      # mean (each block's mean over its units, steps and sequences, the two added: Keras'
+                      # compile(loss='mse') with two outputs). Losses recorded are the sums either way.
   dtype: float32      # float32 | float64
   engine: compiled    # compiled: the hand-written population pass, its recurrent core and Adam compiled
                       # from C++ on first use (fastest; float32; needs g++ or $CXX) | backprop: the same

@@ -5,6 +5,18 @@ import torch or pandas, so that checking a config, and a command's --help, impor
 INPUT_BLOCKS = ("trigger", "visual", "gesture")
 OUTPUT_BLOCKS = ("numbers", "gestures")
 LOOP_FEEDS = ("output", "target")
+# model.loop_start: the Jordan loop's input at t = 0: the padding's trigger-off gesture (zero under stay, the
+# base under base) | zero under both paddings
+LOOP_STARTS = ("pad", "zero")
+# model.recurrent_init: the context (hidden -> hidden) weights' initialiser: Glorot-uniform like every other
+# kernel | orthogonal (Keras' recurrent layers' default)
+RECURRENT_INITS = ("glorot_uniform", "orthogonal")
+# train.loss: how the two output blocks' squared errors make the loss: their sum over units, steps and
+# sequences | each block's mean over them, the means summed (Keras' compile(loss='mse') with two outputs)
+LOSSES = ("sum", "mean")
+# study.stage2.stage_networks: whether Stage 2's cells with and without the gesture loop start from the same
+# stage networks (shared) or each loop variant from stage networks of its own (per_loop)
+STAGE_NETWORKS = ("shared", "per_loop")
 ACTIVATIONS = ("sigmoid", "tanh")  # model.hidden_activation: torch's functions of these names
 DTYPES = ("float32", "float64")    # train.dtype: torch's dtypes of these names (training.DTYPES)
 LEVELS = ("greater", "differ", "same")  # a claim's `expect`

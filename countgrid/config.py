@@ -22,9 +22,13 @@ from countgrid.choices import (
     INPUT_BLOCKS,
     LEVELS,
     LOOP_FEEDS,
+    LOOP_STARTS,
+    LOSSES,
     MAX_OUTPUTS,
     MEASURES,
     OUTPUT_BLOCKS,
+    RECURRENT_INITS,
+    STAGE_NETWORKS,
 )
 from countgrid.engines import ENGINES
 from countgrid.errors import InputError
@@ -260,6 +264,9 @@ def validate(cfg: DictConfig) -> None:
     require_choice("gesture_pad.name", cfg.gesture_pad.name, GESTURE_PADS)
     require_choice("model.hidden_activation", cfg.model.hidden_activation, ACTIVATIONS)
     require_choice("model.loop_feed", cfg.model.loop_feed, LOOP_FEEDS)
+    require_choice("model.loop_start", cfg.model.loop_start, LOOP_STARTS)
+    require_choice("model.recurrent_init", cfg.model.recurrent_init, RECURRENT_INITS)
+    require_choice("train.loss", cfg.train.loss, LOSSES)
     require_choice("train.dtype", cfg.train.dtype, DTYPES)
     require_choice("train.engine", cfg.train.engine, ENGINES)
     require_choice("scoring.gesture_window", cfg.scoring.gesture_window, GESTURE_WINDOWS)
@@ -315,6 +322,8 @@ def validate_study(cfg: DictConfig) -> None:
         raise ConfigError("study.cells", cells, "a non-empty mapping of cell name -> cell")
     stages = cfg.study.get("stages") or {}
     rates = OmegaConf.select(cfg, "study.stage2.rates")
+    if (networks := OmegaConf.select(cfg, "study.stage2.stage_networks")) is not None:
+        require_choice("study.stage2.stage_networks", networks, STAGE_NETWORKS)
     if rates is not None:  # checked before any cell's lr reads it
         for key, choice in (cfg.get("pretrained_lr") or {}).items():
             require_choice(f"pretrained_lr.{key}", choice, tuple(rates))

@@ -52,9 +52,10 @@ class GestureTable:
     def zero_index(self) -> int:
         return self.locations + 1
 
-    def loop_start_index(self, gesture_pad: str) -> int:
-        """The gesture the Jordan loop sees at t = 0 (the trigger-off gesture of that padding)."""
-        return self.zero_index if gesture_pad == "stay" else self.base_index
+    def loop_start_index(self, gesture_pad: str, start: str = "pad") -> int:
+        """The gesture the Jordan loop sees at t = 0 (model.loop_start): the trigger-off gesture of that
+        padding (pad), or the zero gesture (zero), which is the same under stay."""
+        return self.zero_index if gesture_pad == "stay" or start == "zero" else self.base_index
 
     @classmethod
     def from_csv(cls, path: str | Path | None = None, scale: float = 1.0) -> GestureTable:
@@ -120,6 +121,12 @@ class Layout:
     words: Vocabulary | None = None
     # The visual maps from the robot's camera (visual.source: camera); None is the ideal map.
     camera: CameraMaps | None = None
+    # The Jordan loop's input at t = 0 (model.loop_start): the padding's trigger-off gesture, or zero.
+    loop_start: str = "pad"
+
+    def loop_starts_at_zero(self) -> bool:
+        """Whether model.loop_start changes the loop's first input from the padding's (only under base)."""
+        return self.loop_start == "zero" and self.gesture_pad != "stay"
 
     @property
     def counts(self) -> np.ndarray:

@@ -44,6 +44,8 @@ class Settings:
     chunk: int
     engine: str
     gestures: str = ""  # the gesture table's checksum, part of every network key that has a gesture block
+    loss: str = "sum"  # train.loss
+    recurrent_init: str = "glorot_uniform"  # model.recurrent_init
 
 
 def settings(cfg: DictConfig, table: GestureTable) -> Settings:
@@ -53,9 +55,11 @@ def settings(cfg: DictConfig, table: GestureTable) -> Settings:
         seed=int(cfg.seed), repetitions=int(cfg.repetitions), test_sets=int(cfg.test_sets), rules=scoring_rules(cfg),
         n_jobs=int(cfg.n_jobs), max_population=int(t.max_population),
         layout=Layout(int(t.steps), int(t.max_objects), int(t.locations), str(cfg.gesture_pad.name),
-                      substeps=int(t.get("substeps", 1)), words=vocabulary(cfg), camera=camera_maps(cfg)[0]),
+                      substeps=int(t.get("substeps", 1)), words=vocabulary(cfg), camera=camera_maps(cfg)[0],
+                      loop_start=str(cfg.model.get("loop_start", "pad"))),
         betas=tuple(float(b) for b in t.adam_betas), eps=float(t.adam_eps), dtype=str(t.dtype), chunk=int(t.chunk),
-        engine=str(t.engine), gestures=table.checksum,
+        engine=str(t.engine), gestures=table.checksum, loss=str(t.get("loss", "sum")),
+        recurrent_init=str(cfg.model.get("recurrent_init", "glorot_uniform")),
     )
 
 
@@ -77,6 +81,7 @@ class Cell:
     pretrained: tuple[Segment, ...] = ()  # stage segments whose networks are copied in
     stages: tuple[Cell, ...] = ()  # the stage cells, one per pretrained segment
     is_stage: bool = False
+    purpose: str = ""  # a stage cell of one loop variant's own (study.stage2.stage_networks=per_loop)
 
     def job(self, settings: Settings, repetitions: tuple[int, ...]) -> Job:
         return Job(
@@ -92,6 +97,9 @@ class Cell:
             engine=settings.engine,
             gestures=settings.gestures,
             stages=tuple(stage.job(settings, ()) for stage in self.stages),
+            loss=settings.loss,
+            recurrent_init=settings.recurrent_init,
+            purpose=self.purpose,
         )
 
 
@@ -170,10 +178,11 @@ def cells(cfg: DictConfig, choices: dict | None = None) -> list[Cell]:
     study = cfg.study
     stages = {str(k): stage_cell(cfg, str(k), v) for k, v in (study.get("stages") or {}).items()}
     order = [str(s) for s in (study.get("stage2") or {}).get("order", list(stages))]
+    stage_of = stage_networks(stages, (study.get("stage2") or {}).get("stage_networks", "shared"))
     layout_segments = segments([(s, stages[s].arch) for s in order]) if stages else []
     # hparams=tuned / tuned_shared: the values a search found for this study's cells.
     tuned = OmegaConf.select(cfg, f"tuned.study{study.name}.cells") or {}
-    used, out = [], []
+    used, out = {}, []
     for name, cell in study.cells.items():
         condition = choices.get(f"condition@study.cells.{name}.condition", name)
         pretrain = [str(s) for s in (cell.get("pretrain") or [])]
@@ -197,15 +206,30 @@ def cells(cfg: DictConfig, choices: dict | None = None) -> list[Cell]:
             if problem:
                 raise ConfigError(f"study.cells.{name}.pretrain", seg.stage,
                                   f"stage {stages[seg.stage].name} does not fit: {problem}")
-        used += [s for s in pretrain if s not in used]
+        own = tuple(stage_of(seg.stage, arch.loop) for seg in pretrained)
+        used.update({stage.name: stage for stage in own})
         out.append(Cell(
             study=str(study.name), name=str(name), condition=condition,
             description=cell.condition.get("description", ""), arch=arch, lr=lr,
             sub_epochs=int(cell.get("sub_epochs") or cfg.train.sub_epochs), gesture_pad=pad,
             paper=_paper(cell.get("paper"), pad), labels=labels, pretrained=pretrained,
-            stages=tuple(stages[seg.stage] for seg in pretrained),
+            stages=own,
         ))
-    return [stages[s] for s in order if s in used] + out
+    return sorted(used.values(), key=lambda stage: order.index(stage.condition)) + out
+
+
+def stage_networks(stages: dict[str, Cell], rule: str):
+    """(stage, whether the cell has the loop) -> the stage cell whose networks it starts from: the stage's one
+    cell (shared: repetition k of the L and the NL cells starts from the same stage networks), or a cell of
+    the loop variant's own (per_loop: named 1B_L, 1B_NL; its networks' keys say what they are for)."""
+    def stage_of(key: str, loop: bool) -> Cell:
+        if rule == "shared":
+            return stages[key]
+        variant = "L" if loop else "NL"
+        return dataclasses.replace(stages[key], name=f"{stages[key].name}_{variant}",
+                                   purpose="loop" if loop else "no loop")
+
+    return stage_of
 
 
 def pretrain_label(pretrain: list[str], order: list[str], stages: dict[str, Cell]) -> str:

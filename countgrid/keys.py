@@ -88,6 +88,16 @@ def network_description(job: Job, k: int, draws: bool = False) -> dict:
         # a Stage 2 network starts from its stages' repetition-k networks: their keys name its history
         "starts_from": [draws_key(stage, k) if draws else network_key(stage, k) for stage in job.stages],
     }
+    # Choices made keys after networks were stored: named only away from their defaults, so that every network
+    # trained at the defaults keeps the key it was stored under.
+    if job.loss != "sum":
+        description["loss"] = job.loss  # how the blocks' squared errors make the loss (train.loss)
+    if job.recurrent_init != "glorot_uniform":
+        description["recurrent_init"] = job.recurrent_init  # the context weights' initialiser
+    if a.loop and job.layout.loop_starts_at_zero():
+        description["loop_start"] = job.layout.loop_start  # the loop's input at t = 0, where not the padding's
+    if job.purpose:
+        description["for"] = job.purpose  # a stage network of one loop variant's own (stage_networks=per_loop)
     if draws:
         del description["arithmetic"], description["sub_epochs"]
     return description

@@ -87,6 +87,35 @@ def glorot_init(arch: Architecture, rng: np.random.Generator) -> dict[str, np.nd
     return params
 
 
+def init_weights(arch: Architecture, rng: np.random.Generator, recurrent: str = "glorot_uniform"
+                 ) -> dict[str, np.ndarray]:
+    """One network's initial weights: glorot_init's, the context weights orthogonal instead with
+    `recurrent="orthogonal"` (model.recurrent_init). The orthogonal matrix is drawn after every Glorot draw,
+    so the default's draws are untouched and the other matrices are the default's own."""
+    params = glorot_init(arch, rng)
+    if recurrent == "orthogonal":
+        params["context"] = orthogonal(arch.hidden, rng)
+    return params
+
+
+def orthogonal(n: int, rng: np.random.Generator) -> np.ndarray:
+    """TensorFlow's orthogonal initialiser at gain 1 (Keras' recurrent default): Q of the QR decomposition of
+    a standard normal n x n matrix, each column's sign set by R's diagonal (so uniform over the orthogonal
+    matrices)."""
+    q, r = np.linalg.qr(rng.standard_normal((n, n)))
+    return q * np.sign(np.diag(r))
+
+
+def loss_weights(arch: Architecture, layout: Layout, loss: str = "sum") -> dict[str, float]:
+    """Each output block's factor on its sum of squared errors in the loss trained on (train.loss): 1 (sum),
+    or one over the block's units x network steps x sequences (mean: the block's mean squared error, as
+    Keras' compile(loss='mse') reduces each output before summing them)."""
+    if loss == "sum":
+        return {block: 1.0 for block in arch.outputs}
+    cells = layout.sequences * layout.steps * layout.substeps
+    return {block: 1.0 / (cells * arch.output_size(block)) for block in arch.outputs}
+
+
 def stack_population(networks: list[dict[str, np.ndarray]], dtype: torch.dtype) -> dict[str, torch.Tensor]:
     """Stack per-network weights into population tensors [P, ...]."""
     return {name: torch.tensor(np.stack([n[name] for n in networks]), dtype=dtype) for name in networks[0]}
@@ -174,6 +203,12 @@ def sse(outputs: dict[str, torch.Tensor], batch: Batch) -> dict[str, torch.Tenso
     return losses
 
 
+def weighted(parts: dict[str, torch.Tensor], weights: dict[str, float]) -> torch.Tensor:
+    """The loss trained on: each block's part (sse) times its weight (loss_weights), summed. A weight of 1 is
+    not multiplied in, so the sum of squared errors is computed exactly as without weights."""
+    return sum(part if weights[block] == 1 else weights[block] * part for block, part in parts.items())
+
+
 class ReferenceNetwork(torch.nn.Module):
     """One network written the plain way: its own parameters, a Python loop over time, autograd.
 
@@ -224,5 +259,5 @@ def make_batch(
         visual=torch.as_tensor(sub.visual, dtype=dtype),
         gesture=prototypes[torch.as_tensor(layout.held(sub.gesture_index, axis=-1))],
         numbers=torch.tensor(np.tile(layout.held(layout.number_targets(), axis=-2), (repeat, 1, 1)), dtype=dtype),
-        loop_start=prototypes[table.loop_start_index(layout.gesture_pad)],
+        loop_start=prototypes[table.loop_start_index(layout.gesture_pad, layout.loop_start)],
     )

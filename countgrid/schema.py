@@ -81,6 +81,8 @@ class Model:
     hidden_activation: str = MISSING
     loop_feed: str = MISSING
     tau: float = MISSING
+    loop_start: str = MISSING
+    recurrent_init: str = MISSING
 
 
 @dataclass
@@ -96,6 +98,7 @@ class Train:
     chunk: int = MISSING
     max_population: int = MISSING
     substeps: int = MISSING
+    loss: str = MISSING
 
 
 @dataclass

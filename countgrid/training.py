@@ -18,7 +18,15 @@ from countgrid import keys, scoring
 from countgrid.data import GestureTable, Layout, SubEpochs, SubEpochStream, draw_sub_epochs
 from countgrid.engines import LOSS_PARTS, engine_class, set_torch_moments
 from countgrid.engines.backprop import Pass
-from countgrid.model import Architecture, ReferenceNetwork, glorot_init, make_batch, stack_population
+from countgrid.model import (
+    Architecture,
+    ReferenceNetwork,
+    init_weights,
+    loss_weights,
+    make_batch,
+    stack_population,
+    weighted,
+)
 
 DTYPES = {"float32": torch.float32, "float64": torch.float64}
 
@@ -47,12 +55,22 @@ class Job:
     engine: str = "compiled"
     gestures: str = ""  # the gesture table's checksum (GestureTable.checksum)
     stages: tuple[Job, ...] = ()  # the stages whose repetition-k networks repetition k starts from
+    loss: str = "sum"  # train.loss: how the output blocks' squared errors make the loss (model.loss_weights)
+    recurrent_init: str = "glorot_uniform"  # model.recurrent_init: the context weights' initialiser
+    # a stage network's purpose when Stage 2's loop variants have stage networks of their own
+    # (study.stage2.stage_networks=per_loop): "loop" or "no loop"; "" when the stage networks are shared
+    purpose: str = ""
 
     def rng(self, k: int, stream: str) -> np.random.Generator:
         """Repetition k's generator of one stream: init and train from its network key less the arithmetic
         and the length (keys.draws_key), test and validation from its data key."""
         key = keys.draws_key(self, k) if stream in ("init", "train") else keys.data_key(self, k)
         return keys.stream(key, stream)
+
+    @property
+    def loss_weights(self) -> dict[str, float]:
+        """Each output block's factor on its sum of squared errors in the loss trained on (train.loss)."""
+        return loss_weights(self.arch, self.layout, self.loss)
 
     @property
     def core(self) -> str:
@@ -81,7 +99,8 @@ class State:
 @dataclass
 class Trained:
     params: dict[str, torch.Tensor]
-    losses: np.ndarray  # [sub-epochs trained, P, 2]: SSE of the number and the gesture outputs per sub-epoch
+    # [sub-epochs trained, P, 2]: SSE of the number and the gesture outputs per sub-epoch (whatever train.loss)
+    losses: np.ndarray
     diverged_at: np.ndarray  # [P]: first sub-epoch with a non-finite loss, -1 if none
     extras: dict = field(default_factory=dict)
     state: State | None = None  # where the training stopped (to continue it: train_population(resume=...))
@@ -107,7 +126,7 @@ def flushing_denormals(function):
 
 
 def initial_weights(job: Job) -> list[dict[str, np.ndarray]]:
-    return [glorot_init(job.arch, job.rng(k, "init")) for k in job.repetitions]
+    return [init_weights(job.arch, job.rng(k, "init"), job.recurrent_init) for k in job.repetitions]
 
 
 @flushing_denormals
@@ -125,7 +144,8 @@ def train_population(
     else:
         params = stack_population(weights or initial_weights(job), dtype)
     opt = job.optimiser
-    engine = engine_class(job.engine)(params, job.arch, lr=opt.lr, betas=opt.betas, eps=opt.eps)
+    engine = engine_class(job.engine)(params, job.arch, lr=opt.lr, betas=opt.betas, eps=opt.eps,
+                                      loss_weights=job.loss_weights)
     streams = [
         SubEpochStream(job.rng(k, "train"), job.layout, job.chunk)
         for k in job.repetitions
@@ -216,13 +236,13 @@ def train_reference(
     for c in range(len(sub_epochs.visual)):
         b = make_batch(sub_epochs[c : c + 1], job.layout, table, dtype)
         out = net(b.trigger, b.visual[0], b.gesture[0], b.loop_start)
-        loss = 0.0
+        parts = {}
         if "numbers" in out:
-            loss = loss + ((out["numbers"] - b.numbers) ** 2).sum()
+            parts["numbers"] = ((out["numbers"] - b.numbers) ** 2).sum()
         if "gestures" in out:
-            loss = loss + ((out["gestures"] - b.gesture[0]) ** 2).sum()
+            parts["gestures"] = ((out["gestures"] - b.gesture[0]) ** 2).sum()
         opt.zero_grad()
-        loss.backward()
+        weighted(parts, job.loss_weights).backward()
         opt.step()
-        losses.append(loss.item())
+        losses.append(sum(parts.values()).item())  # the sum of squared errors whatever train.loss
     return net, np.array(losses)

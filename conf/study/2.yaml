@@ -27,6 +27,9 @@ study:
     # the rates a pre-trained cell can take; which one each cell takes is the root key pretrained_lr
     # (conf/config.yaml), which a reading may set (conf/reading/)
     rates: {stage2: "${study.stage2.lr}", no_pretraining: "${model.lr}"}
+    # shared: repetition k of the L and the NL cells starts from the same repetition-k stage networks |
+    # per_loop: each loop variant from stage networks of its own (stage cells 1A_L, 1A_NL, 1B_L, 1B_NL)
+    stage_networks: shared
   stages:
     point:
       paper: {counting: null, gestures: {stay: [60.4, 8.7], base: [45.3, 4.0]}}

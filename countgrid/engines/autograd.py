@@ -6,17 +6,19 @@ import torch
 
 from countgrid.data import GestureTable, Layout, SubEpochs
 from countgrid.engines import LOSS_PARTS, TorchAdam
-from countgrid.model import Architecture, Batch, forward, make_batch, sse
+from countgrid.model import Architecture, Batch, forward, make_batch, sse, weighted
 
 
 class AutogradEngine(TorchAdam):
     core = "torch"  # evaluation's forward pass
 
-    def __init__(self, params: dict[str, torch.Tensor], arch: Architecture, lr: float, betas, eps: float):
+    def __init__(self, params: dict[str, torch.Tensor], arch: Architecture, lr: float, betas, eps: float,
+                 loss_weights: dict[str, float] | None = None):
         for p in params.values():
             p.requires_grad_(True)
         super().__init__(params, lr, betas, eps)
         self.arch = arch
+        self.loss_weights = loss_weights or {block: 1.0 for block in arch.outputs}
 
     @staticmethod
     def lay_out(drawn: list[SubEpochs], layout: Layout, table: GestureTable, dtype: torch.dtype) -> Batch:
@@ -28,7 +30,7 @@ class AutogradEngine(TorchAdam):
             batch = Batch(chunk.trigger, chunk.visual[c], chunk.gesture[c], chunk.numbers, chunk.loop_start)
             parts = sse(forward(self.params, self.arch, batch), batch)
             self.optimiser.zero_grad(set_to_none=True)
-            sum(parts.values()).sum().backward()
+            weighted(parts, self.loss_weights).sum().backward()
             self.optimiser.step()
             with torch.no_grad():
                 for i, name in enumerate(LOSS_PARTS):

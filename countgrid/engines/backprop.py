@@ -68,7 +68,8 @@ class Inputs:
         numbers = layout.held(layout.number_targets(), axis=-2)
         return cls._assemble(arch, trigger, torch.from_numpy(visual), torch.from_numpy(gesture),
                              torch.tensor(np.swapaxes(numbers, 0, 1), dtype=dtype),
-                             torch.from_numpy(prototypes[table.loop_start_index(layout.gesture_pad)]))
+                             torch.from_numpy(prototypes[table.loop_start_index(layout.gesture_pad,
+                                                                                layout.loop_start)]))
 
     @classmethod
     def _assemble(cls, arch, trigger, visual, gesture, number_targets, loop_start) -> Inputs:
@@ -143,6 +144,10 @@ def torch_core(sizes: dict, inputs: dict, params: dict, backward: bool) -> dict:
     err = outputs - torch.cat(targets, dim=-1)
     result["loss"] = torch.stack([(err[..., :Kn] ** 2).sum(dim=(1, 2, 3)), (err[..., Kn:] ** 2).sum(dim=(1, 2, 3))], 1)
     dz = 2 * err
+    for part, name in ((slice(None, Kn), "scale_numbers"), (slice(Kn, None), "scale_gestures")):
+        # train.loss=mean: each block's mean squared error (a factor of 1 is not multiplied in)
+        if (scale := sizes.get(name, 1.0)) != 1:
+            dz[..., part] *= scale
     dz[..., :Kn] *= outputs[..., :Kn] * (1 - outputs[..., :Kn])
     slope = acts - acts * acts if sizes["activation"] == "sigmoid" else 1 - acts * acts
     from_outputs = torch.bmm(dz.view(P, T * S, -1), weights.transpose(1, 2)).view(P, T, S, H)
@@ -228,8 +233,9 @@ class Pass:
     """One batch through the population: `outputs()` forward only, `backward()` losses and gradients."""
 
     def __init__(self, params: dict[str, torch.Tensor], arch: Architecture, inputs: Inputs | Batch,
-                 core="torch"):
+                 core="torch", loss_weights: dict[str, float] | None = None):
         self.params, self.arch, self.core = params, arch, core
+        weights = loss_weights or {}
         self.inputs = inputs if isinstance(inputs, Inputs) else Inputs.of(arch, inputs)
         rows = arch.input_rows()
         self.folded = arch.loop and arch.loop_feed == "output"
@@ -245,6 +251,8 @@ class Pass:
             "activation": arch.activation,
             "loop_row": rows["loop"].start if self.folded else -1,
             "tau": arch.tau,
+            # each block's factor on its squared errors (train.loss); the losses returned stay the sums
+            "scale_numbers": float(weights.get("numbers", 1.0)), "scale_gestures": float(weights.get("gestures", 1.0)),
         }
         core_params = {"input": params["input"], "hidden_bias": params["hidden_bias"],
                        "recurrent": params["context"]}
@@ -267,7 +275,8 @@ class Pass:
         return out
 
     def backward(self) -> tuple[dict[str, torch.Tensor], dict[str, torch.Tensor]]:
-        """SSE losses per network and output block, and the gradient of their sum for every parameter."""
+        """SSE losses per network and output block, and for every parameter the gradient of their sum, each
+        block's weighted by its loss weight."""
         params, arch = self.params, self.arch
         core = self._run(backward=True)
         losses = {b: core["loss"][:, i] for i, b in enumerate(("numbers", "gestures")) if b in arch.outputs}
@@ -306,9 +315,10 @@ class BackpropEngine(TorchAdam):
 
     core = "torch"
 
-    def __init__(self, params: dict[str, torch.Tensor], arch: Architecture, lr: float, betas, eps: float):
+    def __init__(self, params: dict[str, torch.Tensor], arch: Architecture, lr: float, betas, eps: float,
+                 loss_weights: dict[str, float] | None = None):
         super().__init__(params, lr, betas, eps)
-        self.arch = arch
+        self.arch, self.loss_weights = arch, loss_weights
 
     def lay_out(self, drawn: list[SubEpochs], layout: Layout, table: GestureTable, dtype: torch.dtype) -> Inputs:
         return Inputs.of_sub_epochs(self.arch, drawn, layout, table, dtype)
@@ -317,7 +327,7 @@ class BackpropEngine(TorchAdam):
         losses = torch.zeros(count, inputs.networks, len(LOSS_PARTS), dtype=torch.float64)
         for c in range(count):
             with torch.no_grad():
-                parts, grads = Pass(self.params, self.arch, inputs[c], self.core).backward()
+                parts, grads = Pass(self.params, self.arch, inputs[c], self.core, self.loss_weights).backward()
             for name, p in self.params.items():
                 p.grad = grads[name]
             self.optimiser.step()

@@ -75,7 +75,8 @@ class Args(ctypes.Structure):
     _fields_ = ([(n, ctypes.c_int) for n in SIZES]
                 + [(n, ctypes.c_void_p if n in SHARED else Matrix) for n in INPUTS]
                 + [(n, Matrix) for n in PARAMETERS] + [("outputs", ctypes.c_void_p), ("loss", ctypes.c_void_p)]
-                + [(f"d_{n}", Matrix) for n in PARAMETERS] + [("tau", ctypes.c_double)])
+                + [(f"d_{n}", Matrix) for n in PARAMETERS]
+                + [(n, ctypes.c_double) for n in ("tau", "scale_numbers", "scale_gestures")])
 
 
 MOVING = ("constant", "varying", "gesture_targets")  # the inputs that change from sub-epoch to sub-epoch
@@ -179,7 +180,8 @@ class Core:
                              f"(from row {sizes['loop_row']}) need {rows}")
         self.args = args = Args(**{k: sizes[k] for k in SIZES if k not in ("activation", "backward")},
                                 activation=ACTIVATION_CODES[sizes["activation"]], backward=int(backward),
-                                tau=float(sizes.get("tau", 1.0)))
+                                tau=float(sizes.get("tau", 1.0)), scale_numbers=float(sizes.get("scale_numbers", 1.0)),
+                                scale_gestures=float(sizes.get("scale_gestures", 1.0)))
         self.results = results = {}
         if not backward:
             results["outputs"] = torch.empty(P, T, S, sizes["Kn"] + sizes["Kg"])
@@ -304,8 +306,9 @@ class CompiledEngine:
 
     core = "compiled"
 
-    def __init__(self, params: dict[str, torch.Tensor], arch: Architecture, lr: float, betas, eps: float):
-        self.params, self.arch = params, arch
+    def __init__(self, params: dict[str, torch.Tensor], arch: Architecture, lr: float, betas, eps: float,
+                 loss_weights: dict[str, float] | None = None):
+        self.params, self.arch, self.loss_weights = params, arch, loss_weights
         self.steps = Core(reuse=True)  # its results are consumed within the step
         self.adam = Adam(list(params.values()), lr, betas, eps)
 
@@ -313,7 +316,7 @@ class CompiledEngine:
         return Inputs.of_sub_epochs(self.arch, drawn, layout, table, dtype)
 
     def train_chunk(self, inputs: Inputs, count: int) -> torch.Tensor:
-        first = Pass(self.params, self.arch, inputs[0], self.steps)
+        first = Pass(self.params, self.arch, inputs[0], self.steps, self.loss_weights)
         losses = torch.empty(count, first.sizes["P"], len(LOSS_PARTS))
         _, grads = first.backward()
         # the gradients are the core's result tensors, rewritten in place by every call

@@ -389,6 +389,9 @@ struct Args {
   Matrix d_input, d_hidden_bias, d_recurrent, d_numbers, d_numbers_bias, d_gestures,
       d_gestures_bias;  // the order of the parameters above
   double tau;
+  // each block's factor on its squared errors in the loss trained on (train.loss: 1, or one over the block's
+  // units x steps x sequences); the losses returned stay the sums of squared errors
+  double scale_numbers, scale_gestures;
 };
 
 int countgrid_core(const Args* a) {
@@ -510,6 +513,8 @@ int countgrid_core(const Args* a) {
 
     // Losses and dz = dL/d(output pre-activation) into the dz columns of G, zero after them (G[T-1]'s
     // delta columns stay zero: there is no delta_T; the others are written by the backward products).
+    // 2 x a factor of 1 is 2 exactly: the sum's gradients are computed as they were before the factors
+    const vf twice_n = splat(float(2 * a->scale_numbers)), twice_g = splat(float(2 * a->scale_gestures));
     vf sse_n = {}, sse_g = {};
     const float* yg = a->gesture_targets.of(p);
     for (long r = 0; r < rows; ++r)
@@ -522,7 +527,7 @@ int countgrid_core(const Args* a) {
         vf sq = err * err;
         sse_n += is_number ? sq : vf{};
         sse_g += is_gesture ? sq : vf{};
-        store(G + r * ldG + j, is_number ? 2.0f * err * o * (1.0f - o) : is_gesture ? 2.0f * err : vf{});
+        store(G + r * ldG + j, is_number ? twice_n * err * o * (1.0f - o) : is_gesture ? twice_g * err : vf{});
       }
     }
     float ln = 0, lg = 0;
