@@ -176,12 +176,13 @@ def test_hand_written_backward_equals_autograd(condition, loop_feed, activation,
         torch.testing.assert_close(grads[name], p.grad, rtol=1e-5, atol=1e-9, msg=name)
 
 
-def _autograd_truth(arch, table, pad="base", networks=3, substeps=1):
-    """float64 autograd gradients (and losses) of a few networks on a few sub-epochs, and their inputs."""
+def _autograd_truth(arch, table, pad="base", networks=3, substeps=1, loss="sum"):
+    """float64 autograd gradients (and losses) of a few networks on a few sub-epochs, and their inputs; with
+    loss="mean" the gradients of the mean loss (train.loss), the losses still the sums of squared errors."""
     import torch
 
     from countgrid.data import draw_sub_epochs
-    from countgrid.model import forward, make_batch, sse, stack_population
+    from countgrid.model import forward, loss_weights, make_batch, sse, stack_population, weighted
 
     layout = Layout(12, 10, 20, pad, substeps=substeps)
     weights = [glorot_init(arch, np.random.default_rng(k)) for k in range(networks)]
@@ -191,7 +192,7 @@ def _autograd_truth(arch, table, pad="base", networks=3, substeps=1):
     for p in params.values():
         p.requires_grad_(True)
     expected = sse(forward(params, arch, batch), batch)
-    sum(expected.values()).sum().backward()
+    weighted(expected, loss_weights(arch, layout, loss)).sum().backward()
     return weights, sub, layout, {k: v.detach() for k, v in expected.items()}, {k: p.grad for k, p in params.items()}
 
 
@@ -208,17 +209,18 @@ def test_compiled_backward_equals_autograd(condition, loop_feed, activation, hid
                                             loop_feed=loop_feed), table)
 
 
-def _compiled_matches_autograd(arch, table, pad="base", substeps=1):
+def _compiled_matches_autograd(arch, table, pad="base", substeps=1, loss="sum"):
     """The compiled core's float32 losses and gradients against float64 autograd's: relative 1e-5 of each
     gradient's scale."""
     import torch
 
     from countgrid.engines.backprop import Pass
-    from countgrid.model import make_batch, stack_population
+    from countgrid.model import loss_weights, make_batch, stack_population
 
-    weights, sub, layout, expected, truth = _autograd_truth(arch, table, pad, substeps=substeps)
+    weights, sub, layout, expected, truth = _autograd_truth(arch, table, pad, substeps=substeps, loss=loss)
     params = stack_population(weights, torch.float32)
-    losses, grads = Pass(params, arch, make_batch(sub, layout, table, torch.float32), "compiled").backward()
+    losses, grads = Pass(params, arch, make_batch(sub, layout, table, torch.float32), "compiled",
+                         loss_weights(arch, layout, loss)).backward()
     for block in expected:
         torch.testing.assert_close(losses[block].double(), expected[block], rtol=1e-5, atol=0)
     assert set(grads) == set(params)
@@ -433,3 +435,144 @@ def test_the_compiled_inner_loop_equals_a_pass_and_an_adam_step_per_sub_epoch(co
     for name, p in params.items():
         assert torch.equal(fast.params[name], p), name
     np.testing.assert_array_equal(fast.losses, np.array(losses))
+
+
+# train.loss=mean: each output block's mean squared error over its units, steps and sequences, the blocks' means
+# added (Keras' compile(loss='mse') with two outputs); every engine against float64 autograd of that loss
+@pytest.mark.parametrize("condition", list(CONDITIONS))
+def test_the_mean_loss_is_each_blocks_mean_squared_error_summed(condition, table):
+    from countgrid.data import draw_sub_epochs
+    from countgrid.model import forward, loss_weights, make_batch, sse, stack_population, weighted
+
+    inputs, outputs, loop = CONDITIONS[condition]
+    arch = Architecture(inputs, outputs, loop, 9)
+    layout = Layout(12, 10, 20, "base", substeps=2)
+    params = stack_population([glorot_init(arch, np.random.default_rng(k)) for k in range(2)], torch.float64)
+    batch = make_batch(draw_sub_epochs(np.random.default_rng(1), layout, 2), layout, table, torch.float64)
+    out = forward(params, arch, batch)
+    targets = {"numbers": batch.numbers, "gestures": batch.gesture}
+    means = sum(((out[b] - targets[b]) ** 2).mean(dim=(1, 2, 3)) for b in arch.outputs)
+    torch.testing.assert_close(weighted(sse(out, batch), loss_weights(arch, layout, "mean")), means)
+    assert loss_weights(arch, layout, "sum") == {b: 1.0 for b in arch.outputs}
+
+
+@pytest.mark.parametrize("condition", list(CONDITIONS))
+@pytest.mark.parametrize("loop_feed", ["output", "target"])
+def test_hand_written_backward_of_the_mean_loss_equals_autograd(condition, loop_feed, table):
+    from countgrid.engines.backprop import Pass
+    from countgrid.model import loss_weights, make_batch, stack_population
+
+    inputs, outputs, loop = CONDITIONS[condition]
+    arch = Architecture(inputs, outputs, loop, 17, loop_feed=loop_feed)
+    weights, sub, layout, expected, truth = _autograd_truth(arch, table, loss="mean")
+    params = stack_population(weights, torch.float64)
+    with torch.no_grad():
+        losses, grads = Pass(params, arch, make_batch(sub, layout, table, torch.float64), "torch",
+                             loss_weights(arch, layout, "mean")).backward()
+    for block in expected:  # the losses reported stay the sums of squared errors
+        torch.testing.assert_close(losses[block], expected[block], rtol=1e-10, atol=0)
+    for name, g in truth.items():
+        torch.testing.assert_close(grads[name], g, rtol=1e-7, atol=1e-12, msg=name)
+
+
+@pytest.mark.parametrize("hidden", [3, 68])
+@pytest.mark.parametrize("condition", list(CONDITIONS))
+@pytest.mark.parametrize("loop_feed", ["output", "target"])
+def test_compiled_backward_of_the_mean_loss_equals_autograd(condition, loop_feed, hidden, table):
+    inputs, outputs, loop = CONDITIONS[condition]
+    _compiled_matches_autograd(Architecture(inputs, outputs, loop, hidden, loop_feed=loop_feed), table, loss="mean")
+
+
+@pytest.mark.parametrize("engine", ["compiled", "backprop", "autograd"])
+@pytest.mark.parametrize("condition", ["V->N,G loop", "V,G->N,G"])
+def test_every_engine_trains_the_mean_loss_as_the_reference_trainer(condition, engine, table):
+    import dataclasses
+
+    job = dataclasses.replace(job_for(condition, reps=(0, 1), sub_epochs=30, engine=engine), loss="mean")
+    population = train_population(job, table)
+    for i, k in enumerate(job.repetitions):
+        sub_epochs = SubEpochStream(job.rng(k, "train"), job.layout, 16).take(30)
+        _, reference = train_reference(job, table, initial_weights(job)[i], sub_epochs)
+        np.testing.assert_allclose(population.losses[:, i].sum(-1), reference, rtol=1e-5)
+    # from the same weights and sub-epochs the sum of squared errors takes other steps (Adam undoes a common
+    # factor, not the blocks' new proportions), so matching the reference says the mean reached the engine
+    _, summed = train_reference(dataclasses.replace(job, loss="sum"), table, initial_weights(job)[1], sub_epochs)
+    assert summed[0] == reference[0] and not np.allclose(summed[1:], reference[1:], rtol=1e-3)
+
+
+def test_orthogonal_recurrent_weights_leave_every_other_draw_the_default():
+    from countgrid.model import init_weights
+
+    arch = Architecture(("trigger", "visual"), ("numbers", "gestures"), True, 30)
+    glorot = glorot_init(arch, np.random.default_rng(4))
+    default = init_weights(arch, np.random.default_rng(4))
+    orthogonal = init_weights(arch, np.random.default_rng(4), "orthogonal")
+    for name in glorot:
+        assert np.array_equal(default[name], glorot[name]), name
+        if name != "context":
+            assert np.array_equal(orthogonal[name], glorot[name]), name
+    R = orthogonal["context"]
+    np.testing.assert_allclose(R.T @ R, np.eye(30), atol=1e-12)
+    assert not np.allclose(R, glorot["context"])
+    # each repetition its own draw, from its init stream
+    other = init_weights(arch, np.random.default_rng(5), "orthogonal")["context"]
+    assert not np.allclose(R, other)
+
+
+@pytest.mark.parametrize("engine", ["compiled", "backprop", "autograd"])
+def test_orthogonal_initial_weights_are_what_every_engine_starts_from(engine, table):
+    import dataclasses
+
+    from countgrid.model import init_weights
+
+    job = dataclasses.replace(job_for("V->N,G loop", reps=(0, 1), sub_epochs=1, engine=engine),
+                              recurrent_init="orthogonal")
+    starts = initial_weights(job)
+    for i, k in enumerate(job.repetitions):
+        assert np.array_equal(starts[i]["context"],
+                              init_weights(job.arch, job.rng(k, "init"), "orthogonal")["context"])
+        R = starts[i]["context"]
+        np.testing.assert_allclose(R.T @ R, np.eye(68), atol=1e-10)
+    trained = train_population(job, table)
+    sub_epochs = SubEpochStream(job.rng(0, "train"), job.layout, 16).take(1)
+    reference, _ = train_reference(job, table, starts[0], sub_epochs)
+    for name, p in reference.weights.items():
+        torch.testing.assert_close(trained.params[name][0], p.detach(), rtol=1e-4, atol=1e-6, msg=name)
+
+
+@pytest.mark.parametrize("pad, start, expected", [("base", "pad", "base"), ("base", "zero", "zero"),
+                                                  ("stay", "pad", "zero"), ("stay", "zero", "zero")])
+def test_the_loops_input_at_t0_is_the_chosen_gesture_in_every_engines_inputs(pad, start, expected, table):
+    from countgrid.data import draw_sub_epochs
+    from countgrid.engines.backprop import Inputs
+    from countgrid.model import make_batch
+
+    layout = Layout(12, 10, 20, pad, loop_start=start)
+    arch = Architecture(*CONDITIONS["V->N,G loop"], 5)
+    want = table.prototypes[table.base_index if expected == "base" else table.zero_index]
+    batch = make_batch(draw_sub_epochs(np.random.default_rng(0), layout, 1), layout, table, torch.float64)
+    chunk = Inputs.of_sub_epochs(arch, [draw_sub_epochs(np.random.default_rng(0), layout, 2)], layout, table,
+                                 torch.float64)
+    np.testing.assert_array_equal(batch.loop_start.numpy(), want)
+    np.testing.assert_array_equal(chunk.loop_start.numpy(), want)
+    assert layout.loop_starts_at_zero() == (pad == "base" and start == "zero")
+
+
+@pytest.mark.parametrize("engine", ["compiled", "backprop", "autograd"])
+@pytest.mark.parametrize("loop_feed", ["output", "target"])
+def test_every_engine_trains_a_loop_starting_at_zero_under_base_as_the_reference_trainer(engine, loop_feed, table):
+    import dataclasses
+
+    job = job_for("V->N,G loop", "base", reps=(0, 1), sub_epochs=30, engine=engine, loop_feed=loop_feed)
+    job = dataclasses.replace(job, layout=dataclasses.replace(job.layout, loop_start="zero"))
+    population = train_population(job, table)
+    for i, k in enumerate(job.repetitions):
+        sub_epochs = SubEpochStream(job.rng(k, "train"), job.layout, 16).take(30)
+        _, reference = train_reference(job, table, initial_weights(job)[i], sub_epochs)
+        np.testing.assert_allclose(population.losses[:, i].sum(-1), reference, rtol=1e-5)
+    # from the same weights and sub-epochs, the base start gives other losses from the first step
+    based = dataclasses.replace(job, layout=dataclasses.replace(job.layout, loop_start="pad"))
+    sub_epochs = SubEpochStream(job.rng(0, "train"), job.layout, 16).take(1)
+    _, zero_first = train_reference(job, table, initial_weights(job)[0], sub_epochs)
+    _, base_first = train_reference(based, table, initial_weights(job)[0], sub_epochs)
+    assert zero_first[0] != base_first[0]
