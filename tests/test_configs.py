@@ -165,6 +165,9 @@ def test_bare_study_numbers_are_quoted_for_hydra():
     ("model.tau=inf", "model.tau"),
     ("train.substeps=0", "train.substeps"),
     ("train.substeps=-2", "train.substeps"),
+    ("train.loss=median", "train.loss"),
+    ("model.recurrent_init=identity", "model.recurrent_init"),
+    ("model.loop_start=base", "model.loop_start"),
     # a key forced in with + (Hydra lets it past the schema) would otherwise be ignored without a word
     ("+model.hiden=80", "model.hiden"),
     ("+seeed=3", "seeed"),
@@ -175,6 +178,13 @@ def test_bad_values_are_refused_naming_the_key(hydra_conf, override, key):
     with pytest.raises(ConfigError) as error:
         validate(cfg)
     assert error.value.key == key and key in str(error.value)
+
+
+def test_an_unknown_stage_networks_rule_is_refused_naming_the_key(hydra_conf):
+    cfg = compose(config_name="config", overrides=["+study='2'", "study.stage2.stage_networks=separate"])
+    with pytest.raises(ConfigError) as error:
+        validate(cfg)
+    assert error.value.key == "study.stage2.stage_networks" and "per_loop" in str(error.value)
 
 
 @pytest.mark.parametrize("tuned, key", [

@@ -74,6 +74,9 @@ TRAINING_CHANGES = {
     "dtype": dict(dtype="float64"),
     "seed": dict(seed=1),
     "stages": dict(stages=(job(arch=arch(outputs=("gestures",), loop=False)),)),
+    "loss": dict(loss="mean"),
+    "recurrent_init": dict(recurrent_init="orthogonal"),
+    "stage networks' purpose": dict(purpose="loop"),
 }
 
 
@@ -148,3 +151,79 @@ def test_another_engine_precision_or_length_is_another_network_from_the_same_dra
         assert keys.network_key(other, 0) != keys.network_key(job(), 0)
         assert other.rng(0, "init").random(4).tobytes() == job().rng(0, "init").random(4).tobytes()
         assert other.rng(0, "train").random(4).tobytes() == job().rng(0, "train").random(4).tobytes()
+
+
+# The training choices made keys after networks were stored (train.loss, model.recurrent_init, model.loop_start,
+# study.stage2.stage_networks): at their defaults every network keeps the key it was stored under and trains
+# bit for bit as before them. The digests were computed at commit a72ac32, before the keys existed.
+STORED_KEYS = "29ceeb20d00ca12949da58912533faaf812fe9ba9fc618d56e83475f833e856a"
+STORED_NETWORKS = {  # the compiled engine (its builds train the same networks on any CPU: test_model)
+    "stay": ("00e564a80cb1d7e07245aae6e0c43fa7fd645262074de6ee28819e054a933a7d",
+             "2aa1362062f864406f3b4419d9b723d62b38cd0de668c37111637ef1877c4684"),
+    "base": ("fdee0ec80e954e823d1d5df12fcb8794865be1c34feb3ec58d619e660158e462",
+             "04872184e2711b37555133c7e9c2651f957db2e1e2d2729b47dfa6fa357348cf"),
+}
+
+
+def test_at_the_new_keys_defaults_every_study_cell_keeps_its_stored_key():
+    import hashlib
+
+    from hydra import compose, initialize_config_dir
+
+    from countgrid import grid
+    from countgrid.config import CONF_DIR, gesture_table
+
+    described = []
+    with initialize_config_dir(config_dir=CONF_DIR, version_base=None):
+        for overrides in (["+study='1'"], ["+study='2'"], ["+study='2'", "gesture_pad=base"]):
+            cfg = compose(config_name="config", overrides=overrides)
+            settings = grid.settings(cfg, gesture_table(cfg))
+            for cell in grid.cells(cfg):
+                j = cell.job(settings, (0, 1))
+                described.append((cell.name, keys.network_key(j, 0), keys.network_key(j, 1)))
+    assert hashlib.sha256(repr(described).encode()).hexdigest() == STORED_KEYS
+
+
+@pytest.mark.parametrize("pad", ["stay", "base"])
+def test_at_the_new_keys_defaults_a_network_trains_bit_for_bit_as_before_them(pad):
+    import hashlib
+
+    shipped = GestureTable.from_csv()
+    defaults = job(layout=layout(gesture_pad=pad, loop_start="pad"), gestures=shipped.checksum, chunk=16,
+                   loss="sum", recurrent_init="glorot_uniform", purpose="")
+    trained = train_population(defaults, shipped)
+    digest = hashlib.sha256()
+    for name in sorted(trained.params):
+        digest.update(trained.params[name].numpy().tobytes())
+    digest.update(trained.losses.tobytes())
+    assert (keys.network_key(defaults, 0), digest.hexdigest()) == STORED_NETWORKS[pad]
+
+
+NEW_TRAINING_CHOICES = {
+    "train.loss=mean": dict(loss="mean"),
+    "model.recurrent_init=orthogonal": dict(recurrent_init="orthogonal"),
+    "model.loop_start=zero": dict(layout=layout(gesture_pad="base", loop_start="zero")),
+    "study.stage2.stage_networks=per_loop": dict(purpose="no loop"),
+}
+
+
+@pytest.mark.parametrize("choice", NEW_TRAINING_CHOICES)
+def test_a_new_training_choice_away_from_its_default_is_another_key_and_other_weights(choice, table):
+    changes = NEW_TRAINING_CHOICES[choice]
+    plain = job(gestures=table.checksum, **({"layout": layout(gesture_pad="base")} if "layout" in changes else {}))
+    varied = dataclasses.replace(plain, **changes)
+    assert keys.network_key(varied, 0) != keys.network_key(plain, 0)
+    assert keys.data_key(varied, 0) == keys.data_key(plain, 0)  # scored on the same test sets
+    first, second = train_population(plain, table), train_population(varied, table)
+    assert not torch.equal(first.params["context"], second.params["context"])
+
+
+def test_the_loops_zero_start_is_in_the_key_only_where_it_changes_the_loops_input():
+    base, stay = layout(gesture_pad="base"), layout(gesture_pad="stay")
+    zero_base, zero_stay = layout(gesture_pad="base", loop_start="zero"), layout(gesture_pad="stay", loop_start="zero")
+    assert keys.network_key(job(layout=zero_base), 0) != keys.network_key(job(layout=base), 0)
+    # under stay the padding's trigger-off gesture is the zero gesture already: the same network
+    assert keys.network_key(job(layout=zero_stay), 0) == keys.network_key(job(layout=stay), 0)
+    # without the loop nothing reads it
+    plain = arch(loop=False)
+    assert keys.network_key(job(arch=plain, layout=zero_base), 0) == keys.network_key(job(arch=plain, layout=base), 0)

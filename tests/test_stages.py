@@ -114,3 +114,60 @@ def test_an_unknown_stage_is_refused(study2):
     cfg = study2("study.cells.L_1A.pretrain=[sing]")
     with pytest.raises(ConfigError, match="study.cells.L_1A.pretrain.*recite, point"):
         validate(cfg)
+
+
+def test_by_default_the_L_and_NL_cells_start_from_the_same_stage_networks(study2):
+    cells = {c.name: c for c in grid.cells(study2())}
+    assert [c.name for c in cells.values() if c.is_stage] == ["1A", "1B"]
+    for option in ("1A", "1B", "Both"):
+        assert cells[f"L_{option}"].stages == cells[f"NL_{option}"].stages
+
+
+def test_per_loop_stage_networks_are_stage_cells_of_each_loop_variant_with_keys_of_their_own(study2):
+    from countgrid import keys
+    from countgrid.config import gesture_table
+
+    shared_cfg, cfg = study2(), study2("study.stage2.stage_networks=per_loop")
+    validate(cfg)
+    shared = {c.name: c for c in grid.cells(shared_cfg)}
+    cells = {c.name: c for c in grid.cells(cfg)}
+    assert [c.name for c in cells.values() if c.is_stage] == ["1A_L", "1A_NL", "1B_L", "1B_NL"]
+    for variant in ("L", "NL"):
+        assert [s.name for s in cells[f"{variant}_Both"].stages] == [f"1A_{variant}", f"1B_{variant}"]
+        assert [s.name for s in cells[f"{variant}_1B"].stages] == [f"1B_{variant}"]
+        assert cells[f"1B_{variant}"].paper == shared["1B"].paper  # each is a training of the paper's Stage 1B
+    settings = grid.settings(cfg, gesture_table(cfg))
+    stage_keys = {name: keys.network_key(cells[name].job(settings, (0,)), 0)
+                  for name in ("1B_L", "1B_NL", "1A_L", "1A_NL")}
+    shared_keys = {name: keys.network_key(shared[name].job(settings, (0,)), 0) for name in ("1A", "1B")}
+    assert len(set(stage_keys.values()) | set(shared_keys.values())) == 6
+    assert keys.network_description(cells["1B_L"].job(settings, (0,)), 0)["for"] == "loop"
+    # the cells without pre-training are unchanged (the same networks as Study 1's), the pre-trained ones not
+    assert keys.network_key(cells["L_No"].job(settings, (0,)), 0) == keys.network_key(shared["L_No"].job(settings, (0,)), 0)
+    assert keys.network_key(cells["L_1B"].job(settings, (0,)), 0) != keys.network_key(shared["L_1B"].job(settings, (0,)), 0)
+
+
+def test_a_run_with_per_loop_stage_networks_starts_each_loop_variant_from_its_own(study2, monkeypatch):
+    from countgrid import runner
+    from countgrid.config import gesture_table
+
+    cfg = study2("study.stage2.stage_networks=per_loop", "repetitions=1", "test_sets=1", "train.sub_epochs=6",
+                 "study.stages.recite.length=6", "n_jobs=1", "store=null")
+    started = []  # (the cell's loop, the stage networks it was built from)
+    original = runner.transplant
+
+    def recording(cell, init, pretrained):
+        started.append((cell.loop, [stage for _, stage in pretrained]))
+        return original(cell, init, pretrained)
+
+    monkeypatch.setattr(runner, "transplant", recording)
+    results, _ = runner.run_study(grid.settings(cfg, gesture_table(cfg)), grid.cells(cfg), gesture_table(cfg), None)
+    trained = {r.row["cell"]: r.weights for r in results}
+    assert {"1A_L", "1A_NL", "1B_L", "1B_NL"} <= set(trained)
+    assert not np.array_equal(trained["1B_L"]["context"], trained["1B_NL"]["context"])
+    assert sorted(loop for loop, _ in started) == [False] * 3 + [True] * 3  # 1A, 1B and Both of each variant
+    for loop, stages in started:
+        for stage in stages:
+            name = {20: "1A", 68: "1B"}[stage["context"].shape[0]]  # which stage, by its hidden units
+            own = trained[f"{name}_{'L' if loop else 'NL'}"]
+            assert all(np.array_equal(stage[k], own[k]) for k in own)
