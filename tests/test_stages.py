@@ -137,14 +137,15 @@ def test_per_loop_stage_networks_are_stage_cells_of_each_loop_variant_with_keys_
         assert [s.name for s in cells[f"{variant}_1B"].stages] == [f"1B_{variant}"]
         assert cells[f"1B_{variant}"].paper == shared["1B"].paper  # each is a training of the paper's Stage 1B
     settings = grid.settings(cfg, gesture_table(cfg))
-    stage_keys = {name: keys.network_key(cells[name].job(settings, (0,)), 0)
-                  for name in ("1B_L", "1B_NL", "1A_L", "1A_NL")}
-    shared_keys = {name: keys.network_key(shared[name].job(settings, (0,)), 0) for name in ("1A", "1B")}
-    assert len(set(stage_keys.values()) | set(shared_keys.values())) == 6
+
+    def key(of, name):
+        return keys.network_key(of[name].job(settings, (0,)), 0)
+
+    stage_keys = {key(cells, name) for name in ("1B_L", "1B_NL", "1A_L", "1A_NL")}
+    assert len(stage_keys | {key(shared, "1A"), key(shared, "1B")}) == 6
     assert keys.network_description(cells["1B_L"].job(settings, (0,)), 0)["for"] == "loop"
     # the cells without pre-training are unchanged (the same networks as Study 1's), the pre-trained ones not
-    assert keys.network_key(cells["L_No"].job(settings, (0,)), 0) == keys.network_key(shared["L_No"].job(settings, (0,)), 0)
-    assert keys.network_key(cells["L_1B"].job(settings, (0,)), 0) != keys.network_key(shared["L_1B"].job(settings, (0,)), 0)
+    assert key(cells, "L_No") == key(shared, "L_No") and key(cells, "L_1B") != key(shared, "L_1B")
 
 
 def test_a_run_with_per_loop_stage_networks_starts_each_loop_variant_from_its_own(study2, monkeypatch):
