@@ -35,6 +35,9 @@ model:
                       # or the gesture target at t-1 (target: teacher forcing)
   loop_start: pad     # Jordan loop input at t = 0: the padding's trigger-off gesture (pad: zero under stay, the
                       # base under base) | zero (the zero gesture under both paddings; the same as pad under stay)
+  loop_gradient: through   # back-propagation through the loop fed by the network's own output (through: the
+                      # closed loop) | stopped (the looped output an input of the next step, its gradient not
+                      # followed back); teacher forcing (loop_feed=target) has no gradient through the loop either way
   recurrent_init: glorot_uniform   # the context (hidden -> hidden) weights' initialiser: glorot_uniform (the
                       # paper's "Glorot uniform initializer", like every other weight matrix) | orthogonal
                       # (Keras' recurrent layers' default, drawn after the Glorot draws: the other weights stay)

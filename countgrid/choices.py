@@ -8,6 +8,9 @@ LOOP_FEEDS = ("output", "target")
 # model.loop_start: the Jordan loop's input at t = 0: the padding's trigger-off gesture (zero under stay, the
 # base under base) | zero under both paddings
 LOOP_STARTS = ("pad", "zero")
+# model.loop_gradient: whether back-propagation runs through the Jordan loop fed by the network's own output
+# (through: a closed loop) or stops at the looped input (stopped: the copy treated as an input)
+LOOP_GRADIENTS = ("through", "stopped")
 # model.recurrent_init: the context (hidden -> hidden) weights' initialiser: Glorot-uniform like every other
 # kernel | orthogonal (Keras' recurrent layers' default)
 RECURRENT_INITS = ("glorot_uniform", "orthogonal")

@@ -22,6 +22,7 @@ from countgrid.choices import (
     INPUT_BLOCKS,
     LEVELS,
     LOOP_FEEDS,
+    LOOP_GRADIENTS,
     LOOP_STARTS,
     LOSSES,
     MAX_OUTPUTS,
@@ -265,6 +266,7 @@ def validate(cfg: DictConfig) -> None:
     require_choice("model.hidden_activation", cfg.model.hidden_activation, ACTIVATIONS)
     require_choice("model.loop_feed", cfg.model.loop_feed, LOOP_FEEDS)
     require_choice("model.loop_start", cfg.model.loop_start, LOOP_STARTS)
+    require_choice("model.loop_gradient", cfg.model.loop_gradient, LOOP_GRADIENTS)
     require_choice("model.recurrent_init", cfg.model.recurrent_init, RECURRENT_INITS)
     require_choice("train.loss", cfg.train.loss, LOSSES)
     require_choice("train.dtype", cfg.train.dtype, DTYPES)

@@ -115,6 +115,7 @@ def architecture(cfg: DictConfig, condition: DictConfig, hidden: int, tau=None) 
         activation=cfg.model.hidden_activation,
         loop_feed=cfg.model.loop_feed,
         tau=float(tau if tau is not None else cfg.model.get("tau", 1.0)),
+        loop_gradient=str(cfg.model.get("loop_gradient", "through")),
         number_units=NUMBER_WORDS if words is None else len(words.units),
     )
 

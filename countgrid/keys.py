@@ -94,6 +94,8 @@ def network_description(job: Job, k: int, draws: bool = False) -> dict:
         description["loss"] = job.loss  # how the blocks' squared errors make the loss (train.loss)
     if job.recurrent_init != "glorot_uniform":
         description["recurrent_init"] = job.recurrent_init  # the context weights' initialiser
+    if a.loop_stops_gradient:
+        description["loop_gradient"] = a.loop_gradient  # back-propagation stopped at the output-fed loop
     if a.loop and job.layout.loop_starts_at_zero():
         description["loop_start"] = job.layout.loop_start  # the loop's input at t = 0, where not the padding's
     if job.purpose:

@@ -38,6 +38,14 @@ class Architecture:
     tau: float = 1.0
     # Units of the numbers output: one per word, or a phonetic vocabulary's features (numbers.encoding).
     number_units: int = NUMBER_WORDS
+    # model.loop_gradient: back-propagation through the output-fed loop (through), or not (stopped: the looped
+    # output is an input to the next step, its gradient not followed back into the step that produced it)
+    loop_gradient: str = "through"
+
+    @property
+    def loop_stops_gradient(self) -> bool:
+        """Whether the gradient stops at the loop (only an output-fed loop carries one at all)."""
+        return self.loop and self.loop_feed == "output" and self.loop_gradient == "stopped"
 
     def block_sizes(self) -> dict[str, int]:
         sizes = {"trigger": 1, "visual": self.locations, "gesture": GESTURE_DIMS}
@@ -175,7 +183,8 @@ def forward(params: dict[str, torch.Tensor], arch: Architecture, batch: Batch,
         if arch.loop:
             y = torch.baddbmm(params["gestures_bias"][:, None, :], h, params["gestures"])
             gestures.append(y)
-            looped = y if arch.loop_feed == "output" else batch.gesture[:, :, t]
+            fed = y.detach() if arch.loop_stops_gradient else y
+            looped = fed if arch.loop_feed == "output" else batch.gesture[:, :, t]
     states = torch.stack(hidden, dim=2)  # [P, S, T, H]
     out = {"hidden": states} if keep_hidden else {}
     flat = states.reshape(P, S * T, arch.hidden)
@@ -239,7 +248,8 @@ class ReferenceNetwork(torch.nn.Module):
             if "gestures" in arch.outputs:
                 y = h @ w["gestures"] + w["gestures_bias"]
                 gestures.append(y)
-                looped = y if arch.loop_feed == "output" else gesture[:, t]
+                fed = y.detach() if arch.loop_stops_gradient else y
+                looped = fed if arch.loop_feed == "output" else gesture[:, t]
         out = {}
         if numbers:
             out["numbers"] = torch.stack(numbers, dim=1)

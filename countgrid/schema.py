@@ -82,6 +82,7 @@ class Model:
     loop_feed: str = MISSING
     tau: float = MISSING
     loop_start: str = MISSING
+    loop_gradient: str = MISSING
     recurrent_init: str = MISSING
 
 

@@ -77,6 +77,7 @@ TRAINING_CHANGES = {
     "loss": dict(loss="mean"),
     "recurrent_init": dict(recurrent_init="orthogonal"),
     "stage networks' purpose": dict(purpose="loop"),
+    "loop_gradient": dict(arch=arch(loop_gradient="stopped")),
 }
 
 
@@ -204,6 +205,7 @@ NEW_TRAINING_CHOICES = {
     "model.recurrent_init=orthogonal": dict(recurrent_init="orthogonal"),
     "model.loop_start=zero": dict(layout=layout(gesture_pad="base", loop_start="zero")),
     "study.stage2.stage_networks=per_loop": dict(purpose="no loop"),
+    "model.loop_gradient=stopped": dict(arch=arch(loop_gradient="stopped")),
 }
 
 
@@ -227,3 +229,9 @@ def test_the_loops_zero_start_is_in_the_key_only_where_it_changes_the_loops_inpu
     # without the loop nothing reads it
     plain = arch(loop=False)
     assert keys.network_key(job(arch=plain, layout=zero_base), 0) == keys.network_key(job(arch=plain, layout=base), 0)
+
+
+def test_a_stopped_loop_gradient_is_in_the_key_only_where_a_gradient_went_through_the_loop():
+    for blocks in (dict(loop=False), dict(loop_feed="target")):  # no loop; teacher forcing: nothing to stop
+        assert keys.network_key(job(arch=arch(**blocks, loop_gradient="stopped")), 0) == \
+            keys.network_key(job(arch=arch(**blocks)), 0)

@@ -576,3 +576,47 @@ def test_every_engine_trains_a_loop_starting_at_zero_under_base_as_the_reference
     _, zero_first = train_reference(job, table, initial_weights(job)[0], sub_epochs)
     _, base_first = train_reference(based, table, initial_weights(job)[0], sub_epochs)
     assert zero_first[0] != base_first[0]
+
+
+# model.loop_gradient=stopped: the output-fed loop's copy is an input of the next step, the gradient not followed
+# back through it; every engine against float64 autograd of the same forward pass with the looped output detached
+@pytest.mark.parametrize("hidden", [3, 17, 68])
+@pytest.mark.parametrize("core", ["torch", "compiled"])
+@pytest.mark.parametrize("pad", ["stay", "base"])
+def test_backward_with_the_loops_gradient_stopped_equals_autograd(core, hidden, pad, table):
+    from countgrid.engines.backprop import Pass
+    from countgrid.model import make_batch, stack_population
+
+    arch = Architecture(*CONDITIONS["V->N,G loop"], hidden, loop_gradient="stopped")
+    weights, sub, layout, expected, truth = _autograd_truth(arch, table, pad)
+    _, _, _, _, closed = _autograd_truth(Architecture(*CONDITIONS["V->N,G loop"], hidden), table, pad)
+    assert not torch.allclose(truth["gestures"], closed["gestures"])  # stopping the loop changes the gradients
+    dtype = torch.float64 if core == "torch" else torch.float32
+    params = stack_population(weights, dtype)
+    with torch.no_grad():
+        losses, grads = Pass(params, arch, make_batch(sub, layout, table, dtype), core).backward()
+    for block in expected:
+        torch.testing.assert_close(losses[block].double(), expected[block], rtol=1e-5, atol=0)
+    for name, g in truth.items():
+        scale = g.abs().max().item()
+        torch.testing.assert_close(grads[name].double(), g, rtol=1e-5, atol=1e-5 * scale, msg=name)
+
+
+@pytest.mark.parametrize("engine", ["compiled", "backprop", "autograd"])
+def test_every_engine_trains_with_the_loops_gradient_stopped_as_the_reference_trainer(engine, table):
+    import dataclasses
+
+    job = job_for("V->N,G loop", "base", reps=(0, 1), sub_epochs=30, engine=engine)
+    job = dataclasses.replace(job, arch=dataclasses.replace(job.arch, loop_gradient="stopped"))
+    population = train_population(job, table)
+    for i, k in enumerate(job.repetitions):
+        sub_epochs = SubEpochStream(job.rng(k, "train"), job.layout, 16).take(30)
+        _, reference = train_reference(job, table, initial_weights(job)[i], sub_epochs)
+        np.testing.assert_allclose(population.losses[:, i].sum(-1), reference, rtol=1e-5)
+
+
+def test_the_loops_gradient_is_stopped_only_where_there_is_one_to_stop():
+    for loop, feed in ((True, "target"), (False, "output")):
+        assert not Architecture(*CONDITIONS["V->N,G loop"][:2], loop, 5, loop_feed=feed,
+                                loop_gradient="stopped").loop_stops_gradient
+    assert Architecture(*CONDITIONS["V->N,G loop"], 5, loop_gradient="stopped").loop_stops_gradient

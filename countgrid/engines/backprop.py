@@ -110,6 +110,7 @@ def torch_core(sizes: dict, inputs: dict, params: dict, backward: bool) -> dict:
     """The recurrent core in torch; compiled.core computes the same (see core.cpp for the contract)."""
     P, T, S, H, Ic, Iv, Kn = (sizes[k] for k in ("P", "T", "S", "H", "Ic", "Iv", "Kn"))
     loop = slice(sizes["loop_row"], sizes["loop_row"] + sizes["Kg"]) if sizes["loop_row"] >= 0 else None
+    elman = params["recurrent"]  # R itself: what the gradient goes back through when the loop stops it
     if loop is not None:
         folded = fold_loop(params, loop, inputs["loop_start"])
         params = {**params, **folded}
@@ -151,7 +152,8 @@ def torch_core(sizes: dict, inputs: dict, params: dict, backward: bool) -> dict:
     dz[..., :Kn] *= outputs[..., :Kn] * (1 - outputs[..., :Kn])
     slope = acts - acts * acts if sizes["activation"] == "sigmoid" else 1 - acts * acts
     from_outputs = torch.bmm(dz.view(P, T * S, -1), weights.transpose(1, 2)).view(P, T, S, H)
-    delta = recur_back(from_outputs, slope, recurrent.transpose(1, 2).contiguous(), tau)
+    through = elman if sizes.get("loop_stopped") else recurrent  # model.loop_gradient=stopped: R^T, not M^T
+    delta = recur_back(from_outputs, slope, through.transpose(1, 2).contiguous(), tau)
     result["recurrent"] = torch.bmm(states[:, :-1].reshape(P, -1, H).transpose(1, 2), delta[:, 1:].reshape(P, -1, H))
     d_weights = torch.bmm(states.view(P, T * S, H).transpose(1, 2), dz.view(P, T * S, -1))
     d_bias = dz.sum(dim=(1, 2))
@@ -170,7 +172,7 @@ def torch_core(sizes: dict, inputs: dict, params: dict, backward: bool) -> dict:
     if loop is not None:
         result["gestures"] = result["gestures"].contiguous()
         unfold_loop(params, loop, inputs["loop_start"], delta[:, 0].sum(dim=1), delta[:, 1:].sum(dim=(1, 2)),
-                    result)
+                    result, through=not sizes.get("loop_stopped"))
     return result
 
 
@@ -251,6 +253,7 @@ class Pass:
             "activation": arch.activation,
             "loop_row": rows["loop"].start if self.folded else -1,
             "tau": arch.tau,
+            "loop_stopped": int(self.folded and arch.loop_stops_gradient),
             # each block's factor on its squared errors (train.loss); the losses returned stay the sums
             "scale_numbers": float(weights.get("numbers", 1.0)), "scale_gestures": float(weights.get("gestures", 1.0)),
         }
@@ -295,14 +298,16 @@ def fold_loop(params: dict, loop: slice, loop_start: torch.Tensor) -> dict:
 
 
 def unfold_loop(params: dict, loop: slice, loop_start: torch.Tensor, first: torch.Tensor, later: torch.Tensor,
-                grads: dict) -> None:
+                grads: dict, through: bool = True) -> None:
     """Undo the fold in the gradients, in place: M = W_hh + W_g W_loop (grads["recurrent"] is dL/dM,
     which is dL/dW_hh), and b_g W_loop feeds every step after the first (first, later: the sums of the
-    deltas at t = 0 and over t >= 1)."""
+    deltas at t = 0 and over t >= 1). Without `through` (model.loop_gradient=stopped) the gesture weights get
+    no gradient by way of the loop, and W_loop that of an input: the looped outputs times the deltas."""
     W_loop = params["input"][:, loop]
     d_recurrent = grads["recurrent"]
-    grads["gestures"].baddbmm_(d_recurrent, W_loop.transpose(1, 2))
-    grads["gestures_bias"].add_(torch.bmm(W_loop, later[:, :, None])[..., 0])
+    if through:
+        grads["gestures"].baddbmm_(d_recurrent, W_loop.transpose(1, 2))
+        grads["gestures_bias"].add_(torch.bmm(W_loop, later[:, :, None])[..., 0])
     grads["input"][:, loop] = (
         torch.bmm(params["gestures"].transpose(1, 2), d_recurrent)
         + params["gestures_bias"][:, :, None] * later[:, None, :]

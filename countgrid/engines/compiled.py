@@ -76,7 +76,8 @@ class Args(ctypes.Structure):
                 + [(n, ctypes.c_void_p if n in SHARED else Matrix) for n in INPUTS]
                 + [(n, Matrix) for n in PARAMETERS] + [("outputs", ctypes.c_void_p), ("loss", ctypes.c_void_p)]
                 + [(f"d_{n}", Matrix) for n in PARAMETERS]
-                + [(n, ctypes.c_double) for n in ("tau", "scale_numbers", "scale_gestures")])
+                + [(n, ctypes.c_double) for n in ("tau", "scale_numbers", "scale_gestures")]
+                + [("loop_stopped", ctypes.c_int)])
 
 
 MOVING = ("constant", "varying", "gesture_targets")  # the inputs that change from sub-epoch to sub-epoch
@@ -181,7 +182,8 @@ class Core:
         self.args = args = Args(**{k: sizes[k] for k in SIZES if k not in ("activation", "backward")},
                                 activation=ACTIVATION_CODES[sizes["activation"]], backward=int(backward),
                                 tau=float(sizes.get("tau", 1.0)), scale_numbers=float(sizes.get("scale_numbers", 1.0)),
-                                scale_gestures=float(sizes.get("scale_gestures", 1.0)))
+                                scale_gestures=float(sizes.get("scale_gestures", 1.0)),
+                                loop_stopped=int(sizes.get("loop_stopped", 0)))
         self.results = results = {}
         if not backward:
             results["outputs"] = torch.empty(P, T, S, sizes["Kn"] + sizes["Kg"])

@@ -287,16 +287,16 @@ void loop_product(int H, int Kg, const float* x, const float* Wl, float* sum) {
 }
 
 // The fold undone in the gradients, given dM = dL/dM (rows of stride ldm) and the sums of delta over
-// t = 0 (first) and t >= 1 (later): dW_g += dM W_loop^T, db_g += W_loop later, and
+// t = 0 (first) and t >= 1 (later): dW_g += dM W_loop^T, db_g += W_loop later (both only `through` the loop), and
 // dW_loop = W_g^T dM + b_g later^T + loop_start first^T (dR = dM is the caller's). Each of dW_g's sums
 // runs over j in order; rows i are taken ROWS at a time so that their sums interleave.
 void unfold_loop(int H, int Kg, const float* dM, long ldm, const float* first, const float* later,
                  const float* Wg, const float* bg, const float* Wl, const float* loop_start, float* dWg, float* dbg,
-                 float* dWl) {
+                 float* dWl, bool through) {
   constexpr int ROWS = 8;  // 8 sums in flight cover the latency of a multiply-add on two ports
   for (int k = 0; k < Kg; ++k) {
     const float* l = Wl + long(k) * H;
-    for (int i0 = 0; i0 < H; i0 += ROWS) {
+    for (int i0 = 0; through && i0 < H; i0 += ROWS) {
       const float* at[ROWS];  // a last block short of ROWS rows repeats its last row, its extra sums unused
       for (int i = 0; i < ROWS; ++i) at[i] = dM + (i0 + i < H ? i0 + i : H - 1) * ldm;
       float sum[ROWS] = {};
@@ -306,7 +306,7 @@ void unfold_loop(int H, int Kg, const float* dM, long ldm, const float* first, c
     }
     float sum = 0;
     for (int j = 0; j < H; ++j) sum = std::fma(l[j], later[j], sum);
-    dbg[k] += sum;
+    if (through) dbg[k] += sum;
     float* row = dWl + long(k) * H;  // j innermost: each element's sum over i still runs in order
     for (int j = 0; j < H; ++j) row[j] = 0;
     for (int i = 0; i < H; ++i)
@@ -392,6 +392,9 @@ struct Args {
   // each block's factor on its squared errors in the loss trained on (train.loss: 1, or one over the block's
   // units x steps x sequences); the losses returned stay the sums of squared errors
   double scale_numbers, scale_gestures;
+  // model.loop_gradient=stopped: the folded loop's output is an input to the next step, its gradient not
+  // followed back (delta_t goes back through R, not M, and W_g and b_g get nothing by way of the loop)
+  int loop_stopped;
 };
 
 int countgrid_core(const Args* a) {
@@ -444,6 +447,7 @@ int countgrid_core(const Args* a) {
   for (int p = 0; p < a->P; ++p) {
     const float* Win = a->input.of(p);
     const float *R = a->recurrent.of(p), *Wn = a->numbers.of(p), *Wg = a->gestures.of(p);
+    const float* back = fold && a->loop_stopped ? R : nullptr;  // R^T for the backward product, not M^T
     const float* Wl = fold ? Win + long(a->loop_row) * H : nullptr;
     if (fold) {  // R + W_g W_loop; loop_start W_loop (t = 0) and b_g W_loop (t >= 1) into loop_drive
       fold_loop(H, Kg, R, Wg, Wl, M);
@@ -457,7 +461,7 @@ int countgrid_core(const Args* a) {
       std::memcpy(Bf + i * ldF, R + i * H, H * sizeof(float));
       for (int j = 0; j < Kn; ++j) Bf[i * ldF + oc + j] = Wn[i * Kn + j];
       for (int j = 0; j < Kg; ++j) Bf[i * ldF + oc + Kn + j] = Wg[i * Kg + j];
-      for (int j = 0; j < H; ++j) Bb[(dc + j) * Hp + i] = R[i * H + j];
+      for (int j = 0; j < H; ++j) Bb[(dc + j) * Hp + i] = (back ? back : R)[i * H + j];
       for (int j = 0; j < K; ++j) Bb[j * Hp + i] = Bf[i * ldF + oc + j];
     }
 
@@ -585,7 +589,7 @@ int countgrid_core(const Args* a) {
     std::memcpy(a->d_hidden_bias.of(p), sums, H * sizeof(float));
     if (fold)
       unfold_loop(H, Kg, gcat + dc, ldG, sums + Hp, sums + 2 * Hp, Wg, a->gestures_bias.of(p), Wl, a->loop_start,
-                  a->d_gestures.of(p), a->d_gestures_bias.of(p), d_input + long(a->loop_row) * H);
+                  a->d_gestures.of(p), a->d_gestures_bias.of(p), d_input + long(a->loop_row) * H, !a->loop_stopped);
     for (long i = 0; i < S * Hp; i += L) store(base + i, load(base + i) + load(d0 + i));
     if (Ic) {
       gemm(Ic, Hp, S, a->constant.of(p), 1, Ic, base, Hp, gcat, Hp, nullptr, 0, NONE);
