@@ -52,6 +52,9 @@ train:
   locations: 20       # visual locations (must match the gesture table)
   adam_betas: [0.9, 0.999]
   adam_eps: 1.0e-8    # TensorFlow 1's AdamOptimizer default (Keras': 1.0e-7)
+  adam_eps_form: algorithm_1   # where adam_eps is added: to the root of the bias-corrected second moment
+                      # (algorithm_1: Kingma and Ba's Algorithm 1, torch's Adam) | to the uncorrected root
+                      # (epsilon_hat: their formula before section 2.1, TensorFlow's and Keras' Adam of the time)
   loss: sum           # how the numbers' and the gestures' squared errors make the loss trained on: sum (over
                       # units, steps and sequences, both blocks unweighted: the paper's "sum squared error") |
                       # mean (each block's mean over its units, steps and sequences, the two added: Keras'

@@ -17,6 +17,10 @@ RECURRENT_INITS = ("glorot_uniform", "orthogonal")
 # train.loss: how the two output blocks' squared errors make the loss: their sum over units, steps and
 # sequences | each block's mean over them, the means summed (Keras' compile(loss='mse') with two outputs)
 LOSSES = ("sum", "mean")
+# train.adam_eps_form: where Adam adds train.adam_eps: to the bias-corrected root of the second moment
+# (algorithm_1: Kingma and Ba's Algorithm 1, torch's Adam) | to the uncorrected one ("epsilon hat", the formula
+# before their Section 2.1: TensorFlow's and Keras' Adam)
+ADAM_EPS_FORMS = ("algorithm_1", "epsilon_hat")
 # study.stage2.stage_networks: whether Stage 2's cells with and without the gesture loop start from the same
 # stage networks (shared) or each loop variant from stage networks of its own (per_loop)
 STAGE_NETWORKS = ("shared", "per_loop")

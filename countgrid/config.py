@@ -17,6 +17,7 @@ from omegaconf import DictConfig, ListConfig, OmegaConf
 from countgrid import schema  # noqa: F401 - registers the config schema with Hydra's ConfigStore
 from countgrid.choices import (
     ACTIVATIONS,
+    ADAM_EPS_FORMS,
     DTYPES,
     GESTURE_WINDOWS,
     INPUT_BLOCKS,
@@ -269,6 +270,7 @@ def validate(cfg: DictConfig) -> None:
     require_choice("model.loop_gradient", cfg.model.loop_gradient, LOOP_GRADIENTS)
     require_choice("model.recurrent_init", cfg.model.recurrent_init, RECURRENT_INITS)
     require_choice("train.loss", cfg.train.loss, LOSSES)
+    require_choice("train.adam_eps_form", cfg.train.adam_eps_form, ADAM_EPS_FORMS)
     require_choice("train.dtype", cfg.train.dtype, DTYPES)
     require_choice("train.engine", cfg.train.engine, ENGINES)
     require_choice("scoring.gesture_window", cfg.scoring.gesture_window, GESTURE_WINDOWS)

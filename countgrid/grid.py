@@ -45,6 +45,7 @@ class Settings:
     engine: str
     gestures: str = ""  # the gesture table's checksum, part of every network key that has a gesture block
     loss: str = "sum"  # train.loss
+    eps_form: str = "algorithm_1"  # train.adam_eps_form
     recurrent_init: str = "glorot_uniform"  # model.recurrent_init
 
 
@@ -60,6 +61,7 @@ def settings(cfg: DictConfig, table: GestureTable) -> Settings:
         betas=tuple(float(b) for b in t.adam_betas), eps=float(t.adam_eps), dtype=str(t.dtype), chunk=int(t.chunk),
         engine=str(t.engine), gestures=table.checksum, loss=str(t.get("loss", "sum")),
         recurrent_init=str(cfg.model.get("recurrent_init", "glorot_uniform")),
+        eps_form=str(t.get("adam_eps_form", "algorithm_1")),
     )
 
 
@@ -88,7 +90,7 @@ class Cell:
             cell=self.name,
             arch=self.arch,
             layout=dataclasses.replace(settings.layout, recitation=self.recitation),
-            optimiser=Optimiser(self.lr, settings.betas, settings.eps),
+            optimiser=Optimiser(self.lr, settings.betas, settings.eps, settings.eps_form),
             sub_epochs=self.sub_epochs,
             seed=settings.seed,
             repetitions=repetitions,

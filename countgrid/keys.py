@@ -92,6 +92,8 @@ def network_description(job: Job, k: int, draws: bool = False) -> dict:
     # trained at the defaults keeps the key it was stored under.
     if job.loss != "sum":
         description["loss"] = job.loss  # how the blocks' squared errors make the loss (train.loss)
+    if job.optimiser.eps_form != "algorithm_1":
+        description["adam_eps_form"] = job.optimiser.eps_form  # where Adam adds its eps
     if job.recurrent_init != "glorot_uniform":
         description["recurrent_init"] = job.recurrent_init  # the context weights' initialiser
     if a.loop_stops_gradient:

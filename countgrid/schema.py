@@ -94,6 +94,7 @@ class Train:
     locations: int = MISSING
     adam_betas: list[float] = MISSING
     adam_eps: float = MISSING
+    adam_eps_form: str = MISSING
     dtype: str = MISSING
     engine: str = MISSING
     chunk: int = MISSING

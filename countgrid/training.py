@@ -16,7 +16,7 @@ import torch
 
 from countgrid import keys, scoring
 from countgrid.data import GestureTable, Layout, SubEpochs, SubEpochStream, draw_sub_epochs
-from countgrid.engines import LOSS_PARTS, engine_class, set_torch_moments
+from countgrid.engines import LOSS_PARTS, adam_eps, engine_class, set_torch_moments
 from countgrid.engines.backprop import Pass
 from countgrid.model import (
     Architecture,
@@ -36,6 +36,7 @@ class Optimiser:
     lr: float
     betas: tuple[float, float] = (0.9, 0.999)
     eps: float = 1e-8
+    eps_form: str = "algorithm_1"  # train.adam_eps_form: where eps is added (engines.adam_eps)
 
 
 @dataclass(frozen=True)
@@ -145,7 +146,7 @@ def train_population(
         params = stack_population(weights or initial_weights(job), dtype)
     opt = job.optimiser
     engine = engine_class(job.engine)(params, job.arch, lr=opt.lr, betas=opt.betas, eps=opt.eps,
-                                      loss_weights=job.loss_weights)
+                                      eps_hat=opt.eps_form == "epsilon_hat", loss_weights=job.loss_weights)
     streams = [
         SubEpochStream(job.rng(k, "train"), job.layout, job.chunk)
         for k in job.repetitions
@@ -233,7 +234,10 @@ def train_reference(
     if resume is not None:
         set_torch_moments(opt, dict(net.weights.items()), resume.done, resume.exp_avg, resume.exp_avg_sq)
     losses = []
+    done = 0 if resume is None else resume.done
     for c in range(len(sub_epochs.visual)):
+        opt.param_groups[0]["eps"] = adam_eps(job.optimiser.eps, job.optimiser.betas[1], done + c + 1,
+                                              job.optimiser.eps_form == "epsilon_hat")
         b = make_batch(sub_epochs[c : c + 1], job.layout, table, dtype)
         out = net(b.trigger, b.visual[0], b.gesture[0], b.loop_start)
         parts = {}

@@ -169,6 +169,7 @@ def test_bare_study_numbers_are_quoted_for_hydra():
     ("model.recurrent_init=identity", "model.recurrent_init"),
     ("model.loop_start=base", "model.loop_start"),
     ("model.loop_gradient=truncated", "model.loop_gradient"),
+    ("train.adam_eps_form=keras", "train.adam_eps_form"),
     # a key forced in with + (Hydra lets it past the schema) would otherwise be ignored without a word
     ("+model.hiden=80", "model.hiden"),
     ("+seeed=3", "seeed"),

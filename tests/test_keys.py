@@ -78,6 +78,7 @@ TRAINING_CHANGES = {
     "recurrent_init": dict(recurrent_init="orthogonal"),
     "stage networks' purpose": dict(purpose="loop"),
     "loop_gradient": dict(arch=arch(loop_gradient="stopped")),
+    "adam_eps_form": dict(optimiser=Optimiser(0.005, eps_form="epsilon_hat")),
 }
 
 
@@ -154,9 +155,10 @@ def test_another_engine_precision_or_length_is_another_network_from_the_same_dra
         assert other.rng(0, "train").random(4).tobytes() == job().rng(0, "train").random(4).tobytes()
 
 
-# The training choices made keys after networks were stored (train.loss, model.recurrent_init, model.loop_start,
-# study.stage2.stage_networks): at their defaults every network keeps the key it was stored under and trains
-# bit for bit as before them. The digests were computed at commit a72ac32, before the keys existed.
+# The training choices made keys after networks were stored (train.loss, train.adam_eps_form,
+# model.recurrent_init, model.loop_start, model.loop_gradient, study.stage2.stage_networks): at their defaults
+# every network keeps the key it was stored under and trains bit for bit as before them. The digests were
+# computed at commit a72ac32, before the keys existed.
 STORED_KEYS = "29ceeb20d00ca12949da58912533faaf812fe9ba9fc618d56e83475f833e856a"
 STORED_NETWORKS = {  # the compiled engine (its builds train the same networks on any CPU: test_model)
     "stay": ("00e564a80cb1d7e07245aae6e0c43fa7fd645262074de6ee28819e054a933a7d",
@@ -190,8 +192,9 @@ def test_at_the_new_keys_defaults_a_network_trains_bit_for_bit_as_before_them(pa
     import hashlib
 
     shipped = GestureTable.from_csv()
-    defaults = job(layout=layout(gesture_pad=pad, loop_start="pad"), gestures=shipped.checksum, chunk=16,
-                   loss="sum", recurrent_init="glorot_uniform", purpose="")
+    defaults = job(arch=arch(loop_gradient="through"), layout=layout(gesture_pad=pad, loop_start="pad"),
+                   optimiser=Optimiser(0.005, eps=1e-8, eps_form="algorithm_1"), gestures=shipped.checksum,
+                   chunk=16, loss="sum", recurrent_init="glorot_uniform", purpose="")
     trained = train_population(defaults, shipped)
     digest = hashlib.sha256()
     for name in sorted(trained.params):
@@ -206,6 +209,7 @@ NEW_TRAINING_CHOICES = {
     "model.loop_start=zero": dict(layout=layout(gesture_pad="base", loop_start="zero")),
     "study.stage2.stage_networks=per_loop": dict(purpose="no loop"),
     "model.loop_gradient=stopped": dict(arch=arch(loop_gradient="stopped")),
+    "train.adam_eps_form=epsilon_hat": dict(optimiser=Optimiser(0.005, eps_form="epsilon_hat")),
 }
 
 

@@ -620,3 +620,70 @@ def test_the_loops_gradient_is_stopped_only_where_there_is_one_to_stop():
         assert not Architecture(*CONDITIONS["V->N,G loop"][:2], loop, 5, loop_feed=feed,
                                 loop_gradient="stopped").loop_stops_gradient
     assert Architecture(*CONDITIONS["V->N,G loop"], 5, loop_gradient="stopped").loop_stops_gradient
+
+
+def _tensorflow_adam(params, grads_per_step, lr, betas, eps):
+    """TensorFlow 1's AdamOptimizer in float64, as its documentation writes it: eps is "epsilon hat", added to
+    sqrt(v), and the bias corrections fold into the step size lr_t = lr sqrt(1 - beta2^t) / (1 - beta1^t)."""
+    b1, b2 = betas
+    p = [x.double().clone() for x in params]
+    m = [torch.zeros_like(x) for x in p]
+    v = [torch.zeros_like(x) for x in p]
+    for t, grads in enumerate(grads_per_step, start=1):
+        lr_t = lr * (1 - b2**t) ** 0.5 / (1 - b1**t)
+        for i, g in enumerate(grads):
+            m[i] = b1 * m[i] + (1 - b1) * g.double()
+            v[i] = b2 * v[i] + (1 - b2) * g.double() ** 2
+            p[i] = p[i] - lr_t * m[i] / (v[i].sqrt() + eps)
+    return p
+
+
+@pytest.mark.parametrize("adam", ["compiled", "torch"])
+def test_the_epsilon_hat_adam_is_tensorflows_update(adam):
+    """train.adam_eps_form=epsilon_hat, with gradients small enough (1e-8) for eps to matter: each Adam of the
+    engines follows TensorFlow's formula, and Algorithm 1's eps would not."""
+    from countgrid.engines import TorchAdam
+    from countgrid.engines.compiled import Adam
+
+    rng = torch.Generator().manual_seed(1)
+    start = [torch.randn(3, 20, 5, generator=rng), torch.randn(3, 5, generator=rng)]
+    steps = [[torch.randn(p.shape, generator=rng) * 1e-8 for p in start] for _ in range(50)]
+    settings = dict(lr=0.01, betas=(0.9, 0.999), eps=1e-7)
+    ours = [p.clone() for p in start]
+    if adam == "compiled":
+        optimiser = Adam(ours, eps_hat=True, **settings)
+        for grads in steps:
+            optimiser.step(grads)
+    else:
+        named = {str(i): p for i, p in enumerate(ours)}
+        optimiser = TorchAdam(named, settings["lr"], settings["betas"], settings["eps"], eps_hat=True)
+        for grads in steps:
+            for p, g in zip(ours, grads):
+                p.grad = g.clone()
+            optimiser.step()
+    expected = _tensorflow_adam(start, steps, **settings)
+    algorithm_1 = _tensorflow_adam(start, steps, settings["lr"], settings["betas"], 0.0)  # a different eps
+    for p, q, r in zip(ours, expected, algorithm_1):
+        torch.testing.assert_close(p.double(), q, rtol=1e-5, atol=1e-6)
+        assert not torch.allclose(q, r, rtol=1e-5, atol=1e-6)
+
+
+@pytest.mark.parametrize("engine", ["compiled", "backprop", "autograd"])
+def test_every_engine_trains_the_epsilon_hat_adam_as_the_reference_trainer_and_resumes_it(engine, table):
+    import dataclasses
+
+    job = job_for("V,G->N,G", reps=(0, 1), sub_epochs=40, engine=engine, hidden=17)
+    job = dataclasses.replace(job, optimiser=dataclasses.replace(job.optimiser, eps=1e-3, eps_form="epsilon_hat"))
+    population = train_population(job, table)
+    for i, k in enumerate(job.repetitions):
+        sub_epochs = SubEpochStream(job.rng(k, "train"), job.layout, 16).take(40)
+        _, reference = train_reference(job, table, initial_weights(job)[i], sub_epochs)
+        np.testing.assert_allclose(population.losses[:, i].sum(-1), reference, rtol=1e-5)
+        # eps 1e-3 is large enough for its form to show in 40 steps
+        _, other = train_reference(dataclasses.replace(job, optimiser=dataclasses.replace(job.optimiser,
+                                   eps_form="algorithm_1")), table, initial_weights(job)[i], sub_epochs)
+        assert not np.allclose(other[1:], reference[1:], rtol=1e-4)
+    first = train_population(dataclasses.replace(job, sub_epochs=24), table)
+    rest = train_population(job, table, resume=first.state)
+    for name in population.params:
+        assert torch.equal(rest.params[name], population.params[name]), name

@@ -2,7 +2,7 @@
 
 An engine trains a population's stacked parameters in place, one chunk of sub-epochs at a time:
 
-    engine = engine_class(name)(params, arch, lr=..., betas=..., eps=...)
+    engine = engine_class(name)(params, arch, lr=..., betas=..., eps=..., eps_hat=..., loss_weights=...)
     chunk = engine.lay_out(drawn, layout, table, dtype)  # each network's sub-epochs, as this engine reads them
     losses = engine.train_chunk(chunk, count)            # [count, P, 2]: per sub-epoch, SSE of numbers, gestures
     exp_avg, exp_avg_sq = engine.moments()               # Adam's state by parameter name (to stop and resume)
@@ -41,15 +41,29 @@ def engine_class(name: str):
     return AutogradEngine
 
 
+def adam_eps(eps: float, beta2: float, step: int, hat: bool) -> float:
+    """The eps torch's Adam (Algorithm 1: eps added to sqrt(v / (1 - beta2^step))) takes at step `step` (from
+    1) to make TensorFlow's update, whose eps is "epsilon hat" (added to sqrt(v) itself: train.adam_eps_form):
+    eps / sqrt(1 - beta2^step), which falls to eps as the bias correction fades; eps itself when not `hat`."""
+    return eps / (1 - beta2**step) ** 0.5 if hat else eps
+
+
 class TorchAdam:
     """torch's Adam over the stacked parameters (the torch engines), fused: one kernel for the whole
-    update (half the time of foreach here), the same arithmetic."""
+    update (half the time of foreach here), the same arithmetic. With eps_hat, TensorFlow's epsilon hat
+    (adam_eps), set before every step."""
 
-    def __init__(self, params: dict[str, torch.Tensor], lr: float, betas, eps: float):
+    def __init__(self, params: dict[str, torch.Tensor], lr: float, betas, eps: float, eps_hat: bool = False):
         import torch
 
-        self.params = params
+        self.params, self.eps, self.beta2, self.eps_hat, self.steps = params, eps, betas[1], eps_hat, 0
         self.optimiser = torch.optim.Adam(list(params.values()), fused=True, lr=lr, betas=betas, eps=eps)
+
+    def step(self) -> None:
+        self.steps += 1
+        if self.eps_hat:
+            self.optimiser.param_groups[0]["eps"] = adam_eps(self.eps, self.beta2, self.steps, True)
+        self.optimiser.step()
 
     def moments(self) -> tuple[dict, dict]:
         state = {name: self.optimiser.state[p] for name, p in self.params.items()}
@@ -58,6 +72,7 @@ class TorchAdam:
 
     def set_moments(self, done: int, exp_avg: dict, exp_avg_sq: dict) -> None:
         set_torch_moments(self.optimiser, self.params, done, exp_avg, exp_avg_sq)
+        self.steps = done
 
 
 def set_torch_moments(optimiser: torch.optim.Adam, params: dict[str, torch.Tensor], done: int, exp_avg: dict,

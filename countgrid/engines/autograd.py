@@ -13,10 +13,10 @@ class AutogradEngine(TorchAdam):
     core = "torch"  # evaluation's forward pass
 
     def __init__(self, params: dict[str, torch.Tensor], arch: Architecture, lr: float, betas, eps: float,
-                 loss_weights: dict[str, float] | None = None):
+                 eps_hat: bool = False, loss_weights: dict[str, float] | None = None):
         for p in params.values():
             p.requires_grad_(True)
-        super().__init__(params, lr, betas, eps)
+        super().__init__(params, lr, betas, eps, eps_hat)
         self.arch = arch
         self.loss_weights = loss_weights or {block: 1.0 for block in arch.outputs}
 
@@ -31,7 +31,7 @@ class AutogradEngine(TorchAdam):
             parts = sse(forward(self.params, self.arch, batch), batch)
             self.optimiser.zero_grad(set_to_none=True)
             weighted(parts, self.loss_weights).sum().backward()
-            self.optimiser.step()
+            self.step()
             with torch.no_grad():
                 for i, name in enumerate(LOSS_PARTS):
                     losses[c, :, i] = parts[name].detach() if name in parts else 0.0

@@ -321,8 +321,8 @@ class BackpropEngine(TorchAdam):
     core = "torch"
 
     def __init__(self, params: dict[str, torch.Tensor], arch: Architecture, lr: float, betas, eps: float,
-                 loss_weights: dict[str, float] | None = None):
-        super().__init__(params, lr, betas, eps)
+                 eps_hat: bool = False, loss_weights: dict[str, float] | None = None):
+        super().__init__(params, lr, betas, eps, eps_hat)
         self.arch, self.loss_weights = arch, loss_weights
 
     def lay_out(self, drawn: list[SubEpochs], layout: Layout, table: GestureTable, dtype: torch.dtype) -> Inputs:
@@ -335,7 +335,7 @@ class BackpropEngine(TorchAdam):
                 parts, grads = Pass(self.params, self.arch, inputs[c], self.core, self.loss_weights).backward()
             for name, p in self.params.items():
                 p.grad = grads[name]
-            self.optimiser.step()
+            self.step()
             for i, name in enumerate(LOSS_PARTS):
                 if name in parts:
                     losses[c, :, i] = parts[name]

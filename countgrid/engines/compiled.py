@@ -90,7 +90,8 @@ class Training(ctypes.Structure):
                 + [(f"{n}_step", ctypes.c_long) for n in MOVING]
                 + [("losses", ctypes.c_void_p), ("tensors", ctypes.c_int)]
                 + [(n, ctypes.c_void_p) for n in ("params", "grads", "m", "v", "sizes")]
-                + [(n, ctypes.c_double) for n in ("lr", "beta1", "beta2", "eps")] + [("steps_before", ctypes.c_long)])
+                + [(n, ctypes.c_double) for n in ("lr", "beta1", "beta2", "eps")] + [("steps_before", ctypes.c_long)]
+                + [("eps_hat", ctypes.c_int)])
 
 
 @functools.cache
@@ -127,7 +128,8 @@ def library() -> ctypes.CDLL:
     pointers = ctypes.POINTER(ctypes.c_void_p)
     lib.countgrid_adam_step.restype = None
     lib.countgrid_adam_step.argtypes = [ctypes.c_int, pointers, pointers, pointers, pointers,
-                                        ctypes.POINTER(ctypes.c_long), *[ctypes.c_double] * 4, ctypes.c_long]
+                                        ctypes.POINTER(ctypes.c_long), *[ctypes.c_double] * 4, ctypes.c_long,
+                                        ctypes.c_int]
     lib.countgrid_train.restype = ctypes.c_int
     lib.countgrid_train.argtypes = [ctypes.POINTER(Args), ctypes.POINTER(Training)]
     lib.countgrid_lanes.restype = ctypes.c_int
@@ -266,10 +268,12 @@ class Adam:
     these sizes costs about a tenth of a training step. Tests hold it to the reference trainer's
     torch.optim.Adam over many steps."""
 
-    def __init__(self, params: list[torch.Tensor], lr: float, betas: tuple[float, float], eps: float):
+    def __init__(self, params: list[torch.Tensor], lr: float, betas: tuple[float, float], eps: float,
+                 eps_hat: bool = False):
         if any(p.dtype != torch.float32 or not p.is_contiguous() for p in params):
             raise TypeError("compiled.Adam updates contiguous float32 tensors")
         self.params, self.lr, self.betas, self.eps, self.step_count = params, lr, betas, eps, 0
+        self.eps_hat = eps_hat  # train.adam_eps_form=epsilon_hat: eps as TensorFlow's Adam adds it
         self.m = [torch.zeros_like(p) for p in params]
         self.v = [torch.zeros_like(p) for p in params]
         n = len(params)
@@ -291,13 +295,13 @@ class Adam:
         beta1, beta2 = self.betas
         return {"tensors": len(self.params), "params": p, "grads": ctypes.cast(grads, ctypes.c_void_p), "m": m,
                 "v": v, "sizes": ctypes.cast(self._sizes, ctypes.c_void_p), "lr": self.lr, "beta1": beta1,
-                "beta2": beta2, "eps": self.eps, "steps_before": self.step_count}
+                "beta2": beta2, "eps": self.eps, "steps_before": self.step_count, "eps_hat": int(self.eps_hat)}
 
     def step_pointers(self, grads) -> None:
         self.step_count += 1
         p, m, v = self._pointers
         library().countgrid_adam_step(len(self.params), p, grads, m, v, self._sizes, self.lr, *self.betas, self.eps,
-                                      self.step_count)
+                                      self.step_count, int(self.eps_hat))
 
 
 class CompiledEngine:
@@ -309,10 +313,10 @@ class CompiledEngine:
     core = "compiled"
 
     def __init__(self, params: dict[str, torch.Tensor], arch: Architecture, lr: float, betas, eps: float,
-                 loss_weights: dict[str, float] | None = None):
+                 eps_hat: bool = False, loss_weights: dict[str, float] | None = None):
         self.params, self.arch, self.loss_weights = params, arch, loss_weights
         self.steps = Core(reuse=True)  # its results are consumed within the step
-        self.adam = Adam(list(params.values()), lr, betas, eps)
+        self.adam = Adam(list(params.values()), lr, betas, eps, eps_hat)
 
     def lay_out(self, drawn: list[SubEpochs], layout: Layout, table: GestureTable, dtype: torch.dtype) -> Inputs:
         return Inputs.of_sub_epochs(self.arch, drawn, layout, table, dtype)

@@ -628,13 +628,14 @@ void countgrid_adam(int count, float* const* params, const float* const* grads, 
 // Adam's step number `step` (from 1) with its hyperparameters as the optimiser holds them, in double: the step
 // size and bias correction computed in double with pow, as torch.optim.Adam computes them in Python (whose **
 // calls pow), each rounded to float once for the update. The one place both the chunk loop and
-// compiled.Adam take a step from.
+// compiled.Adam take a step from. eps_hat (train.adam_eps_form=epsilon_hat): eps is TensorFlow's "epsilon hat",
+// added to sqrt(v) itself, which is the update above with eps / bc2_sqrt (engines.adam_eps).
 void countgrid_adam_step(int count, float* const* params, const float* const* grads, float* const* m, float* const* v,
-                         const long* sizes, double lr, double beta1, double beta2, double eps, long step) {
+                         const long* sizes, double lr, double beta1, double beta2, double eps, long step, int eps_hat) {
   const double step_size = lr / (1 - std::pow(beta1, double(step)));
   const double bc2_sqrt = std::pow(1 - std::pow(beta2, double(step)), 0.5);
   countgrid_adam(count, params, grads, m, v, sizes, float(step_size), float(bc2_sqrt), float(beta2), float(1 - beta1),
-                 float(1 - beta2), float(eps));
+                 float(1 - beta2), float(eps_hat ? eps / bc2_sqrt : eps));
 }
 
 // A chunk of training in one call (CompiledEngine.train_chunk): per sub-epoch c, the core on that sub-epoch's
@@ -654,6 +655,7 @@ struct Training {
   const long* sizes;
   double lr, beta1, beta2, eps;
   long steps_before;  // Adam steps taken before the chunk
+  int eps_hat;        // Adam's eps as TensorFlow adds it (countgrid_adam_step)
 };
 
 int countgrid_train(const Args* a, const Training* t) {
@@ -669,7 +671,7 @@ int countgrid_train(const Args* a, const Training* t) {
     }
     std::memcpy(t->losses + c * loss_floats, a->loss, loss_floats * sizeof(float));
     countgrid_adam_step(t->tensors, t->params, t->grads, t->m, t->v, t->sizes, t->lr, t->beta1, t->beta2, t->eps,
-                        t->steps_before + c + 1);
+                        t->steps_before + c + 1, t->eps_hat);
   }
   return 0;
 }
