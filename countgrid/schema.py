@@ -70,7 +70,7 @@ class Study:
     title: str = ""  # the report's title
     cells: dict[str, Cell] = MISSING
     stages: dict[str, Stage] = field(default_factory=dict)
-    stage2: Any = None  # Study 2: the order of the stages' hidden units and the rates a cell can take
+    stage2: Any = None  # Study 2: the stages' order, the rates a cell can take, stage_networks (shared | per_loop)
     claims: list[Claim] = field(default_factory=list)
 
 
