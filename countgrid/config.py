@@ -239,6 +239,13 @@ def unknown_key(node: DictConfig, prefix: str = "") -> tuple[str, type] | None:
     return None
 
 
+# The keys that take one of a list of values, checked in this order.
+CHOICES = (("gesture_pad.name", GESTURE_PADS), ("model.hidden_activation", ACTIVATIONS),
+           ("model.loop_feed", LOOP_FEEDS), ("model.loop_start", LOOP_STARTS), ("model.loop_gradient", LOOP_GRADIENTS),
+           ("model.recurrent_init", RECURRENT_INITS), ("train.loss", LOSSES), ("train.adam_eps_form", ADAM_EPS_FORMS),
+           ("train.dtype", DTYPES), ("train.engine", ENGINES), ("scoring.gesture_window", GESTURE_WINDOWS))
+
+
 def validate(cfg: DictConfig) -> None:
     """Check everything a run uses, before anything is trained or written."""
     if (found := unknown_key(cfg)) is not None:
@@ -263,17 +270,8 @@ def validate(cfg: DictConfig) -> None:
                           f"it must exceed train.max_objects ({cfg.train.max_objects}): n words then silence")
     if cfg.train.locations < cfg.train.max_objects:
         raise ConfigError("train.locations", cfg.train.locations, "at least train.max_objects locations")
-    require_choice("gesture_pad.name", cfg.gesture_pad.name, GESTURE_PADS)
-    require_choice("model.hidden_activation", cfg.model.hidden_activation, ACTIVATIONS)
-    require_choice("model.loop_feed", cfg.model.loop_feed, LOOP_FEEDS)
-    require_choice("model.loop_start", cfg.model.loop_start, LOOP_STARTS)
-    require_choice("model.loop_gradient", cfg.model.loop_gradient, LOOP_GRADIENTS)
-    require_choice("model.recurrent_init", cfg.model.recurrent_init, RECURRENT_INITS)
-    require_choice("train.loss", cfg.train.loss, LOSSES)
-    require_choice("train.adam_eps_form", cfg.train.adam_eps_form, ADAM_EPS_FORMS)
-    require_choice("train.dtype", cfg.train.dtype, DTYPES)
-    require_choice("train.engine", cfg.train.engine, ENGINES)
-    require_choice("scoring.gesture_window", cfg.scoring.gesture_window, GESTURE_WINDOWS)
+    for key, allowed in CHOICES:
+        require_choice(key, OmegaConf.select(cfg, key), allowed)
     threshold = cfg.scoring.word_threshold
     if not (isinstance(threshold, (int, float)) and not isinstance(threshold, bool) and 0 < threshold < 1):
         raise ConfigError("scoring.word_threshold", threshold,

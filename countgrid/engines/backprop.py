@@ -136,20 +136,7 @@ def torch_core(sizes: dict, inputs: dict, params: dict, backward: bool) -> dict:
     outputs = torch.cat([torch.sigmoid(raw[..., :Kn]), raw[..., Kn:]], dim=-1)
     if not backward:  # a forward call returns the outputs; a backward one the losses and gradients
         return {"outputs": outputs}
-    result = {}
-    targets = []
-    if Kn:
-        targets.append(inputs["number_targets"].expand(P, T, S, Kn))
-    if sizes["Kg"]:
-        targets.append(inputs["gesture_targets"])
-    err = outputs - torch.cat(targets, dim=-1)
-    result["loss"] = torch.stack([(err[..., :Kn] ** 2).sum(dim=(1, 2, 3)), (err[..., Kn:] ** 2).sum(dim=(1, 2, 3))], 1)
-    dz = 2 * err
-    for part, name in ((slice(None, Kn), "scale_numbers"), (slice(Kn, None), "scale_gestures")):
-        # train.loss=mean: each block's mean squared error (a factor of 1 is not multiplied in)
-        if (scale := sizes.get(name, 1.0)) != 1:
-            dz[..., part] *= scale
-    dz[..., :Kn] *= outputs[..., :Kn] * (1 - outputs[..., :Kn])
+    result, dz = output_deltas(sizes, inputs, outputs)
     slope = acts - acts * acts if sizes["activation"] == "sigmoid" else 1 - acts * acts
     from_outputs = torch.bmm(dz.view(P, T * S, -1), weights.transpose(1, 2)).view(P, T, S, H)
     through = elman if sizes.get("loop_stopped") else recurrent  # model.loop_gradient=stopped: R^T, not M^T
@@ -174,6 +161,26 @@ def torch_core(sizes: dict, inputs: dict, params: dict, backward: bool) -> dict:
         unfold_loop(params, loop, inputs["loop_start"], delta[:, 0].sum(dim=1), delta[:, 1:].sum(dim=(1, 2)),
                     result, through=not sizes.get("loop_stopped"))
     return result
+
+
+def output_deltas(sizes: dict, inputs: dict, outputs: torch.Tensor) -> tuple[dict, torch.Tensor]:
+    """{"loss": each block's sum of squared errors [P, 2]} and dz [P, T, S, units], the gradient of the loss
+    trained on with respect to the output units' pre-activations (each block's weighted by its loss weight)."""
+    P, T, S, Kn = (sizes[k] for k in ("P", "T", "S", "Kn"))
+    targets = []
+    if Kn:
+        targets.append(inputs["number_targets"].expand(P, T, S, Kn))
+    if sizes["Kg"]:
+        targets.append(inputs["gesture_targets"])
+    err = outputs - torch.cat(targets, dim=-1)
+    loss = torch.stack([(err[..., :Kn] ** 2).sum(dim=(1, 2, 3)), (err[..., Kn:] ** 2).sum(dim=(1, 2, 3))], 1)
+    dz = 2 * err
+    for part, name in ((slice(None, Kn), "scale_numbers"), (slice(Kn, None), "scale_gestures")):
+        # train.loss=mean: each block's mean squared error (a factor of 1 is not multiplied in)
+        if (scale := sizes.get(name, 1.0)) != 1:
+            dz[..., part] *= scale
+    dz[..., :Kn] *= outputs[..., :Kn] * (1 - outputs[..., :Kn])
+    return {"loss": loss}, dz
 
 
 def recur(drive: torch.Tensor, recurrent: torch.Tensor, act, tau: float) -> tuple[torch.Tensor, torch.Tensor]:
