@@ -5,6 +5,25 @@ import torch or pandas, so that checking a config, and a command's --help, impor
 INPUT_BLOCKS = ("trigger", "visual", "gesture")
 OUTPUT_BLOCKS = ("numbers", "gestures")
 LOOP_FEEDS = ("output", "target")
+# model.loop_start: the Jordan loop's input at t = 0: the padding's trigger-off gesture (zero under stay, the
+# base under base) | zero under both paddings
+LOOP_STARTS = ("pad", "zero")
+# model.loop_gradient: whether back-propagation runs through the Jordan loop fed by the network's own output
+# (through: a closed loop) or stops at the looped input (stopped: the copy treated as an input)
+LOOP_GRADIENTS = ("through", "stopped")
+# model.recurrent_init: the context (hidden -> hidden) weights' initialiser: Glorot-uniform like every other
+# kernel | orthogonal (Keras' recurrent layers' default)
+RECURRENT_INITS = ("glorot_uniform", "orthogonal")
+# train.loss: how the two output blocks' squared errors make the loss: their sum over units, steps and
+# sequences | each block's mean over them, the means summed (Keras' compile(loss='mse') with two outputs)
+LOSSES = ("sum", "mean")
+# train.adam_eps_form: where Adam adds train.adam_eps: to the bias-corrected root of the second moment
+# (algorithm_1: Kingma and Ba's Algorithm 1, torch's Adam) | to the uncorrected one ("epsilon hat", the formula
+# before their Section 2.1: TensorFlow's and Keras' Adam)
+ADAM_EPS_FORMS = ("algorithm_1", "epsilon_hat")
+# study.stage2.stage_networks: whether Stage 2's cells with and without the gesture loop start from the same
+# stage networks (shared) or each loop variant from stage networks of its own (per_loop)
+STAGE_NETWORKS = ("shared", "per_loop")
 ACTIVATIONS = ("sigmoid", "tanh")  # model.hidden_activation: torch's functions of these names
 DTYPES = ("float32", "float64")    # train.dtype: torch's dtypes of these names (training.DTYPES)
 LEVELS = ("greater", "differ", "same")  # a claim's `expect`

@@ -17,15 +17,21 @@ from omegaconf import DictConfig, ListConfig, OmegaConf
 from countgrid import schema  # noqa: F401 - registers the config schema with Hydra's ConfigStore
 from countgrid.choices import (
     ACTIVATIONS,
+    ADAM_EPS_FORMS,
     DTYPES,
     GESTURE_PROTOTYPES,
     GESTURE_WINDOWS,
     INPUT_BLOCKS,
     LEVELS,
     LOOP_FEEDS,
+    LOOP_GRADIENTS,
+    LOOP_STARTS,
+    LOSSES,
     MAX_OUTPUTS,
     MEASURES,
     OUTPUT_BLOCKS,
+    RECURRENT_INITS,
+    STAGE_NETWORKS,
     WORD_RULES,
 )
 from countgrid.engines import ENGINES
@@ -268,6 +274,13 @@ def unknown_key(node: DictConfig, prefix: str = "") -> tuple[str, type] | None:
     return None
 
 
+# The keys that take one of a list of values, checked in this order.
+CHOICES = (("gesture_pad.name", GESTURE_PADS), ("model.hidden_activation", ACTIVATIONS),
+           ("model.loop_feed", LOOP_FEEDS), ("model.loop_start", LOOP_STARTS), ("model.loop_gradient", LOOP_GRADIENTS),
+           ("model.recurrent_init", RECURRENT_INITS), ("train.loss", LOSSES), ("train.adam_eps_form", ADAM_EPS_FORMS),
+           ("train.dtype", DTYPES), ("train.engine", ENGINES))
+
+
 def validate(cfg: DictConfig) -> None:
     """Check everything a run uses, before anything is trained or written."""
     if (found := unknown_key(cfg)) is not None:
@@ -292,11 +305,8 @@ def validate(cfg: DictConfig) -> None:
                           f"it must exceed train.max_objects ({cfg.train.max_objects}): n words then silence")
     if cfg.train.locations < cfg.train.max_objects:
         raise ConfigError("train.locations", cfg.train.locations, "at least train.max_objects locations")
-    require_choice("gesture_pad.name", cfg.gesture_pad.name, GESTURE_PADS)
-    require_choice("model.hidden_activation", cfg.model.hidden_activation, ACTIVATIONS)
-    require_choice("model.loop_feed", cfg.model.loop_feed, LOOP_FEEDS)
-    require_choice("train.dtype", cfg.train.dtype, DTYPES)
-    require_choice("train.engine", cfg.train.engine, ENGINES)
+    for key, allowed in CHOICES:
+        require_choice(key, OmegaConf.select(cfg, key), allowed)
     validate_scoring(cfg)
     require_choice("numbers.encoding", cfg.numbers.encoding, ENCODINGS)
     words = vocabulary(cfg)
@@ -370,6 +380,8 @@ def validate_study(cfg: DictConfig) -> None:
         raise ConfigError("study.cells", cells, "a non-empty mapping of cell name -> cell")
     stages = cfg.study.get("stages") or {}
     rates = OmegaConf.select(cfg, "study.stage2.rates")
+    if (networks := OmegaConf.select(cfg, "study.stage2.stage_networks")) is not None:
+        require_choice("study.stage2.stage_networks", networks, STAGE_NETWORKS)
     if rates is not None:  # checked before any cell's lr reads it
         for key, choice in (cfg.get("pretrained_lr") or {}).items():
             require_choice(f"pretrained_lr.{key}", choice, tuple(rates))

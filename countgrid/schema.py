@@ -70,7 +70,7 @@ class Study:
     title: str = ""  # the report's title
     cells: dict[str, Cell] = MISSING
     stages: dict[str, Stage] = field(default_factory=dict)
-    stage2: Any = None  # Study 2: the order of the stages' hidden units and the rates a cell can take
+    stage2: Any = None  # Study 2: the stages' order, the rates a cell can take, stage_networks (shared | per_loop)
     claims: list[Claim] = field(default_factory=list)
 
 
@@ -81,6 +81,9 @@ class Model:
     hidden_activation: str = MISSING
     loop_feed: str = MISSING
     tau: float = MISSING
+    loop_start: str = MISSING
+    loop_gradient: str = MISSING
+    recurrent_init: str = MISSING
 
 
 @dataclass
@@ -91,11 +94,13 @@ class Train:
     locations: int = MISSING
     adam_betas: list[float] = MISSING
     adam_eps: float = MISSING
+    adam_eps_form: str = MISSING
     dtype: str = MISSING
     engine: str = MISSING
     chunk: int = MISSING
     max_population: int = MISSING
     substeps: int = MISSING
+    loss: str = MISSING
 
 
 @dataclass

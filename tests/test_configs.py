@@ -172,6 +172,11 @@ def test_bare_study_numbers_are_quoted_for_hydra():
     ("model.tau=inf", "model.tau"),
     ("train.substeps=0", "train.substeps"),
     ("train.substeps=-2", "train.substeps"),
+    ("train.loss=median", "train.loss"),
+    ("model.recurrent_init=identity", "model.recurrent_init"),
+    ("model.loop_start=base", "model.loop_start"),
+    ("model.loop_gradient=truncated", "model.loop_gradient"),
+    ("train.adam_eps_form=keras", "train.adam_eps_form"),
     # a key forced in with + (Hydra lets it past the schema) would otherwise be ignored without a word
     ("+model.hiden=80", "model.hiden"),
     ("+seeed=3", "seeed"),
@@ -207,6 +212,13 @@ def test_the_robots_default_choices_read_todays_table_and_every_other_choice_a_s
             table = gesture_table(compose(config_name="config", overrides=[f"gestures.robot.{name}={value}"]))
             assert table.checksum not in seen  # another table, so other networks (their key holds it)
             seen.add(table.checksum)
+
+
+def test_an_unknown_stage_networks_rule_is_refused_naming_the_key(hydra_conf):
+    cfg = compose(config_name="config", overrides=["+study='2'", "study.stage2.stage_networks=separate"])
+    with pytest.raises(ConfigError) as error:
+        validate(cfg)
+    assert error.value.key == "study.stage2.stage_networks" and "per_loop" in str(error.value)
 
 
 @pytest.mark.parametrize("tuned, key", [

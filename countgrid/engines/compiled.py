@@ -75,7 +75,9 @@ class Args(ctypes.Structure):
     _fields_ = ([(n, ctypes.c_int) for n in SIZES]
                 + [(n, ctypes.c_void_p if n in SHARED else Matrix) for n in INPUTS]
                 + [(n, Matrix) for n in PARAMETERS] + [("outputs", ctypes.c_void_p), ("loss", ctypes.c_void_p)]
-                + [(f"d_{n}", Matrix) for n in PARAMETERS] + [("tau", ctypes.c_double)])
+                + [(f"d_{n}", Matrix) for n in PARAMETERS]
+                + [(n, ctypes.c_double) for n in ("tau", "scale_numbers", "scale_gestures")]
+                + [("loop_stopped", ctypes.c_int)])
 
 
 MOVING = ("constant", "varying", "gesture_targets")  # the inputs that change from sub-epoch to sub-epoch
@@ -88,7 +90,8 @@ class Training(ctypes.Structure):
                 + [(f"{n}_step", ctypes.c_long) for n in MOVING]
                 + [("losses", ctypes.c_void_p), ("tensors", ctypes.c_int)]
                 + [(n, ctypes.c_void_p) for n in ("params", "grads", "m", "v", "sizes")]
-                + [(n, ctypes.c_double) for n in ("lr", "beta1", "beta2", "eps")] + [("steps_before", ctypes.c_long)])
+                + [(n, ctypes.c_double) for n in ("lr", "beta1", "beta2", "eps")] + [("steps_before", ctypes.c_long)]
+                + [("eps_hat", ctypes.c_int)])
 
 
 @functools.cache
@@ -125,7 +128,8 @@ def library() -> ctypes.CDLL:
     pointers = ctypes.POINTER(ctypes.c_void_p)
     lib.countgrid_adam_step.restype = None
     lib.countgrid_adam_step.argtypes = [ctypes.c_int, pointers, pointers, pointers, pointers,
-                                        ctypes.POINTER(ctypes.c_long), *[ctypes.c_double] * 4, ctypes.c_long]
+                                        ctypes.POINTER(ctypes.c_long), *[ctypes.c_double] * 4, ctypes.c_long,
+                                        ctypes.c_int]
     lib.countgrid_train.restype = ctypes.c_int
     lib.countgrid_train.argtypes = [ctypes.POINTER(Args), ctypes.POINTER(Training)]
     lib.countgrid_lanes.restype = ctypes.c_int
@@ -179,7 +183,9 @@ class Core:
                              f"(from row {sizes['loop_row']}) need {rows}")
         self.args = args = Args(**{k: sizes[k] for k in SIZES if k not in ("activation", "backward")},
                                 activation=ACTIVATION_CODES[sizes["activation"]], backward=int(backward),
-                                tau=float(sizes.get("tau", 1.0)))
+                                tau=float(sizes.get("tau", 1.0)), scale_numbers=float(sizes.get("scale_numbers", 1.0)),
+                                scale_gestures=float(sizes.get("scale_gestures", 1.0)),
+                                loop_stopped=int(sizes.get("loop_stopped", 0)))
         self.results = results = {}
         if not backward:
             results["outputs"] = torch.empty(P, T, S, sizes["Kn"] + sizes["Kg"])
@@ -262,10 +268,12 @@ class Adam:
     these sizes costs about a tenth of a training step. Tests hold it to the reference trainer's
     torch.optim.Adam over many steps."""
 
-    def __init__(self, params: list[torch.Tensor], lr: float, betas: tuple[float, float], eps: float):
+    def __init__(self, params: list[torch.Tensor], lr: float, betas: tuple[float, float], eps: float,
+                 eps_hat: bool = False):
         if any(p.dtype != torch.float32 or not p.is_contiguous() for p in params):
             raise TypeError("compiled.Adam updates contiguous float32 tensors")
         self.params, self.lr, self.betas, self.eps, self.step_count = params, lr, betas, eps, 0
+        self.eps_hat = eps_hat  # train.adam_eps_form=epsilon_hat: eps as TensorFlow's Adam adds it
         self.m = [torch.zeros_like(p) for p in params]
         self.v = [torch.zeros_like(p) for p in params]
         n = len(params)
@@ -287,13 +295,13 @@ class Adam:
         beta1, beta2 = self.betas
         return {"tensors": len(self.params), "params": p, "grads": ctypes.cast(grads, ctypes.c_void_p), "m": m,
                 "v": v, "sizes": ctypes.cast(self._sizes, ctypes.c_void_p), "lr": self.lr, "beta1": beta1,
-                "beta2": beta2, "eps": self.eps, "steps_before": self.step_count}
+                "beta2": beta2, "eps": self.eps, "steps_before": self.step_count, "eps_hat": int(self.eps_hat)}
 
     def step_pointers(self, grads) -> None:
         self.step_count += 1
         p, m, v = self._pointers
         library().countgrid_adam_step(len(self.params), p, grads, m, v, self._sizes, self.lr, *self.betas, self.eps,
-                                      self.step_count)
+                                      self.step_count, int(self.eps_hat))
 
 
 class CompiledEngine:
@@ -304,16 +312,17 @@ class CompiledEngine:
 
     core = "compiled"
 
-    def __init__(self, params: dict[str, torch.Tensor], arch: Architecture, lr: float, betas, eps: float):
-        self.params, self.arch = params, arch
+    def __init__(self, params: dict[str, torch.Tensor], arch: Architecture, lr: float, betas, eps: float,
+                 eps_hat: bool = False, loss_weights: dict[str, float] | None = None):
+        self.params, self.arch, self.loss_weights = params, arch, loss_weights
         self.steps = Core(reuse=True)  # its results are consumed within the step
-        self.adam = Adam(list(params.values()), lr, betas, eps)
+        self.adam = Adam(list(params.values()), lr, betas, eps, eps_hat)
 
     def lay_out(self, drawn: list[SubEpochs], layout: Layout, table: GestureTable, dtype: torch.dtype) -> Inputs:
         return Inputs.of_sub_epochs(self.arch, drawn, layout, table, dtype)
 
     def train_chunk(self, inputs: Inputs, count: int) -> torch.Tensor:
-        first = Pass(self.params, self.arch, inputs[0], self.steps)
+        first = Pass(self.params, self.arch, inputs[0], self.steps, self.loss_weights)
         losses = torch.empty(count, first.sizes["P"], len(LOSS_PARTS))
         _, grads = first.backward()
         # the gradients are the core's result tensors, rewritten in place by every call

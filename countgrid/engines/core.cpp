@@ -287,16 +287,16 @@ void loop_product(int H, int Kg, const float* x, const float* Wl, float* sum) {
 }
 
 // The fold undone in the gradients, given dM = dL/dM (rows of stride ldm) and the sums of delta over
-// t = 0 (first) and t >= 1 (later): dW_g += dM W_loop^T, db_g += W_loop later, and
+// t = 0 (first) and t >= 1 (later): dW_g += dM W_loop^T, db_g += W_loop later (both only `through` the loop), and
 // dW_loop = W_g^T dM + b_g later^T + loop_start first^T (dR = dM is the caller's). Each of dW_g's sums
 // runs over j in order; rows i are taken ROWS at a time so that their sums interleave.
 void unfold_loop(int H, int Kg, const float* dM, long ldm, const float* first, const float* later,
                  const float* Wg, const float* bg, const float* Wl, const float* loop_start, float* dWg, float* dbg,
-                 float* dWl) {
+                 float* dWl, bool through) {
   constexpr int ROWS = 8;  // 8 sums in flight cover the latency of a multiply-add on two ports
   for (int k = 0; k < Kg; ++k) {
     const float* l = Wl + long(k) * H;
-    for (int i0 = 0; i0 < H; i0 += ROWS) {
+    for (int i0 = 0; through && i0 < H; i0 += ROWS) {
       const float* at[ROWS];  // a last block short of ROWS rows repeats its last row, its extra sums unused
       for (int i = 0; i < ROWS; ++i) at[i] = dM + (i0 + i < H ? i0 + i : H - 1) * ldm;
       float sum[ROWS] = {};
@@ -306,7 +306,7 @@ void unfold_loop(int H, int Kg, const float* dM, long ldm, const float* first, c
     }
     float sum = 0;
     for (int j = 0; j < H; ++j) sum = std::fma(l[j], later[j], sum);
-    dbg[k] += sum;
+    if (through) dbg[k] += sum;
     float* row = dWl + long(k) * H;  // j innermost: each element's sum over i still runs in order
     for (int j = 0; j < H; ++j) row[j] = 0;
     for (int i = 0; i < H; ++i)
@@ -389,6 +389,12 @@ struct Args {
   Matrix d_input, d_hidden_bias, d_recurrent, d_numbers, d_numbers_bias, d_gestures,
       d_gestures_bias;  // the order of the parameters above
   double tau;
+  // each block's factor on its squared errors in the loss trained on (train.loss: 1, or one over the block's
+  // units x steps x sequences); the losses returned stay the sums of squared errors
+  double scale_numbers, scale_gestures;
+  // model.loop_gradient=stopped: the folded loop's output is an input to the next step, its gradient not
+  // followed back (delta_t goes back through R, not M, and W_g and b_g get nothing by way of the loop)
+  int loop_stopped;
 };
 
 int countgrid_core(const Args* a) {
@@ -441,6 +447,7 @@ int countgrid_core(const Args* a) {
   for (int p = 0; p < a->P; ++p) {
     const float* Win = a->input.of(p);
     const float *R = a->recurrent.of(p), *Wn = a->numbers.of(p), *Wg = a->gestures.of(p);
+    const float* back = fold && a->loop_stopped ? R : nullptr;  // R^T for the backward product, not M^T
     const float* Wl = fold ? Win + long(a->loop_row) * H : nullptr;
     if (fold) {  // R + W_g W_loop; loop_start W_loop (t = 0) and b_g W_loop (t >= 1) into loop_drive
       fold_loop(H, Kg, R, Wg, Wl, M);
@@ -454,7 +461,7 @@ int countgrid_core(const Args* a) {
       std::memcpy(Bf + i * ldF, R + i * H, H * sizeof(float));
       for (int j = 0; j < Kn; ++j) Bf[i * ldF + oc + j] = Wn[i * Kn + j];
       for (int j = 0; j < Kg; ++j) Bf[i * ldF + oc + Kn + j] = Wg[i * Kg + j];
-      for (int j = 0; j < H; ++j) Bb[(dc + j) * Hp + i] = R[i * H + j];
+      for (int j = 0; j < H; ++j) Bb[(dc + j) * Hp + i] = (back ? back : R)[i * H + j];
       for (int j = 0; j < K; ++j) Bb[j * Hp + i] = Bf[i * ldF + oc + j];
     }
 
@@ -510,6 +517,8 @@ int countgrid_core(const Args* a) {
 
     // Losses and dz = dL/d(output pre-activation) into the dz columns of G, zero after them (G[T-1]'s
     // delta columns stay zero: there is no delta_T; the others are written by the backward products).
+    // 2 x a factor of 1 is 2 exactly: the sum's gradients are computed as they were before the factors
+    const vf twice_n = splat(float(2 * a->scale_numbers)), twice_g = splat(float(2 * a->scale_gestures));
     vf sse_n = {}, sse_g = {};
     const float* yg = a->gesture_targets.of(p);
     for (long r = 0; r < rows; ++r)
@@ -522,7 +531,7 @@ int countgrid_core(const Args* a) {
         vf sq = err * err;
         sse_n += is_number ? sq : vf{};
         sse_g += is_gesture ? sq : vf{};
-        store(G + r * ldG + j, is_number ? 2.0f * err * o * (1.0f - o) : is_gesture ? 2.0f * err : vf{});
+        store(G + r * ldG + j, is_number ? twice_n * err * o * (1.0f - o) : is_gesture ? twice_g * err : vf{});
       }
     }
     float ln = 0, lg = 0;
@@ -580,7 +589,7 @@ int countgrid_core(const Args* a) {
     std::memcpy(a->d_hidden_bias.of(p), sums, H * sizeof(float));
     if (fold)
       unfold_loop(H, Kg, gcat + dc, ldG, sums + Hp, sums + 2 * Hp, Wg, a->gestures_bias.of(p), Wl, a->loop_start,
-                  a->d_gestures.of(p), a->d_gestures_bias.of(p), d_input + long(a->loop_row) * H);
+                  a->d_gestures.of(p), a->d_gestures_bias.of(p), d_input + long(a->loop_row) * H, !a->loop_stopped);
     for (long i = 0; i < S * Hp; i += L) store(base + i, load(base + i) + load(d0 + i));
     if (Ic) {
       gemm(Ic, Hp, S, a->constant.of(p), 1, Ic, base, Hp, gcat, Hp, nullptr, 0, NONE);
@@ -619,13 +628,14 @@ void countgrid_adam(int count, float* const* params, const float* const* grads, 
 // Adam's step number `step` (from 1) with its hyperparameters as the optimiser holds them, in double: the step
 // size and bias correction computed in double with pow, as torch.optim.Adam computes them in Python (whose **
 // calls pow), each rounded to float once for the update. The one place both the chunk loop and
-// compiled.Adam take a step from.
+// compiled.Adam take a step from. eps_hat (train.adam_eps_form=epsilon_hat): eps is TensorFlow's "epsilon hat",
+// added to sqrt(v) itself, which is the update above with eps / bc2_sqrt (engines.adam_eps).
 void countgrid_adam_step(int count, float* const* params, const float* const* grads, float* const* m, float* const* v,
-                         const long* sizes, double lr, double beta1, double beta2, double eps, long step) {
+                         const long* sizes, double lr, double beta1, double beta2, double eps, long step, int eps_hat) {
   const double step_size = lr / (1 - std::pow(beta1, double(step)));
   const double bc2_sqrt = std::pow(1 - std::pow(beta2, double(step)), 0.5);
   countgrid_adam(count, params, grads, m, v, sizes, float(step_size), float(bc2_sqrt), float(beta2), float(1 - beta1),
-                 float(1 - beta2), float(eps));
+                 float(1 - beta2), float(eps_hat ? eps / bc2_sqrt : eps));
 }
 
 // A chunk of training in one call (CompiledEngine.train_chunk): per sub-epoch c, the core on that sub-epoch's
@@ -645,6 +655,7 @@ struct Training {
   const long* sizes;
   double lr, beta1, beta2, eps;
   long steps_before;  // Adam steps taken before the chunk
+  int eps_hat;        // Adam's eps as TensorFlow adds it (countgrid_adam_step)
 };
 
 int countgrid_train(const Args* a, const Training* t) {
@@ -660,7 +671,7 @@ int countgrid_train(const Args* a, const Training* t) {
     }
     std::memcpy(t->losses + c * loss_floats, a->loss, loss_floats * sizeof(float));
     countgrid_adam_step(t->tensors, t->params, t->grads, t->m, t->v, t->sizes, t->lr, t->beta1, t->beta2, t->eps,
-                        t->steps_before + c + 1);
+                        t->steps_before + c + 1, t->eps_hat);
   }
   return 0;
 }
