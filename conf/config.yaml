@@ -19,8 +19,9 @@ seed: 0               # master seed: repetition k draws everything from (seed, k
                       # never from the cell's name: cells trained alike train the same networks
 repetitions: 15       # independent trainings per cell
 test_sets: 50         # test sub-epochs per repetition (their own seeded stream)
-n_jobs: ${countgrid_cpus:}   # joblib worker processes, one torch thread each: 2, or inside a SLURM job
-                             # (the SLURM launcher) its allocation, $SLURM_CPUS_PER_TASK
+n_jobs: ${countgrid_cpus:}   # joblib worker processes, one torch thread each; default: the cores this process
+                             # may use (its CPU affinity, e.g. 16 on a 16-core machine), or inside a SLURM job
+                             # its allocation, $SLURM_CPUS_PER_TASK; run.json records the value used
 store: outputs/store.sqlite   # results store (relative to where you run): every trained network and its
                               # scores; a later run trains only what it lacks and scores again only what
                               # a changed scoring setting needs; null = keep nothing
@@ -112,7 +113,7 @@ hydra:
         visual=ideal|camera visual.scene.jitter=0.002 visual.camera.noise=0.05   the visual input's source
         gestures.scale=1.0 gestures.table=FILE      gesture table: scale, a CSV of your own
         store=outputs/store.sqlite | store=DIR/ | store=null   results store (SQLite, a folder of records, none)
-        n_jobs=2 train.engine=compiled|backprop|autograd
+        n_jobs=N train.engine=compiled|backprop|autograd
       Other commands: python -m countgrid.report RUN_DIR..., python -m countgrid.tune,
       python -m countgrid.robot, python -m countgrid.bench
     template: |

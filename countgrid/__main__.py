@@ -50,7 +50,7 @@ def run(cfg: DictConfig, out_dir: Path, choices: dict, overrides: list[str] = ()
     study = cfg.get("study")
     info = {
         "title": study.title if study is not None else None,
-        "seed": cfg.seed, "repetitions": cfg.repetitions, "test_sets": cfg.test_sets,
+        "seed": cfg.seed, "repetitions": cfg.repetitions, "test_sets": cfg.test_sets, "n_jobs": cfg.n_jobs,
         "gesture_pad": cfg.gesture_pad.name,
         "gesture_table": cfg.gestures.table or "robot table (countgrid/robot/postures.csv)",
         "gesture_checksum": table.checksum,

@@ -50,8 +50,16 @@ def sweeps_dir() -> str:
 
 
 def default_workers() -> int:
-    """n_jobs' default: 2 (the machines this was built on), or a SLURM job's allocation."""
-    return int(os.environ.get("SLURM_CPUS_PER_TASK") or 2)
+    """n_jobs' default: the cores this process may use. Inside a SLURM job its allocation
+    ($SLURM_CPUS_PER_TASK: the job's affinity can be wider than what it was given); elsewhere the CPU
+    affinity (os.sched_getaffinity: a taskset or cgroup limit counts, unlike os.cpu_count), and on
+    systems without it the CPU count."""
+    slurm = os.environ.get("SLURM_CPUS_PER_TASK", "").strip()
+    if slurm.isdigit() and int(slurm) > 0:
+        return int(slurm)
+    if hasattr(os, "sched_getaffinity"):
+        return max(1, len(os.sched_getaffinity(0)))
+    return max(1, os.cpu_count() or 1)
 
 
 OmegaConf.register_new_resolver("countgrid_cpus", default_workers, replace=True)

@@ -1,5 +1,7 @@
 """conf/ is the interface: every config composes, Study 1 is the paper's, bad values are refused."""
 
+import os
+
 import numpy as np
 import pytest
 from hydra import compose, initialize_config_dir
@@ -57,8 +59,18 @@ def test_the_training_config_carries_neither_the_robot_nor_the_search_space(hydr
     assert "robot" not in cfg and "search" not in cfg and "tune" not in cfg
 
 
+def test_n_jobs_is_the_cores_this_process_may_use(hydra_conf, monkeypatch):
+    """Its CPU affinity (a taskset or container limit counts), not the machine's CPU count."""
+    monkeypatch.delenv("SLURM_CPUS_PER_TASK", raising=False)
+    assert compose(config_name="config").n_jobs == len(os.sched_getaffinity(0))
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: set(range(16)))  # a 16-core workstation
+    assert compose(config_name="config").n_jobs == 16
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {3})  # `taskset -c 3`
+    assert compose(config_name="config").n_jobs == 1
+
+
 def test_n_jobs_follows_a_slurm_allocation(hydra_conf, monkeypatch):
-    assert compose(config_name="config").n_jobs == 2
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: set(range(64)))  # the node's cores, not the job's
     monkeypatch.setenv("SLURM_CPUS_PER_TASK", "16")
     assert compose(config_name="config").n_jobs == 16
 

@@ -15,6 +15,7 @@ import pandas as pd
 import pytest
 
 from countgrid.__main__ import main
+from countgrid.config import default_workers
 
 ROOT = Path(__file__).resolve().parents[1]
 CODEBOOK = ROOT / "docs" / "outputs.md"
@@ -166,6 +167,7 @@ def test_run_json_records_what_produced_the_run(runs):
     assert "-march=native" in core["flags"] and core["compiler_version"]
     assert core["lanes"] == (16 if "AVX-512F" in core["isa"].split() else 8)
     assert info["machine"]["host"] == socket.gethostname() and info["machine"]["cpu"]
+    assert info["n_jobs"] == default_workers()  # not set on the command line: the cores this process may use
     started, finished = (datetime.fromisoformat(info[k]) for k in ("started", "finished"))
     assert started <= finished and started.utcoffset().total_seconds() == 0
     import numpy as np_module
