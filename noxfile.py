@@ -9,8 +9,25 @@ nox.options.sessions = ["tests", "lint"]
 nox.options.default_venv_backend = "venv"  # pip: the pinned torch wheel is only visible to pip
 
 
+# PyTorch's CPU wheel index (README): where pip finds no CPU wheel of the pinned torch without an index.
+CPU_INDEX = "https://download.pytorch.org/whl/cpu"
+
+
+def _torch_pin() -> str:
+    with open("constraints.txt") as file:
+        return next(line.strip() for line in file if line.startswith("torch=="))
+
+
+def _install_torch(session):
+    """torch's CPU build, as .ci/run and the README install it (not PyPI's default CUDA build)."""
+    pin = _torch_pin()
+    session.run("sh", "-c", f"python -m pip install --quiet --no-index --no-deps '{pin}' 2>/dev/null || "
+                f"python -m pip install --quiet '{pin}' --index-url {CPU_INDEX}", external=True)
+
+
 def _install(session):
-    session.install("-e", ".[test]", "-c", "constraints.txt")  # constraints.txt: the torch of these machines
+    _install_torch(session)
+    session.install("-e", ".[test]", "-c", "constraints.txt")  # constraints.txt: the torch pinned
 
 
 @nox.session
@@ -46,6 +63,7 @@ def wheel(session):
     tmp = session.create_tmp()
     session.run("python", "-m", "pip", "wheel", "--quiet", "--no-deps", "-w", f"{tmp}/dist", ".")
     (built,) = glob.glob(f"{tmp}/dist/countgrid-*.whl")
+    _install_torch(session)
     session.install(built, "-c", "constraints.txt")
     with session.chdir(tmp):
         session.run("rm", "-rf", "run", "search", "sweeps", external=True)

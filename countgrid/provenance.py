@@ -64,6 +64,16 @@ def _git(folder: Path, *args: str) -> str | None:
     return run.stdout.strip() if run.returncode == 0 else None
 
 
+def checkout_version(top: Path) -> str | None:
+    """The version in a source checkout's pyproject.toml, None without one."""
+    import tomllib
+
+    try:
+        return tomllib.loads((top / "pyproject.toml").read_text())["project"]["version"]
+    except (OSError, KeyError, tomllib.TOMLDecodeError):
+        return None
+
+
 def source() -> dict:
     """countgrid's version and, where it runs from a git checkout, the commit and whether tracked files
     differ from it (untracked files, such as a run's outputs, do not count)."""
@@ -71,6 +81,8 @@ def source() -> dict:
     out = {"version": versions().get(PACKAGE), "path": str(folder), "git_commit": None, "git_dirty": None}
     top = _git(folder, "rev-parse", "--show-toplevel")
     if top is not None and (Path(top) / "countgrid" / "__init__.py").exists():
+        # the checkout's own version: an editable install's metadata keeps the version it was installed at
+        out["version"] = checkout_version(Path(top)) or out["version"]
         out["git_commit"] = _git(folder, "rev-parse", "HEAD")
         status = _git(folder, "status", "--porcelain", "--untracked-files=no")
         out["git_dirty"] = None if status is None else bool(status)
