@@ -91,3 +91,25 @@ def test_a_run_records_the_checkouts_version_and_commit():
     if source["git_commit"] is not None:
         assert source["version"] == project()["version"]
         assert re.fullmatch(r"[0-9a-f]{40}", source["git_commit"])
+
+
+def _entry(module: str) -> Path:
+    path = ROOT / Path(*module.split("."))
+    return path / "__main__.py" if path.is_dir() else path.with_suffix(".py")
+
+
+def test_the_docs_call_hydra_apps_only_the_commands_that_are():
+    """getting started names the Hydra apps (a task under countgrid.cli.command, taking key=value) and the
+    commands that are not (argparse options): each as it is, and every Hydra app of the package named."""
+    text = " ".join((ROOT / "docs" / "getting-started.md").read_text().split())
+    hydra_apps = re.findall(r"python -m ([\w.]+)", re.search(r"\(([^()]*)\) are Hydra apps", text).group(1))
+    others = re.findall(r"python -m ([\w.]+)", re.search(r"((?:`python -m [\w.]+`,? (?:and )?)+)are not Hydra apps",
+                                                         text).group(1))
+    assert hydra_apps and others
+    for module in hydra_apps:
+        assert "@command(" in _entry(module).read_text(), f"{module} is called a Hydra app"
+    for module in others:
+        assert "@command(" not in _entry(module).read_text(), f"{module} is called not a Hydra app"
+    every = {str(p.relative_to(ROOT).with_suffix("")).replace("/", ".").removesuffix(".__main__")
+             for p in (ROOT / "countgrid").rglob("*.py") if "@command(" in p.read_text() and p.name != "cli.py"}
+    assert every == set(hydra_apps), f"Hydra apps the docs do not name: {every - set(hydra_apps)}"
