@@ -43,8 +43,8 @@ train:
   steps: 12           # time steps per sequence
   max_objects: 10     # sequences for n = 0..max_objects objects
   locations: 20       # visual locations (must match the gesture table)
-  adam_betas: [0.9, 0.999]
-  adam_eps: 1.0e-8
+  adam_betas: [0.9, 0.999]   # Adam's beta1 and beta2, each in [0, 1): the decay rates of its moment estimates
+  adam_eps: 1.0e-8    # Adam's epsilon, added to the root of the second moment (> 0)
   dtype: float32      # float32 | float64
   engine: compiled    # compiled: the hand-written population pass, its recurrent core and Adam compiled
                       # from C++ on first use (fastest; float32; needs g++ or $CXX) | backprop: the same

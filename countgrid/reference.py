@@ -17,7 +17,7 @@ import sys
 import typing
 from pathlib import Path
 
-from omegaconf import OmegaConf
+from omegaconf import DictConfig, OmegaConf
 
 from countgrid import schema
 from countgrid.config import CONF_DIR
@@ -40,15 +40,25 @@ def _split_comment(rest: str) -> tuple[str, str]:
     return rest.strip(), ""
 
 
+def _header_length(lines: list[str]) -> int:
+    """The lines of a file's header: the comment block it opens with (what the file is, never a key's)."""
+    n = 0
+    while n < len(lines) and _COMMENT.match(lines[n]):
+        n += 1
+    return n
+
+
 def yaml_comments(path: Path, prefix: str = "") -> dict[str, str]:
     """Each key's documentation in a YAML file of conf/: the comment block right above it, its trailing
-    comment and the comment lines that continue it (indented past the key), as one text."""
+    comment and the comment lines that continue it (indented past the key), as one text. The file's
+    header (the comment block it opens with) belongs to no key."""
     comments: dict[str, str] = {}
     stack: list[tuple[int, str]] = []
     above: list[str] = []
     current: tuple[str, int] | None = None  # the key whose trailing comment may continue, and the
     # column a continuing comment line starts at or after (deeper than the key)
-    for line in path.read_text().splitlines():
+    lines = path.read_text().splitlines()
+    for line in lines[_header_length(lines):]:
         comment = _COMMENT.match(line)
         if comment:
             if current and len(comment["indent"]) >= current[1]:
@@ -112,13 +122,25 @@ def _leaves(cls: type, prefix: str) -> list[tuple[str, str, type]]:
 
 
 def _value(node, key: str):
+    """A key's default as composed; an interpolation as written (`${countgrid_cpus:}`: the value depends on
+    the machine, the page must not)."""
+    parent, _, name = key.rpartition(".")
+    holder = OmegaConf.select(node, parent, default=None, throw_on_missing=False) if parent else node
+    if OmegaConf.is_config(holder) and name in holder and OmegaConf.is_interpolation(holder, name):
+        return Raw(holder._get_node(name)._value())
     value = OmegaConf.select(node, key, default="(unset)", throw_on_missing=False)
     if OmegaConf.is_config(value):
         value = OmegaConf.to_container(value, resolve=False)
     return value
 
 
+class Raw(str):
+    """A value shown as written (an interpolation)."""
+
+
 def _flow(value) -> str:
+    if isinstance(value, Raw):
+        return str(value)
     if value is None:
         return "null"
     if isinstance(value, bool):
@@ -134,13 +156,17 @@ def _show(value) -> str:
     return "(unset)" if value == "(unset)" else f"`{_flow(value)}`"
 
 
+UNDOCUMENTED = "**undocumented**"
+
+
 def _cell(text: str) -> str:
-    return text.replace("|", "\\|").replace("\n", " ") or "-"
+    return text.replace("|", "\\|").replace("\n", " ")
 
 
 def _table(rows: list[tuple[str, str, str, str]]) -> list[str]:
     lines = ["| key | type | default | documentation |", "|---|---|---|---|"]
-    lines += [f"| `{key}` | {_cell(kind)} | {_cell(default)} | {_cell(doc)} |" for key, kind, default, doc in rows]
+    lines += [f"| `{key}` | {_cell(kind)} | {_cell(default)} | {_cell(doc) or UNDOCUMENTED} |"
+              for key, kind, default, doc in rows]
     return lines
 
 
@@ -151,26 +177,35 @@ def _composed():
         return compose(config_name="config"), compose(config_name="tune")
 
 
+def _opening(path: Path) -> str:
+    """The first sentence of a file's header (its opening comment block, without `@package`)."""
+    lines = path.read_text().splitlines()
+    block = [_COMMENT.match(line)["text"].strip() for line in lines[:_header_length(lines)]]
+    text = " ".join(line for line in block if not line.startswith("@package"))
+    end = re.search(r"(?<!e\.g)\.(\s|$)", text)
+    return text[:end.start() + 1] if end else text
+
+
 def _group_files(group: str) -> list[tuple[str, str]]:
-    """Each option of a config group (a file of conf/<group>/) and the first sentence of its file's opening
-    comment."""
-    options = []
-    for path in sorted((Path(CONF_DIR) / group).glob("*.yaml")):
-        block = []
-        for line in path.read_text().splitlines():
-            match = _COMMENT.match(line)
-            if not match:
-                break
-            if not match["text"].startswith("@package"):
-                block.append(match["text"].strip())
-        text = " ".join(block)
-        end = re.search(r"(?<!e\.g)\.(\s|$)", text)
-        options.append((path.stem, text[:end.start() + 1] if end else text))
-    return options
+    """Each option of a config group (a file of conf/<group>/) and the first sentence of its file's header."""
+    return [(path.stem, _opening(path)) for path in sorted((Path(CONF_DIR) / group).glob("*.yaml"))]
 
 
-GROUPS = ("condition", "gesture_pad", "visual", "reading", "study", "pretrain", "debug", "words", "search",
-          "hydra/launcher")
+GROUPS = ("condition", "gesture_pad", "visual", "reading", "hparams", "study", "pretrain", "debug", "words",
+          "search", "robot", "hydra/launcher")
+# Options a search or a plugin provides, not a file of conf/: what each is.
+OTHER_OPTIONS = {
+    "hparams": [("tuned", "what `python -m countgrid.tune` found per cell (sweeps/hparams/tuned.yaml, written by "
+                 "a search; none until one has run)."),
+                ("tuned_shared", "the one choice a search with tune.rule=shared found "
+                 "(sweeps/hparams/tuned_shared.yaml).")],
+    "hydra/launcher": [("basic", "Hydra's default: a multirun's jobs one after another in this process."),
+                       ("joblib", "the jobs side by side in local worker processes (hydra-joblib-launcher; "
+                        "then set n_jobs=1)."),
+                       ("submitit_local", "each job in a fresh local process (hydra-submitit-launcher)."),
+                       ("submitit_slurm", "submitit's SLURM launcher as it ships; `slurm` sets it up for "
+                        "countgrid.")],
+}
 # Nodes documented from a group's file (their keys' comments live there, not in config.yaml).
 _FROM_FILES = {"visual": "visual/camera.yaml", "gesture_pad": "gesture_pad/stay.yaml"}
 # Nodes a study file fills: documented from the schema (their defaults are the dataclass's).
@@ -178,59 +213,43 @@ _STUDY_CLASSES = ((schema.Study, "study."), (schema.Cell, "study.cells.<cell>.")
                   (schema.Stage, "study.stages.<stage>."), (schema.Claim, "study.claims[<i>]."))
 
 
-def generate() -> str:
-    cfg, tune_cfg = _composed()
+def run_comments() -> dict[str, str]:
+    """The documentation of a run's keys: conf/config.yaml's comments, the group files' (_FROM_FILES), and
+    schema.py's for a condition's fields."""
     conf = Path(CONF_DIR)
     comments = yaml_comments(conf / "config.yaml")
     for node, file in _FROM_FILES.items():
         comments.update(yaml_comments(conf / file, prefix=f"{node}."))
-    tune_comments = {**yaml_comments(conf / "tune.yaml"), **yaml_comments(conf / "search" / "lr_hidden.yaml",
-                                                                            prefix="search.")}
-    camera = OmegaConf.load(conf / "visual" / "camera.yaml")
+    comments.update({f"condition.{name}": doc for name, doc in _field_comments(schema.Condition).items()})
+    return comments
 
-    out = [
-        "# Configuration reference",
-        "",
-        "<!-- Generated by `python -m countgrid.reference` from countgrid/schema.py and conf/; do not edit."
-        " tests/test_docs.py fails when this page is stale. -->",
-        "",
-        "Every key of a run's config: its type in the schema (`countgrid/schema.py`, which refuses unknown keys",
-        "and wrong types while Hydra composes), its default as `python -m countgrid` composes it with no",
-        "overrides, and the documentation beside it in `conf/`. Override any of them as `key=value`; ranges and",
-        "rules between keys are checked before anything trains. Why each model default has its value is on",
-        "[the model page](../model.md#defaults-and-where-they-come-from).",
-        "",
-        "## Run keys (conf/config.yaml)",
-        "",
-    ]
+
+def search_comments(search: str = "lr_hidden") -> dict[str, str]:
+    conf = Path(CONF_DIR)
+    return {**yaml_comments(conf / "tune.yaml"), **yaml_comments(conf / "search" / f"{search}.yaml", "search.")}
+
+
+def run_rows(cfg, comments: dict[str, str]) -> tuple[list, list, list]:
+    """The rows of a run's keys, its visual input's and its condition's, in the schema's order."""
+    camera = OmegaConf.load(Path(CONF_DIR) / "visual" / "camera.yaml")
     rows, visual_rows, condition_rows = [], [], []
-    condition_docs = _field_comments(schema.Condition)
     for key, kind, _ in _leaves(schema.Root, ""):
-        if key.startswith("visual."):
-            default = _show(_value(cfg, key))
-            camera_default = _show(_value(camera, key[len("visual."):]))
-            visual_rows.append((key, kind, f"{default} (visual=camera: {camera_default})"
-                                if key != "visual.source" else default, comments.get(key, "")))
-        elif key.startswith("condition."):
-            doc = condition_docs.get(key.split(".")[1], "")
-            condition_rows.append((key, kind, _show(_value(cfg, key)), doc))
+        default = _show(_value(cfg, key))
+        if key.startswith("visual.") and key != "visual.source":
+            visual_rows.append((key, kind, f"{default} (visual=camera: {_show(_value(camera, key[7:]))})",
+                                comments.get(key, "")))
+        elif key.startswith(("visual.", "condition.")):
+            (visual_rows if key.startswith("visual.") else condition_rows).append(
+                (key, kind, default, comments.get(key, "")))
         elif not key.startswith(("study", "tuned")):  # a study and a search's results: docs/conditions.md, search.md
-            rows.append((key, kind, _show(_value(cfg, key)), comments.get(key, "")))
-    out += _table(rows)
-    out += ["", "## The visual input (conf/visual/)", "",
-            "`visual=ideal` (the default) sets only `visual.source`; the scene and camera keys are unset there",
-            "and refused by name. Their defaults under `visual=camera` are in brackets.", ""]
-    out += _table(visual_rows)
-    out += ["", "## A condition (conf/condition/)", "",
-            "The selected condition (`condition=c1` by default); a study's cells name their own.", ""]
-    out += _table(condition_rows)
-    out += ["", "## A study (conf/study/)", "",
-            "Set by a study file (`+study=1`); `(required)` marks a field a study must give. See",
-            "[adding a condition and a study](../conditions.md).", ""]
-    study_rows = []
+            rows.append((key, kind, default, comments.get(key, "")))
+    return rows, visual_rows, condition_rows
+
+
+def study_rows() -> list[tuple[str, str, str, str]]:
+    rows = []
     for cls, prefix in _STUDY_CLASSES:
-        field_docs = _field_comments(cls)
-        hints = typing.get_type_hints(cls)
+        field_docs, hints = _field_comments(cls), typing.get_type_hints(cls)
         for field in dataclasses.fields(cls):
             if cls is schema.Study and field.name in ("cells", "stages", "claims"):
                 continue
@@ -241,23 +260,89 @@ def generate() -> str:
             else:
                 default = "(required)"
             kind = "condition" if field.name == "condition" else _type_name(hints[field.name])
-            study_rows.append((prefix + field.name, kind, default, field_docs.get(field.name, "")))
-    out += _table(study_rows)
-    out += ["", "## The search (python -m countgrid.tune: conf/tune.yaml, conf/search/)", ""]
-    tune_rows = []
-    for key in sorted(k for k in tune_comments if k.startswith(("tune.", "search."))):
+            rows.append((prefix + field.name, kind, default, field_docs.get(field.name, "")))
+    return rows
+
+
+def _kind(value) -> str:
+    return "any" if value is None else type(value).__name__.replace("dict", "mapping")
+
+
+def leaf_keys(node, prefix: str = "") -> list[str]:
+    """Every leaf key below a config node, in its order."""
+    keys = []
+    for name in node:
+        child = node._get_node(name)
+        if isinstance(child, DictConfig) and not child._is_none() and not child._is_missing():
+            keys += leaf_keys(child, f"{prefix}{name}.")
+        else:
+            keys.append(f"{prefix}{name}")
+    return keys
+
+
+def search_rows(tune_cfg, comments: dict[str, str]) -> list[tuple[str, str, str, str]]:
+    """Every key of the search's own (tune.*) and of its space (search.*), in the files' order."""
+    rows = []
+    for key in leaf_keys(tune_cfg.tune, "tune.") + leaf_keys(tune_cfg.search, "search."):
         value = _value(tune_cfg, key)
-        if isinstance(value, dict) and key.count(".") == 1 and key.split(".")[1] not in ("lr", "hidden",
-                                                                                          "sampler", "pruner"):
-            continue
-        kind = "any" if value is None else type(value).__name__.replace("dict", "mapping")
-        tune_rows.append((key, kind, _show(value), tune_comments[key]))
-    out += _table(tune_rows)
-    out += ["", "## Config groups", "", "| group | options |", "|---|---|"]
+        kind = "int" if isinstance(value, Raw) and key.endswith("n_jobs") else _kind(value)
+        rows.append((key, kind, _show(value), comments.get(key, "")))
+    return rows
+
+
+def group_rows() -> list[str]:
+    lines = ["| group | options |", "|---|---|"]
     for group in GROUPS:
-        options = "; ".join(f"`{name}`: {_cell(first)}" if first else f"`{name}`" for name, first in
-                            _group_files(group))
-        out.append(f"| `{group}` | {options} |")
+        options = _group_files(group) + OTHER_OPTIONS.get(group, [])
+        lines.append(f"| `{group}` | " + "; ".join(f"`{name}`: {_cell(first)}" if first else f"`{name}`"
+                                                  for name, first in options) + " |")
+    return lines
+
+
+INTRO = [
+    "# Configuration reference",
+    "",
+    "<!-- Generated by `python -m countgrid.reference` from countgrid/schema.py and conf/; do not edit."
+    " tests/test_docs.py fails when this page is stale. -->",
+    "",
+    "Every key of a run's config: its type in the schema (`countgrid/schema.py`, which refuses unknown keys",
+    "and wrong types while Hydra composes), its default as `python -m countgrid` composes it with no",
+    "overrides, and the documentation beside it in `conf/`. Override any of them as `key=value`; ranges and",
+    "rules between keys are checked before anything trains. Why each model default has its value is on",
+    "[the model page](../model.md#defaults-and-where-they-come-from). `python -m countgrid --help` lists",
+    "the same keys with their values as a command line composes them.",
+]
+
+
+def sections() -> list[tuple[str, list[str], list[tuple[str, str, str, str]]]]:
+    """The page's sections of keys: (heading, the lines under it, the rows of its table)."""
+    cfg, tune_cfg = _composed()
+    rows, visual_rows, condition_rows = run_rows(cfg, run_comments())
+    return [
+        ("Run keys (conf/config.yaml)", [], rows),
+        ("The visual input (conf/visual/)", [
+            "`visual=ideal` (the default) sets only `visual.source`; the scene and camera keys are unset there",
+            "and refused by name. Their defaults under `visual=camera` are in brackets."], visual_rows),
+        ("A condition (conf/condition/)", [
+            "The selected condition (`condition=c1` by default); a study's cells name their own."], condition_rows),
+        ("A study (conf/study/)", [
+            "Set by a study file (`+study=1`); `(required)` marks a field a study must give. See",
+            "[adding a condition and a study](../conditions.md)."], study_rows()),
+        ("The search (python -m countgrid.tune: conf/tune.yaml, conf/search/)", [],
+         search_rows(tune_cfg, search_comments())),
+    ]
+
+
+def undocumented() -> list[str]:
+    """The keys of the page that have no documentation in conf/ or schema.py (a test fails on any)."""
+    return [key for _, _, rows in sections() for key, _, _, doc in rows if not doc.strip()]
+
+
+def generate() -> str:
+    out = list(INTRO)
+    for heading, intro, rows in sections():
+        out += ["", f"## {heading}", ""] + (intro + [""] if intro else []) + _table(rows)
+    out += ["", "## Config groups", ""] + group_rows()
     return "\n".join(out) + "\n"
 
 

@@ -170,6 +170,61 @@ def test_every_schema_key_is_on_the_reference_page():
             assert f"`{key}`" in page, key
 
 
+def _rows(page: str) -> list[list[str]]:
+    return [[cell.strip() for cell in re.split(r"(?<!\\)\|", line)[1:-1]]
+            for line in page.splitlines() if line.startswith("| `")]
+
+
+def test_every_key_of_the_reference_has_its_documentation_and_default():
+    """Each key once, with a default and the comment beside it in conf/ (or schema.py); the search's keys
+    and every config group (hparams and the launchers too) with each option's text."""
+    assert reference.undocumented() == [], "keys without a comment in conf/ or schema.py"
+    page = reference.PAGE.read_text()
+    keys = [row[0] for row in _rows(page) if len(row) == 4]
+    assert len(keys) == len(set(keys)), "a key has more than one row"
+    for row in _rows(page):
+        if len(row) == 4:
+            assert row[2] and row[2] != "-" and row[3] and row[3] != reference.UNDOCUMENTED, row
+    for key in ("search.sampler.name", "search.pruner.n_warmup_steps", "train.adam_betas", "train.adam_eps",
+                "visual.scene.jitter_steps", "tune.n_jobs"):
+        assert f"| `{key}` |" in page, key
+    groups = {row[0].strip("`"): row[1] for row in _rows(page) if len(row) == 2}
+    assert set(groups) == set(reference.GROUPS)
+    for group in ("hparams", "hydra/launcher"):
+        for option in ("tuned", "tuned_shared") if group == "hparams" else ("slurm", "joblib", "submitit_local"):
+            assert re.search(rf"`{option}`: \w", groups[group]), (group, option)
+
+
+def test_a_row_of_the_reference_is_one_keys_text():
+    """A comment spanning keys (one key's sentence continued beside the next) or a file's header glued onto a
+    key would leave a row with unbalanced brackets, one ending mid-sentence, or a file's opening words."""
+    headers = [reference._opening(path) for path in sorted(Path(reference.CONF_DIR).rglob("*.yaml"))]
+    for _, _, rows in reference.sections():
+        for key, _, _, doc in rows:
+            opened, closed = (sum(doc.count(c) for c in chars) for chars in ("([{", ")]}"))
+            assert opened == closed, f"{key}: {doc!r} spans keys"  # [0, 1) counts as balanced
+            assert not re.search(r"[,(:]$|\b(and|or|the|of)$", doc.strip()), f"{key}: {doc!r} ends mid-sentence"
+            assert not any(h and h in doc for h in headers), f"{key}: a file's header is glued onto {doc!r}"
+
+
+def test_the_reference_fails_on_a_key_without_a_comment(monkeypatch):
+    """A new key with no comment is named by reference.undocumented (the test above fails), not dropped."""
+    extended = dataclasses.make_dataclass("Model", [("brand_new", int, dataclasses.field(default=3))],
+                                          bases=(schema.Model,))
+    monkeypatch.setattr(schema, "Model", extended)
+    assert reference.undocumented() == ["model.brand_new"]
+    assert "| `model.brand_new` | int | (unset) | **undocumented** |" in reference.generate()
+
+
+def test_the_reference_splits_a_comment_at_its_key(tmp_path):
+    """yaml_comments: a multi-line comment is one key's; the file's header is no key's; a block comment above
+    a key is its own."""
+    path = tmp_path / "probe.yaml"
+    path.write_text("# The file: what it is.\nfirst: 1   # one sentence\n                 # continued\n"
+                    "second: 2\n\n# above the third\nthird: 3\n")
+    assert reference.yaml_comments(path) == {"first": "one sentence continued", "third": "above the third"}
+
+
 def _slug(heading: str) -> str:
     """Python-Markdown's toc slug, as MkDocs makes a heading's anchor."""
     text = re.sub(r"[^\w\s-]", "", re.sub(r"`|\*", "", heading)).strip().lower()

@@ -1,3 +1,3 @@
 # "Stay at the last one": after the last object the gesture repeats the last location;
 # trigger-off sequences (and n = 0) have zero gestures.
-name: stay
+name: stay   # the padding's name (stay | base), as reports and results.csv give it
