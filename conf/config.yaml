@@ -99,25 +99,19 @@ hydra:
     app_name: countgrid
     header: |
       countgrid: Pecyna & Cangelosi's model of learning to count with gestures, as a grid of cells.
-      python -m countgrid [+study=1|2] [key=value ...]    (-m: a sweep over comma-separated values)
+      python -m countgrid [+study=1|2] [group=option ...] [key=value ...]    (-m: a sweep over comma-separated values)
     footer: |
-      Overrides a user reaches for (all keys and their documentation: conf/config.yaml, docs/reference/config.md):
-        +study=1 | +study=2 gesture_pad=stay|base   the paper's studies (Table I; Tables II and III)
-        condition=c1..c8                            one cell (a file of conf/condition/)
-        reading=spec|inferred                       the answers to the paper's open questions (docs/model.md#open-questions-and-readings)
-        repetitions=15 test_sets=50 seed=0          repetitions per cell, test sets per repetition, seed
-        train.sub_epochs=20000                      Adam steps of one fresh sub-epoch each
-        model.hidden=68 model.lr=0.005              hidden units, learning rate
-        scoring.gesture_window=n_plus_1|pointing|n|all   gesture steps scored
-        numbers.encoding=one_hot|phonetic numbers.words=english|FILE   the number words (conf/words/)
-        visual=ideal|camera visual.scene.jitter=0.002 visual.camera.noise=0.05   the visual input's source
-        gestures.scale=1.0 gestures.table=FILE      gesture table: scale, a CSV of your own
-        store=outputs/store.sqlite | store=DIR/ | store=null   results store (SQLite, a folder of records, none)
-        n_jobs=N train.engine=compiled|backprop|autograd
-      Other commands: python -m countgrid.report RUN_DIR..., python -m countgrid.tune,
-      python -m countgrid.robot, python -m countgrid.bench
+      For example: python -m countgrid +study=2 gesture_pad=base reading=inferred store=DIR/ n_jobs=8;
+      python -m countgrid -m hydra/launcher=slurm +study=1 seed=0,1,2 (docs/clusters.md). Each key's whole text:
+      docs/reference/config.md. Other commands: python -m countgrid.report RUN_DIR..., python -m countgrid.tune,
+      python -m countgrid.robot, python -m countgrid.inspect RUN_DIR, python -m countgrid.bench
+    # the groups and keys come from the schema and the comments in conf/ (countgrid/helptext.py)
     template: |
       ${hydra.help.header}
-      == Config groups ==
-      $APP_CONFIG_GROUPS
+      == Config groups (group=option; a study: +study=NAME) ==
+      ${countgrid_help:groups}
+
+      == Keys (key=value as this command line composes it, (type) and meaning) ==
+      ${countgrid_help:keys}
+
       ${hydra.help.footer}

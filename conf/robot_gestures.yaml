@@ -27,3 +27,14 @@ hydra:
     footer: |
       output=countgrid/robot refreshes the table shipped in the package; every key above is documented in
       conf/robot_gestures.yaml, conf/robot/icub.yaml and conf/visual/camera.yaml.
+    template: |
+      ${hydra.help.header}
+      == Config groups (group=option) ==
+      ${countgrid_help:groups}
+
+      == Keys (key=value as this command line composes it, (type) and meaning) ==
+      ${countgrid_help:keys}
+
+      == Config ==
+      $CONFIG
+      ${hydra.help.footer}

@@ -18,7 +18,7 @@ from pathlib import Path
 import hydra
 from omegaconf import DictConfig, OmegaConf
 
-from countgrid import schema
+from countgrid import helptext, schema  # noqa: F401 - helptext registers the help's resolver
 from countgrid.config import CONF_DIR
 from countgrid.errors import (
     BAD_INPUT,
@@ -228,11 +228,12 @@ def app_help(cfg: DictConfig) -> str:
             found += groups(group)
         return found
 
+    template = cfg.hydra.help.template  # its ${countgrid_help:...} resolved here (countgrid.helptext)
     listed = "".join(f"{g}: {', '.join(sorted(repo.get_group_options(g, ObjectType.CONFIG)))}\n"
-                     for g in sorted(g for g in groups() if g != "hydra" and not g.startswith("hydra/")))
+                     for g in sorted(g for g in groups() if g != "hydra" and not g.startswith("hydra/"))
+                     ) if "$APP_CONFIG_GROUPS" in template else ""
     job = OmegaConf.masked_copy(cfg, [k for k in cfg if k != "hydra"])
-    return string.Template(cfg.hydra.help.template).safe_substitute(
-        APP_CONFIG_GROUPS=listed, CONFIG=OmegaConf.to_yaml(job))
+    return string.Template(template).safe_substitute(APP_CONFIG_GROUPS=listed, CONFIG=OmegaConf.to_yaml(job))
 
 
 def overrides_of(argv: list[str]) -> list[str]:

@@ -36,11 +36,67 @@ def test_study_1_smoke_run_writes_results_and_report(tmp_path, app):
     assert (run / "countgrid.log").exists()  # the Hydra job is named countgrid, not __main__
 
 
+def help_keys(text: str) -> dict[str, tuple[str, str, str]]:
+    """The help's key lines: key -> (value, type, meaning)."""
+    return {m["key"]: (m["value"], m["type"], m["meaning"]) for m in re.finditer(
+        r"^  (?P<key>[\w.]+)=(?P<value>.*?) +\((?P<type>[^()]+)\) (?P<meaning>.+)$", text, re.M)}
+
+
+def help_groups(text: str) -> dict[str, str]:
+    part = text.split("== Config groups", 1)[1].split("\n\n", 1)[0]
+    return {line.split(":")[0].split(" (")[0]: line.split(": ", 1)[1] for line in part.splitlines()[1:]}
+
+
 def test_the_help_names_countgrid_and_the_overrides_a_user_reaches_for(tmp_path):
     text = run_countgrid("--help", cwd=tmp_path).stdout
     assert text.startswith("countgrid: ") and "__main__" not in text
-    for override in ("+study=1", "reading=spec|inferred", "scoring.gesture_window", "gestures.scale", "store=DIR/"):
+    for override in ("+study=1", "reading: inferred, spec", "scoring.gesture_window=n_plus_1", "gestures.scale=1.0",
+                     "store=DIR/"):
         assert override in text
+
+
+def test_the_help_lists_every_key_the_run_reads_with_its_type_default_and_meaning(tmp_path):
+    """countgrid --help: every key of the schema a run reads (visual=ideal leaves the camera's unset), its type
+    as the schema has it, its default as composed and a meaning from conf/'s comments; the groups a run
+    uses and the launchers, not the robot's, the search's or the pre-training stages' groups."""
+    from hydra import compose, initialize_config_dir
+    from omegaconf import OmegaConf
+
+    from countgrid import reference, schema
+    from countgrid.config import CONF_DIR
+
+    text = run_countgrid("--help", cwd=tmp_path).stdout
+    keys = help_keys(text)
+    schema_keys = {key: kind for key, kind, _ in reference._leaves(schema.Root, "")
+                   if not key.startswith(("study", "tuned", "visual.scene", "visual.camera"))}
+    assert set(keys) == set(schema_keys)
+    with initialize_config_dir(config_dir=CONF_DIR, version_base=None):
+        cfg = compose(config_name="config")
+    docs = reference.run_comments()
+    for key, (value, kind, meaning) in keys.items():
+        assert kind == schema_keys[key], key
+        default = reference._value(cfg, key)  # an interpolation (n_jobs): the value it has on this machine
+        assert value == (str(OmegaConf.select(cfg, key)) if isinstance(default, reference.Raw)
+                         else reference._flow(default)), key
+        assert meaning != "-" and docs[key].startswith(meaning.removesuffix(" ...")), key
+    assert "visual.camera.*, visual.scene.*" in text
+    groups = help_groups(text)
+    assert set(groups) == {"condition", "gesture_pad", "visual", "hparams", "reading", "debug", "study",
+                           "hydra/launcher"}
+    assert {"slurm", "submitit_local", "joblib", "basic"} <= set(groups["hydra/launcher"].split(", "))
+
+
+def test_the_search_and_the_robot_help_list_their_own_groups_and_keys(tmp_path):
+    tune = run_countgrid("--help", cwd=tmp_path, module="countgrid.tune").stdout
+    assert "search" in help_groups(tune) and "robot" not in help_groups(tune)
+    keys = help_keys(tune)
+    assert keys["search.sampler.name"] == ("TPESampler", "str", keys["search.sampler.name"][2])
+    assert keys["tune.n_jobs"][:2] == (keys["n_jobs"][0], "int") and "model.hidden" in keys
+    robot = run_countgrid("--help", cwd=tmp_path, module="countgrid.robot").stdout
+    assert set(help_groups(robot)) == {"robot", "visual"}
+    keys = help_keys(robot)
+    assert "robot.solver.max_abduction" in keys and "visual.camera.focal" in keys and "model.hidden" not in keys
+    assert all(meaning != "-" for _, _, meaning in keys.values()), [k for k, v in keys.items() if v[2] == "-"]
 
 
 def test_a_new_condition_is_one_yaml_file_on_the_search_path(tmp_path, app):

@@ -1,7 +1,7 @@
 # The iCub right arm (kinematic version 1, as in iCub_SIM) with torso, pointing at the 20 visual
 # locations. Sources for every number: docs/robot.md (sections in brackets).
 # `python -m countgrid.robot` regenerates countgrid/robot/postures.csv from this config.
-name: icub_right_arm_v1
+name: icub_right_arm_v1   # the robot description's name (a label; nothing reads it)
 
 # Standard DH rows, chain order [1a]: a, d [m], alpha [rad], offset [deg].
 dh:
@@ -19,7 +19,7 @@ dh:
 # Joints the Cartesian solver moves (the paper: torso pitch and yaw, shoulder, elbow) [5b].
 # The others stay fixed at `fixed` (degrees).
 controlled: [torso_pitch, torso_yaw, shoulder_pitch, shoulder_roll, shoulder_yaw, elbow]
-fixed: {torso_roll: 0.0, wrist_prosup: 0.0, wrist_pitch: 0.0, wrist_yaw: 0.0}
+fixed: {torso_roll: 0.0, wrist_prosup: 0.0, wrist_pitch: 0.0, wrist_yaw: 0.0}   # the other joints' angles, degrees
 
 # iCub_SIM control-board limits, degrees [1b].
 limits:
@@ -41,21 +41,21 @@ base:
 
 # The target line in the root frame (x backward, y to the robot's right, z up), metres [4].
 targets:
-  count: 20
-  x: -0.30
-  z: 0.15
+  count: 20         # locations on the line, evenly spaced (train.locations)
+  x: -0.30          # the line's x (backward), m
+  z: 0.15           # the line's height, m
   y_from: -0.15     # loc00 is the leftmost location
-  y_to: 0.15
+  y_to: 0.15        # loc19 is the rightmost location
 
 # The iCub Cartesian solver's problem [5a, 5c]: position exact, elbow low, rest posture.
 solver:
   elbow_weight: 0.01      # 2nd task: pull the elbow (DH frame 6 origin) down to z = elbow_target_z
-  elbow_target_z: -1.0
+  elbow_target_z: -1.0    # m: the height the elbow is pulled towards (far below: as low as it goes)
   rest_weight: 0.01       # 3rd task weight
   # rest posture term per controlled joint: torso pulled to rest_torso (deg) with weight 1; arm joints
   # pulled to their current (starting) angle with weight 1, as iCub_SIM's rest_weights (1 1 1 0 ...).
   rest_torso: {torso_pitch: 0.0, torso_yaw: 0.0}
-  shoulder_constraints: true
+  shoulder_constraints: true   # keep the shoulder within iKin's coupled limits of its three joints (and max_abduction)
   max_abduction: 100.0    # shoulder roll at most this, degrees
   start: base             # each target solved from the base posture (independent solves)
 
@@ -64,16 +64,16 @@ simulation:
   trajectory_time: 2.0    # s, minimum-jerk path from the base posture (CARTCTRL_DEFAULT_TRAJTIME) [5d]
   settle_time: 1.0        # s held at the goal before the joints are read back
   max_force: 50.0         # N m per joint motor
-  position_gain: 0.1
+  position_gain: 0.1      # PyBullet's position-control gain per joint motor
   gravity: -9.81          # m/s^2 along the root z axis
 
-pca_components: 3
+pca_components: 3   # principal components of the 6 controlled joints' angles kept as the gesture
 
 # The picture of the robot pointing (offscreen TinyRenderer), like the paper's Figure 1.
 picture:
   target: 9               # which location the arm points at in the picture
-  width: 640
-  height: 480
+  width: 640              # px: the picture's width
+  height: 480             # px: the picture's height
 
 # The eyes, for the camera visual input (visual.source=camera): iKin's iCubEye, kinematic version 1
 # (robotology/icub-main src/libraries/iKin/src/iKinFwd.cpp @ 718cf1cb, iCubEye::allocate, types
