@@ -10,7 +10,6 @@ are imported: --help stays clear of torch, numpy and pandas."""
 
 from __future__ import annotations
 
-import re
 from pathlib import Path
 
 from omegaconf import DictConfig, OmegaConf
@@ -139,7 +138,8 @@ def groups_text(root: DictConfig) -> str:
         if options:
             lines.append(f"{label}: {', '.join(options)}")
         else:
-            lines.append(f"{label}: none on the search path yet ({', '.join(o for o, _ in reference.OTHER_OPTIONS.get(group, []))})")
+            later = ", ".join(option for option, _ in reference.OTHER_OPTIONS.get(group, []))
+            lines.append(f"{label}: none on the search path yet ({later})")
     return "\n".join(lines)
 
 
