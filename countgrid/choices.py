@@ -8,6 +8,7 @@ LOOP_FEEDS = ("output", "target")
 ACTIVATIONS = ("sigmoid", "tanh")  # model.hidden_activation: torch's functions of these names
 DTYPES = ("float32", "float64")    # train.dtype: torch's dtypes of these names (training.DTYPES)
 LEVELS = ("greater", "differ", "same")  # a claim's `expect`
+CLAIM_SOURCES = ("paper", "user")  # a claim's `source`: the paper's own claim, or the study's author's
 MEASURES = ("counting", "gestures")  # the two scores, one per output block
 # Which steps of a sequence with n objects its gesture score counts:
 #   n_plus_1: the first n+1 (the default, docs/model.md#scoring); n: the first n (the pointing steps only);

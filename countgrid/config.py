@@ -17,6 +17,7 @@ from omegaconf import DictConfig, ListConfig, OmegaConf
 from countgrid import schema  # noqa: F401 - registers the config schema with Hydra's ConfigStore
 from countgrid.choices import (
     ACTIVATIONS,
+    CLAIM_SOURCES,
     DTYPES,
     GESTURE_WINDOWS,
     INPUT_BLOCKS,
@@ -336,6 +337,7 @@ def validate_study(cfg: DictConfig) -> None:
         key = f"study.claims[{i}]"
         require_choice(f"{key}.measure", claim.get("measure"), MEASURES)
         require_choice(f"{key}.expect", claim.get("expect"), LEVELS)
+        require_choice(f"{key}.source", claim.get("source", "user"), CLAIM_SOURCES)
         if not (isinstance(claim.get("alpha"), float) and 0 < claim.alpha < 1):
             raise ConfigError(f"{key}.alpha", claim.get("alpha"), "a significance level between 0 and 1")
         for group in ("a", "b"):

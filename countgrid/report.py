@@ -205,16 +205,26 @@ def claims_markdown(claims: pd.DataFrame) -> str:
 
     if claims.empty:
         return "No claims are declared for this study."
+    from countgrid.statistics import expected_result
+
     counts = claims.verdict.value_counts()
     lines = [", ".join(f"{counts.get(v, 0)} {v}" for v in ("reproduced", "not reproduced", "not testable")), "",
-             "| claim | paper | ours: mean a / mean b | F | p | np2 | verdict |", "|---|---|---|---|---|---|---|"]
+             "| claim | claimed | ours: mean a / mean b | F | p | np2 | verdict |", "|---|---|---|---|---|---|---|"]
     for _, c in claims.iterrows():
-        paper = c.paper_result
+        # the paper's claims as the paper states them; a study's own as its author's
+        paper = f"paper: {c.paper_result}" if c.source == "paper" else f"your claim: {expected_result(c)}"
         means = f"{c.mean_a:.1f} / {c.mean_b:.1f}" if not pd.isna(c.mean_a) and not pd.isna(c.mean_b) else "-"
         stats = ["-", "-", "-"] if pd.isna(c.p) else [f"{c.F:.2f}" if not pd.isna(c.F) else "-", f"{c.p:.2g}",
                                                       f"{c.np2:.2f}" if not pd.isna(c.np2) else "-"]
         lines.append(f"| {c.claim} | {paper} | {means} | " + " | ".join(stats) + f" | {c.verdict} |")
     return "\n".join(lines)
+
+
+def claims_heading(claims: pd.DataFrame) -> str:
+    """Whose claims the section tests: the paper's, yours, or both."""
+    sources = set(claims.source) if "source" in claims and len(claims) else {"paper"}
+    return {frozenset({"paper"}): "The paper's claims", frozenset({"user"}): "Your claims"}.get(
+        frozenset(sources), "Claims: the paper's and yours")
 
 
 def errors_markdown(e: pd.DataFrame) -> str:
@@ -379,7 +389,8 @@ def write_report(a: Analysis, out_dir: Path) -> None:
     if tables:
         lines += ["## Pre-training (the paper's Tables II and III)", "", tables, ""]
     lines += ["## Fidelity: each published value", "", fidelity_markdown(a.fidelity), ""]
-    lines += ["## The paper's claims (one-way ANOVA on the repetition scores)", "", claims_markdown(a.claims), ""]
+    lines += [f"## {claims_heading(a.claims)} (one-way ANOVA on the repetition scores)", "", claims_markdown(a.claims),
+              ""]
     if a.omnibus:
         lines += ["## Omnibus ANOVA over the cells, with post-hoc pairs", "",
                   "Welch's ANOVA and Games-Howell's pairs where Levene's test finds unequal variances; the classic "

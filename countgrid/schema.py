@@ -52,7 +52,7 @@ class Cell:
 
 @dataclass
 class Claim:
-    """One of the paper's statistical claims: groups a and b, a measure, what the paper found."""
+    """A statistical claim of a study: groups a and b, a measure, what is expected; the paper's or yours."""
 
     id: str = MISSING  # the claim's identifier
     text: str = ""  # the claim as the report states it
@@ -62,6 +62,7 @@ class Claim:
     expect: str = MISSING  # greater (a > b at p < alpha) | differ (p < alpha) | same (p >= alpha)
     alpha: float = MISSING  # the claim's significance level
     paper_p: Optional[float] = None  # the p the paper reports, where it gives one
+    source: str = "user"  # paper: a claim the paper makes (the shipped studies') | user: your own (the default)
 
 
 @dataclass

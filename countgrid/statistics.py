@@ -76,23 +76,36 @@ def verdict(expect: str, alpha: float, mean_a: float, mean_b: float, p: float) -
     return "reproduced" if not significant else "not reproduced"
 
 
-CLAIM_COLUMNS = ["id", "claim", "measure", "expect", "alpha", "paper_p", "paper_result", "n_a", "n_b", "mean_a",
-                 "mean_b", "F", "p", "np2", "verdict"]
+CLAIM_COLUMNS = ["id", "claim", "source", "measure", "expect", "alpha", "paper_p", "paper_result", "n_a", "n_b",
+                 "mean_a", "mean_b", "F", "p", "np2", "verdict"]
 
 
-def paper_result(claim: dict) -> str:
-    """What the paper states of a claim: its p where it gives one, else the level it reports the result at
-    (`p < 0.001`), or `n.s.` (p at or above the level) for a difference it did not find."""
+def source(claim: dict) -> str:
+    """Whose claim it is: `paper` or `user` (schema.Claim.source). A claim saved without the field was
+    composed before it existed, when only the shipped studies, the paper's, declared claims."""
+    return str(claim.get("source") or "paper")
+
+
+def expected_result(claim: dict) -> str:
+    """What a claim expects: the p the paper gives where it gives one, else `p < alpha` for a difference, or
+    `n.s.` (p at or above alpha) for none."""
     if claim.get("paper_p") is not None and not pd.isna(claim["paper_p"]):
         return f"p = {claim['paper_p']}"
     return "n.s." if claim["expect"] == "same" else f"p < {claim['alpha']}"
+
+
+def paper_result(claim: dict) -> str:
+    """What the paper states of a claim (expected_result); empty for a user's own claim, which the paper
+    does not make."""
+    return expected_result(claim) if source(claim) == "paper" else ""
 
 
 def test_claims(frame: pd.DataFrame, claims: list[dict]) -> pd.DataFrame:
     rows = []
     for claim in claims:
         a, b = (select(frame, claim[g], claim["measure"]) for g in ("a", "b"))
-        row = {"id": claim["id"], "claim": claim["text"], "measure": claim["measure"], "expect": claim["expect"],
+        row = {"id": claim["id"], "claim": claim["text"], "source": source(claim), "measure": claim["measure"],
+               "expect": claim["expect"],
                "alpha": claim["alpha"], "paper_p": claim.get("paper_p"), "paper_result": paper_result(claim),
                "n_a": len(a), "n_b": len(b),
                "mean_a": a.mean() if len(a) else np.nan, "mean_b": b.mean() if len(b) else np.nan}

@@ -75,6 +75,15 @@ def test_n_jobs_follows_a_slurm_allocation(hydra_conf, monkeypatch):
     assert compose(config_name="config").n_jobs == 16
 
 
+def test_the_shipped_studies_claims_are_the_papers_and_a_new_claim_is_its_authors(hydra_conf):
+    for study in ("1", "2", "camera", "phonetic"):
+        claims = compose(config_name="config", overrides=[f"+study='{study}'"]).study.claims
+        assert claims and all(c.source == "paper" for c in claims), study
+    mine = compose(config_name="config", overrides=["+study='1'", "study.claims=[{id: m, measure: counting, "
+                                                    "a: {cell: c1}, b: {cell: c2}, expect: same, alpha: 0.05}]"])
+    assert mine.study.claims[0].source == "user"
+
+
 def test_study_1_is_table_one_of_the_paper(hydra_conf):
     cfg = compose(config_name="config", overrides=["+study='1'"])
     cells = {c.name: c for c in grid.cells(cfg)}

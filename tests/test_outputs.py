@@ -141,7 +141,7 @@ def test_the_claims_say_what_the_paper_states_where_it_gives_no_p(runs):
     assert (exact.paper_result == "p = " + exact.paper_p.astype(str)).all()
     report = (runs["study1"] / "report.md").read_text()
     for _, c in claims.iterrows():
-        assert f"| {c.claim} | {c.paper_result} |" in report
+        assert f"| {c.claim} | paper: {c.paper_result} |" in report
 
 
 def test_run_json_records_what_produced_the_run(runs):

@@ -59,6 +59,25 @@ def test_diverged_repetitions_are_left_out():
     assert result.n_a[0] == 1 and result.verdict[0] == "not testable"
 
 
+def test_a_users_claim_is_reported_as_theirs_and_the_papers_as_the_papers():
+    """A study's own claim (source: user, the schema's default) is not the paper's: claims.csv says whose it is
+    and gives no paper_result; the report calls it "your claim" under "Your claims"."""
+    from countgrid.report import claims_heading, claims_markdown
+
+    rng = np.random.default_rng(3)
+    frame = frame_of({"x": rng.normal(98, 1, 15), "y": rng.normal(85, 5, 15)})
+    mine, papers = {**claim("same", 0.05), "source": "user"}, {**claim("greater"), "source": "paper"}
+    results = statistics.test_claims(frame, [mine])
+    assert list(results.source) == ["user"] and results.paper_result[0] == ""
+    text = claims_markdown(results)
+    assert "| t | your claim: n.s. |" in text and "paper:" not in text
+    assert claims_heading(results) == "Your claims"
+    both = statistics.test_claims(frame, [mine, papers])
+    assert "| t | paper: p < 0.001 |" in claims_markdown(both)
+    assert claims_heading(both) == "Claims: the paper's and yours"
+    assert claims_heading(statistics.test_claims(frame, [papers])) == "The paper's claims"
+
+
 def test_omnibus_uses_games_howell_when_variances_differ():
     rng = np.random.default_rng(3)
     equal = frame_of({g: rng.normal(m, 2, 15) for g, m in (("a", 80), ("b", 85), ("c", 90))})

@@ -75,132 +75,132 @@ study:
               gestures: {stay: [65.1, 3.1], base: [56.9, 2.2]}}
   claims:   # docs/model.md#the-papers-claims; expect: greater (a > b at p < alpha) | differ | same (p >= alpha)
     - {id: count_SL_No_1A, text: "counting S+L: No vs 1A n.s.", measure: counting, a: {cell: L_No, gesture_pad: stay}, b: {cell: L_1A, gesture_pad: stay},
-       expect: same, alpha: 0.05, paper_p: null}
+       expect: same, alpha: 0.05, paper_p: null, source: paper}
     - {id: count_SL_1B_No, text: "counting S+L: 1B > No", measure: counting, a: {cell: L_1B, gesture_pad: stay}, b: {cell: L_No, gesture_pad: stay},
-       expect: greater, alpha: 0.001, paper_p: null}
+       expect: greater, alpha: 0.001, paper_p: null, source: paper}
     - {id: count_SL_Both_1A, text: "counting S+L: Both > 1A", measure: counting, a: {cell: L_Both, gesture_pad: stay}, b: {cell: L_1A, gesture_pad: stay},
-       expect: greater, alpha: 0.001, paper_p: null}
+       expect: greater, alpha: 0.001, paper_p: null, source: paper}
     - {id: count_SL_Both_1B, text: "counting S+L: Both > 1B", measure: counting, a: {cell: L_Both, gesture_pad: stay}, b: {cell: L_1B, gesture_pad: stay},
-       expect: greater, alpha: 0.05, paper_p: 0.0017}
+       expect: greater, alpha: 0.05, paper_p: 0.0017, source: paper}
     - {id: count_SNL_No_1A, text: "counting S+NL: No vs 1A n.s.", measure: counting, a: {cell: NL_No, gesture_pad: stay}, b: {cell: NL_1A, gesture_pad: stay},
-       expect: same, alpha: 0.05, paper_p: null}
+       expect: same, alpha: 0.05, paper_p: null, source: paper}
     - {id: count_SNL_1B_No, text: "counting S+NL: 1B > No", measure: counting, a: {cell: NL_1B, gesture_pad: stay}, b: {cell: NL_No, gesture_pad: stay},
-       expect: greater, alpha: 0.001, paper_p: null}
+       expect: greater, alpha: 0.001, paper_p: null, source: paper}
     - {id: count_SNL_Both_1A, text: "counting S+NL: Both > 1A", measure: counting, a: {cell: NL_Both, gesture_pad: stay}, b: {cell: NL_1A, gesture_pad: stay},
-       expect: greater, alpha: 0.001, paper_p: null}
+       expect: greater, alpha: 0.001, paper_p: null, source: paper}
     - {id: count_SNL_Both_1B, text: "counting S+NL: Both > 1B", measure: counting, a: {cell: NL_Both, gesture_pad: stay}, b: {cell: NL_1B, gesture_pad: stay},
-       expect: greater, alpha: 0.05, paper_p: 0.02}
+       expect: greater, alpha: 0.05, paper_p: 0.02, source: paper}
     - {id: count_BL_No_1A, text: "counting B+L: No vs 1A n.s.", measure: counting, a: {cell: L_No, gesture_pad: base}, b: {cell: L_1A, gesture_pad: base},
-       expect: same, alpha: 0.05, paper_p: null}
+       expect: same, alpha: 0.05, paper_p: null, source: paper}
     - {id: count_BL_1B_No, text: "counting B+L: 1B > No", measure: counting, a: {cell: L_1B, gesture_pad: base}, b: {cell: L_No, gesture_pad: base},
-       expect: greater, alpha: 0.001, paper_p: null}
+       expect: greater, alpha: 0.001, paper_p: null, source: paper}
     - {id: count_BL_Both_1A, text: "counting B+L: Both > 1A", measure: counting, a: {cell: L_Both, gesture_pad: base}, b: {cell: L_1A, gesture_pad: base},
-       expect: greater, alpha: 0.001, paper_p: null}
+       expect: greater, alpha: 0.001, paper_p: null, source: paper}
     - {id: count_BL_Both_1B, text: "counting B+L: Both vs 1B n.s.", measure: counting, a: {cell: L_Both, gesture_pad: base}, b: {cell: L_1B, gesture_pad: base},
-       expect: same, alpha: 0.05, paper_p: 0.19}
+       expect: same, alpha: 0.05, paper_p: 0.19, source: paper}
     - {id: count_BNL_No_1A, text: "counting B+NL: No vs 1A n.s.", measure: counting, a: {cell: NL_No, gesture_pad: base}, b: {cell: NL_1A, gesture_pad: base},
-       expect: same, alpha: 0.05, paper_p: null}
+       expect: same, alpha: 0.05, paper_p: null, source: paper}
     - {id: count_BNL_1B_No, text: "counting B+NL: 1B > No", measure: counting, a: {cell: NL_1B, gesture_pad: base}, b: {cell: NL_No, gesture_pad: base},
-       expect: greater, alpha: 0.001, paper_p: null}
+       expect: greater, alpha: 0.001, paper_p: null, source: paper}
     - {id: count_BNL_Both_1A, text: "counting B+NL: Both > 1A", measure: counting, a: {cell: NL_Both, gesture_pad: base}, b: {cell: NL_1A, gesture_pad: base},
-       expect: greater, alpha: 0.001, paper_p: null}
+       expect: greater, alpha: 0.001, paper_p: null, source: paper}
     - {id: count_BNL_Both_1B, text: "counting B+NL: Both vs 1B n.s.", measure: counting, a: {cell: NL_Both, gesture_pad: base}, b: {cell: NL_1B, gesture_pad: base},
-       expect: same, alpha: 0.05, paper_p: 0.11}
+       expect: same, alpha: 0.05, paper_p: 0.11, source: paper}
     - {id: count_S_No_L_NL, text: "counting S, No: L vs NL n.s.", measure: counting, a: {cell: L_No, gesture_pad: stay}, b: {cell: NL_No, gesture_pad: stay},
-       expect: same, alpha: 0.05, paper_p: null}
+       expect: same, alpha: 0.05, paper_p: null, source: paper}
     - {id: count_S_1A_L_NL, text: "counting S, 1A: L vs NL n.s.", measure: counting, a: {cell: L_1A, gesture_pad: stay}, b: {cell: NL_1A, gesture_pad: stay},
-       expect: same, alpha: 0.05, paper_p: null}
+       expect: same, alpha: 0.05, paper_p: null, source: paper}
     - {id: count_S_1B_L_NL, text: "counting S, 1B: L vs NL n.s.", measure: counting, a: {cell: L_1B, gesture_pad: stay}, b: {cell: NL_1B, gesture_pad: stay},
-       expect: same, alpha: 0.05, paper_p: null}
+       expect: same, alpha: 0.05, paper_p: null, source: paper}
     - {id: count_S_Both_L_NL, text: "counting S, Both: L vs NL n.s.", measure: counting, a: {cell: L_Both, gesture_pad: stay}, b: {cell: NL_Both, gesture_pad: stay},
-       expect: same, alpha: 0.05, paper_p: null}
+       expect: same, alpha: 0.05, paper_p: null, source: paper}
     - {id: count_B_No_L_NL, text: "counting B, No: L vs NL n.s.", measure: counting, a: {cell: L_No, gesture_pad: base}, b: {cell: NL_No, gesture_pad: base},
-       expect: same, alpha: 0.05, paper_p: null}
+       expect: same, alpha: 0.05, paper_p: null, source: paper}
     - {id: count_B_1A_L_NL, text: "counting B, 1A: L vs NL n.s.", measure: counting, a: {cell: L_1A, gesture_pad: base}, b: {cell: NL_1A, gesture_pad: base},
-       expect: same, alpha: 0.05, paper_p: null}
+       expect: same, alpha: 0.05, paper_p: null, source: paper}
     - {id: count_B_1B_L_NL, text: "counting B, 1B: L vs NL n.s.", measure: counting, a: {cell: L_1B, gesture_pad: base}, b: {cell: NL_1B, gesture_pad: base},
-       expect: same, alpha: 0.05, paper_p: null}
+       expect: same, alpha: 0.05, paper_p: null, source: paper}
     - {id: count_B_Both_L_NL, text: "counting B, Both: L vs NL n.s.", measure: counting, a: {cell: L_Both, gesture_pad: base}, b: {cell: NL_Both, gesture_pad: base},
-       expect: same, alpha: 0.05, paper_p: null}
+       expect: same, alpha: 0.05, paper_p: null, source: paper}
     - {id: count_L_No_B_S, text: "counting L, No: B vs S n.s.", measure: counting, a: {cell: L_No, gesture_pad: base}, b: {cell: L_No, gesture_pad: stay},
-       expect: same, alpha: 0.05, paper_p: null}
+       expect: same, alpha: 0.05, paper_p: null, source: paper}
     - {id: count_L_1A_B_S, text: "counting L, 1A: B vs S n.s.", measure: counting, a: {cell: L_1A, gesture_pad: base}, b: {cell: L_1A, gesture_pad: stay},
-       expect: same, alpha: 0.05, paper_p: null}
+       expect: same, alpha: 0.05, paper_p: null, source: paper}
     - {id: count_L_1B_B_S, text: "counting L, 1B: B > S", measure: counting, a: {cell: L_1B, gesture_pad: base}, b: {cell: L_1B, gesture_pad: stay},
-       expect: greater, alpha: 0.001, paper_p: null}
+       expect: greater, alpha: 0.001, paper_p: null, source: paper}
     - {id: count_L_Both_B_S, text: "counting L, Both: B > S", measure: counting, a: {cell: L_Both, gesture_pad: base}, b: {cell: L_Both, gesture_pad: stay},
-       expect: greater, alpha: 0.001, paper_p: null}
+       expect: greater, alpha: 0.001, paper_p: null, source: paper}
     - {id: count_NL_No_B_S, text: "counting NL, No: B vs S n.s.", measure: counting, a: {cell: NL_No, gesture_pad: base}, b: {cell: NL_No, gesture_pad: stay},
-       expect: same, alpha: 0.05, paper_p: null}
+       expect: same, alpha: 0.05, paper_p: null, source: paper}
     - {id: count_NL_1A_B_S, text: "counting NL, 1A: B vs S n.s.", measure: counting, a: {cell: NL_1A, gesture_pad: base}, b: {cell: NL_1A, gesture_pad: stay},
-       expect: same, alpha: 0.05, paper_p: null}
+       expect: same, alpha: 0.05, paper_p: null, source: paper}
     - {id: count_NL_1B_B_S, text: "counting NL, 1B: B > S", measure: counting, a: {cell: NL_1B, gesture_pad: base}, b: {cell: NL_1B, gesture_pad: stay},
-       expect: greater, alpha: 0.001, paper_p: null}
+       expect: greater, alpha: 0.001, paper_p: null, source: paper}
     - {id: count_NL_Both_B_S, text: "counting NL, Both: B > S", measure: counting, a: {cell: NL_Both, gesture_pad: base}, b: {cell: NL_Both, gesture_pad: stay},
-       expect: greater, alpha: 0.001, paper_p: null}
+       expect: greater, alpha: 0.001, paper_p: null, source: paper}
     - {id: gest_SL_No_1A, text: "gestures S+L: No vs 1A n.s.", measure: gestures, a: {cell: L_No, gesture_pad: stay}, b: {cell: L_1A, gesture_pad: stay},
-       expect: same, alpha: 0.05, paper_p: null}
+       expect: same, alpha: 0.05, paper_p: null, source: paper}
     - {id: gest_SL_1B_No, text: "gestures S+L: 1B > No", measure: gestures, a: {cell: L_1B, gesture_pad: stay}, b: {cell: L_No, gesture_pad: stay},
-       expect: greater, alpha: 0.001, paper_p: null}
+       expect: greater, alpha: 0.001, paper_p: null, source: paper}
     - {id: gest_SL_Both_1A, text: "gestures S+L: Both > 1A", measure: gestures, a: {cell: L_Both, gesture_pad: stay}, b: {cell: L_1A, gesture_pad: stay},
-       expect: greater, alpha: 0.001, paper_p: null}
+       expect: greater, alpha: 0.001, paper_p: null, source: paper}
     - {id: gest_SL_Both_1B, text: "gestures S+L: Both > 1B", measure: gestures, a: {cell: L_Both, gesture_pad: stay}, b: {cell: L_1B, gesture_pad: stay},
-       expect: greater, alpha: 0.001, paper_p: null}
+       expect: greater, alpha: 0.001, paper_p: null, source: paper}
     - {id: gest_SNL_No_1A, text: "gestures S+NL: No vs 1A n.s.", measure: gestures, a: {cell: NL_No, gesture_pad: stay}, b: {cell: NL_1A, gesture_pad: stay},
-       expect: same, alpha: 0.05, paper_p: null}
+       expect: same, alpha: 0.05, paper_p: null, source: paper}
     - {id: gest_SNL_1B_No, text: "gestures S+NL: 1B > No", measure: gestures, a: {cell: NL_1B, gesture_pad: stay}, b: {cell: NL_No, gesture_pad: stay},
-       expect: greater, alpha: 0.001, paper_p: null}
+       expect: greater, alpha: 0.001, paper_p: null, source: paper}
     - {id: gest_SNL_Both_1A, text: "gestures S+NL: Both > 1A", measure: gestures, a: {cell: NL_Both, gesture_pad: stay}, b: {cell: NL_1A, gesture_pad: stay},
-       expect: greater, alpha: 0.001, paper_p: null}
+       expect: greater, alpha: 0.001, paper_p: null, source: paper}
     - {id: gest_SNL_Both_1B, text: "gestures S+NL: Both > 1B", measure: gestures, a: {cell: NL_Both, gesture_pad: stay}, b: {cell: NL_1B, gesture_pad: stay},
-       expect: greater, alpha: 0.001, paper_p: null}
+       expect: greater, alpha: 0.001, paper_p: null, source: paper}
     - {id: gest_BL_No_1A, text: "gestures B+L: No vs 1A n.s.", measure: gestures, a: {cell: L_No, gesture_pad: base}, b: {cell: L_1A, gesture_pad: base},
-       expect: same, alpha: 0.05, paper_p: null}
+       expect: same, alpha: 0.05, paper_p: null, source: paper}
     - {id: gest_BL_1B_No, text: "gestures B+L: 1B > No", measure: gestures, a: {cell: L_1B, gesture_pad: base}, b: {cell: L_No, gesture_pad: base},
-       expect: greater, alpha: 0.001, paper_p: null}
+       expect: greater, alpha: 0.001, paper_p: null, source: paper}
     - {id: gest_BL_Both_1A, text: "gestures B+L: Both > 1A", measure: gestures, a: {cell: L_Both, gesture_pad: base}, b: {cell: L_1A, gesture_pad: base},
-       expect: greater, alpha: 0.001, paper_p: null}
+       expect: greater, alpha: 0.001, paper_p: null, source: paper}
     - {id: gest_BL_Both_1B, text: "gestures B+L: Both > 1B", measure: gestures, a: {cell: L_Both, gesture_pad: base}, b: {cell: L_1B, gesture_pad: base},
-       expect: greater, alpha: 0.001, paper_p: null}
+       expect: greater, alpha: 0.001, paper_p: null, source: paper}
     - {id: gest_BNL_No_1A, text: "gestures B+NL: No vs 1A n.s.", measure: gestures, a: {cell: NL_No, gesture_pad: base}, b: {cell: NL_1A, gesture_pad: base},
-       expect: same, alpha: 0.05, paper_p: null}
+       expect: same, alpha: 0.05, paper_p: null, source: paper}
     - {id: gest_BNL_1B_No, text: "gestures B+NL: 1B > No", measure: gestures, a: {cell: NL_1B, gesture_pad: base}, b: {cell: NL_No, gesture_pad: base},
-       expect: greater, alpha: 0.001, paper_p: null}
+       expect: greater, alpha: 0.001, paper_p: null, source: paper}
     - {id: gest_BNL_Both_1A, text: "gestures B+NL: Both > 1A", measure: gestures, a: {cell: NL_Both, gesture_pad: base}, b: {cell: NL_1A, gesture_pad: base},
-       expect: greater, alpha: 0.001, paper_p: null}
+       expect: greater, alpha: 0.001, paper_p: null, source: paper}
     - {id: gest_BNL_Both_1B, text: "gestures B+NL: Both > 1B", measure: gestures, a: {cell: NL_Both, gesture_pad: base}, b: {cell: NL_1B, gesture_pad: base},
-       expect: greater, alpha: 0.001, paper_p: null}
+       expect: greater, alpha: 0.001, paper_p: null, source: paper}
     - {id: gest_S_No_NL_L, text: "gestures S, No: L vs NL n.s.", measure: gestures, a: {cell: NL_No, gesture_pad: stay}, b: {cell: L_No, gesture_pad: stay},
-       expect: same, alpha: 0.05, paper_p: null}
+       expect: same, alpha: 0.05, paper_p: null, source: paper}
     - {id: gest_S_1A_NL_L, text: "gestures S, 1A: L vs NL n.s.", measure: gestures, a: {cell: NL_1A, gesture_pad: stay}, b: {cell: L_1A, gesture_pad: stay},
-       expect: same, alpha: 0.05, paper_p: null}
+       expect: same, alpha: 0.05, paper_p: null, source: paper}
     - {id: gest_S_1B_NL_L, text: "gestures S, 1B: NL > L", measure: gestures, a: {cell: NL_1B, gesture_pad: stay}, b: {cell: L_1B, gesture_pad: stay},
-       expect: greater, alpha: 0.05, paper_p: 0.036}
+       expect: greater, alpha: 0.05, paper_p: 0.036, source: paper}
     - {id: gest_S_Both_NL_L, text: "gestures S, Both: L vs NL n.s.", measure: gestures, a: {cell: NL_Both, gesture_pad: stay}, b: {cell: L_Both, gesture_pad: stay},
-       expect: same, alpha: 0.05, paper_p: null}
+       expect: same, alpha: 0.05, paper_p: null, source: paper}
     - {id: gest_B_No_NL_L, text: "gestures B, No: NL > L", measure: gestures, a: {cell: NL_No, gesture_pad: base}, b: {cell: L_No, gesture_pad: base},
-       expect: greater, alpha: 0.05, paper_p: 0.016}
+       expect: greater, alpha: 0.05, paper_p: 0.016, source: paper}
     - {id: gest_B_1A_NL_L, text: "gestures B, 1A: L vs NL n.s.", measure: gestures, a: {cell: NL_1A, gesture_pad: base}, b: {cell: L_1A, gesture_pad: base},
-       expect: same, alpha: 0.05, paper_p: null}
+       expect: same, alpha: 0.05, paper_p: null, source: paper}
     - {id: gest_B_1B_NL_L, text: "gestures B, 1B: L vs NL n.s.", measure: gestures, a: {cell: NL_1B, gesture_pad: base}, b: {cell: L_1B, gesture_pad: base},
-       expect: same, alpha: 0.05, paper_p: null}
+       expect: same, alpha: 0.05, paper_p: null, source: paper}
     - {id: gest_B_Both_NL_L, text: "gestures B, Both: L vs NL n.s.", measure: gestures, a: {cell: NL_Both, gesture_pad: base}, b: {cell: L_Both, gesture_pad: base},
-       expect: same, alpha: 0.05, paper_p: null}
+       expect: same, alpha: 0.05, paper_p: null, source: paper}
     - {id: gest_L_No_S_B, text: "gestures L, No: S > B", measure: gestures, a: {cell: L_No, gesture_pad: stay}, b: {cell: L_No, gesture_pad: base},
-       expect: greater, alpha: 0.001, paper_p: null}
+       expect: greater, alpha: 0.001, paper_p: null, source: paper}
     - {id: gest_L_1A_S_B, text: "gestures L, 1A: S > B", measure: gestures, a: {cell: L_1A, gesture_pad: stay}, b: {cell: L_1A, gesture_pad: base},
-       expect: greater, alpha: 0.001, paper_p: null}
+       expect: greater, alpha: 0.001, paper_p: null, source: paper}
     - {id: gest_L_1B_S_B, text: "gestures L, 1B: S vs B n.s.", measure: gestures, a: {cell: L_1B, gesture_pad: stay}, b: {cell: L_1B, gesture_pad: base},
-       expect: same, alpha: 0.05, paper_p: null}
+       expect: same, alpha: 0.05, paper_p: null, source: paper}
     - {id: gest_L_Both_S_B, text: "gestures L, Both: S > B", measure: gestures, a: {cell: L_Both, gesture_pad: stay}, b: {cell: L_Both, gesture_pad: base},
-       expect: greater, alpha: 0.001, paper_p: null}
+       expect: greater, alpha: 0.001, paper_p: null, source: paper}
     - {id: gest_NL_No_S_B, text: "gestures NL, No: S > B", measure: gestures, a: {cell: NL_No, gesture_pad: stay}, b: {cell: NL_No, gesture_pad: base},
-       expect: greater, alpha: 0.001, paper_p: null}
+       expect: greater, alpha: 0.001, paper_p: null, source: paper}
     - {id: gest_NL_1A_S_B, text: "gestures NL, 1A: S > B", measure: gestures, a: {cell: NL_1A, gesture_pad: stay}, b: {cell: NL_1A, gesture_pad: base},
-       expect: greater, alpha: 0.001, paper_p: null}
+       expect: greater, alpha: 0.001, paper_p: null, source: paper}
     - {id: gest_NL_1B_S_B, text: "gestures NL, 1B: S vs B n.s.", measure: gestures, a: {cell: NL_1B, gesture_pad: stay}, b: {cell: NL_1B, gesture_pad: base},
-       expect: same, alpha: 0.05, paper_p: null}
+       expect: same, alpha: 0.05, paper_p: null, source: paper}
     - {id: gest_NL_Both_S_B, text: "gestures NL, Both: S > B", measure: gestures, a: {cell: NL_Both, gesture_pad: stay}, b: {cell: NL_Both, gesture_pad: base},
-       expect: greater, alpha: 0.001, paper_p: null}
+       expect: greater, alpha: 0.001, paper_p: null, source: paper}
     - {id: cross_Both_B_gt_c7_1A, text: "counting: Study 2 Both, B (NL) > condition 7 with 1A under S", measure: counting, a: {cell: NL_Both, gesture_pad: base}, b: {cell: c7_1A, gesture_pad: stay},
-       expect: greater, alpha: 0.05, paper_p: 0.0033}
+       expect: greater, alpha: 0.05, paper_p: 0.0033, source: paper}

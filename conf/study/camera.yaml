@@ -24,8 +24,8 @@ study:
     c8: {hidden: "${model.hidden}", lr: "${model.lr}", paper: {counting: [98.6, 1.2], gestures: [92.0, 4.4]}}
   claims:
     - {id: c7_gt_c1, text: "counting: 7 > 1", measure: counting, a: {cell: c7}, b: {cell: c1},
-       expect: greater, alpha: 0.001, paper_p: null}
+       expect: greater, alpha: 0.001, paper_p: null, source: paper}
     - {id: c8_gt_c3, text: "counting: 8 > 3", measure: counting, a: {cell: c8}, b: {cell: c3},
-       expect: greater, alpha: 0.001, paper_p: null}
+       expect: greater, alpha: 0.001, paper_p: null, source: paper}
     - {id: c4_vs_c3, text: "counting: 4 vs 3 n.s.", measure: counting, a: {cell: c4}, b: {cell: c3},
-       expect: same, alpha: 0.05, paper_p: 0.5}
+       expect: same, alpha: 0.05, paper_p: 0.5, source: paper}
