@@ -264,6 +264,7 @@ def value_problem(cfg: DictConfig, config_name: str) -> str | None:
     (a ${hydra:...} value) is left to the task's own check."""
     if config_name not in ("config", "tune"):
         return None
+    from hydra.core.hydra_config import HydraConfig
     from omegaconf import open_dict
 
     from countgrid.config import validate
@@ -271,6 +272,7 @@ def value_problem(cfg: DictConfig, config_name: str) -> str | None:
     job = cfg.copy()
     with open_dict(job):
         job.pop("hydra", None)
+    HydraConfig.instance().set_config(cfg)  # the search path, as the task finds it (a cell's condition by name)
     try:
         validate(job)
     except InputError as error:

@@ -159,6 +159,46 @@ def validate_condition(key: str, condition, keys=CONDITION_KEYS) -> None:
         raise ConfigError(f"{key}.loop", loop, "the gesture loop needs the gestures output block")
 
 
+def condition_folders(cfg: DictConfig | None = None) -> list[Path]:
+    """Where a condition a study cell names is looked up, in order: conf/condition/, then condition/ in each
+    folder of the search path (hydra.searchpath, as the composed config or the running Hydra job has it,
+    and the searches' folder, sweeps/)."""
+    paths = OmegaConf.select(cfg, "hydra.searchpath", default=None) if cfg is not None else None
+    if paths is None:
+        from hydra.core.hydra_config import HydraConfig
+
+        paths = list(HydraConfig.get().searchpath) if HydraConfig.initialized() else []
+    roots = [Path(CONF_DIR), *(Path(str(p)[len("file://"):]) for p in paths if str(p).startswith("file://")),
+             Path(sweeps_dir())]
+    return [root / "condition" for root in roots]
+
+
+@functools.lru_cache(maxsize=64)
+def _condition_file(path: str) -> DictConfig:
+    import yaml
+
+    try:
+        return OmegaConf.load(path)
+    except (yaml.YAMLError, OSError) as error:
+        raise ConfigError("condition", path, f"cannot be read as a condition file ({error})".splitlines()[0]) \
+            from None
+
+
+def cell_condition(cfg: DictConfig, name: str, cell: DictConfig) -> tuple[str | None, DictConfig]:
+    """A study cell's condition and the name it was given by: `condition: c1` names a file of conf/condition/
+    or of the search path (condition_folders); an inline mapping (or one the study's defaults list composed
+    in) is the condition itself, with no name of its own."""
+    given = cell.get("condition")
+    if not isinstance(given, str):
+        return None, given
+    folders = condition_folders(cfg)
+    for folder in folders:
+        if (folder / f"{given}.yaml").is_file():
+            return given, _condition_file(str(folder / f"{given}.yaml"))
+    names = sorted({path.stem for folder in folders if folder.is_dir() for path in folder.glob("*.yaml")})
+    raise ConfigError(f"study.cells.{name}.condition", given, f"no such condition; available: {', '.join(names)}")
+
+
 def gesture_table(cfg: DictConfig) -> GestureTable:
     """The run's gesture table, checked: readable, well-formed and with train.locations locations."""
     from countgrid.data import GestureTable, TableError
@@ -344,7 +384,7 @@ def validate_study(cfg: DictConfig) -> None:
             if not isinstance(claim.get(group), DictConfig) or "cell" not in claim[group]:
                 raise ConfigError(f"{key}.{group}", claim.get(group), "a mapping naming at least a cell")
     for name, cell in cells.items():
-        validate_condition(f"study.cells.{name}.condition", cell.get("condition"))
+        validate_condition(f"study.cells.{name}.condition", cell_condition(cfg, name, cell)[1])
         for stage in cell.get("pretrain") or []:
             require_choice(f"study.cells.{name}.pretrain", stage, tuple(stages) or ("(no stages declared)",))
         if not cell.get("pretrain"):

@@ -14,7 +14,7 @@ from pathlib import Path
 
 from omegaconf import DictConfig, OmegaConf
 
-from countgrid.config import CONF_DIR, ConfigError, camera_maps, scoring_rules, vocabulary
+from countgrid.config import CONF_DIR, ConfigError, camera_maps, cell_condition, scoring_rules, vocabulary
 from countgrid.data import GestureTable, Layout
 from countgrid.model import Architecture
 from countgrid.scoring import Rules
@@ -175,7 +175,8 @@ def cells(cfg: DictConfig, choices: dict | None = None) -> list[Cell]:
     tuned = OmegaConf.select(cfg, f"tuned.study{study.name}.cells") or {}
     used, out = [], []
     for name, cell in study.cells.items():
-        condition = choices.get(f"condition@study.cells.{name}.condition", name)
+        given, blocks = cell_condition(cfg, str(name), cell)
+        condition = given or choices.get(f"condition@study.cells.{name}.condition", name)
         pretrain = [str(s) for s in (cell.get("pretrain") or [])]
         found = tuned.get(name) or {}
         hidden = found.get("hidden", cell.get("hidden")) if not pretrain else cell.get("hidden")
@@ -191,7 +192,7 @@ def cells(cfg: DictConfig, choices: dict | None = None) -> list[Cell]:
                                   f"a pre-trained cell has the stages' hidden units side by side: {total}")
             hidden = total
             pretrained = tuple(seg for seg in layout_segments if seg.stage in pretrain)
-        arch = architecture(cfg, cell.condition, hidden, cell.get("tau"))
+        arch = architecture(cfg, blocks, hidden, cell.get("tau"))
         for seg in pretrained:
             problem = fits(seg.arch, arch)
             if problem:
@@ -200,7 +201,7 @@ def cells(cfg: DictConfig, choices: dict | None = None) -> list[Cell]:
         used += [s for s in pretrain if s not in used]
         out.append(Cell(
             study=str(study.name), name=str(name), condition=condition,
-            description=cell.condition.get("description", ""), arch=arch, lr=lr,
+            description=blocks.get("description", ""), arch=arch, lr=lr,
             sub_epochs=int(cell.get("sub_epochs") or cfg.train.sub_epochs), gesture_pad=pad,
             paper=_paper(cell.get("paper"), pad), labels=labels, pretrained=pretrained,
             stages=tuple(stages[seg.stage] for seg in pretrained),

@@ -269,6 +269,16 @@ def test_every_command_starts_with_the_preflight(tmp_path, monkeypatch, capsys):
 
 # ----------------------------------------------------------------------------- first contact: start-up and errors
 
+def test_a_cell_naming_a_condition_that_does_not_exist_is_one_line(tmp_path):
+    (tmp_path / "mine" / "study").mkdir(parents=True)
+    (tmp_path / "mine" / "study" / "typo.yaml").write_text(
+        "# @package _global_\nstudy:\n  name: typo\n  cells:\n    a: {condition: c33, hidden: 8, lr: 0.01}\n")
+    proc = run_countgrid("+study=typo", f"hydra.searchpath=[file://{tmp_path / 'mine'}]", cwd=tmp_path, check=False)
+    assert error_of(proc) == ("config error: study.cells.a.condition = 'c33' is not allowed; no such condition; "
+                              "available: c1, c2, c3, c4, c5, c6, c7, c8")
+    assert not (tmp_path / "outputs").exists()
+
+
 def imported(stderr: str) -> set[str]:
     """The modules `python -X importtime` says were imported."""
     return {line.rsplit("|", 1)[1].strip() for line in stderr.splitlines() if line.startswith("import time:")}

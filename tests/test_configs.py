@@ -6,6 +6,8 @@ import numpy as np
 import pytest
 from hydra import compose, initialize_config_dir
 from hydra.core.global_hydra import GlobalHydra
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import open_dict
 
 from countgrid import grid
 from countgrid.cli import quote_study_overrides
@@ -82,6 +84,57 @@ def test_the_shipped_studies_claims_are_the_papers_and_a_new_claim_is_its_author
     mine = compose(config_name="config", overrides=["+study='1'", "study.claims=[{id: m, measure: counting, "
                                                     "a: {cell: c1}, b: {cell: c2}, expect: same, alpha: 0.05}]"])
     assert mine.study.claims[0].source == "user"
+
+
+STUDY = """\
+# @package _global_
+study:
+  name: mine
+  cells:
+    named: {condition: CONDITION, hidden: 8, lr: 0.01}
+    mine: {condition: mine, hidden: 8, lr: 0.01}
+    inline: {condition: {inputs: [trigger, visual], outputs: [numbers]}, hidden: 8, lr: 0.01}
+"""
+
+
+def study_of_my_own(folder, condition="c3"):
+    (folder / "condition").mkdir(exist_ok=True)
+    (folder / "study").mkdir(exist_ok=True)
+    (folder / "condition" / "mine.yaml").write_text("inputs: [trigger, gesture]\noutputs: [gestures]\n")
+    (folder / "study" / "mine.yaml").write_text(STUDY.replace("CONDITION", condition))
+    cfg = compose(config_name="config", return_hydra_config=True,
+                  overrides=["+study=mine", f"hydra.searchpath=[file://{folder}]"])
+    HydraConfig.instance().set_config(cfg)  # as in the job: its search path is Hydra's, the task's config without it
+    job = cfg.copy()
+    with open_dict(job):
+        job.pop("hydra")
+    return job
+
+
+@pytest.fixture
+def hydra_job():
+    yield
+    HydraConfig.instance().cfg = None
+
+
+def test_a_cell_takes_a_conditions_name_or_its_blocks_inline(hydra_conf, hydra_job, tmp_path):
+    """`condition: c3` names conf/condition/c3.yaml, `condition: mine` a file of the search path, and an inline
+    mapping is the condition itself; each trains the blocks its file or mapping gives."""
+    cfg = study_of_my_own(tmp_path)
+    validate(cfg)
+    found = {c.name: c for c in grid.cells(cfg)}
+    assert found["named"].condition == "c3" and found["named"].description == "V -> N, G"
+    assert found["named"].arch.outputs == ("numbers", "gestures")
+    assert found["mine"].condition == "mine" and found["mine"].arch.inputs == ("trigger", "gesture")
+    assert found["inline"].condition == "inline" and found["inline"].arch.outputs == ("numbers",)
+
+
+def test_a_condition_name_that_does_not_exist_is_named_with_those_that_do(hydra_conf, hydra_job, tmp_path):
+    cfg = study_of_my_own(tmp_path, condition="c99")
+    with pytest.raises(ConfigError) as error:
+        validate(cfg)
+    assert str(error.value) == ("config error: study.cells.named.condition = 'c99' is not allowed; no such condition; "
+                                "available: c1, c2, c3, c4, c5, c6, c7, c8, mine")
 
 
 def test_study_1_is_table_one_of_the_paper(hydra_conf):
