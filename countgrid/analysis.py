@@ -79,7 +79,8 @@ class Run:
         if recorded and not table_path(str(cfg.numbers.words), CONF_DIR).is_file():
             cfg.numbers.words = recorded  # a relative path, read from elsewhere: the file the run found
         try:
-            self.cells = grid.cells(cfg, choices)
+            # the run's own search path: a cell's condition by name is found where the run found it
+            self.cells = grid.cells(cfg, choices, list(hydra_cfg.hydra.get("searchpath") or []))
         except ConfigError as error:
             raise InputError(f"{path}: {error}") from None
         claims = cfg.study.get("claims") if cfg.get("study") else None

@@ -159,11 +159,13 @@ def validate_condition(key: str, condition, keys=CONDITION_KEYS) -> None:
         raise ConfigError(f"{key}.loop", loop, "the gesture loop needs the gestures output block")
 
 
-def condition_folders(cfg: DictConfig | None = None) -> list[Path]:
+def condition_folders(cfg: DictConfig | None = None, searchpath: list[str] | None = None) -> list[Path]:
     """Where a condition a study cell names is looked up, in order: conf/condition/, then condition/ in each
-    folder of the search path (hydra.searchpath, as the composed config or the running Hydra job has it,
-    and the searches' folder, sweeps/)."""
-    paths = OmegaConf.select(cfg, "hydra.searchpath", default=None) if cfg is not None else None
+    folder of the search path (`searchpath`, else hydra.searchpath as the composed config or the running
+    Hydra job has it) and the searches' folder, sweeps/."""
+    paths = searchpath
+    if paths is None and cfg is not None:
+        paths = OmegaConf.select(cfg, "hydra.searchpath", default=None)
     if paths is None:
         from hydra.core.hydra_config import HydraConfig
 
@@ -184,14 +186,15 @@ def _condition_file(path: str) -> DictConfig:
             from None
 
 
-def cell_condition(cfg: DictConfig, name: str, cell: DictConfig) -> tuple[str | None, DictConfig]:
+def cell_condition(cfg: DictConfig, name: str, cell: DictConfig,
+                   searchpath: list[str] | None = None) -> tuple[str | None, DictConfig]:
     """A study cell's condition and the name it was given by: `condition: c1` names a file of conf/condition/
     or of the search path (condition_folders); an inline mapping (or one the study's defaults list composed
     in) is the condition itself, with no name of its own."""
     given = cell.get("condition")
     if not isinstance(given, str):
         return None, given
-    folders = condition_folders(cfg)
+    folders = condition_folders(cfg, searchpath)
     for folder in folders:
         if (folder / f"{given}.yaml").is_file():
             return given, _condition_file(str(folder / f"{given}.yaml"))

@@ -154,10 +154,11 @@ def table_i(cfg: DictConfig, name: str, arch: Architecture, lr: float) -> dict:
     return _paper(cell.get("paper"), cfg.gesture_pad.name)
 
 
-def cells(cfg: DictConfig, choices: dict | None = None) -> list[Cell]:
+def cells(cfg: DictConfig, choices: dict | None = None, searchpath: list[str] | None = None) -> list[Cell]:
     """The study's stage cells, then its cells in declared order; or the one cell of `condition`.
 
-    `choices` are Hydra's config-group choices (runtime.choices), used to name conditions by their file.
+    `choices` are Hydra's config-group choices (runtime.choices), used to name conditions by their file;
+    `searchpath` (hydra.searchpath) where a condition a cell names is found, the running job's by default.
     """
     choices = choices or {}
     pad = cfg.gesture_pad.name
@@ -175,7 +176,7 @@ def cells(cfg: DictConfig, choices: dict | None = None) -> list[Cell]:
     tuned = OmegaConf.select(cfg, f"tuned.study{study.name}.cells") or {}
     used, out = [], []
     for name, cell in study.cells.items():
-        given, blocks = cell_condition(cfg, str(name), cell)
+        given, blocks = cell_condition(cfg, str(name), cell, searchpath)
         condition = given or choices.get(f"condition@study.cells.{name}.condition", name)
         pretrain = [str(s) for s in (cell.get("pretrain") or [])]
         found = tuned.get(name) or {}
