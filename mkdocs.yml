@@ -40,6 +40,7 @@ nav:
   - The model: model.md
   - The robot: robot.md
   - Reproducing the paper: reproducing.md
+  - An example report: report-example.md
   - Adding a condition and a study: conditions.md
   - Readings and sensitivity: readings.md
   - The search (Optuna): search.md

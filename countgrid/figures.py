@@ -129,39 +129,65 @@ def by_objects(frame: pd.DataFrame, label: pd.Series, path: Path, cells: Cells) 
     _save_with_key(fig, path, _key_rows(drawn))
 
 
-def loss_curves(curves: dict[str, list[np.ndarray]], path: Path, title: str, cells: Cells,
-                mark: tuple[int, str] | None = None, window: int = 25) -> None:
-    """The counting part of the loss per cell over its whole schedule: the mean over the cell's
-    repetitions, smoothed by a moving mean of `window` sub-epochs; `mark` draws a line at a sub-epoch
-    with its note (the end of the paper's Fig. 4, which shows the first 10000 of Stage 2's 20000)."""
-    drawn = []
-    rows = _key_rows(list(curves))
-    fig, ax = plt.subplots(figsize=(9, 4.4 + 0.3 * rows))
-    longest = 0
+LOSS_PARTS = ("numbers", "gestures")  # losses.npz's columns: the loss of each output block, per sub-epoch
+
+
+def _smoothed(mean: np.ndarray, window: int) -> tuple[np.ndarray, np.ndarray]:
+    """A moving mean of `window` sub-epochs, each point at the middle of its window."""
+    smooth = np.convolve(mean, np.ones(window) / window, mode="valid") if len(mean) > window else mean
+    start = (len(mean) - len(smooth)) // 2
+    return np.arange(start, start + len(smooth)), smooth
+
+
+def _loss_panel(ax, curves: dict[str, list[np.ndarray]], part: int, cells: Cells, window: int) -> list[str]:
+    """One part of the loss per cell that has its output block (a part that is zero throughout: the cell
+    has no such output); a cell whose curve is not finite (it diverged) is named in the panel. Returns the
+    cells drawn."""
+    drawn, diverged, longest = [], [], 0
     for name, runs in curves.items():
-        mean = np.mean([c[:, 0] for c in runs], axis=0)
-        if not np.isfinite(mean).any() or not mean.any():
-            continue  # diverged, or no number output
-        smooth = np.convolve(mean, np.ones(window) / window, mode="valid") if len(mean) > window else mean
-        start = (len(mean) - len(smooth)) // 2  # each point at the middle of its window
-        ax.plot(np.arange(start, start + len(smooth)), smooth, lw=1.2, color=cells.colour(name))
+        if not any(np.any(c[:, part] != 0) for c in runs):
+            continue  # no such output block
+        finite = [c[:, part] for c in runs if np.isfinite(c[:, part]).all()]  # a diverged repetition: left out
+        if not finite:
+            diverged.append(name)
+            continue
+        mean = np.mean(finite, axis=0)
+        ax.plot(*_smoothed(mean, window), lw=1.2, color=cells.colour(name))
         longest = max(longest, len(mean))
         drawn.append(name)
-    if not drawn:
-        ax.text(0.5, 0.5, "no cell with a finite counting loss (none has the number output, or all diverged)",
-                ha="center", va="center", transform=ax.transAxes, fontsize=9)
-    else:
+    if drawn:
         ax.set_yscale("log")
-        if mark is not None and mark[0] < longest:
+        ax.set_xlim(0, longest)
+    else:
+        ax.text(0.5, 0.5, f"no cell with a finite {LOSS_PARTS[part]} loss", ha="center", va="center",
+                transform=ax.transAxes, fontsize=9)
+    if diverged:
+        ax.text(0.99, 0.02, "diverged, not drawn: " + ", ".join(diverged), ha="right", va="bottom",
+                transform=ax.transAxes, fontsize=7, color="0.3")
+    ax.set_title(f"{LOSS_PARTS[part]} part of the loss", fontsize=10)
+    ax.set_xlabel("sub-epoch (Adam step; the whole schedule)")
+    ax.grid(alpha=0.3)
+    return drawn
+
+
+def loss_curves(curves: dict[str, list[np.ndarray]], path: Path, title: str, cells: Cells,
+                mark: tuple[int, str] | None = None, window: int = 25) -> None:
+    """Both parts of the loss, one panel each (numbers, gestures), per cell over its whole schedule: the
+    mean over the cell's repetitions, smoothed by a moving mean of `window` sub-epochs; every cell with
+    that output block is in its panel. `mark` draws a line at a sub-epoch with its note (the end of the
+    paper's Fig. 4, which shows the first 10000 of Stage 2's 20000)."""
+    rows = _key_rows(list(curves))
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.4 + 0.3 * rows))
+    drawn = []
+    for part, ax in enumerate(axes):
+        drawn += [name for name in _loss_panel(ax, curves, part, cells, window) if name not in drawn]
+        if mark is not None and ax.get_lines() and mark[0] < ax.get_xlim()[1]:
             ax.axvline(mark[0], color="0.3", ls=":", lw=1)
             ax.annotate(mark[1], (mark[0], 1), xycoords=("data", "axes fraction"), xytext=(4, -4),
                         textcoords="offset points", ha="left", va="top", fontsize=7, color="0.3")
-        ax.set_xlim(0, longest)
-    ax.set_xlabel(f"sub-epoch (Adam step; the whole schedule: {longest} sub-epochs)")
-    ax.set_ylabel(f"counting loss (SSE per sub-epoch,\nmoving mean over {window})")
-    ax.set_title(title, fontsize=10)
-    ax.grid(alpha=0.3)
-    cells.legend(fig, drawn)
+    axes[0].set_ylabel(f"loss (SSE per sub-epoch,\nmoving mean over {window})")
+    fig.suptitle(title, fontsize=10)
+    cells.legend(fig, [name for name in curves if name in drawn])
     _save_with_key(fig, path, _key_rows(drawn))
 
 

@@ -40,7 +40,7 @@ def versions() -> dict[str, str]:
     """Python's version and that of countgrid and every dependency it declares (its install's metadata)."""
     out = {"python": platform.python_version()}
     try:
-        out[PACKAGE] = version(PACKAGE)
+        out[PACKAGE] = checkout_version(Path(__file__).resolve().parent.parent) or version(PACKAGE)
         declared = requires(PACKAGE) or []
     except PackageNotFoundError:  # run from a checkout that was never installed
         out[PACKAGE] = "not installed"
@@ -65,13 +65,15 @@ def _git(folder: Path, *args: str) -> str | None:
 
 
 def checkout_version(top: Path) -> str | None:
-    """The version in a source checkout's pyproject.toml, None without one."""
+    """The version in a source checkout's pyproject.toml (an editable install's metadata keeps the version
+    it was installed at), None where the code is not a checkout of countgrid (an installed wheel)."""
     import tomllib
 
     try:
-        return tomllib.loads((top / "pyproject.toml").read_text())["project"]["version"]
+        project = tomllib.loads((top / "pyproject.toml").read_text())["project"]
     except (OSError, KeyError, tomllib.TOMLDecodeError):
         return None
+    return project.get("version") if project.get("name") == PACKAGE else None
 
 
 def source() -> dict:
@@ -81,8 +83,6 @@ def source() -> dict:
     out = {"version": versions().get(PACKAGE), "path": str(folder), "git_commit": None, "git_dirty": None}
     top = _git(folder, "rev-parse", "--show-toplevel")
     if top is not None and (Path(top) / "countgrid" / "__init__.py").exists():
-        # the checkout's own version: an editable install's metadata keeps the version it was installed at
-        out["version"] = checkout_version(Path(top)) or out["version"]
         out["git_commit"] = _git(folder, "rev-parse", "HEAD")
         status = _git(folder, "status", "--porcelain", "--untracked-files=no")
         out["git_dirty"] = None if status is None else bool(status)

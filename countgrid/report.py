@@ -306,7 +306,7 @@ def draw(a: Analysis, fig_dir: Path, title: str) -> None:
                        cells)
     staged = "pretrain" in a.frame
     figures.loss_curves(loss_groups(a), fig_dir / "loss_curves.png",
-                        "counting part of the loss, mean over each cell's repetitions" +
+                        "the loss by part, mean over each cell's repetitions" +
                         (" (Stage 2; cf. the paper's Fig. 4)" if staged else ""), cells,
                         mark=(10000, "the paper's Fig. 4 shows the\nfirst 10000 sub-epochs") if staged else None)
     figures.robot_picture(fig_dir / "robot_pointing.png")
@@ -449,11 +449,21 @@ def main(argv=None) -> None:
     parser = Parser(prog="countgrid-report", description=__doc__, formatter_class=RawDescriptionHelpFormatter)
     parser.add_argument("runs", nargs="+", type=Path, help="run directories or multirun directories")
     parser.add_argument("--out", type=Path, default=None, help="where to write (default: the first run directory)")
+    parser.add_argument("--docs", type=Path, default=None, metavar="PAGE",
+                        help="write the report as a page of the docs site instead (e.g. docs/report-example.md, "
+                             "its figures as small PNGs beside it); the run folders are only read")
     args = parser.parse_args(argv)
     for path in args.runs:
         if not path.is_dir():
             raise InputError(f"{path}: no such folder; give a run directory (python -m countgrid writes "
                              "outputs/<date>/<time>/) or a multirun directory")
+    if args.docs is not None:
+        from countgrid import docspage
+
+        command = f"python -m countgrid.report {' '.join(map(str, args.runs))} --docs {args.docs}"
+        for written in docspage.write(args.runs, args.docs, command):
+            print(f"wrote {written}")
+        return
     out = args.out or args.runs[0]
     for written in build(args.runs, out):
         print(f"wrote {written}")

@@ -88,8 +88,8 @@ def test_a_run_records_the_checkouts_version_and_commit():
     from countgrid import provenance
 
     source = provenance.source()
+    assert source["version"] == provenance.versions()["countgrid"] == project()["version"]
     if source["git_commit"] is not None:
-        assert source["version"] == project()["version"]
         assert re.fullmatch(r"[0-9a-f]{40}", source["git_commit"])
 
 
