@@ -353,6 +353,17 @@ def write_tables(a: Analysis, out_dir: Path) -> None:
         write_atomic(out_dir / name, lambda tmp, t=tidy(table): t.to_csv(tmp, index=False))
 
 
+def provenance_lines(a: Analysis) -> list[str]:
+    """The report header's lines on what the runs saw (the camera), what produced them, and how it scores."""
+    lines = [f"- {run.path.name}: {camera_line(run.info['camera'])}" for run in a.runs if run.info.get("camera")]
+    windows = sorted({str(r.info["reading"]["keys"].get("scoring.gesture_window")) for r in a.runs})
+    lines += [f"- {run.path.name}: {provenance.summary(run.info)}" for run in a.runs if provenance.summary(run.info)]
+    return lines + [f"- versions: {provenance.versions_line(a.runs[0].info['versions'])}",
+                    "- scores in percent over the test sets; mean (SD, ddof = 1) over non-diverged repetitions;",
+                    f"  gestures scored over the window {', '.join(windows)} (scoring.gesture_window; "
+                    "docs/model.md#scoring: n_plus_1, the first n+1 elements)", ""]
+
+
 def write_report(a: Analysis, out_dir: Path) -> None:
     """report.md, fidelity.csv, the statistics' tables (TABLES) and figures/ for one analysis."""
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -372,17 +383,7 @@ def write_report(a: Analysis, out_dir: Path) -> None:
             cells = "; ".join(f"{cell}: {where}" for cell, where in n["cells"].items())
             lines.append(f"- {run.path.name}: networks {n['trained']} trained, {n['reused']} from the store "
                          f"({n['rescored']} scored again), {n['shared']} shared between cells; {cells}")
-    for run in a.runs:
-        if run.info.get("camera"):
-            lines.append(f"- {run.path.name}: {camera_line(run.info['camera'])}")
-    windows = sorted({str(r.info["reading"]["keys"].get("scoring.gesture_window")) for r in a.runs})
-    for run in a.runs:
-        if provenance.summary(run.info):
-            lines.append(f"- {run.path.name}: {provenance.summary(run.info)}")
-    lines += [f"- versions: {provenance.versions_line(a.runs[0].info['versions'])}",
-              "- scores in percent over the test sets; mean (SD, ddof = 1) over non-diverged repetitions;",
-              f"  gestures scored over the window {', '.join(windows)} (scoring.gesture_window; docs/model.md#scoring: "
-              "n_plus_1, the first n+1 elements)", ""]
+    lines += provenance_lines(a)
     for pad in a.pads:
         lines += [f"## Results, gesture_pad {pad}", "", table_markdown(a.summary[a.summary.gesture_pad == pad]), ""]
     tables = pretraining_tables(a.summary)
