@@ -26,7 +26,11 @@ SKIPPED = ("hydra", "study", "tuned")
 
 
 def command_of(root: DictConfig) -> str:
-    """Which root config `root` was composed from: conf/tune.yaml, conf/robot_gestures.yaml or conf/config.yaml."""
+    """Which root config of conf/ `root` was composed from (hydra.job.config_name: config, tune,
+    robot_gestures, or another command's)."""
+    name = OmegaConf.select(root, "hydra.job.config_name", default=None)
+    if name:
+        return str(name)
     if "robot" in root:
         return "robot_gestures"
     return "tune" if "tune" in root else "config"
@@ -51,6 +55,8 @@ def comments(root: DictConfig, name: str) -> dict[str, str]:
     choices = OmegaConf.select(root, "hydra.runtime.choices", default=None) or {}
     conf = Path(CONF_DIR)
     found = reference.run_comments() if name != "robot_gestures" else {}
+    if name not in ("config", "tune", "robot_gestures") and (conf / f"{name}.yaml").is_file():
+        found.update(reference.yaml_comments(conf / f"{name}.yaml"))  # another command's root config
     for group in ("visual", "gesture_pad"):
         path = conf / group / f"{choices.get(group)}.yaml"
         if path.is_file():
@@ -132,7 +138,7 @@ def groups_text(root: DictConfig) -> str:
     name = command_of(root)
     repo = search_repository(root)
     lines = []
-    for group in [*default_groups(name), *EXTRA_GROUPS[name]]:
+    for group in [*default_groups(name), *EXTRA_GROUPS.get(name, ("study", "hydra/launcher"))]:
         options = sorted(repo.get_group_options(group, ObjectType.CONFIG))
         label = f"{group} (with -m)" if group == "hydra/launcher" else group
         if options:

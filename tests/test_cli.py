@@ -269,6 +269,23 @@ def test_every_command_starts_with_the_preflight(tmp_path, monkeypatch, capsys):
 
 # ----------------------------------------------------------------------------- first contact: start-up and errors
 
+def hydra_apps() -> list[str]:
+    """Every Hydra command of the package: a module whose task is under countgrid.cli.command."""
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent
+    return sorted(str(p.relative_to(root).with_suffix("")).replace("/", ".").removesuffix(".__main__")
+                  for p in (root / "countgrid").rglob("*.py") if "@command(" in p.read_text() and p.name != "cli.py")
+
+
+@pytest.mark.parametrize("module", hydra_apps())
+def test_every_hydra_commands_help_lists_its_groups_and_keys(module, tmp_path):
+    text = run_countgrid("--help", cwd=tmp_path, module=module).stdout
+    assert help_groups(text), f"{module} --help lists no config groups"
+    keys = help_keys(text)
+    assert len(keys) >= 10 and all(kind for _, kind, _ in keys.values()), f"{module} --help lists no keys"
+
+
 def test_a_cell_naming_a_condition_that_does_not_exist_is_one_line(tmp_path):
     (tmp_path / "mine" / "study").mkdir(parents=True)
     (tmp_path / "mine" / "study" / "typo.yaml").write_text(
