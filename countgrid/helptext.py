@@ -82,7 +82,8 @@ def meaning(key: str, docs: dict[str, str]) -> str:
     return ""
 
 
-def _documented_below(node: DictConfig, prefix: str, docs: dict[str, str]) -> bool:
+def _documented_below(prefix: str, docs: dict[str, str]) -> bool:
+    """Whether some key below a node has a comment of its own (else the node is one row)."""
     return any(key.startswith(prefix) for key in docs)
 
 
@@ -102,7 +103,7 @@ def key_rows(root: DictConfig, name: str) -> tuple[list[tuple[str, str, str, str
             if child._is_missing():
                 unset.append(key)
             elif isinstance(child, DictConfig) and not child._is_none() and \
-                    _documented_below(child, key + ".", docs):
+                    _documented_below(key + ".", docs):
                 walk(child, key + ".")
             else:
                 value = reference._value(root, key)
