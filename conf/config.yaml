@@ -19,8 +19,9 @@ seed: 0               # master seed: repetition k draws everything from (seed, k
                       # never from the cell's name: cells trained alike train the same networks
 repetitions: 15       # independent trainings per cell
 test_sets: 50         # test sub-epochs per repetition (their own seeded stream)
-n_jobs: ${countgrid_cpus:}   # joblib worker processes, one torch thread each: 2, or inside a SLURM job
-                             # (the SLURM launcher) its allocation, $SLURM_CPUS_PER_TASK
+n_jobs: ${countgrid_cpus:}   # joblib worker processes, one torch thread each; default: the cores this process
+                             # may use (its CPU affinity, e.g. 16 on a 16-core machine), or inside a SLURM job
+                             # its allocation, $SLURM_CPUS_PER_TASK; run.json records the value used
 store: outputs/store.sqlite   # results store (relative to where you run): every trained network and its
                               # scores; a later run trains only what it lacks and scores again only what
                               # a changed scoring setting needs; null = keep nothing
@@ -50,8 +51,8 @@ train:
   steps: 12           # time steps per sequence
   max_objects: 10     # sequences for n = 0..max_objects objects
   locations: 20       # visual locations (must match the gesture table)
-  adam_betas: [0.9, 0.999]
-  adam_eps: 1.0e-8    # TensorFlow 1's AdamOptimizer default (Keras': 1.0e-7)
+  adam_betas: [0.9, 0.999]   # Adam's beta1 and beta2, each in [0, 1): the decay rates of its moment estimates
+  adam_eps: 1.0e-8    # Adam's epsilon (> 0): TensorFlow 1's AdamOptimizer default (Keras': 1.0e-7)
   adam_eps_form: algorithm_1   # where adam_eps is added: to the root of the bias-corrected second moment
                       # (algorithm_1: Kingma and Ba's Algorithm 1, torch's Adam) | to the uncorrected root
                       # (epsilon_hat: their formula before section 2.1, TensorFlow's and Keras' Adam of the time)
@@ -131,29 +132,19 @@ hydra:
     app_name: countgrid
     header: |
       countgrid: Pecyna & Cangelosi's model of learning to count with gestures, as a grid of cells.
-      python -m countgrid [+study=1|2] [key=value ...]    (-m: a sweep over comma-separated values)
+      python -m countgrid [+study=1|2] [group=option ...] [key=value ...]    (-m: a sweep over comma-separated values)
     footer: |
-      Overrides a user reaches for (all keys and their documentation: conf/config.yaml, docs/reference/config.md):
-        +study=1 | +study=2 gesture_pad=stay|base   the paper's studies (Table I; Tables II and III)
-        condition=c1..c8                            one cell (a file of conf/condition/)
-        reading=spec|inferred                       the answers to the paper's open questions (docs/model.md#open-questions-and-readings)
-        repetitions=15 test_sets=50 seed=0          repetitions per cell, test sets per repetition, seed
-        train.sub_epochs=20000                      Adam steps of one fresh sub-epoch each
-        model.hidden=68 model.lr=0.005              hidden units, learning rate
-        scoring.gesture_window=n_plus_1|pointing|n|all   gesture steps scored
-        scoring.word_rule=most_active|every_unit scoring.gesture_tolerance=null|0.5 scoring.gesture_prototypes=all|targets
-        scoring.empty_set=false|true scoring.trigger_off=false|true   the other scoring rules (stored networks only rescored)
-        gestures.robot.base=home|zero|elbow_limit gestures.robot.line_height=root|hip_joints
-        gestures.robot.line_centre=midline|shoulder gestures.robot.record=simulated|solver   the robot's table
-        numbers.encoding=one_hot|phonetic numbers.words=english|FILE   the number words (conf/words/)
-        visual=ideal|camera visual.scene.jitter=0.002 visual.camera.noise=0.05   the visual input's source
-        gestures.scale=1.0 gestures.table=FILE      gesture table: scale, a CSV of your own
-        store=outputs/store.sqlite | store=DIR/ | store=null   results store (SQLite, a folder of records, none)
-        n_jobs=2 train.engine=compiled|backprop|autograd
-      Other commands: python -m countgrid.report RUN_DIR..., python -m countgrid.tune,
-      python -m countgrid.robot, python -m countgrid.bench
+      For example: python -m countgrid +study=2 gesture_pad=base reading=inferred store=DIR/ n_jobs=8;
+      python -m countgrid -m hydra/launcher=slurm +study=1 seed=0,1,2 (docs/clusters.md). Each key's whole text:
+      docs/reference/config.md. Other commands: python -m countgrid.report RUN_DIR..., python -m countgrid.tune,
+      python -m countgrid.robot, python -m countgrid.inspect RUN_DIR, python -m countgrid.bench
+    # the groups and keys come from the schema and the comments in conf/ (countgrid/helptext.py)
     template: |
       ${hydra.help.header}
-      == Config groups ==
-      $APP_CONFIG_GROUPS
+      == Config groups (group=option; a study: +study=NAME) ==
+      ${countgrid_help:groups}
+
+      == Keys (key=value as this command line composes it, (type) and meaning) ==
+      ${countgrid_help:keys}
+
       ${hydra.help.footer}

@@ -18,6 +18,7 @@ from countgrid import schema  # noqa: F401 - registers the config schema with Hy
 from countgrid.choices import (
     ACTIVATIONS,
     ADAM_EPS_FORMS,
+    CLAIM_SOURCES,
     DTYPES,
     GESTURE_PROTOTYPES,
     GESTURE_WINDOWS,
@@ -58,8 +59,16 @@ def sweeps_dir() -> str:
 
 
 def default_workers() -> int:
-    """n_jobs' default: 2 (the machines this was built on), or a SLURM job's allocation."""
-    return int(os.environ.get("SLURM_CPUS_PER_TASK") or 2)
+    """n_jobs' default: the cores this process may use. Inside a SLURM job its allocation
+    ($SLURM_CPUS_PER_TASK: the job's affinity can be wider than what it was given); elsewhere the CPU
+    affinity (os.sched_getaffinity: a taskset or cgroup limit counts, unlike os.cpu_count), and on
+    systems without it the CPU count."""
+    slurm = os.environ.get("SLURM_CPUS_PER_TASK", "").strip()
+    if slurm.isdigit() and int(slurm) > 0:
+        return int(slurm)
+    if hasattr(os, "sched_getaffinity"):
+        return max(1, len(os.sched_getaffinity(0)))
+    return max(1, os.cpu_count() or 1)
 
 
 OmegaConf.register_new_resolver("countgrid_cpus", default_workers, replace=True)
@@ -188,6 +197,47 @@ def gesture_table_name(cfg: DictConfig) -> str:
     if shipped is not None:
         return f"robot table {shipped.name} (countgrid/robot/tables/)"
     return cfg.gestures.table or "robot table (countgrid/robot/postures.csv)"
+def condition_folders(cfg: DictConfig | None = None, searchpath: list[str] | None = None) -> list[Path]:
+    """Where a condition a study cell names is looked up, in order: conf/condition/, then condition/ in each
+    folder of the search path (`searchpath`, else hydra.searchpath as the composed config or the running
+    Hydra job has it) and the searches' folder, sweeps/."""
+    paths = searchpath
+    if paths is None and cfg is not None:
+        paths = OmegaConf.select(cfg, "hydra.searchpath", default=None)
+    if paths is None:
+        from hydra.core.hydra_config import HydraConfig
+
+        paths = list(HydraConfig.get().searchpath) if HydraConfig.initialized() else []
+    roots = [Path(CONF_DIR), *(Path(str(p)[len("file://"):]) for p in paths if str(p).startswith("file://")),
+             Path(sweeps_dir())]
+    return [root / "condition" for root in roots]
+
+
+@functools.lru_cache(maxsize=64)
+def _condition_file(path: str) -> DictConfig:
+    import yaml
+
+    try:
+        return OmegaConf.load(path)
+    except (yaml.YAMLError, OSError) as error:
+        raise ConfigError("condition", path, f"cannot be read as a condition file ({error})".splitlines()[0]) \
+            from None
+
+
+def cell_condition(cfg: DictConfig, name: str, cell: DictConfig,
+                   searchpath: list[str] | None = None) -> tuple[str | None, DictConfig]:
+    """A study cell's condition and the name it was given by: `condition: c1` names a file of conf/condition/
+    or of the search path (condition_folders); an inline mapping (or one the study's defaults list composed
+    in) is the condition itself, with no name of its own."""
+    given = cell.get("condition")
+    if not isinstance(given, str):
+        return None, given
+    folders = condition_folders(cfg, searchpath)
+    for folder in folders:
+        if (folder / f"{given}.yaml").is_file():
+            return given, _condition_file(str(folder / f"{given}.yaml"))
+    names = sorted({path.stem for folder in folders if folder.is_dir() for path in folder.glob("*.yaml")})
+    raise ConfigError(f"study.cells.{name}.condition", given, f"no such condition; available: {', '.join(names)}")
 
 
 def gesture_table(cfg: DictConfig) -> GestureTable:
@@ -395,13 +445,14 @@ def validate_study(cfg: DictConfig) -> None:
         key = f"study.claims[{i}]"
         require_choice(f"{key}.measure", claim.get("measure"), MEASURES)
         require_choice(f"{key}.expect", claim.get("expect"), LEVELS)
+        require_choice(f"{key}.source", claim.get("source", "user"), CLAIM_SOURCES)
         if not (isinstance(claim.get("alpha"), float) and 0 < claim.alpha < 1):
             raise ConfigError(f"{key}.alpha", claim.get("alpha"), "a significance level between 0 and 1")
         for group in ("a", "b"):
             if not isinstance(claim.get(group), DictConfig) or "cell" not in claim[group]:
                 raise ConfigError(f"{key}.{group}", claim.get(group), "a mapping naming at least a cell")
     for name, cell in cells.items():
-        validate_condition(f"study.cells.{name}.condition", cell.get("condition"))
+        validate_condition(f"study.cells.{name}.condition", cell_condition(cfg, name, cell)[1])
         for stage in cell.get("pretrain") or []:
             require_choice(f"study.cells.{name}.pretrain", stage, tuple(stages) or ("(no stages declared)",))
         if not cell.get("pretrain"):

@@ -14,7 +14,7 @@ from pathlib import Path
 
 from omegaconf import DictConfig, OmegaConf
 
-from countgrid.config import CONF_DIR, ConfigError, camera_maps, scoring_rules, vocabulary
+from countgrid.config import CONF_DIR, ConfigError, camera_maps, cell_condition, scoring_rules, vocabulary
 from countgrid.data import GestureTable, Layout
 from countgrid.model import Architecture
 from countgrid.scoring import Rules
@@ -165,10 +165,11 @@ def table_i(cfg: DictConfig, name: str, arch: Architecture, lr: float) -> dict:
     return _paper(cell.get("paper"), cfg.gesture_pad.name)
 
 
-def cells(cfg: DictConfig, choices: dict | None = None) -> list[Cell]:
+def cells(cfg: DictConfig, choices: dict | None = None, searchpath: list[str] | None = None) -> list[Cell]:
     """The study's stage cells, then its cells in declared order; or the one cell of `condition`.
 
-    `choices` are Hydra's config-group choices (runtime.choices), used to name conditions by their file.
+    `choices` are Hydra's config-group choices (runtime.choices), used to name conditions by their file;
+    `searchpath` (hydra.searchpath) where a condition a cell names is found, the running job's by default.
     """
     choices = choices or {}
     pad = cfg.gesture_pad.name
@@ -187,7 +188,8 @@ def cells(cfg: DictConfig, choices: dict | None = None) -> list[Cell]:
     tuned = OmegaConf.select(cfg, f"tuned.study{study.name}.cells") or {}
     used, out = {}, []
     for name, cell in study.cells.items():
-        condition = choices.get(f"condition@study.cells.{name}.condition", name)
+        given, blocks = cell_condition(cfg, str(name), cell, searchpath)
+        condition = given or choices.get(f"condition@study.cells.{name}.condition", name)
         pretrain = [str(s) for s in (cell.get("pretrain") or [])]
         found = tuned.get(name) or {}
         hidden = found.get("hidden", cell.get("hidden")) if not pretrain else cell.get("hidden")
@@ -203,7 +205,7 @@ def cells(cfg: DictConfig, choices: dict | None = None) -> list[Cell]:
                                   f"a pre-trained cell has the stages' hidden units side by side: {total}")
             hidden = total
             pretrained = tuple(seg for seg in layout_segments if seg.stage in pretrain)
-        arch = architecture(cfg, cell.condition, hidden, cell.get("tau"))
+        arch = architecture(cfg, blocks, hidden, cell.get("tau"))
         for seg in pretrained:
             problem = fits(seg.arch, arch)
             if problem:
@@ -213,7 +215,7 @@ def cells(cfg: DictConfig, choices: dict | None = None) -> list[Cell]:
         used.update({stage.name: stage for stage in own})
         out.append(Cell(
             study=str(study.name), name=str(name), condition=condition,
-            description=cell.condition.get("description", ""), arch=arch, lr=lr,
+            description=blocks.get("description", ""), arch=arch, lr=lr,
             sub_epochs=int(cell.get("sub_epochs") or cfg.train.sub_epochs), gesture_pad=pad,
             paper=_paper(cell.get("paper"), pad), labels=labels, pretrained=pretrained,
             stages=own,

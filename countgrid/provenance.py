@@ -40,7 +40,7 @@ def versions() -> dict[str, str]:
     """Python's version and that of countgrid and every dependency it declares (its install's metadata)."""
     out = {"python": platform.python_version()}
     try:
-        out[PACKAGE] = version(PACKAGE)
+        out[PACKAGE] = checkout_version(Path(__file__).resolve().parent.parent) or version(PACKAGE)
         declared = requires(PACKAGE) or []
     except PackageNotFoundError:  # run from a checkout that was never installed
         out[PACKAGE] = "not installed"
@@ -62,6 +62,18 @@ def _git(folder: Path, *args: str) -> str | None:
     except (OSError, subprocess.SubprocessError):
         return None
     return run.stdout.strip() if run.returncode == 0 else None
+
+
+def checkout_version(top: Path) -> str | None:
+    """The version in a source checkout's pyproject.toml (an editable install's metadata keeps the version
+    it was installed at), None where the code is not a checkout of countgrid (an installed wheel)."""
+    import tomllib
+
+    try:
+        project = tomllib.loads((top / "pyproject.toml").read_text())["project"]
+    except (OSError, KeyError, tomllib.TOMLDecodeError):
+        return None
+    return project.get("version") if project.get("name") == PACKAGE else None
 
 
 def source() -> dict:

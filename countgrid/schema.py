@@ -41,7 +41,8 @@ class Stage(Condition):
 class Cell:
     """A cell of a study: a condition, its hidden size and learning rate, optionally pre-training stages."""
 
-    condition: Condition = MISSING  # composed from conf/condition/ by the study's defaults list
+    # Any: a name is a string, the blocks a mapping (config.validate_condition checks them)
+    condition: Any = MISSING  # a condition's name (c1: conf/condition/c1.yaml or the search path's) or its blocks
     lr: float = MISSING  # the cell's learning rate
     hidden: Optional[int] = None  # a pre-trained cell's is the stages' side by side
     pretrain: list[str] = field(default_factory=list)  # the stages (study.stages) pre-training the cell, in order
@@ -52,7 +53,7 @@ class Cell:
 
 @dataclass
 class Claim:
-    """One of the paper's statistical claims: groups a and b, a measure, what the paper found."""
+    """A statistical claim of a study: groups a and b, a measure, what is expected; the paper's or yours."""
 
     id: str = MISSING  # the claim's identifier
     text: str = ""  # the claim as the report states it
@@ -62,6 +63,7 @@ class Claim:
     expect: str = MISSING  # greater (a > b at p < alpha) | differ (p < alpha) | same (p >= alpha)
     alpha: float = MISSING  # the claim's significance level
     paper_p: Optional[float] = None  # the p the paper reports, where it gives one
+    source: str = "user"  # paper: a claim the paper makes (the shipped studies') | user: your own (the default)
 
 
 @dataclass
