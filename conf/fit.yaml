@@ -35,10 +35,14 @@ hydra:
       and judged on the others.
       python -m countgrid.fit [fit=catalogue|scoring] [fit.<key>=...] [any key of countgrid --help]
     footer: |
-      The fit's own keys (conf/fit.yaml; the space conf/fit/<name>.yaml):
-        fit=catalogue|scoring           the space of open choices
-        fit.split=fixed|leave_one_table_out   one split, or each table held out in turn
-        fit.fit_on=[I] fit.held_out=[II,III]  tables or values on each side
-        fit.mode=search|screen|screen_then_search
-        fit.only=[key,...] fit.penalty=2.0 fit.grid_limit=64 fit.trials=50 fit.seed=0 fit.storage=FILE|URL
-      Writes fit.csv, fit.md, fit.png and fit.json in the run folder (outputs/fit/<date>/<time>/).
+      fit=catalogue|scoring names the space (conf/fit/); fit.split, fit.fit_on and fit.held_out the split; fit.mode
+      the search. Writes fit.csv, fit.md, fit.png and fit.json in outputs/fit/<date>/<time>/ (docs/fit.md).
+    template: |
+      ${hydra.help.header}
+      == Config groups (group=option) ==
+      ${countgrid_help:groups}
+
+      == Keys (key=value as this command line composes it, (type) and meaning) ==
+      ${countgrid_help:keys}
+
+      ${hydra.help.footer}

@@ -20,7 +20,8 @@ from countgrid.config import CONF_DIR
 WIDTH = 110  # a meaning's longest line; the whole text is on the reference page
 # The groups a command's defaults list does not name but a user chooses: a study (+study=NAME) and, with
 # -m, the launcher of a multirun.
-EXTRA_GROUPS = {"config": ("study", "hydra/launcher"), "tune": ("study", "hydra/launcher"), "robot_gestures": ()}
+EXTRA_GROUPS = {"config": ("study", "hydra/launcher"), "tune": ("study", "hydra/launcher"), "robot_gestures": (),
+                "fit": ("hydra/launcher",)}
 # Nodes a study or a search writes: named once, not key by key.
 SKIPPED = ("hydra", "study", "tuned")
 
@@ -63,6 +64,8 @@ def comments(root: DictConfig, name: str) -> dict[str, str]:
             found.update(reference.yaml_comments(path, prefix=f"{group}."))
     if name == "tune":
         found.update(reference.search_comments(str(choices.get("search") or "lr_hidden")))
+    if name == "fit":
+        found.update(reference.fit_comments(str(choices.get("fit") or "catalogue")))
     if name == "robot_gestures":
         found.update(reference.yaml_comments(conf / "robot_gestures.yaml"))
         robot = conf / "robot" / f"{choices.get('robot')}.yaml"
@@ -125,7 +128,7 @@ def keys_text(root: DictConfig) -> str:
     groups = sorted({".".join(key.split(".")[:2]) for key in unset})
     if groups:
         lines.append(f"  unset here, set by visual=camera: {', '.join(f'{g}.*' for g in groups)}")
-    if name != "robot_gestures":
+    if name not in ("robot_gestures", "fit"):  # the fit runs the studies its split needs
         lines.append("  +study=NAME sets study.* (its cells, stages and claims: docs/conditions.md)")
     return "\n".join(lines)
 

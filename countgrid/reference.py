@@ -174,7 +174,7 @@ def _composed():
     from hydra import compose, initialize_config_dir
 
     with initialize_config_dir(config_dir=CONF_DIR, version_base=None):
-        return compose(config_name="config"), compose(config_name="tune")
+        return compose(config_name="config"), compose(config_name="tune"), compose(config_name="fit")
 
 
 def _opening(path: Path) -> str:
@@ -192,7 +192,7 @@ def _group_files(group: str) -> list[tuple[str, str]]:
 
 
 GROUPS = ("condition", "gesture_pad", "visual", "reading", "hparams", "study", "pretrain", "debug", "words",
-          "search", "robot", "hydra/launcher")
+          "search", "fit", "robot", "hydra/launcher")
 # Options a search or a plugin provides, not a file of conf/: what each is.
 OTHER_OPTIONS = {
     "hparams": [("tuned", "what `python -m countgrid.tune` found per cell (sweeps/hparams/tuned.yaml, written by "
@@ -290,6 +290,21 @@ def search_rows(tune_cfg, comments: dict[str, str]) -> list[tuple[str, str, str,
     return rows
 
 
+def fit_comments(space: str = "catalogue") -> dict[str, str]:
+    conf = Path(CONF_DIR)
+    return {**yaml_comments(conf / "fit.yaml"), **yaml_comments(conf / "fit" / f"{space}.yaml", "fit.")}
+
+
+def fit_rows(fit_cfg, comments: dict[str, str]) -> list[tuple[str, str, str, str]]:
+    """Every key of the fit's own (fit.*), its space's list of dimensions as one row."""
+    rows = []
+    for key in leaf_keys(fit_cfg.fit, "fit."):
+        value = _value(fit_cfg, key)
+        shown = f"({len(value)} dimensions: docs/fit.md)" if key == "fit.dimensions" else _show(value)
+        rows.append((key, _kind(value), shown, comments.get(key, "")))
+    return rows
+
+
 def group_rows() -> list[str]:
     lines = ["| group | options |", "|---|---|"]
     for group in GROUPS:
@@ -316,7 +331,7 @@ INTRO = [
 
 def sections() -> list[tuple[str, list[str], list[tuple[str, str, str, str]]]]:
     """The page's sections of keys: (heading, the lines under it, the rows of its table)."""
-    cfg, tune_cfg = _composed()
+    cfg, tune_cfg, fit_cfg = _composed()
     rows, visual_rows, condition_rows = run_rows(cfg, run_comments())
     return [
         ("Run keys (conf/config.yaml)", [], rows),
@@ -330,6 +345,10 @@ def sections() -> list[tuple[str, list[str], list[tuple[str, str, str, str]]]]:
             "[adding a condition and a study](../conditions.md)."], study_rows()),
         ("The search (python -m countgrid.tune: conf/tune.yaml, conf/search/)", [],
          search_rows(tune_cfg, search_comments())),
+        ("The fit (python -m countgrid.fit: conf/fit.yaml, conf/fit/)", [
+            "Every key of a run applies to the fit's trials too; these are the fit's own. The space (`fit=catalogue`",
+            "by default) sets `fit.name` and `fit.dimensions`: [which reading explains the paper](../fit.md)."],
+         fit_rows(fit_cfg, fit_comments())),
     ]
 
 

@@ -35,7 +35,8 @@ def test_every_option_of_every_group_composes_and_validates(hydra_conf, group):
         assert grid.cells(cfg)
 
 
-@pytest.mark.parametrize("group, root", [("pretrain", "config"), ("search", "tune"), ("robot", "robot_gestures")])
+@pytest.mark.parametrize("group, root", [("pretrain", "config"), ("search", "tune"), ("robot", "robot_gestures"),
+                                         ("fit", "fit")])
 def test_every_stage_search_space_and_robot_composes_under_its_command(hydra_conf, group, root):
     from countgrid.config import STAGE_KEYS, validate_condition
 
@@ -47,12 +48,16 @@ def test_every_stage_search_space_and_robot_composes_under_its_command(hydra_con
             validate_condition("study.stages.recite", cfg.study.stages.recite, STAGE_KEYS)
         elif group == "search":
             assert cfg.search.lr.low < cfg.search.lr.high and cfg.search.trials > 0
+        elif group == "fit":
+            from countgrid.fit import dimensions
+
+            assert dimensions(cfg.fit)
         else:
             assert len(cfg.robot) > 0
 
 
 def test_every_root_config_composes(hydra_conf):
-    for name in ("config", "tune", "robot_gestures"):
+    for name in ("config", "tune", "robot_gestures", "fit"):
         assert compose(config_name=name)
 
 

@@ -70,7 +70,7 @@ def _argvs(command: str, mode: str, cwd: Path) -> list[list[str]]:
     return [[module, *args]]
 
 
-_ROOTS = {"countgrid": "config", "countgrid.tune": "tune"}
+_ROOTS = {"countgrid": "config", "countgrid.tune": "tune", "countgrid.fit": "fit"}
 
 
 def _compose(module: str, args: list[str]) -> None:

@@ -4,8 +4,8 @@
 # trained); studies: the studies a key can change. Considered and not a key: the iCub tutorial's torso-pitch
 # cap (it never binds: the solutions' torso pitch lies within [-10, +10.3] degrees on every table),
 # scoring.word_threshold (no other value argued by the text), a sequential solve of the pointings.
-name: catalogue
-dimensions:
+name: catalogue    # the space's name: its Optuna journal is outputs/optuna/fit-catalogue.journal
+dimensions:        # the open choices: key, kind (scoring | training), studies it changes, spec value, candidates
 - key: scoring.gesture_window
   kind: scoring
   studies:

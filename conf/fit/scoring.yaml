@@ -1,7 +1,7 @@
 # The scoring choices of the catalogue alone (docs/fit.md): a search over them scores the stored networks
 # again and trains nothing once the paper's networks are in the store.
-name: scoring
-dimensions:
+name: scoring      # the space's name: its Optuna journal is outputs/optuna/fit-scoring.journal
+dimensions:        # the open choices: key, kind (scoring | training), studies it changes, spec value, candidates
 - key: scoring.gesture_window
   kind: scoring
   studies:
