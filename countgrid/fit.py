@@ -318,7 +318,10 @@ def main(cfg: DictConfig) -> None:
                           "the fit runs the studies its split needs (Study 1, Study 2 under stay and base); "
                           "leave +study out")
     validate(cfg)
-    Search(cfg, base).run(Path(hc.runtime.output_dir))
+    from countgrid.training import remembered_outputs
+
+    with remembered_outputs():  # the trials score the same stored networks under many rules
+        Search(cfg, base).run(Path(hc.runtime.output_dir))
 
 
 if __name__ == "__main__":

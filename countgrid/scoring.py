@@ -236,11 +236,14 @@ def error_counts(words: np.ndarray, objects: np.ndarray, trigger: np.ndarray,
     mask = counted(objects, trigger, rules)
     due = np.where(trigger > 0, objects, 0)
     counts = np.zeros((words.shape[0], len(ERRORS)), dtype=int)
-    for p in range(words.shape[0]):
-        for s in np.flatnonzero(mask):
-            kind = error_kind(words[p, s], int(due[s]), similar)
-            if kind is not None:
-                counts[p, ERRORS.index(kind)] += 1
+    steps = np.arange(words.shape[-1])
+    target = np.where(steps < due[:, None], steps + 1, SILENCE)  # [S, T], as error_kind has it
+    # only a wrong response has a kind: classify those alone (most responses are right, and one call a
+    # response was most of a rescoring's time)
+    for p, s in zip(*np.nonzero((words != target).any(axis=-1) & mask)):
+        kind = error_kind(words[p, s], int(due[s]), similar)
+        if kind is not None:
+            counts[p, ERRORS.index(kind)] += 1
     return counts
 
 

@@ -9,6 +9,7 @@ Adam is elementwise, so one Adam over the stacked tensors is exactly P independe
 from __future__ import annotations
 
 import functools
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -198,16 +199,43 @@ def scored_sub_epochs(job: Job, sets: int, stream: str = "test") -> SubEpochs:
                      np.stack([d.gesture_index.reshape(sets * S, -1) for d in per_rep]))
 
 
+# Within remembered_outputs(): each scored population's outputs on its sets, by its networks' keys.
+_REMEMBERED: dict | None = None
+REMEMBERED_POPULATIONS = 200  # about 10 MB each at 15 repetitions and 50 test sets
+
+
+@contextmanager
+def remembered_outputs():
+    """Within it, `evaluate` keeps a population's outputs on its test (or validation) sets by its networks'
+    keys, and scores them again from there: the fit scores the same stored networks under many scoring
+    rules, and a network's outputs are the same under every rule. Only for stored networks: a network in
+    training has its key before it has its weights."""
+    global _REMEMBERED
+    previous, _REMEMBERED = _REMEMBERED, {}
+    try:
+        yield
+    finally:
+        _REMEMBERED = previous
+
+
 @flushing_denormals
 def evaluate(
     params: dict[str, torch.Tensor], job: Job, table: GestureTable, sets: int, stream: str = "test",
     rules: scoring.Rules = scoring.Rules(),
 ) -> dict[str, np.ndarray]:
     """Score every repetition on its own `sets` sub-epochs from `stream` (test or validation)."""
-    flat = scored_sub_epochs(job, sets, stream)
-    batch = make_batch(flat, job.layout, table, params["input"].dtype, repeat=sets)
-    with torch.no_grad():
-        outputs = {k: v.numpy() for k, v in Pass(params, job.arch, batch, job.core).outputs().items()}
+    memo = None if _REMEMBERED is None else (tuple(keys.network_key(job, k) for k in job.repetitions), sets, stream)
+    if memo is not None and memo in _REMEMBERED:
+        flat, outputs = _REMEMBERED[memo]
+    else:
+        flat = scored_sub_epochs(job, sets, stream)
+        batch = make_batch(flat, job.layout, table, params["input"].dtype, repeat=sets)
+        with torch.no_grad():
+            outputs = {k: v.numpy() for k, v in Pass(params, job.arch, batch, job.core).outputs().items()}
+        if memo is not None:
+            if len(_REMEMBERED) >= REMEMBERED_POPULATIONS:
+                _REMEMBERED.clear()
+            _REMEMBERED[memo] = flat, outputs
     k = job.layout.substeps
     objects, trigger = np.tile(job.layout.objects, sets), np.tile(job.layout.trigger, sets)
     words = job.layout.words
