@@ -7,6 +7,7 @@ defaults:
   - condition: c1
   - gesture_pad: stay
   - visual: ideal            # visual=camera: the map from the iCub's eye camera (conf/visual/camera.yaml)
+  - parallel: local          # parallel=dask: train on a dask.distributed cluster (conf/parallel/, docs/clusters.md)
   - optional hparams: null   # hparams=tuned | tuned_shared: what `python -m countgrid.tune` found (sweeps/hparams/)
   - _self_
   # reading=spec | inferred: how the paper's open questions (docs/model.md#open-questions-and-readings) are answered; after _self_
@@ -19,13 +20,37 @@ seed: 0               # master seed: repetition k draws everything from (seed, k
                       # never from the cell's name: cells trained alike train the same networks
 repetitions: 15       # independent trainings per cell
 test_sets: 50         # test sub-epochs per repetition (their own seeded stream)
-n_jobs: ${countgrid_cpus:}   # joblib worker processes, one torch thread each: 2, or inside a SLURM job
-                             # (the SLURM launcher) its allocation, $SLURM_CPUS_PER_TASK
+n_jobs: ${countgrid_cpus:}   # worker processes, one torch thread each: 2, or inside a SLURM job (the SLURM
+                             # launcher) its allocation, $SLURM_CPUS_PER_TASK; under parallel=dask the
+                             # LocalCluster's workers, or with a scheduler or cluster of one's own the
+                             # workers the populations are planned for
 store: outputs/store.sqlite   # results store (relative to where you run): every trained network and its
                               # scores; a later run trains only what it lacks and scores again only what
                               # a changed scoring setting needs; null = keep nothing
 keep_weights: false   # also write every repetition's trained network to networks.npz in the run directory,
                       # for `python -m countgrid.inspect` (the store keeps them in any case)
+
+# Where the populations train; the backend is the group: parallel=local (joblib, the default) | dask. The keys
+# below are parallel=dask's (docs/clusters.md); under parallel=local they stay null. No setting here changes a number.
+parallel:
+  address: null       # a running dask scheduler, e.g. tcp://10.0.0.5:8786 (`dask scheduler`; workers: `dask worker
+                      # ADDRESS`); null = start a cluster: a LocalCluster of n_jobs single-threaded worker
+                      # processes, or parallel.cluster's
+  cluster: null       # slurm = workers as SLURM jobs through dask-jobqueue (parallel.slurm); null = a LocalCluster
+  timeout: 30         # seconds to wait for the scheduler to answer before giving up
+  retries: 2          # times a task that raised is run again; a task whose worker died is rerun anyway (up to
+                      # dask's distributed.scheduler.allowed-failures, 3)
+  slurm:              # parallel.cluster=slurm: each SLURM job runs `cores` single-threaded workers
+    queue: null       # the partition; null = the cluster's default
+    account: null     # the account charged; null = yours
+    cores: 8          # cores per job, as many worker processes
+    memory: 16GB      # memory per job
+    walltime: "04:00:00"   # a job's time limit
+    lifetime: 3h45m   # a worker retires after this, its tasks moving to others, before the walltime would end
+                      # it mid-task (dask-jobqueue's advice: --lifetime below the walltime)
+    lifetime_stagger: 10m   # lifetimes spread by up to this, so the workers do not all retire at once
+    minimum_jobs: 0   # adaptive bounds: jobs kept while the run has work (0: none when idle)
+    maximum_jobs: 16  # at most this many jobs at once
 
 model:
   hidden: 68          # hidden units (cells of a study may set their own)
@@ -113,6 +138,7 @@ hydra:
         gestures.scale=1.0 gestures.table=FILE      gesture table: scale, a CSV of your own
         store=outputs/store.sqlite | store=DIR/ | store=null   results store (SQLite, a folder of records, none)
         n_jobs=2 train.engine=compiled|backprop|autograd
+        parallel=local|dask parallel.address=tcp://HOST:8786 parallel.cluster=slurm   where the populations train
       Other commands: python -m countgrid.report RUN_DIR..., python -m countgrid.tune,
       python -m countgrid.robot, python -m countgrid.bench
     template: |

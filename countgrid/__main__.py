@@ -32,7 +32,9 @@ def run(cfg: DictConfig, out_dir: Path, choices: dict, overrides: list[str] = ()
     validate(cfg)
     table = gesture_table(cfg)
     # torch, scipy and matplotlib come with these: after the config and its files are known to be good
-    from countgrid import grid, report, runner
+    from omegaconf import OmegaConf
+
+    from countgrid import grid, parallel, report, runner
     from countgrid.store import StoreError, open_store
 
     prepare_engine(cfg)
@@ -42,8 +44,10 @@ def run(cfg: DictConfig, out_dir: Path, choices: dict, overrides: list[str] = ()
         store = open_store(cfg.store) if cfg.store else None
     except (StoreError, OSError, sqlite3.Error) as error:
         raise ConfigError("store", cfg.store, f"cannot be opened: {error}") from None
+    settings = grid.settings(cfg, table)
     try:
-        results, tally = runner.run_study(grid.settings(cfg, table), cells, table, store)
+        with parallel.connect(OmegaConf.to_container(cfg.parallel), settings.n_jobs) as backend:
+            results, tally = runner.run_study(settings, cells, table, store, backend)
     finally:
         if store is not None:
             store.close()

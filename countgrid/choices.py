@@ -16,3 +16,5 @@ MEASURES = ("counting", "gestures")  # the two scores, one per output block
 #   all: every step.
 GESTURE_WINDOWS = ("n_plus_1", "pointing", "n", "all")
 MAX_OUTPUTS = 64  # the compiled core's output columns (core.cpp's MAX_OUTPUTS): number units and gesture components
+# How to install what parallel=dask needs (pyproject.toml's optional extra `cluster`).
+CLUSTER_EXTRA = "pip install 'countgrid[cluster]' (dask, distributed, dask-jobqueue)"

@@ -17,6 +17,7 @@ from omegaconf import DictConfig, ListConfig, OmegaConf
 from countgrid import schema  # noqa: F401 - registers the config schema with Hydra's ConfigStore
 from countgrid.choices import (
     ACTIVATIONS,
+    CLUSTER_EXTRA,
     DTYPES,
     GESTURE_WINDOWS,
     INPUT_BLOCKS,
@@ -289,10 +290,43 @@ def validate(cfg: DictConfig) -> None:
     if cfg.train.engine == "compiled" and cfg.train.dtype != "float32":
         raise ConfigError("train.dtype", cfg.train.dtype,
                           "train.engine=compiled computes in float32; for float64 choose train.engine=backprop")
+    validate_parallel(cfg)
     if "study" in cfg and cfg.study is not None:
         validate_study(cfg)
     else:
         validate_condition("condition", cfg.condition)
+
+
+PARALLEL_BACKENDS = ("local", "dask")
+CLUSTERS = ("slurm",)
+
+
+def validate_parallel(cfg: DictConfig) -> None:
+    """The backend, its keys, and that what it needs is installed (found without importing it)."""
+    import importlib.util
+
+    p = cfg.parallel
+    require_choice("parallel.backend", p.backend, PARALLEL_BACKENDS)
+    if p.backend == "local":
+        for key in ("address", "cluster"):
+            if p[key] is not None:
+                raise ConfigError(f"parallel.{key}", p[key], "it is parallel=dask's; add parallel=dask")
+        return
+    if p.cluster is not None:
+        require_choice("parallel.cluster", p.cluster, CLUSTERS)
+    if p.address is not None and not (isinstance(p.address, str) and p.address.strip()):
+        raise ConfigError("parallel.address", p.address, "a scheduler's address (tcp://host:8786), or null")
+    require_positive(cfg, "parallel.timeout", integer=False)
+    if not isinstance(p.retries, int) or p.retries < 0:
+        raise ConfigError("parallel.retries", p.retries, "it must be a non-negative integer")
+    for key in ("cores", "maximum_jobs"):
+        require_positive(cfg, f"parallel.slurm.{key}", integer=True)
+    if not 0 <= p.slurm.minimum_jobs <= p.slurm.maximum_jobs:
+        raise ConfigError("parallel.slurm.minimum_jobs", p.slurm.minimum_jobs,
+                          "between 0 and parallel.slurm.maximum_jobs")
+    needed = ["distributed"] + (["dask_jobqueue"] if p.cluster == "slurm" and p.address is None else [])
+    if missing := [name for name in needed if importlib.util.find_spec(name) is None]:
+        raise ConfigError("parallel", "dask", f"{missing[0]} is not installed: {CLUSTER_EXTRA}")
 
 
 def prepare_engine(cfg: DictConfig) -> None:

@@ -1,5 +1,6 @@
-"""Running a grid: each cell's repetitions split into populations, farmed out to joblib workers; every
-network and score goes to the store as it is made, and a run finds there what it can.
+"""Running a grid: each cell's repetitions split into populations, farmed out to workers (joblib's on this
+machine, or a dask cluster's: countgrid.parallel); every network and score goes to the store as it is
+made, by this process alone, and a run finds there what it can.
 
 A repetition's network is trained at most once per store (countgrid.keys: a network key says what trains
 it): a run trains the networks the store lacks, scores again the stored ones whose score under this
@@ -10,16 +11,16 @@ needs a network another is training waits for it.
 A task is one population (up to train.max_population repetitions of one cell). Workers run with one
 torch thread each, since two single-thread processes beat one two-thread process on 2 cores for
 these small matrices. Results come back as each task finishes, so progress is shown as it happens.
+Locally the stages train before the cells built on them; on dask every population is submitted at once,
+a Stage 2 population with the futures of its own stages' populations, which dask waits for.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import logging
-import multiprocessing
 import signal
 import socket
-import threading
 import time
 from collections import Counter
 from contextlib import contextmanager
@@ -27,16 +28,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import torch
-from joblib import Parallel, delayed
-from tqdm import tqdm
-from tqdm.contrib.logging import logging_redirect_tqdm
 
 from countgrid import keys, scoring
 from countgrid.data import GestureTable
 from countgrid.errors import Interrupted
 from countgrid.grid import Cell, Settings
-from countgrid.model import stack_population
-from countgrid.stages import transplant
+from countgrid.model import Architecture, stack_population
+from countgrid.parallel import ClusterError, Local, Task
+from countgrid.stages import Segment, transplant
 from countgrid.store import FolderStore, Network, Store
 from countgrid.training import DTYPES, Job, evaluate, initial_weights, train_population
 
@@ -122,12 +121,38 @@ def score(job: Job, networks: list[Network], table: GestureTable, test_sets: int
     return [{} if n.diverged_at >= 0 else score_columns(scores, i, job) for i, n in enumerate(networks)]
 
 
+@dataclass
+class Starts:
+    """A Stage 2 population's initial weights, made where it trains: its own Glorot draw with its stages'
+    networks copied in (stages.transplant). Per repetition, each stage's segment and network: the
+    network's weights, or (on dask) the result of the stage population that trains it and the repetition,
+    which dask hands over once that population is done."""
+
+    arch: Architecture
+    parts: list[list[tuple[Segment, object]]]
+
+    def weights(self, job: Job) -> list[dict]:
+        return [transplant(self.arch, init, [(seg, _stage_weights(source)) for seg, source in parts])
+                for init, parts in zip(initial_weights(job), self.parts)]
+
+
+def _stage_weights(source) -> dict:
+    if isinstance(source, dict):
+        return source
+    finished, k = source  # a stage population's (repetition, network, scores)
+    return next(network.weights for j, network, _ in finished if j == k)
+
+
 def train_and_score(job: Job, table: GestureTable, test_sets: int, rules: scoring.Rules, origin: dict,
-                    progress_queue=None, weights=None) -> list[tuple[int, Network, dict]]:
+                    weights: Starts | None = None, progress_queue=None) -> list[tuple[int, Network, dict]]:
     """Train one population and score it on its test sets (runs inside a worker): (repetition, network,
     scores) each. progress_queue receives the number of network-sub-epochs done, chunk by chunk; weights
-    are the repetitions' initial weights when they are not the job's own Glorot draw (a transplant)."""
+    make the repetitions' initial weights when they are not the job's own Glorot draw (a transplant);
+    origin (cell, study) gets the host the networks were trained on."""
     torch.set_num_threads(1)
+    origin = {**origin, "host": socket.gethostname()}
+    if weights is not None:
+        weights = weights.weights(job)
     report = None
     if progress_queue is not None:
         def report(count):
@@ -194,23 +219,27 @@ def origin_text(origin: dict) -> str:
 
 
 class _Run:
-    """One phase of a run (the stages, or the cells): what the store has, what is trained and scored."""
+    """One phase of a run (the stages, or the cells): what the store has, what is trained and scored.
+    `start` trains (or, on dask, submits) what the store lacks; `finish`, once the backend has drained,
+    scores again what needs it and gives the phase's results."""
 
     def __init__(self, settings: Settings, units: list[Population], table: GestureTable,
-                 store: Store | FolderStore | None, tally: Tally, label: str, starts=None):
+                 store: Store | FolderStore | None, tally: Tally, label: str, backend, starts=None):
         self.settings, self.units, self.table, self.store, self.tally, self.label = \
             settings, units, table, store, tally, label
-        self.starts = starts  # unit -> the repetitions' initial weights (a transplant), or None
+        self.backend = backend
+        self.starts = starts  # unit -> the repetitions' initial weights (a transplant's Starts), or None
         self.nkey = {(u.cell.name, k): keys.network_key(u.job, k) for u in units for k in u.job.repetitions}
         self.skey = {nk: keys.score_key(nk, settings.test_sets, settings.rules) for nk in self.nkey.values()}
         self.networks: dict[str, Network] = {}
         self.scores: dict[str, dict] = {}
         self.trained: set[str] = set()
+        self.task_of: dict[str, str] = {}  # network key -> the key of the task that trains it
         self.first: dict[str, str] = {}  # network key -> the cell of this run that trains it
         for (cell, _), nk in self.nkey.items():
             self.first.setdefault(nk, cell)
 
-    def run(self) -> list[RepetitionResult]:
+    def start(self) -> None:
         unique = list(dict.fromkeys(self.nkey.values()))
         self.tally.shared += len(self.nkey) - len(unique)
         if self.store is not None:
@@ -221,24 +250,27 @@ class _Run:
         if self.store is not None:
             log.info("%s: %d networks in %s, %d to train", self.label, len(self.networks), self.store.path,
                      len(missing))
-        try:
-            with stop_on_signals():
-                while missing:
-                    ours, theirs = self.store.claim(missing) if self.store is not None else (missing, [])
-                    if stored := [nk for nk in missing if nk not in ours and nk not in theirs]:
-                        self._take(stored)  # another job stored them after this one looked
-                    if ours:
-                        self._train(set(ours))
-                    if theirs:
-                        self._wait(theirs)
-                    missing = [nk for nk in missing if nk not in self.networks]
-                self._rescore()
-        except KeyboardInterrupt as stop:
-            stored = f"; {len(self.trained)} networks trained before the stop are in {self.store.path}" \
-                if self.store is not None else ""
-            raise Interrupted(f"interrupted ({stop or 'SIGINT'}){stored}; rerun the same command to resume") \
-                from None
+        while missing:
+            ours, theirs = self.store.claim(missing) if self.store is not None else (missing, [])
+            if stored := [nk for nk in missing if nk not in ours and nk not in theirs]:
+                self._take(stored)  # another job stored them after this one looked
+            if ours:
+                self._train(set(ours))
+            if theirs:
+                self._wait(theirs)
+            missing = [nk for nk in missing if nk not in self.networks and nk not in self.task_of]
+
+    def finish(self) -> list[RepetitionResult]:
+        self._rescore()
         return [self._result(u, k) for u in self.units for k in u.job.repetitions]
+
+    def source(self, cell: str, k: int):
+        """Repetition k of a cell of this phase, for a population that starts from it: its weights, or the
+        backend's future of the task training it with k."""
+        nk = self.nkey[(cell, k)]
+        if nk in self.networks:
+            return self.networks[nk].weights
+        return self.backend.future(self.task_of[nk]), k
 
     def _result(self, u: Population, k: int) -> RepetitionResult:
         nk = self.nkey[(u.cell.name, k)]
@@ -259,10 +291,7 @@ class _Run:
             indices = [i for i, k in enumerate(u.job.repetitions)
                        if (nk := self.nkey[(u.cell.name, k)]) in ours and self.first[nk] == u.cell.name]
             if indices:
-                sub = u.subset(indices)
-                if self.starts is not None:
-                    sub = dataclasses.replace(sub, weights=self.starts(sub))
-                pending.append(sub)
+                pending.append(u.subset(indices))
         return pending
 
     def _train(self, ours: set[str]) -> None:
@@ -270,38 +299,31 @@ class _Run:
         # Largest first, so that the last population to finish is a small one and no worker idles long.
         pending = sorted(pending, key=cost, reverse=True)
         log.info("%s: %d populations on %d workers", self.label, len(pending), self.settings.n_jobs)
-        total = sum(len(u.job.repetitions) * u.job.sub_epochs for u in pending)
-        s = self.settings
-        # The bar only where a terminal shows it (disable=None: not into a SLURM log file), and log lines
-        # written through it so they do not break it.
-        with multiprocessing.Manager() as manager, logging_redirect_tqdm(), tqdm(
-            total=total, desc=self.label, unit="net-sub-epoch", unit_scale=True, dynamic_ncols=True, disable=None
-        ) as bar:
-            # Workers report sub-epochs through a manager queue so the bar moves during long
-            # populations, not only when one finishes.
-            queue = manager.Queue()
-            listener = threading.Thread(target=_follow, args=(queue, bar), daemon=True)
-            listener.start()
-            parallel = Parallel(n_jobs=s.n_jobs, return_as="generator_unordered")
-            calls = (delayed(_task)(i, u.job, self.table, s.test_sets, s.rules,
-                                    {"cell": u.cell.name, "study": u.cell.study, "host": socket.gethostname()},
-                                    queue, u.weights)
-                     for i, u in enumerate(pending))
-            for i, finished in parallel(calls):
-                u = pending[i]
-                networks, scores = [], []
-                for k, network, columns in finished:
-                    nk = self.nkey[(u.cell.name, k)]
-                    networks.append((nk, network))
-                    scores.append((self.skey[nk], nk, columns))
-                    self.networks[nk], self.scores[self.skey[nk]] = network, columns
-                    self.trained.add(nk)
-                if self.store is not None:
-                    self.store.add(networks, scores)
-                self.tally.trained += len(finished)
-                log.info("%s: repetitions %s trained", u.cell.name, [k for k, _, _ in finished])
-            queue.put(None)
-            listener.join()
+        s, tasks = self.settings, []
+        for u in pending:
+            nks = [self.nkey[(u.cell.name, k)] for k in u.job.repetitions]
+            # the task is named by what it computes: the same work has the same key on any client
+            key = "population-" + keys.digest([nks, [self.skey[nk] for nk in nks]])
+            self.task_of.update(dict.fromkeys(nks, key))
+            starts = self.starts(u) if self.starts is not None else None
+            tasks.append(Task(key, train_and_score, (u.job, self.table, s.test_sets, s.rules,
+                                                     {"cell": u.cell.name, "study": u.cell.study}, starts),
+                              len(u.job.repetitions) * u.job.sub_epochs))
+        self.backend.submit(tasks, lambda i, finished: self._record(pending[i], finished), self.label)
+
+    def _record(self, u: Population, finished: list) -> None:
+        """Store a finished population's networks and scores (in this process: the client owns the store)."""
+        networks, scores = [], []
+        for k, network, columns in finished:
+            nk = self.nkey[(u.cell.name, k)]
+            networks.append((nk, network))
+            scores.append((self.skey[nk], nk, columns))
+            self.networks[nk], self.scores[self.skey[nk]] = network, columns
+            self.trained.add(nk)
+        if self.store is not None:
+            self.store.add(networks, scores)
+        self.tally.trained += len(finished)
+        log.info("%s: repetitions %s trained", u.cell.name, [k for k, _, _ in finished])
 
     def _take(self, keys: list[str]) -> list[str]:
         """Take what the store has of `keys`, another job's networks with their scores; the keys it has not."""
@@ -382,28 +404,60 @@ def balanced(units: list[Population], n_jobs: int) -> list[Population]:
         units = best[1]
 
 
-def run_study(settings: Settings, cells: list[Cell], table: GestureTable,
-              store: Store | FolderStore | None) -> tuple[list[RepetitionResult], Tally]:
-    """Train (or find) and score a grid: its pre-training stages first (once each, whichever cells use
-    them), then its cells, repetition k of a cell starting from repetition k's stage networks."""
+def run_study(settings: Settings, cells: list[Cell], table: GestureTable, store: Store | FolderStore | None,
+              backend=None) -> tuple[list[RepetitionResult], Tally]:
+    """Train (or find) and score a grid: its pre-training stages (once each, whichever cells use them) and
+    its cells, repetition k of a cell starting from repetition k's stage networks. The backend
+    (countgrid.parallel) is joblib's workers unless given: there the stages finish first; on dask
+    (backend.overlaps) both phases are submitted at once and drained together."""
+    backend = backend or Local(settings.n_jobs)
     tally = Tally()
-    stages = [c for c in cells if c.is_stage]
-    stage_results = _Run(settings, plan(settings, stages), table, store, tally, "stages").run() if stages else []
-    networks = {(r.row["cell"], r.row["repetition"]): r.weights for r in stage_results}
+    stage_cells = [c for c in cells if c.is_stage]
+    stages = _Run(settings, plan(settings, stage_cells), table, store, tally, "stages", backend)
 
-    def starts(unit: Population) -> list | None:
+    def starts(unit: Population) -> Starts | None:
         cell = unit.cell
         if not cell.pretrained:
             return None
-        return [transplant(cell.arch, init, [(seg, networks[(stage.name, k)])
-                                             for seg, stage in zip(cell.pretrained, cell.stages)])
-                for k, init in zip(unit.job.repetitions, initial_weights(unit.job))]
+        pairs = list(zip(cell.pretrained, cell.stages))
+        return Starts(cell.arch, [[(seg, stages.source(stage.name, k)) for seg, stage in pairs]
+                                  for k in unit.job.repetitions])
 
     units = plan(settings, [c for c in cells if not c.is_stage])
-    results = stage_results + _Run(settings, units, table, store, tally, "training", starts).run()
+    training = _Run(settings, units, table, store, tally, "training", backend, starts)
+    phases = ([stages] if stage_cells else []) + [training]
+    results = []
+    with _stopping(phases, store):
+        if backend.overlaps:
+            for phase in phases:
+                phase.start()
+            backend.drain()
+            results = [r for phase in phases for r in phase.finish()]
+        else:
+            for phase in phases:
+                phase.start()
+                results += phase.finish()
     log.info("networks: %d trained, %d reused from the store (%d of them scored again), %d shared between cells",
              tally.trained, tally.reused, tally.rescored, tally.shared)
     return results, tally
+
+
+@contextmanager
+def _stopping(phases: list[_Run], store: Store | FolderStore | None):
+    """A stop (Ctrl-C, SIGTERM) or a lost cluster as one line saying what is kept: every network stored
+    before it."""
+    def kept(what: str) -> str:
+        trained = sum(len(phase.trained) for phase in phases)
+        return f"; {trained} networks trained before {what} are in {store.path}" if store is not None else ""
+
+    try:
+        with stop_on_signals():
+            yield
+    except KeyboardInterrupt as stop:
+        raise Interrupted(f"interrupted ({stop or 'SIGINT'}){kept('the stop')}; rerun the same command to resume") \
+            from None
+    except ClusterError as error:
+        raise ClusterError(f"{error}{kept('it')}; rerun the same command to resume") from None
 
 
 def origins(results: list[RepetitionResult]) -> dict[str, str]:
@@ -413,12 +467,3 @@ def origins(results: list[RepetitionResult]) -> dict[str, str]:
         per_cell.setdefault(r.row["cell"], Counter())[r.origin] += 1
     return {cell: ", ".join(f"{n} {'trained' if o == 'trained' else 'from ' + o}" for o, n in counts.items())
             for cell, counts in per_cell.items()}
-
-
-def _task(index: int, *args) -> tuple[int, list]:
-    return index, train_and_score(*args)
-
-
-def _follow(queue, bar) -> None:
-    while (count := queue.get()) is not None:
-        bar.update(count)

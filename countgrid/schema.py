@@ -159,6 +159,31 @@ class PretrainedLr:
 
 
 @dataclass
+class Slurm:
+    queue: Optional[str] = MISSING
+    account: Optional[str] = MISSING
+    cores: int = MISSING
+    memory: str = MISSING
+    walltime: str = MISSING
+    lifetime: str = MISSING
+    lifetime_stagger: str = MISSING
+    minimum_jobs: int = MISSING
+    maximum_jobs: int = MISSING
+
+
+@dataclass
+class Parallel:
+    """conf/parallel/ sets the backend; the rest is conf/config.yaml's (parallel=dask's keys)."""
+
+    backend: str = MISSING
+    address: Optional[str] = MISSING
+    cluster: Optional[str] = MISSING
+    timeout: float = MISSING
+    retries: int = MISSING
+    slurm: Slurm = field(default_factory=Slurm)
+
+
+@dataclass
 class Root:
     """conf/config.yaml: a run of one condition, or of a study (+study=...)."""
 
@@ -168,6 +193,7 @@ class Root:
     n_jobs: int = MISSING
     store: Optional[str] = MISSING
     keep_weights: bool = MISSING
+    parallel: Parallel = field(default_factory=Parallel)
     model: Model = field(default_factory=Model)
     train: Train = field(default_factory=Train)
     numbers: Numbers = field(default_factory=Numbers)

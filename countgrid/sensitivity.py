@@ -16,10 +16,10 @@ import re
 import pandas as pd
 
 COMBINED = ("gesture_pad", "study")  # jobs differing only in these are one group
-# Settings that change no number (where results are stored, how many workers, how repetitions are split
+# Settings that change no number (where results are stored, how many workers and where, how repetitions are split
 # into populations and sub-epochs into chunks: tests hold each to that; whether the trained networks are
 # kept), so never a setting to compare.
-NEUTRAL = ("store", "n_jobs", "train.max_population", "train.chunk", "keep_weights")
+NEUTRAL = ("store", "n_jobs", "parallel", "train.max_population", "train.chunk", "keep_weights")
 
 
 def override_key(override: str) -> str:
@@ -39,7 +39,7 @@ def groups(runs: list) -> tuple[list[str], dict[str, list]]:
     """The override keys whose values differ between the runs (the padding and the study aside), and the
     runs grouped by those values, labelled `key=value, ...` (one group labelled '' when nothing differs)."""
     keys = dict.fromkeys(override_key(o) for run in runs for o in run.overrides)
-    swept = [k for k in keys if k not in COMBINED + NEUTRAL and not k.startswith("hydra")
+    swept = [k for k in keys if k not in COMBINED + NEUTRAL and not k.startswith(("hydra", "parallel."))
              and len({str(run.setting(k)) for run in runs}) > 1]
     grouped: dict[str, list] = {}
     for run in runs:

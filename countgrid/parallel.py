@@ -1,0 +1,245 @@
+"""Where a run's populations train (the `parallel` config group; docs/clusters.md).
+
+- `parallel=local` (the default): joblib's loky workers on this machine, `n_jobs` processes. Progress comes
+  back through a multiprocessing manager's queue.
+- `parallel=dask`: the workers of a dask.distributed cluster: a scheduler already running
+  (`parallel.address`), SLURM jobs started through dask-jobqueue (`parallel.cluster=slurm`), or a
+  LocalCluster of `n_jobs` single-threaded worker processes. Each task is submitted under a key made from
+  the network and score keys it computes (countgrid.keys), so the same work has the same name on any
+  client; the scheduler reruns a task whose worker was lost (its `allowed-failures`), and one that raised
+  up to `parallel.retries` times. Results (weights, losses, scores) come back to this process, which alone
+  writes the store: the workers need no shared file system. Progress goes through dask's own event
+  channel (Worker.log_event / Client.subscribe_topic), the workers' log records through
+  Client.forward_logging. A task's arguments may hold the futures of earlier tasks (a Stage 2
+  population those of its own stages): dask starts it once they are done.
+
+Both backends take the same `Task`s and hand each result to the caller's callback as it finishes; the
+local backend runs a batch to its end when it is submitted, the dask backend when the caller drains it,
+so that dependent batches can be submitted first. The compiled core is built on a worker's first use of it
+(countgrid.engines.compiled caches it per CPU), as in a local run; a worker that cannot build it fails
+its task with the same message, turned into a config error here.
+
+Kept free of dask at import: `parallel=local` and the default install need none of it.
+"""
+
+from __future__ import annotations
+
+import logging
+import multiprocessing
+import threading
+import uuid
+from contextlib import ExitStack, contextmanager
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+from joblib import Parallel, delayed
+from tqdm import tqdm
+from tqdm.contrib.logging import logging_redirect_tqdm
+
+from countgrid.choices import CLUSTER_EXTRA
+from countgrid.errors import InputError
+
+log = logging.getLogger(__name__)
+
+
+class ClusterError(InputError):
+    """A cluster that cannot be reached or was lost: one line, exit 2 (what finished is in the store)."""
+
+
+@dataclass
+class Task:
+    """One unit of work: function(*args, progress_queue=...) on a worker. `key` names the work (dask's task
+    key); `work` is its share of the progress bar (network-sub-epochs)."""
+
+    key: str
+    function: Callable
+    args: tuple
+    work: int = 0
+
+
+def _bar(label: str, total: int) -> tqdm:
+    # The bar only where a terminal shows it (disable=None: not into a SLURM log file).
+    return tqdm(total=total, desc=label, unit="net-sub-epoch", unit_scale=True, dynamic_ncols=True, disable=None)
+
+
+def _indexed(index: int, function: Callable, args: tuple, progress) -> tuple[int, Any]:
+    return index, function(*args, progress_queue=progress)
+
+
+def _follow(queue, bar) -> None:
+    while (count := queue.get()) is not None:
+        bar.update(count)
+
+
+class Local:
+    """joblib's loky workers on this machine: a batch runs to its end in `submit`."""
+
+    overlaps = False  # a batch is finished when submit returns: dependent batches wait for it
+
+    def __init__(self, n_jobs: int):
+        self.n_jobs = n_jobs
+
+    def submit(self, tasks: list[Task], done: Callable[[int, Any], None], label: str) -> None:
+        """Run the tasks, calling done(i, result) in this process as each finishes."""
+        # log lines written through the bar so they do not break it
+        with multiprocessing.Manager() as manager, logging_redirect_tqdm(), \
+                _bar(label, sum(t.work for t in tasks)) as bar:
+            # Workers report sub-epochs through a manager queue so the bar moves during long
+            # populations, not only when one finishes.
+            queue = manager.Queue()
+            listener = threading.Thread(target=_follow, args=(queue, bar), daemon=True)
+            listener.start()
+            parallel = Parallel(n_jobs=self.n_jobs, return_as="generator_unordered")
+            for i, result in parallel(delayed(_indexed)(i, t.function, t.args, queue) for i, t in enumerate(tasks)):
+                done(i, result)
+            queue.put(None)
+            listener.join()
+
+    def future(self, key: str):
+        raise KeyError(key)  # a finished batch's results are the caller's already
+
+    def drain(self) -> None:
+        pass
+
+
+@dataclass
+class Events:
+    """A worker's progress channel: counts sent as events of the run's own topic (picklable, so it travels
+    with the task)."""
+
+    topic: str
+
+    def put(self, count: int) -> None:
+        from distributed import get_worker
+
+        get_worker().log_event(self.topic, count)
+
+
+@dataclass
+class Dask:
+    """A dask.distributed client: tasks are submitted at once and their results collected by `drain`."""
+
+    client: Any
+    retries: int = 2
+    overlaps = True  # a batch may be submitted with the futures of one not yet drained
+    topic: str = field(default_factory=lambda: f"countgrid-progress-{uuid.uuid4().hex}")
+    _pending: dict = field(default_factory=dict)  # future -> (done callback, index)
+    _futures: dict = field(default_factory=dict)  # task key -> future
+    _stack: ExitStack | None = None
+    _bar: tqdm | None = None
+    submitted: int = 0
+
+    def submit(self, tasks: list[Task], done: Callable[[int, Any], None], label: str) -> None:
+        if self._bar is None:
+            self._stack = ExitStack()
+            self._stack.enter_context(logging_redirect_tqdm())
+            self._bar = self._stack.enter_context(_bar(label, 0))
+            self.client.subscribe_topic(self.topic, lambda event: self._bar.update(event[1]))
+        self._bar.total += sum(t.work for t in tasks)
+        self._bar.refresh()
+        channel = Events(self.topic)
+        for i, t in enumerate(tasks):
+            future = self.client.submit(t.function, *t.args, progress_queue=channel, key=t.key, pure=True,
+                                        retries=self.retries)
+            self._pending[future] = (done, i)
+            self._futures[t.key] = future
+        self.submitted += len(tasks)
+
+    def future(self, key: str):
+        """The future of a submitted task, for a task that needs its result."""
+        return self._futures[key]
+
+    def drain(self) -> None:
+        """Hand every submitted task's result to its callback as it finishes."""
+        from distributed import as_completed
+
+        try:
+            for future in as_completed(list(self._pending)):
+                done, i = self._pending.pop(future)
+                done(i, self._result(future))
+        finally:
+            if self._stack is not None:
+                self.client.unsubscribe_topic(self.topic)
+                self._stack.close()
+                self._stack = self._bar = None
+            self._futures.clear()
+
+    def _result(self, future):
+        from distributed.client import FutureCancelledError
+
+        from countgrid.engines.compiled import CompileError
+
+        try:
+            return future.result()
+        except CompileError as error:  # a worker without a compiler, as a local run says it
+            raise InputError(f"config error: train.engine=compiled: on a dask worker: {error}") from None
+        except (FutureCancelledError, OSError, TimeoutError) as error:
+            raise ClusterError(f"the dask scheduler was lost ({type(error).__name__}: {error})") from None
+        except Exception as error:
+            if type(error).__name__ == "KilledWorker":  # the task took down every worker it was given
+                raise ClusterError(f"dask: {error}") from None
+            raise
+
+
+def _slurm(spec: dict, n_jobs: int):
+    """SLURM jobs of single-threaded worker processes through dask-jobqueue, started as the work needs them."""
+    try:
+        from dask_jobqueue import SLURMCluster
+    except ImportError:
+        raise ClusterError(f"parallel.cluster=slurm needs dask-jobqueue: {CLUSTER_EXTRA}") from None
+    s = spec["slurm"]
+    cluster = SLURMCluster(
+        queue=s["queue"], account=s["account"], cores=int(s["cores"]), processes=int(s["cores"]),
+        memory=str(s["memory"]), walltime=str(s["walltime"]),
+        # retire before the walltime ends a worker mid-task, not all at once (dask-jobqueue #122, #611)
+        worker_extra_args=["--lifetime", str(s["lifetime"]), "--lifetime-stagger", str(s["lifetime_stagger"])],
+    )
+    cluster.adapt(minimum_jobs=int(s["minimum_jobs"]), maximum_jobs=int(s["maximum_jobs"]))
+    return cluster
+
+
+def _client(spec: dict, n_jobs: int):
+    """The client and, unless it joined a running scheduler, the cluster it started."""
+    try:
+        from distributed import Client, LocalCluster
+    except ImportError:
+        raise ClusterError(f"parallel=dask needs dask.distributed: {CLUSTER_EXTRA}") from None
+    address, timeout = spec.get("address"), f"{float(spec.get('timeout') or 30)}s"
+    cluster = None
+    try:
+        if address:
+            return Client(str(address), timeout=timeout), None
+        if spec.get("cluster") == "slurm":
+            cluster = _slurm(spec, n_jobs)
+        else:
+            cluster = LocalCluster(n_workers=n_jobs, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                   dashboard_address="127.0.0.1:8787")
+        return Client(cluster, timeout=timeout), cluster
+    except (OSError, ValueError, TimeoutError) as error:
+        if cluster is not None:
+            cluster.close()
+        where = f"parallel.address={address}" if address else "parallel=dask"
+        raise ClusterError(f"{where}: no dask scheduler could be reached ({error}); start one with "
+                           "`dask scheduler` and give its address, or set parallel.address=null for a "
+                           "LocalCluster") from None
+
+
+@contextmanager
+def connect(spec: dict, n_jobs: int):
+    """The backend `spec` (the config's `parallel` node as a dict) names, open for the block."""
+    if spec.get("backend", "local") == "local":
+        yield Local(n_jobs)
+        return
+    # dask's own records of starting and stopping are not the run's: its warnings and errors are
+    logging.getLogger("distributed").setLevel(logging.WARNING)
+    client, cluster = _client(spec, n_jobs)
+    try:
+        client.forward_logging("countgrid", level=logging.INFO)
+        log.info("dask: scheduler %s", client.scheduler.address)
+        yield Dask(client, retries=int(spec.get("retries", 2)))
+    finally:
+        # a LocalCluster's nanny ends a worker that is slow to exit (torch's threads): not worth a warning
+        logging.getLogger("distributed.nanny").setLevel(logging.ERROR)
+        client.close()
+        if cluster is not None:
+            cluster.close()
