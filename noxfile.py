@@ -10,7 +10,7 @@ nox.options.default_venv_backend = "venv"  # pip: the pinned torch wheel is only
 
 
 def _install(session):
-    session.install("-e", ".[test]", "-c", "constraints.txt")  # constraints.txt: the torch of these machines
+    session.install("-e", ".[test,cluster]", "-c", "constraints.txt")  # constraints.txt: the torch of these machines
 
 
 @nox.session

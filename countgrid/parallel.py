@@ -174,7 +174,8 @@ class Dask:
         except CompileError as error:  # a worker without a compiler, as a local run says it
             raise InputError(f"config error: train.engine=compiled: on a dask worker: {error}") from None
         except (FutureCancelledError, OSError, TimeoutError) as error:
-            raise ClusterError(f"the dask scheduler was lost ({type(error).__name__}: {error})") from None
+            why = getattr(error, "reason", None) or type(error).__name__  # e.g. scheduler-connection-lost
+            raise ClusterError(f"the dask scheduler was lost ({why})") from None
         except Exception as error:
             if type(error).__name__ == "KilledWorker":  # the task took down every worker it was given
                 raise ClusterError(f"dask: {error}") from None

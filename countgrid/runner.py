@@ -126,7 +126,8 @@ class Starts:
     """A Stage 2 population's initial weights, made where it trains: its own Glorot draw with its stages'
     networks copied in (stages.transplant). Per repetition, each stage's segment and network: the
     network's weights, or (on dask) the result of the stage population that trains it and the repetition,
-    which dask hands over once that population is done."""
+    which dask hands over once that population is done (dask looks for futures in lists and tuples, so a
+    task is given `parts` as an argument of its own)."""
 
     arch: Architecture
     parts: list[list[tuple[Segment, object]]]
@@ -144,15 +145,15 @@ def _stage_weights(source) -> dict:
 
 
 def train_and_score(job: Job, table: GestureTable, test_sets: int, rules: scoring.Rules, origin: dict,
-                    weights: Starts | None = None, progress_queue=None) -> list[tuple[int, Network, dict]]:
+                    arch: Architecture | None = None, parts: list | None = None,
+                    progress_queue=None) -> list[tuple[int, Network, dict]]:
     """Train one population and score it on its test sets (runs inside a worker): (repetition, network,
-    scores) each. progress_queue receives the number of network-sub-epochs done, chunk by chunk; weights
-    make the repetitions' initial weights when they are not the job's own Glorot draw (a transplant);
-    origin (cell, study) gets the host the networks were trained on."""
+    scores) each. progress_queue receives the number of network-sub-epochs done, chunk by chunk; arch and
+    parts (a Starts) make the repetitions' initial weights when they are not the job's own Glorot draw (a
+    transplant); origin (cell, study) gets the host the networks were trained on."""
     torch.set_num_threads(1)
     origin = {**origin, "host": socket.gethostname()}
-    if weights is not None:
-        weights = weights.weights(job)
+    weights = None if parts is None else Starts(arch, parts).weights(job)
     report = None
     if progress_queue is not None:
         def report(count):
@@ -195,16 +196,15 @@ def stop_on_signals():
 
 @dataclass
 class Population:
-    """A population to train: a cell, the job, and, for a cell built on pre-trained stages, each
-    repetition's initial weights."""
+    """A population to train: a cell and the job (a cell built on pre-trained stages gets its initial
+    weights where it trains: Starts)."""
 
     cell: Cell
     job: Job
-    weights: list | None = None
 
     def subset(self, indices: list[int]) -> Population:
         job = dataclasses.replace(self.job, repetitions=tuple(self.job.repetitions[i] for i in indices))
-        return Population(self.cell, job, None if self.weights is None else [self.weights[i] for i in indices])
+        return Population(self.cell, job)
 
 
 def plan(settings: Settings, cells: list[Cell]) -> list[Population]:
@@ -306,8 +306,9 @@ class _Run:
             key = "population-" + keys.digest([nks, [self.skey[nk] for nk in nks]])
             self.task_of.update(dict.fromkeys(nks, key))
             starts = self.starts(u) if self.starts is not None else None
+            transplanted = (None, None) if starts is None else (starts.arch, starts.parts)
             tasks.append(Task(key, train_and_score, (u.job, self.table, s.test_sets, s.rules,
-                                                     {"cell": u.cell.name, "study": u.cell.study}, starts),
+                                                     {"cell": u.cell.name, "study": u.cell.study}, *transplanted),
                               len(u.job.repetitions) * u.job.sub_epochs))
         self.backend.submit(tasks, lambda i, finished: self._record(pending[i], finished), self.label)
 

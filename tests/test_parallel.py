@@ -1,0 +1,249 @@
+"""parallel=dask: a study trained on a dask.distributed cluster (here LocalClusters of 2 single-threaded
+workers) gives the local backend's numbers to the bit, stores every network once in the client's store,
+survives a worker killed mid-task, submits nothing when the store has everything, and a cluster that
+cannot be reached or is lost ends in one line and exit 2 with what finished kept (docs/clusters.md)."""
+
+import os
+import signal
+import sqlite3
+import sys
+import threading
+import time
+
+import numpy as np
+import pandas as pd
+import pytest
+from distributed import Client, LocalCluster
+from hydra import compose, initialize_config_dir
+
+from countgrid import grid, parallel, runner
+from countgrid import store as store_module
+from countgrid.config import CONF_DIR, gesture_table
+
+TINY = ("repetitions=2", "test_sets=2", "train.sub_epochs=200")
+TWO_CELLS = ("+study='1'", *(f"~study.cells.c{n}" for n in (2, 3, 5, 6, 7, 8)))  # c1 and c4
+STUDY_2 = ("+study='2'", "study.stages.recite.length=100",  # its stages 1A and 1B, and L_No, L_1A, L_1B
+           *(f"~study.cells.{c}" for c in ("L_Both", "NL_No", "NL_1A", "NL_1B", "NL_Both")))
+LOCAL_CLUSTER = {"backend": "dask", "address": None, "cluster": None, "timeout": 30, "retries": 2}
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    """A scheduler and 2 workers of the tests' own, reached as parallel.address."""
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                      dashboard_address=None) as running:
+        yield running
+
+
+def on(cluster) -> dict:
+    return {**LOCAL_CLUSTER, "address": cluster.scheduler_address}
+
+
+def train(overrides, spec: dict | None = None, store=None):
+    """A grid trained as the command trains it (without its report), on the backend `spec` names."""
+    with initialize_config_dir(config_dir=CONF_DIR, version_base=None):
+        cfg = compose("config", [*overrides, *TINY])
+    table = gesture_table(cfg)
+    settings = grid.settings(cfg, table)
+    opened = store_module.open_store(store) if store is not None else None
+    try:
+        with parallel.connect(spec or {"backend": "local"}, settings.n_jobs) as backend:
+            results, tally = runner.run_study(settings, grid.cells(cfg), table, opened, backend)
+    finally:
+        if opened is not None:
+            opened.close()
+    return results, tally
+
+
+def same_numbers(ours, theirs) -> None:
+    """The rows of results.csv, the loss curves and the trained weights, bit for bit."""
+    pd.testing.assert_frame_equal(pd.DataFrame([r.row for r in ours]), pd.DataFrame([r.row for r in theirs]),
+                                  check_exact=True)
+    for a, b in zip(ours, theirs):
+        assert np.array_equal(a.losses, b.losses)
+        assert a.weights.keys() == b.weights.keys() and all(np.array_equal(a.weights[n], b.weights[n])
+                                                            for n in a.weights)
+
+
+@pytest.fixture(scope="module")
+def local():
+    return train(TWO_CELLS)[0]
+
+
+def stored_networks(path) -> int:
+    with sqlite3.connect(path) as db:
+        return db.execute("SELECT COUNT(*) FROM networks").fetchone()[0]
+
+
+def counting_adds(monkeypatch) -> list[str]:
+    """Every network key the store is asked to write, in order (a network written twice shows twice)."""
+    written = []
+    add = store_module.Store.add
+
+    def recorded(self, networks, scores):
+        written.extend(key for key, _ in networks)
+        return add(self, networks, scores)
+
+    monkeypatch.setattr(store_module.Store, "add", recorded)
+    return written
+
+
+def transitions(address) -> int:
+    """How many task transitions the scheduler has made: unchanged when nothing was submitted."""
+    with Client(address) as client:
+        return client.run_on_scheduler(lambda dask_scheduler: dask_scheduler.transition_counter)
+
+
+def kill_a_busy_worker(address, done: threading.Event):
+    """SIGKILL the process of the first worker seen running a task."""
+    with Client(address) as client:
+        pids = client.run(os.getpid)
+        while not done.is_set():
+            if busy := [w for w, tasks in client.processing().items() if tasks]:
+                time.sleep(0.3)  # into the task, past its start
+                os.kill(pids[busy[0]], signal.SIGKILL)
+                return
+            time.sleep(0.02)
+
+
+def lost_tasks(address) -> list[str]:
+    """The tasks the scheduler had on workers it lost."""
+    with Client(address) as client:
+        return [key for _, event in client.get_events("all") if event.get("action") == "remove-worker"
+                for key in event.get("processing-tasks", ())]
+
+
+@pytest.fixture(scope="module")
+def on_cluster(cluster, tmp_path_factory):
+    """The two-cell grid trained on the cluster while one of its workers is killed in the middle of a task:
+    its results, the network keys the store was asked to write, and the store."""
+    path = tmp_path_factory.mktemp("on_cluster") / "store.sqlite"
+    with pytest.MonkeyPatch.context() as monkeypatch:
+        written = counting_adds(monkeypatch)
+        done = threading.Event()
+        killer = threading.Thread(target=kill_a_busy_worker, args=(cluster.scheduler_address, done))
+        killer.start()
+        try:
+            results, tally = train(TWO_CELLS, on(cluster), path)
+        finally:
+            done.set()
+            killer.join()
+    cluster.wait_for_workers(2)  # the killed one's nanny has started another
+    return results, tally, written, path
+
+
+def test_a_two_cell_grid_on_the_cluster_stores_every_network_once_and_equals_the_local_backend(local, on_cluster):
+    results, tally, written, path = on_cluster
+    same_numbers(results, local)
+    assert tally.trained == 4 and stored_networks(path) == 4
+    assert sorted(written) == sorted(set(written)) and len(written) == 4
+
+
+def test_the_killed_worker_was_running_a_population(cluster, on_cluster):
+    """So the test above is of a run that lost a worker mid-task (and the scheduler ran the task again)."""
+    assert any(key.startswith("population-") for key in lost_tasks(cluster.scheduler_address))
+
+
+def test_a_rerun_on_the_cluster_submits_nothing(local, cluster, on_cluster):
+    before = transitions(cluster.scheduler_address)
+    again, tally = train(TWO_CELLS, on(cluster), on_cluster[3])
+    assert transitions(cluster.scheduler_address) == before and tally.trained == 0 and tally.reused == 4
+    same_numbers(again, local)
+
+
+def test_study_2_on_a_local_cluster_of_n_jobs_workers_equals_the_local_run(tmp_path):
+    ours, tally = train(STUDY_2, LOCAL_CLUSTER, tmp_path / "store.sqlite")  # parallel.address=null
+    assert sorted({r.row["cell"] for r in ours}) == ["1A", "1B", "L_1A", "L_1B", "L_No"]
+    assert tally.trained == 10 and stored_networks(tmp_path / "store.sqlite") == 10
+    same_numbers(ours, train(STUDY_2)[0])
+
+
+def test_a_stage_2_population_waits_only_for_its_own_stages():
+    """The graph dask is given: L_1A's populations name 1A's futures, L_1B's 1B's, L_No's none."""
+    with initialize_config_dir(config_dir=CONF_DIR, version_base=None):
+        cfg = compose("config", ["+study='2'", *TINY])
+    table = gesture_table(cfg)
+
+    class Recording(parallel.Local):
+        overlaps = True  # as dask: every batch submitted before any is drained
+
+        def __init__(self):
+            super().__init__(2)
+            self.cell_of = {}
+            self.tasks = []
+
+        def submit(self, tasks, done, label):
+            self.tasks += tasks
+            self.cell_of.update({t.key: t.args[0].cell for t in tasks})
+
+        def future(self, key):
+            return key
+
+        def drain(self):
+            raise StopIteration  # the graph is all this test looks at
+
+    backend = Recording()
+    with pytest.raises(StopIteration):
+        runner.run_study(grid.settings(cfg, table), grid.cells(cfg), table, None, backend)
+    needs = {}
+    for t in backend.tasks:
+        sources = [] if t.args[6] is None else [src for parts in t.args[6] for _, src in parts]
+        needs.setdefault(t.args[0].cell, set()).update(backend.cell_of[future] for future, _ in sources)
+    assert needs["1A"] == needs["1B"] == needs["L_No"] == needs["NL_No"] == set()
+    assert needs["L_1A"] == needs["NL_1A"] == {"1A"} and needs["L_1B"] == needs["NL_1B"] == {"1B"}
+    assert needs["L_Both"] == needs["NL_Both"] == {"1A", "1B"}
+
+
+def two_cells(app, tmp_path, name, *overrides):
+    """The command itself, for what it says when it fails."""
+    run = tmp_path / name
+    app(*TWO_CELLS, *TINY, f"store={tmp_path / (name + '.sqlite')}", f"hydra.run.dir={run}", *overrides)
+    return run
+
+
+def test_a_wrong_address_is_one_line_and_exit_2(app, tmp_path, capsys):
+    with pytest.raises(SystemExit) as stop:
+        two_cells(app, tmp_path, "nowhere", "parallel=dask", "parallel.address=tcp://127.0.0.1:9", "parallel.timeout=2")
+    assert stop.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "parallel.address=tcp://127.0.0.1:9" in err[0] and "Traceback" not in err[0]
+
+
+def test_without_dask_the_run_says_how_to_install_it(app, tmp_path, capsys, monkeypatch):
+    monkeypatch.setitem(sys.modules, "distributed", None)  # as if not installed: find_spec finds nothing
+    with pytest.raises(SystemExit) as stop:
+        two_cells(app, tmp_path, "nodask", "parallel=dask")
+    assert stop.value.code == 2
+    (line,) = capsys.readouterr().err.strip().splitlines()
+    assert "pip install 'countgrid[cluster]'" in line
+    assert not (tmp_path / "nodask").exists()  # refused before the run folder is made
+
+
+def test_dask_keys_under_the_local_backend_are_refused_by_name(app, tmp_path, capsys):
+    with pytest.raises(SystemExit) as stop:
+        two_cells(app, tmp_path, "local", "parallel.address=tcp://127.0.0.1:8786")
+    assert stop.value.code == 2
+    (line,) = capsys.readouterr().err.strip().splitlines()
+    assert "parallel.address" in line and "add parallel=dask" in line
+
+
+def test_a_scheduler_lost_mid_run_is_one_line_and_what_finished_is_kept(local, tmp_path, monkeypatch):
+    doomed = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None)
+    add = store_module.Store.add
+
+    def then_lose_the_scheduler(self, networks, scores):
+        add(self, networks, scores)
+        if networks:
+            threading.Thread(target=doomed.close).start()
+
+    monkeypatch.setattr(store_module.Store, "add", then_lose_the_scheduler)
+    with pytest.raises(parallel.ClusterError) as lost:
+        train([*TWO_CELLS, "train.max_population=1"], {**on(doomed), "timeout": 3}, tmp_path / "store.sqlite")
+    (line,) = str(lost.value).splitlines()
+    assert "scheduler was lost" in line and "store.sqlite" in line and "rerun the same command" in line
+    kept = stored_networks(tmp_path / "store.sqlite")
+    assert 1 <= kept < 4
+    monkeypatch.setattr(store_module.Store, "add", add)
+    rerun, tally = train(TWO_CELLS, None, tmp_path / "store.sqlite")
+    assert tally.reused == kept and tally.trained == 4 - kept
+    same_numbers(rerun, local)
