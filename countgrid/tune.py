@@ -16,6 +16,7 @@ import dataclasses
 import logging
 from pathlib import Path
 from typing import TYPE_CHECKING
+from uuid import uuid4
 
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
@@ -100,12 +101,13 @@ def _component(spec: dict, module):
 
 
 def _storage(cfg: DictConfig) -> str:
-    """tune.storage (an Optuna storage URL), or the study's JournalStorage file under outputs/optuna/."""
-    if cfg.tune.storage:
+    """tune.storage (an Optuna storage URL, or a journal file), or the study's JournalStorage file under
+    outputs/optuna/, as an absolute path."""
+    if cfg.tune.storage and "://" in str(cfg.tune.storage):
         return str(cfg.tune.storage)
-    path = Path("outputs") / "optuna" / f"study{cfg.study.name}.journal"
+    path = Path(cfg.tune.storage) if cfg.tune.storage else Path("outputs") / "optuna" / f"study{cfg.study.name}.journal"
     path.parent.mkdir(parents=True, exist_ok=True)
-    return str(path)
+    return str(path.resolve())  # a dask worker's working folder is not this one
 
 
 def _open(storage: str):
@@ -117,16 +119,11 @@ def _open(storage: str):
     return optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(storage))
 
 
-def _worker(name: str, cells, settings: Settings, table, sp: dict, trials: int, storage: str, worker: int) -> None:
-    """One search worker: load the shared study and add `trials` trials to it.
-
-    A seeded sampler is seeded per worker and per number of trials already in the study: identically
-    seeded workers (or reruns) would otherwise propose the same points.
-    """
+def _load(name: str, storage: str, sp: dict, worker: int):
+    """The shared study, with the search's pruner and a sampler seeded per worker and per number of trials
+    already in the study: identically seeded workers (or reruns) would otherwise propose the same points."""
     import optuna
-    import torch
 
-    torch.set_num_threads(1)
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     storage = _open(storage)
     sampler = dict(sp["sampler"])
@@ -135,12 +132,87 @@ def _worker(name: str, cells, settings: Settings, table, sp: dict, trials: int, 
         sampler["seed"] = int(sampler["seed"]) + 1000 * existing + worker
     study = optuna.load_study(study_name=name, storage=storage, sampler=_component(sampler, optuna.samplers))
     study.pruner = _component(sp["pruner"], optuna.pruners)
+    return study
 
-    def progress(study, trial) -> None:  # one line per trial, from each worker: a search takes hours
-        value = "" if trial.value is None else f" {trial.value:.2f}"
-        print(f"{name}: trial {trial.number} {trial.state.name.lower()}{value} {trial.params}", flush=True)
 
-    study.optimize(objective(cells, settings, table, sp), n_trials=trials, callbacks=[progress])
+def _progress(name: str, trial) -> None:  # one line per trial: a search takes hours
+    value = "" if trial.value is None else f" {trial.value:.2f}"
+    print(f"{name}: trial {trial.number} {trial.state.name.lower()}{value} {trial.params}", flush=True)
+
+
+def _worker(name: str, cells, settings: Settings, table, sp: dict, trials: int, storage: str, worker: int) -> None:
+    """One search worker (parallel=local): load the shared study and add `trials` trials to it."""
+    import torch
+
+    torch.set_num_threads(1)
+    study = _load(name, storage, sp, worker)
+    study.optimize(objective(cells, settings, table, sp), n_trials=trials,
+                   callbacks=[lambda study, trial: _progress(name, trial)])
+
+
+def _space(sp: dict, tune_hidden: bool) -> dict:
+    """The distributions _suggest draws from, for a trial asked for on the client (parallel=dask)."""
+    from optuna.distributions import FloatDistribution, IntDistribution
+
+    space = {"lr": FloatDistribution(float(sp["lr"]["low"]), float(sp["lr"]["high"]), log=bool(sp["lr"].get("log")))}
+    if tune_hidden:
+        h = sp["hidden"]
+        space["hidden"] = IntDistribution(int(h["low"]), int(h["high"]), step=int(h.get("step", 1)))
+    return space
+
+
+def _trial(name: str, trial_id: int, cells, settings: Settings, table, sp: dict, storage: str) -> tuple:
+    """One trial asked for on the client, run on a dask worker: its parameters are the trial's already
+    (a suggestion of a set parameter returns it), its intermediate scores and the pruner's word go through
+    the storage. ("complete", value) or ("pruned", None)."""
+    import optuna
+    import torch
+
+    torch.set_num_threads(1)
+    study = _load(name, storage, sp, 0)
+    try:
+        return "complete", objective(cells, settings, table, sp)(optuna.trial.Trial(study, trial_id))
+    except optuna.TrialPruned:
+        return "pruned", None
+
+
+def ask_and_tell(client, name: str, cells, settings: Settings, table, sp: dict, trials: int, storage: str,
+                 workers: int) -> None:
+    """parallel=dask: this process asks the study for a trial whenever a worker is free and tells it the
+    result, so no worker waits for a batch; the storage is the search's as with local workers."""
+    import optuna
+    from distributed import as_completed
+
+    study = _load(name, storage, sp, 0)
+    space = _space(sp, all(not c.pretrained for c in cells))
+    running = {}
+
+    def start() -> None:
+        trial = study.ask(space)
+        future = client.submit(_trial, name, trial._trial_id, cells, settings, table, sp, storage,
+                               key=f"trial-{name}-{trial.number}-{uuid4().hex[:8]}")
+        running[future] = trial
+        pool.add(future)
+
+    pool = as_completed()
+    for _ in range(min(workers, trials)):
+        start()
+    left = trials - len(running)
+    for future in pool:
+        trial = running.pop(future)
+        try:
+            state, value = future.result()
+        except Exception:
+            study.tell(trial, state=optuna.trial.TrialState.FAIL)
+            raise
+        if state == "complete":
+            study.tell(trial, value)
+        else:
+            study.tell(trial, state=optuna.trial.TrialState.PRUNED)
+        _progress(name, study.trials[trial.number])
+        if left:
+            left -= 1
+            start()
 
 
 def search(cfg: DictConfig, out: Path, choices: dict) -> dict:
@@ -154,7 +226,7 @@ def search(cfg: DictConfig, out: Path, choices: dict) -> dict:
     import optuna
     from joblib import Parallel, delayed
 
-    from countgrid import grid
+    from countgrid import grid, parallel
 
     prepare_engine(cfg)
     sp = OmegaConf.to_container(cfg.search, resolve=True)
@@ -173,16 +245,20 @@ def search(cfg: DictConfig, out: Path, choices: dict) -> dict:
     n_jobs, trials = int(cfg.tune.n_jobs), int(sp["trials"])
     settings = grid.settings(cfg, table)
     best = {}
-    for name, cells in groups.items():
-        study = optuna.create_study(study_name=name, storage=storage, direction="maximize", load_if_exists=True)
-        before = len(study.trials)
-        shares = [trials // n_jobs + (1 if i < trials % n_jobs else 0) for i in range(n_jobs)]
-        Parallel(n_jobs=n_jobs)(delayed(_worker)(name, cells, settings, table, sp, k, where, i)
-                                for i, k in enumerate(shares) if k)
-        study = optuna.load_study(study_name=name, storage=storage)
-        log.info("%s: %d trials before this run, %d now; best %.2f with %s", name, before, len(study.trials),
-                 study.best_value, study.best_params)
-        best[name] = (cells, study)
+    with parallel.connect(OmegaConf.to_container(cfg.parallel), n_jobs) as backend:
+        for name, cells in groups.items():
+            study = optuna.create_study(study_name=name, storage=storage, direction="maximize", load_if_exists=True)
+            before = len(study.trials)
+            if backend.overlaps:  # dask
+                ask_and_tell(backend.client, name, cells, settings, table, sp, trials, where, n_jobs)
+            else:
+                shares = [trials // n_jobs + (1 if i < trials % n_jobs else 0) for i in range(n_jobs)]
+                Parallel(n_jobs=n_jobs)(delayed(_worker)(name, cells, settings, table, sp, k, where, i)
+                                        for i, k in enumerate(shares) if k)
+            study = optuna.load_study(study_name=name, storage=storage)
+            log.info("%s: %d trials before this run, %d now; best %.2f with %s", name, before, len(study.trials),
+                     study.best_value, study.best_params)
+            best[name] = (cells, study)
     return best
 
 

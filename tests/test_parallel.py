@@ -247,3 +247,18 @@ def test_a_scheduler_lost_mid_run_is_one_line_and_what_finished_is_kept(local, t
     rerun, tally = train(TWO_CELLS, None, tmp_path / "store.sqlite")
     assert tally.reused == kept and tally.trained == 4 - kept
     same_numbers(rerun, local)
+
+
+def test_tune_on_two_dask_workers_finishes_its_trials_asked_for_and_told_by_the_client(tmp_path, app, cluster):
+    import optuna
+
+    app("+study=1", "tune.cells=[c1]", "search.trials=4", "search.repetitions=1", "search.validation_sets=1",
+        "search.report_every=50", "train.sub_epochs=100", "tune.n_jobs=2", f"tune.output={tmp_path / 'hparams'}",
+        "parallel=dask", f"parallel.address={cluster.scheduler_address}", f"hydra.run.dir={tmp_path / 'search'}",
+        module="countgrid.tune")
+    journal = optuna.storages.journal.JournalFileBackend(str(tmp_path / "outputs" / "optuna" / "study1.journal"))
+    study = optuna.load_study(study_name="countgrid-study1-c1", storage=optuna.storages.JournalStorage(journal))
+    assert len(study.trials) == 4 and all(t.state.is_finished() for t in study.trials)
+    assert all(set(t.params) == {"lr", "hidden"} for t in study.trials)
+    assert len({t.params["lr"] for t in study.trials}) == 4  # one sampler, four points
+    assert (tmp_path / "hparams" / "tuned.yaml").exists()
