@@ -24,7 +24,9 @@ step 3 network steps: +study=continuous) is timed the same way.
 
 `--visual` measures something else: the camera's visual maps (visual=camera) against the ideal map, the
 data of a population's sub-epochs and its training, each timed with both in the same command. `--startup`
-times how long the commands take to start (countgrid.startup).
+times how long the commands take to start (countgrid.startup). `--dask` times `+study=1` on parallel=dask
+against parallel=local, `--repetitions` repetitions of `--schedule` sub-epochs on `--n-jobs` workers, and
+prints the planner's makespans on 1 to 128 workers (countgrid.scaling).
 """
 
 from __future__ import annotations
@@ -358,6 +360,10 @@ def main(argv=None) -> None:
     parser.add_argument("--startup", action="store_true",
                         help="only time how long the commands take to start: --help, a config error, the report's "
                              "--help (countgrid.startup)")
+    parser.add_argument("--dask", action="store_true",
+                        help="only time +study=1 on parallel=dask (a LocalCluster of --n-jobs workers) against "
+                             "parallel=local (--repetitions, --schedule sub-epochs, the fastest of --rounds), and "
+                             "print the planner's makespans on 1 to 128 workers (countgrid.scaling)")
     args = parser.parse_args(argv)
     if args.rounds < 1:
         parser.error(f"--rounds must be at least 1 (got {args.rounds})")
@@ -371,6 +377,11 @@ def main(argv=None) -> None:
         from countgrid.startup import report
 
         report(args.rounds)
+        return
+    if args.dask:
+        from countgrid.scaling import dask_against_local
+
+        dask_against_local(args.repetitions, args.schedule, args.n_jobs, args.rounds)
         return
     from countgrid.data import GestureTable, Layout
 
