@@ -169,10 +169,11 @@ def _group_files(group: str) -> list[tuple[str, str]]:
     return options
 
 
-GROUPS = ("condition", "gesture_pad", "visual", "reading", "study", "pretrain", "debug", "words", "search",
+GROUPS = ("condition", "gesture_pad", "visual", "parallel", "reading", "study", "pretrain", "debug", "words", "search",
           "hydra/launcher")
 # Nodes documented from a group's file (their keys' comments live there, not in config.yaml).
-_FROM_FILES = {"visual": "visual/camera.yaml", "gesture_pad": "gesture_pad/stay.yaml"}
+_FROM_FILES = {"visual": "visual/camera.yaml", "gesture_pad": "gesture_pad/stay.yaml",
+               "parallel": "parallel/local.yaml"}
 # Nodes a study file fills: documented from the schema (their defaults are the dataclass's).
 _STUDY_CLASSES = ((schema.Study, "study."), (schema.Cell, "study.cells.<cell>."),
                   (schema.Stage, "study.stages.<stage>."), (schema.Claim, "study.claims[<i>]."))
