@@ -182,21 +182,19 @@ class Dask:
             raise
 
 
-def _slurm(spec: dict, n_jobs: int):
-    """SLURM jobs of single-threaded worker processes through dask-jobqueue, started as the work needs them."""
+def slurm_cluster(spec: dict):
+    """SLURM jobs of single-threaded worker processes through dask-jobqueue (none submitted yet)."""
     try:
         from dask_jobqueue import SLURMCluster
     except ImportError:
         raise ClusterError(f"parallel.cluster=slurm needs dask-jobqueue: {CLUSTER_EXTRA}") from None
     s = spec["slurm"]
-    cluster = SLURMCluster(
+    return SLURMCluster(
         queue=s["queue"], account=s["account"], cores=int(s["cores"]), processes=int(s["cores"]),
         memory=str(s["memory"]), walltime=str(s["walltime"]),
         # retire before the walltime ends a worker mid-task, not all at once (dask-jobqueue #122, #611)
         worker_extra_args=["--lifetime", str(s["lifetime"]), "--lifetime-stagger", str(s["lifetime_stagger"])],
     )
-    cluster.adapt(minimum_jobs=int(s["minimum_jobs"]), maximum_jobs=int(s["maximum_jobs"]))
-    return cluster
 
 
 def _client(spec: dict, n_jobs: int):
@@ -211,7 +209,9 @@ def _client(spec: dict, n_jobs: int):
         if address:
             return Client(str(address), timeout=timeout), None
         if spec.get("cluster") == "slurm":
-            cluster = _slurm(spec, n_jobs)
+            cluster, bounds = slurm_cluster(spec), spec["slurm"]
+            # jobs started as the work needs them, within the bounds
+            cluster.adapt(minimum_jobs=int(bounds["minimum_jobs"]), maximum_jobs=int(bounds["maximum_jobs"]))
         else:
             cluster = LocalCluster(n_workers=n_jobs, threads_per_worker=1, processes=True, host="127.0.0.1",
                                    dashboard_address="127.0.0.1:8787")

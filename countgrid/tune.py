@@ -6,7 +6,9 @@ its repetitions as one population and is scored on the validation stream, never 
 intermediate validation scores are reported so the pruner can stop poor trials early. Studies live
 in one storage (a JournalStorage file by default, any Optuna storage URL otherwise), so rerunning
 the command adds trials to the same studies, and several worker processes, on one machine or on a
-cluster, can share them. The best values are written to sweeps/hparams/ (config.sweeps_dir), where a
+cluster, can share them. Under parallel=dask the command's process asks the study for a trial whenever a
+dask worker is free and tells it the result (Optuna's ask-and-tell), the trials' intermediate scores and
+the pruner going through the same storage. The best values are written to sweeps/hparams/ (config.sweeps_dir), where a
 study run picks them up with `hparams=tuned` (per cell) or `hparams=tuned_shared` (shared).
 """
 

@@ -20,7 +20,7 @@ def group_options(group):
     return GlobalHydra.instance().config_loader().get_group_options(group)
 
 
-@pytest.mark.parametrize("group", ["condition", "gesture_pad", "study", "reading"])
+@pytest.mark.parametrize("group", ["condition", "gesture_pad", "study", "reading", "parallel"])
 def test_every_option_of_every_group_composes_and_validates(hydra_conf, group):
     options = group_options(group)
     assert options, f"no options in conf/{group}"
@@ -165,6 +165,8 @@ def test_bare_study_numbers_are_quoted_for_hydra():
     ("model.tau=inf", "model.tau"),
     ("train.substeps=0", "train.substeps"),
     ("train.substeps=-2", "train.substeps"),
+    ("parallel.backend=mpi", "parallel.backend"),
+    ("parallel.cluster=slurm", "parallel.cluster"),  # parallel=dask's, under parallel=local
     # a key forced in with + (Hydra lets it past the schema) would otherwise be ignored without a word
     ("+model.hiden=80", "model.hiden"),
     ("+seeed=3", "seeed"),

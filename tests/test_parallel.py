@@ -15,6 +15,7 @@ import pandas as pd
 import pytest
 from distributed import Client, LocalCluster
 from hydra import compose, initialize_config_dir
+from omegaconf import OmegaConf
 
 from countgrid import grid, parallel, runner
 from countgrid import store as store_module
@@ -39,10 +40,14 @@ def on(cluster) -> dict:
     return {**LOCAL_CLUSTER, "address": cluster.scheduler_address}
 
 
+def compose_with(*overrides):
+    with initialize_config_dir(config_dir=CONF_DIR, version_base=None):
+        return compose("config", list(overrides))
+
+
 def train(overrides, spec: dict | None = None, store=None):
     """A grid trained as the command trains it (without its report), on the backend `spec` names."""
-    with initialize_config_dir(config_dir=CONF_DIR, version_base=None):
-        cfg = compose("config", [*overrides, *TINY])
+    cfg = compose_with(*overrides, *TINY)
     table = gesture_table(cfg)
     settings = grid.settings(cfg, table)
     opened = store_module.open_store(store) if store is not None else None
@@ -160,8 +165,7 @@ def test_study_2_on_a_local_cluster_of_n_jobs_workers_equals_the_local_run(tmp_p
 
 def test_a_stage_2_population_waits_only_for_its_own_stages():
     """The graph dask is given: L_1A's populations name 1A's futures, L_1B's 1B's, L_No's none."""
-    with initialize_config_dir(config_dir=CONF_DIR, version_base=None):
-        cfg = compose("config", ["+study='2'", *TINY])
+    cfg = compose_with("+study='2'", *TINY)
     table = gesture_table(cfg)
 
     class Recording(parallel.Local):
@@ -262,3 +266,15 @@ def test_tune_on_two_dask_workers_finishes_its_trials_asked_for_and_told_by_the_
     assert all(set(t.params) == {"lr", "hidden"} for t in study.trials)
     assert len({t.params["lr"] for t in study.trials}) == 4  # one sampler, four points
     assert (tmp_path / "hparams" / "tuned.yaml").exists()
+
+
+def test_a_slurm_cluster_gives_its_workers_a_staggered_lifetime_and_single_threads():
+    """The job script dask-jobqueue would submit (nothing is submitted: adapt needs a scheduler's demand)."""
+    cfg = compose_with("parallel=dask", "parallel.cluster=slurm", "parallel.slurm.cores=4")
+    cluster = parallel.slurm_cluster(OmegaConf.to_container(cfg.parallel, resolve=True))
+    try:
+        script = cluster.job_script()
+    finally:
+        cluster.close()
+    assert "--lifetime 3h45m" in script and "--lifetime-stagger 10m" in script
+    assert "--nworkers 4" in script and "--nthreads 1" in script and "#SBATCH -t 04:00:00" in script
