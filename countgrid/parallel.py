@@ -136,7 +136,7 @@ class Dask:
             self._bar = self._stack.enter_context(_bar(label, 0))
             self.client.subscribe_topic(self.topic, lambda event: self._bar.update(event[1]))
         self._bar.total += sum(t.work for t in tasks)
-        self._bar.refresh()
+        self._bar.set_description(label)  # one bar for every batch in flight: named after the last
         channel = Events(self.topic)
         for i, t in enumerate(tasks):
             future = self.client.submit(t.function, *t.args, progress_queue=channel, key=t.key, pure=True,
@@ -213,8 +213,9 @@ def _client(spec: dict, n_jobs: int):
             # jobs started as the work needs them, within the bounds
             cluster.adapt(minimum_jobs=int(bounds["minimum_jobs"]), maximum_jobs=int(bounds["maximum_jobs"]))
         else:
+            # on this machine only; no dashboard (it needs bokeh, which the extra does not bring)
             cluster = LocalCluster(n_workers=n_jobs, threads_per_worker=1, processes=True, host="127.0.0.1",
-                                   dashboard_address="127.0.0.1:8787")
+                                   dashboard_address=None)
         return Client(cluster, timeout=timeout), cluster
     except (OSError, ValueError, TimeoutError) as error:
         if cluster is not None:

@@ -20,6 +20,7 @@ from omegaconf import OmegaConf
 from countgrid import grid, parallel, runner
 from countgrid import store as store_module
 from countgrid.config import CONF_DIR, gesture_table
+from countgrid.errors import InputError
 
 TINY = ("repetitions=2", "test_sets=2", "train.sub_epochs=200")
 TWO_CELLS = ("+study='1'", *(f"~study.cells.c{n}" for n in (2, 3, 5, 6, 7, 8)))  # c1 and c4
@@ -278,3 +279,14 @@ def test_a_slurm_cluster_gives_its_workers_a_staggered_lifetime_and_single_threa
         cluster.close()
     assert "--lifetime 3h45m" in script and "--lifetime-stagger 10m" in script
     assert "--nworkers 4" in script and "--nthreads 1" in script and "#SBATCH -t 04:00:00" in script
+
+
+def test_a_worker_without_a_compiler_says_so_as_a_local_run_does(tmp_path):
+    """The workers build the compiled core on first use in a cache of their own; without a compiler the run
+    ends in the local run's one line, naming the way out."""
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None,
+                      env={"CXX": "no-such-compiler", "COUNTGRID_CACHE": str(tmp_path / "cache")}) as bare:
+        with pytest.raises(InputError) as refused:
+            train(TWO_CELLS, {**on(bare), "retries": 0})
+    (line,) = str(refused.value).splitlines()
+    assert "on a dask worker" in line and "no-such-compiler" in line and "train.engine=backprop" in line
