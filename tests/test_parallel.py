@@ -290,3 +290,20 @@ def test_a_worker_without_a_compiler_says_so_as_a_local_run_does(tmp_path):
             train(TWO_CELLS, {**on(bare), "retries": 0})
     (line,) = str(refused.value).splitlines()
     assert "on a dask worker" in line and "no-such-compiler" in line and "train.engine=backprop" in line
+
+
+def test_where_a_sweep_ran_is_no_setting_to_compare():
+    """Jobs of a sweep run on parallel=local and parallel=dask (any address) are one group of a sensitivity
+    report: the backend changes no number."""
+    from countgrid import sensitivity
+
+    class Run:
+        def __init__(self, **settings):
+            self.settings, self.overrides = settings, [f"{k}={v}" for k, v in settings.items()]
+
+        def setting(self, key):
+            return self.settings.get(key)
+
+    runs = [Run(parallel="local"), Run(parallel="dask", **{"parallel.address": "tcp://a:8786"}),
+            Run(parallel="dask", **{"parallel.address": "tcp://b:8786", "parallel.retries": 0})]
+    assert sensitivity.groups(runs) == ([], {"": runs})
