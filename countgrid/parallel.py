@@ -127,7 +127,6 @@ class Dask:
     _futures: dict = field(default_factory=dict)  # task key -> future
     _stack: ExitStack | None = None
     _bar: tqdm | None = None
-    submitted: int = 0
 
     def submit(self, tasks: list[Task], done: Callable[[int, Any], None], label: str) -> None:
         if self._bar is None:
@@ -143,7 +142,6 @@ class Dask:
                                         retries=self.retries)
             self._pending[future] = (done, i)
             self._futures[t.key] = future
-        self.submitted += len(tasks)
 
     def future(self, key: str):
         """The future of a submitted task, for a task that needs its result."""

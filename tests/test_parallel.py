@@ -106,7 +106,7 @@ def kill_a_busy_worker(address, done: threading.Event):
         pids = client.run(os.getpid)
         while not done.is_set():
             if busy := [w for w, tasks in client.processing().items() if tasks]:
-                time.sleep(0.3)  # into the task, past its start
+                time.sleep(0.05)  # into the task (a fresh worker first imports torch and countgrid for it)
                 os.kill(pids[busy[0]], signal.SIGKILL)
                 return
             time.sleep(0.02)
