@@ -37,15 +37,13 @@ def _grid(cfg):
     return grid.settings(cfg, table), grid.cells(cfg), table
 
 
-def _populations(studies: list[tuple[str, ...]], workers: int, seen: set[str]) -> tuple[list, list]:
-    """The stage and cell populations of the studies for `workers` workers, each network once (`seen`)."""
+def _populations(grids: list, workers: int) -> tuple[list, list]:
+    """The stage and cell populations of the grids (settings, cells) for `workers` workers, each network once."""
     from countgrid import keys, runner
 
-    stages, cells = [], []
-    for overrides in studies:
-        settings, grid_cells, _ = _grid(_composed(*overrides))
-        settings = dataclasses.replace(settings, n_jobs=workers)
-        for unit in runner.plan(settings, grid_cells):
+    stages, cells, seen = [], [], set()
+    for settings, grid_cells in grids:
+        for unit in runner.plan(dataclasses.replace(settings, n_jobs=workers), grid_cells):
             new = []
             for i, k in enumerate(unit.job.repetitions):
                 if (key := keys.network_key(unit.job, k)) not in seen:
@@ -60,9 +58,10 @@ def makespans(studies: list[tuple[str, ...]]) -> dict[int, tuple[float, float]]:
     """Per number of workers: (no barrier, stages first), in the cost model's units."""
     from countgrid import runner
 
+    grids = [_grid(_composed(*overrides))[:2] for overrides in studies]
     out = {}
     for w in WORKERS:
-        stages, cells = _populations(studies, w, set())
+        stages, cells = _populations(grids, w)
         together = runner.makespan(runner.balanced(stages + cells, w), w)
         phased = sum(runner.makespan(runner.balanced(units, w), w) for units in (stages, cells) if units)
         out[w] = (together, phased)

@@ -307,3 +307,20 @@ def test_where_a_sweep_ran_is_no_setting_to_compare():
     runs = [Run(parallel="local"), Run(parallel="dask", **{"parallel.address": "tcp://a:8786"}),
             Run(parallel="dask", **{"parallel.address": "tcp://b:8786", "parallel.retries": 0})]
     assert sensitivity.groups(runs) == ([], {"": runs})
+
+
+def test_the_benchmark_times_dask_against_local_and_prints_the_planners_makespans(capsys):
+    """`countgrid-bench --dask` at a tiny length: what it prints, not how fast."""
+    import re
+
+    from countgrid.bench import main
+
+    main(["--dask", "--repetitions", "1", "--schedule", "20", "--rounds", "1"])
+    out = capsys.readouterr().out
+    assert "the same numbers: yes" in out and re.search(r"^dask/local: \d+\.\d{3}$", out, re.M)
+    rows = [line.split("|")[1:-1] for line in out.splitlines() if re.match(r"^\| \d+ \|", line)]
+    assert [int(r[0]) for r in rows] == [1, 2, 8, 32, 128]
+    for column in (1, 2, 3):
+        shares = [float(r[column]) for r in rows]
+        assert shares[0] == 1.0 and all(a > b for a, b in zip(shares, shares[1:]))
+    assert all(float(r[2]) <= float(r[3]) for r in rows)  # handing everything out at once is never slower
