@@ -323,4 +323,4 @@ def test_the_benchmark_times_dask_against_local_and_prints_the_planners_makespan
     for column in (1, 2, 3):
         shares = [float(r[column]) for r in rows]
         assert shares[0] == 1.0 and all(a > b for a, b in zip(shares, shares[1:]))
-    assert all(float(r[2]) <= float(r[3]) for r in rows)  # handing everything out at once is never slower
+    assert all(float(r[2]) <= float(r[3]) for r in rows)  # for these studies, handing all out at once is faster
