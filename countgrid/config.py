@@ -241,7 +241,7 @@ def validate(cfg: DictConfig) -> None:
         raise ConfigError(key, OmegaConf.select(cfg, key), f"{kind.__name__} has no such key; allowed keys: "
                           f"{', '.join(f.name for f in dataclasses.fields(kind))}")
     for key in ("repetitions", "test_sets", "n_jobs", "model.hidden", "train.sub_epochs", "train.steps",
-                "train.max_objects", "train.locations", "train.chunk", "train.max_population"):
+                "train.max_objects", "train.locations", "train.chunk", "train.max_population", "train.substeps"):
         require_positive(cfg, key, integer=True)
     require_positive(cfg, "model.lr", integer=False)
     require_positive(cfg, "train.adam_eps", integer=False)
@@ -285,7 +285,6 @@ def validate(cfg: DictConfig) -> None:
                 raise ConfigError(f"visual.{part}.{given[0]}", node[given[0]],
                                   "the ideal map has no scene or camera; add visual=camera to see one")
     require_positive(cfg, "gestures.scale", integer=False)
-    require_positive(cfg, "train.substeps", integer=True)
     require_tau(cfg, "model.tau")
     if cfg.train.engine == "compiled" and cfg.train.dtype != "float32":
         raise ConfigError("train.dtype", cfg.train.dtype,
