@@ -40,6 +40,9 @@ nav:
   - The model: model.md
   - The robot: robot.md
   - Reproducing the paper: reproducing.md
+  - Agreement with the paper: agreement.md
+  - An example report: report-example.md
+  - Which reading explains the paper: fit.md
   - Adding a condition and a study: conditions.md
   - Readings and sensitivity: readings.md
   - The search (Optuna): search.md

@@ -20,10 +20,11 @@ seed: 0               # master seed: repetition k draws everything from (seed, k
                       # never from the cell's name: cells trained alike train the same networks
 repetitions: 15       # independent trainings per cell
 test_sets: 50         # test sub-epochs per repetition (their own seeded stream)
-n_jobs: ${countgrid_cpus:}   # worker processes, one torch thread each: 2, or inside a SLURM job (the SLURM
-                             # launcher) its allocation, $SLURM_CPUS_PER_TASK; under parallel=dask the
-                             # LocalCluster's workers, or with a scheduler or cluster of one's own the
-                             # workers the populations are planned for
+n_jobs: ${countgrid_cpus:}   # worker processes, one torch thread each; default: the cores this process may use
+                             # (its CPU affinity, e.g. 16 on a 16-core machine), or inside a SLURM job its
+                             # allocation, $SLURM_CPUS_PER_TASK; run.json records the value used. Under
+                             # parallel=dask the LocalCluster's workers, or with a scheduler or cluster of
+                             # one's own the workers the populations are planned for
 store: outputs/store.sqlite   # results store (relative to where you run): every trained network and its
                               # scores; a later run trains only what it lacks and scores again only what
                               # a changed scoring setting needs; null = keep nothing
@@ -58,6 +59,14 @@ model:
   hidden_activation: sigmoid   # sigmoid (docs/model.md#the-network) | tanh
   loop_feed: output   # Jordan loop input at step t: the network's own gesture output at t-1 (output),
                       # or the gesture target at t-1 (target: teacher forcing)
+  loop_start: pad     # Jordan loop input at t = 0: the padding's trigger-off gesture (pad: zero under stay, the
+                      # base under base) | zero (the zero gesture under both paddings; the same as pad under stay)
+  loop_gradient: through   # back-propagation through the loop fed by the network's own output (through: the
+                      # closed loop) | stopped (the looped output an input of the next step, its gradient not
+                      # followed back); teacher forcing (loop_feed=target) has no gradient through the loop either way
+  recurrent_init: glorot_uniform   # the context (hidden -> hidden) weights' initialiser: glorot_uniform (the
+                      # paper's "Glorot uniform initializer", like every other weight matrix) | orthogonal
+                      # (Keras' recurrent layers' default, drawn after the Glorot draws: the other weights stay)
   tau: 1.0            # hidden units' time constant (>= 1): h_t = (1 - 1/tau) h_{t-1} + (1/tau) f(...), leaky
                       # integrators in continuous time (the paper's future work); 1 = discrete-time units.
                       # A study's cell may set its own (study.cells.<name>.tau). Every engine has them.
@@ -67,8 +76,15 @@ train:
   steps: 12           # time steps per sequence
   max_objects: 10     # sequences for n = 0..max_objects objects
   locations: 20       # visual locations (must match the gesture table)
-  adam_betas: [0.9, 0.999]
-  adam_eps: 1.0e-8
+  adam_betas: [0.9, 0.999]   # Adam's beta1 and beta2, each in [0, 1): the decay rates of its moment estimates
+  adam_eps: 1.0e-8    # Adam's epsilon (> 0): TensorFlow 1's AdamOptimizer default (Keras': 1.0e-7)
+  adam_eps_form: algorithm_1   # where adam_eps is added: to the root of the bias-corrected second moment
+                      # (algorithm_1: Kingma and Ba's Algorithm 1, torch's Adam) | to the uncorrected root
+                      # (epsilon_hat: their formula before section 2.1, TensorFlow's and Keras' Adam of the time)
+  loss: sum           # how the numbers' and the gestures' squared errors make the loss trained on: sum (over
+                      # units, steps and sequences, both blocks unweighted: the paper's "sum squared error") |
+                      # mean (each block's mean over its units, steps and sequences, the two added: Keras'
+                      # compile(loss='mse') with two outputs). Losses recorded are the sums either way.
   dtype: float32      # float32 | float64
   engine: compiled    # compiled: the hand-written population pass, its recurrent core and Adam compiled
                       # from C++ on first use (fastest; float32; needs g++ or $CXX) | backprop: the same
@@ -94,11 +110,29 @@ scoring:
   gesture_window: n_plus_1   # the steps a sequence's gesture score counts: n_plus_1 (the first n+1, the paper's rule) |
                              # pointing (those of the first n+1 whose target is a location: the home step
                              # is not scored under base) | n (the first n) | all (every step)
+  word_rule: most_active     # how a step's word is read: most_active (the most active number unit, if it exceeds
+                             # word_threshold) | every_unit (each unit on its own side of word_threshold: the word's
+                             # unit above, every other below; one-hot words only)
+  gesture_tolerance: null    # how a gesture output is judged right: null (its nearest prototype is the target's) | a
+                             # number t in (0, 1] (it lies within t times the distance from the target's prototype
+                             # to the nearest other one; 0.5: nearer than half-way)
+  gesture_prototypes: all    # the prototypes a gesture output is read among: all (the 20 locations, the base and the
+                             # zero gesture) | targets (those due at some scored step: the locations, and the base
+                             # under base padding)
+  empty_set: false           # also score the trigger-on sequences with no object (n = 0: silence, one gesture step)
+  trigger_off: false         # also score the trigger-off sequences (silence; the padding's gesture in the window)
 
 gestures:
   table: null         # CSV of gesture prototypes; null = the shipped robot table countgrid/robot/postures.csv
   scale: 1.0          # the table's PCA scores multiplied by this factor (inputs, targets, loop start and the
                       # scoring prototypes alike); a sensitivity, not a reading
+  robot:              # with table null: the robot's choices the paper leaves open (docs/robot.md#7-what-the-paper-does-not-pin-down,
+                      # conf/robot_variants.yaml); another combination reads its shipped table, countgrid/robot/tables/
+    base: home        # the arm's base posture: home (the simulator's) | zero (hanging, every joint 0) | elbow_limit
+                      # (hanging, the elbow at its 15.5-degree limit)
+    line_height: root # "15 cm above its hip": root (the waist, the root frame) | hip_joints (the legs' joints, 12 cm lower)
+    line_centre: midline   # the line's centre: midline (the body's) | shoulder (in front of the right shoulder)
+    record: simulated # the joints stored: simulated (read back after the simulated motion) | solver (the solver's solution)
 
 # The learning rate of a Study 2 cell, by what it was pre-trained with: a name from the study's
 # `stage2.rates` (conf/study/2.yaml: stage2 = the Stage 2 rate, 0.001; no_pretraining = the "No" cells'
@@ -123,26 +157,19 @@ hydra:
     app_name: countgrid
     header: |
       countgrid: Pecyna & Cangelosi's model of learning to count with gestures, as a grid of cells.
-      python -m countgrid [+study=1|2] [key=value ...]    (-m: a sweep over comma-separated values)
+      python -m countgrid [+study=1|2] [group=option ...] [key=value ...]    (-m: a sweep over comma-separated values)
     footer: |
-      Overrides a user reaches for (all keys and their documentation: conf/config.yaml, docs/reference/config.md):
-        +study=1 | +study=2 gesture_pad=stay|base   the paper's studies (Table I; Tables II and III)
-        condition=c1..c8                            one cell (a file of conf/condition/)
-        reading=spec|inferred                       the answers to the paper's open questions (docs/model.md#open-questions-and-readings)
-        repetitions=15 test_sets=50 seed=0          repetitions per cell, test sets per repetition, seed
-        train.sub_epochs=20000                      Adam steps of one fresh sub-epoch each
-        model.hidden=68 model.lr=0.005              hidden units, learning rate
-        scoring.gesture_window=n_plus_1|pointing|n|all   gesture steps scored
-        numbers.encoding=one_hot|phonetic numbers.words=english|FILE   the number words (conf/words/)
-        visual=ideal|camera visual.scene.jitter=0.002 visual.camera.noise=0.05   the visual input's source
-        gestures.scale=1.0 gestures.table=FILE      gesture table: scale, a CSV of your own
-        store=outputs/store.sqlite | store=DIR/ | store=null   results store (SQLite, a folder of records, none)
-        n_jobs=2 train.engine=compiled|backprop|autograd
-        parallel=local|dask parallel.address=tcp://HOST:8786 parallel.cluster=slurm   where the populations train
-      Other commands: python -m countgrid.report RUN_DIR..., python -m countgrid.tune,
-      python -m countgrid.robot, python -m countgrid.bench
+      For example: python -m countgrid +study=2 gesture_pad=base reading=inferred store=DIR/ n_jobs=8;
+      python -m countgrid -m hydra/launcher=slurm +study=1 seed=0,1,2 (docs/clusters.md). Each key's whole text:
+      docs/reference/config.md. Other commands: python -m countgrid.report RUN_DIR..., python -m countgrid.tune,
+      python -m countgrid.robot, python -m countgrid.inspect RUN_DIR, python -m countgrid.bench
+    # the groups and keys come from the schema and the comments in conf/ (countgrid/helptext.py)
     template: |
       ${hydra.help.header}
-      == Config groups ==
-      $APP_CONFIG_GROUPS
+      == Config groups (group=option; a study: +study=NAME) ==
+      ${countgrid_help:groups}
+
+      == Keys (key=value as this command line composes it, (type) and meaning) ==
+      ${countgrid_help:keys}
+
       ${hydra.help.footer}

@@ -17,6 +17,7 @@ from countgrid.config import (
     ConfigError,
     camera_maps,
     gesture_table,
+    gesture_table_name,
     prepare_engine,
     reading_settings,
     robot_description,
@@ -54,9 +55,9 @@ def run(cfg: DictConfig, out_dir: Path, choices: dict, overrides: list[str] = ()
     study = cfg.get("study")
     info = {
         "title": study.title if study is not None else None,
-        "seed": cfg.seed, "repetitions": cfg.repetitions, "test_sets": cfg.test_sets,
+        "seed": cfg.seed, "repetitions": cfg.repetitions, "test_sets": cfg.test_sets, "n_jobs": cfg.n_jobs,
         "gesture_pad": cfg.gesture_pad.name,
-        "gesture_table": cfg.gestures.table or "robot table (countgrid/robot/postures.csv)",
+        "gesture_table": gesture_table_name(cfg),
         "gesture_checksum": table.checksum,
         "reading": reading_settings(cfg, choices),
         "number_words": number_words(cfg),

@@ -17,15 +17,24 @@ from omegaconf import DictConfig, ListConfig, OmegaConf
 from countgrid import schema  # noqa: F401 - registers the config schema with Hydra's ConfigStore
 from countgrid.choices import (
     ACTIVATIONS,
+    ADAM_EPS_FORMS,
+    CLAIM_SOURCES,
     CLUSTER_EXTRA,
     DTYPES,
+    GESTURE_PROTOTYPES,
     GESTURE_WINDOWS,
     INPUT_BLOCKS,
     LEVELS,
     LOOP_FEEDS,
+    LOOP_GRADIENTS,
+    LOOP_STARTS,
+    LOSSES,
     MAX_OUTPUTS,
     MEASURES,
     OUTPUT_BLOCKS,
+    RECURRENT_INITS,
+    STAGE_NETWORKS,
+    WORD_RULES,
 )
 from countgrid.engines import ENGINES
 from countgrid.errors import InputError
@@ -51,8 +60,16 @@ def sweeps_dir() -> str:
 
 
 def default_workers() -> int:
-    """n_jobs' default: 2 (the machines this was built on), or a SLURM job's allocation."""
-    return int(os.environ.get("SLURM_CPUS_PER_TASK") or 2)
+    """n_jobs' default: the cores this process may use. Inside a SLURM job its allocation
+    ($SLURM_CPUS_PER_TASK: the job's affinity can be wider than what it was given); elsewhere the CPU
+    affinity (os.sched_getaffinity: a taskset or cgroup limit counts, unlike os.cpu_count), and on
+    systems without it the CPU count."""
+    slurm = os.environ.get("SLURM_CPUS_PER_TASK", "").strip()
+    if slurm.isdigit() and int(slurm) > 0:
+        return int(slurm)
+    if hasattr(os, "sched_getaffinity"):
+        return max(1, len(os.sched_getaffinity(0)))
+    return max(1, os.cpu_count() or 1)
 
 
 OmegaConf.register_new_resolver("countgrid_cpus", default_workers, replace=True)
@@ -97,7 +114,15 @@ def scoring_rules(cfg: DictConfig) -> Rules:
     """The run's scoring rules (docs/model.md#scoring, or a reading's)."""
     from countgrid.scoring import Rules
 
-    return Rules(float(cfg.scoring.word_threshold), str(cfg.scoring.gesture_window))
+    s, default = cfg.scoring, Rules()
+    # a run made before a rule existed (`python -m countgrid.inspect` of an older run) was scored by its default
+    tolerance = s.get("gesture_tolerance", default.gesture_tolerance)
+    return Rules(word_threshold=float(s.word_threshold), gesture_window=str(s.gesture_window),
+                 word_rule=str(s.get("word_rule", default.word_rule)),
+                 gesture_tolerance=None if tolerance is None else float(tolerance),
+                 gesture_prototypes=str(s.get("gesture_prototypes", default.gesture_prototypes)),
+                 empty_set=bool(s.get("empty_set", default.empty_set)),
+                 trigger_off=bool(s.get("trigger_off", default.trigger_off)))
 
 
 class ConfigError(InputError, ValueError):
@@ -151,12 +176,78 @@ def validate_condition(key: str, condition, keys=CONDITION_KEYS) -> None:
         raise ConfigError(f"{key}.loop", loop, "the gesture loop needs the gestures output block")
 
 
+def robot_table(cfg: DictConfig) -> Path | None:
+    """The shipped table of the run's gestures.robot choices (checked), or None for postures.csv."""
+    from countgrid.robot import variants
+
+    picked = cfg.gestures.get("robot") or variants.defaults()  # runs made before the choices existed
+    for name, values in variants.choices().items():
+        require_choice(f"gestures.robot.{name}", picked[name], values)
+    if variants.is_default(picked):
+        return None
+    if cfg.gestures.table is not None:
+        changed = next(n for n, v in variants.defaults().items() if picked[n] != v)
+        raise ConfigError(f"gestures.robot.{changed}", picked[changed],
+                          "it picks a shipped robot table; with gestures.table=FILE leave gestures.robot alone")
+    return _PACKAGE / "robot" / "tables" / variants.table_name(picked)
+
+
+def gesture_table_name(cfg: DictConfig) -> str:
+    """How run.json names the run's gesture table."""
+    shipped = robot_table(cfg)
+    if shipped is not None:
+        return f"robot table {shipped.name} (countgrid/robot/tables/)"
+    return cfg.gestures.table or "robot table (countgrid/robot/postures.csv)"
+def condition_folders(cfg: DictConfig | None = None, searchpath: list[str] | None = None) -> list[Path]:
+    """Where a condition a study cell names is looked up, in order: conf/condition/, then condition/ in each
+    folder of the search path (`searchpath`, else hydra.searchpath as the composed config or the running
+    Hydra job has it) and the searches' folder, sweeps/."""
+    paths = searchpath
+    if paths is None and cfg is not None:
+        paths = OmegaConf.select(cfg, "hydra.searchpath", default=None)
+    if paths is None:
+        from hydra.core.hydra_config import HydraConfig
+
+        paths = list(HydraConfig.get().searchpath) if HydraConfig.initialized() else []
+    roots = [Path(CONF_DIR), *(Path(str(p)[len("file://"):]) for p in paths if str(p).startswith("file://")),
+             Path(sweeps_dir())]
+    return [root / "condition" for root in roots]
+
+
+@functools.lru_cache(maxsize=64)
+def _condition_file(path: str) -> DictConfig:
+    import yaml
+
+    try:
+        return OmegaConf.load(path)
+    except (yaml.YAMLError, OSError) as error:
+        raise ConfigError("condition", path, f"cannot be read as a condition file ({error})".splitlines()[0]) \
+            from None
+
+
+def cell_condition(cfg: DictConfig, name: str, cell: DictConfig,
+                   searchpath: list[str] | None = None) -> tuple[str | None, DictConfig]:
+    """A study cell's condition and the name it was given by: `condition: c1` names a file of conf/condition/
+    or of the search path (condition_folders); an inline mapping (or one the study's defaults list composed
+    in) is the condition itself, with no name of its own."""
+    given = cell.get("condition")
+    if not isinstance(given, str):
+        return None, given
+    folders = condition_folders(cfg, searchpath)
+    for folder in folders:
+        if (folder / f"{given}.yaml").is_file():
+            return given, _condition_file(str(folder / f"{given}.yaml"))
+    names = sorted({path.stem for folder in folders if folder.is_dir() for path in folder.glob("*.yaml")})
+    raise ConfigError(f"study.cells.{name}.condition", given, f"no such condition; available: {', '.join(names)}")
+
+
 def gesture_table(cfg: DictConfig) -> GestureTable:
     """The run's gesture table, checked: readable, well-formed and with train.locations locations."""
     from countgrid.data import GestureTable, TableError
 
+    shipped = robot_table(cfg)
     try:
-        table = GestureTable.from_csv(cfg.gestures.table, float(cfg.gestures.scale))
+        table = GestureTable.from_csv(shipped or cfg.gestures.table, float(cfg.gestures.scale))
     except TableError as error:
         raise ConfigError("gestures.table", cfg.gestures.table, str(error)) from None
     if table.locations != cfg.train.locations:
@@ -234,6 +325,13 @@ def unknown_key(node: DictConfig, prefix: str = "") -> tuple[str, type] | None:
     return None
 
 
+# The keys that take one of a list of values, checked in this order.
+CHOICES = (("gesture_pad.name", GESTURE_PADS), ("model.hidden_activation", ACTIVATIONS),
+           ("model.loop_feed", LOOP_FEEDS), ("model.loop_start", LOOP_STARTS), ("model.loop_gradient", LOOP_GRADIENTS),
+           ("model.recurrent_init", RECURRENT_INITS), ("train.loss", LOSSES), ("train.adam_eps_form", ADAM_EPS_FORMS),
+           ("train.dtype", DTYPES), ("train.engine", ENGINES))
+
+
 def validate(cfg: DictConfig) -> None:
     """Check everything a run uses, before anything is trained or written."""
     if (found := unknown_key(cfg)) is not None:
@@ -258,16 +356,9 @@ def validate(cfg: DictConfig) -> None:
                           f"it must exceed train.max_objects ({cfg.train.max_objects}): n words then silence")
     if cfg.train.locations < cfg.train.max_objects:
         raise ConfigError("train.locations", cfg.train.locations, "at least train.max_objects locations")
-    require_choice("gesture_pad.name", cfg.gesture_pad.name, GESTURE_PADS)
-    require_choice("model.hidden_activation", cfg.model.hidden_activation, ACTIVATIONS)
-    require_choice("model.loop_feed", cfg.model.loop_feed, LOOP_FEEDS)
-    require_choice("train.dtype", cfg.train.dtype, DTYPES)
-    require_choice("train.engine", cfg.train.engine, ENGINES)
-    require_choice("scoring.gesture_window", cfg.scoring.gesture_window, GESTURE_WINDOWS)
-    threshold = cfg.scoring.word_threshold
-    if not (isinstance(threshold, (int, float)) and not isinstance(threshold, bool) and 0 < threshold < 1):
-        raise ConfigError("scoring.word_threshold", threshold,
-                          "it must lie in (0, 1): a number unit's sigmoid output exceeds it to count as a word")
+    for key, allowed in CHOICES:
+        require_choice(key, OmegaConf.select(cfg, key), allowed)
+    validate_scoring(cfg)
     require_choice("numbers.encoding", cfg.numbers.encoding, ENCODINGS)
     words = vocabulary(cfg)
     if words is not None and cfg.train.engine == "compiled":
@@ -285,6 +376,7 @@ def validate(cfg: DictConfig) -> None:
                 raise ConfigError(f"visual.{part}.{given[0]}", node[given[0]],
                                   "the ideal map has no scene or camera; add visual=camera to see one")
     require_positive(cfg, "gestures.scale", integer=False)
+    robot_table(cfg)
     require_tau(cfg, "model.tau")
     if cfg.train.engine == "compiled" and cfg.train.dtype != "float32":
         raise ConfigError("train.dtype", cfg.train.dtype,
@@ -328,6 +420,29 @@ def validate_parallel(cfg: DictConfig) -> None:
         raise ConfigError("parallel", "dask", f"{missing[0]} is not installed: {CLUSTER_EXTRA}")
 
 
+def validate_scoring(cfg: DictConfig) -> None:
+    """The scoring rules (docs/model.md#scoring)."""
+    s = cfg.scoring
+    require_choice("scoring.gesture_window", s.gesture_window, GESTURE_WINDOWS)
+    threshold = s.word_threshold
+    if not (isinstance(threshold, (int, float)) and not isinstance(threshold, bool) and 0 < threshold < 1):
+        raise ConfigError("scoring.word_threshold", threshold,
+                          "it must lie in (0, 1): a number unit's sigmoid output exceeds it to count as a word")
+    require_choice("scoring.word_rule", s.word_rule, WORD_RULES)
+    require_choice("scoring.gesture_prototypes", s.gesture_prototypes, GESTURE_PROTOTYPES)
+    if s.word_rule != "most_active" and cfg.numbers.encoding != "one_hot":
+        raise ConfigError("scoring.word_rule", s.word_rule,
+                          "every_unit reads one-hot words; phonetic words are read as the nearest word (most_active)")
+    tolerance = s.gesture_tolerance
+    if tolerance is not None and not (isinstance(tolerance, (int, float)) and not isinstance(tolerance, bool)
+                                      and 0 < tolerance <= 1):
+        raise ConfigError("scoring.gesture_tolerance", tolerance, "null (the nearest prototype) or a number in (0, 1]: "
+                          "the share of the distance from the target's prototype to its nearest other prototype")
+    for key in ("empty_set", "trigger_off"):
+        if not isinstance(s[key], bool):
+            raise ConfigError(f"scoring.{key}", s[key], "true or false")
+
+
 def prepare_engine(cfg: DictConfig) -> None:
     """Build what the chosen engine needs (the compiled core, once per machine), after validate and
     before anything is trained or written: a missing compiler is a config error naming the way out."""
@@ -348,6 +463,8 @@ def validate_study(cfg: DictConfig) -> None:
         raise ConfigError("study.cells", cells, "a non-empty mapping of cell name -> cell")
     stages = cfg.study.get("stages") or {}
     rates = OmegaConf.select(cfg, "study.stage2.rates")
+    if (networks := OmegaConf.select(cfg, "study.stage2.stage_networks")) is not None:
+        require_choice("study.stage2.stage_networks", networks, STAGE_NETWORKS)
     if rates is not None:  # checked before any cell's lr reads it
         for key, choice in (cfg.get("pretrained_lr") or {}).items():
             require_choice(f"pretrained_lr.{key}", choice, tuple(rates))
@@ -361,13 +478,14 @@ def validate_study(cfg: DictConfig) -> None:
         key = f"study.claims[{i}]"
         require_choice(f"{key}.measure", claim.get("measure"), MEASURES)
         require_choice(f"{key}.expect", claim.get("expect"), LEVELS)
+        require_choice(f"{key}.source", claim.get("source", "user"), CLAIM_SOURCES)
         if not (isinstance(claim.get("alpha"), float) and 0 < claim.alpha < 1):
             raise ConfigError(f"{key}.alpha", claim.get("alpha"), "a significance level between 0 and 1")
         for group in ("a", "b"):
             if not isinstance(claim.get(group), DictConfig) or "cell" not in claim[group]:
                 raise ConfigError(f"{key}.{group}", claim.get(group), "a mapping naming at least a cell")
     for name, cell in cells.items():
-        validate_condition(f"study.cells.{name}.condition", cell.get("condition"))
+        validate_condition(f"study.cells.{name}.condition", cell_condition(cfg, name, cell)[1])
         for stage in cell.get("pretrain") or []:
             require_choice(f"study.cells.{name}.pretrain", stage, tuple(stages) or ("(no stages declared)",))
         if not cell.get("pretrain"):

@@ -38,6 +38,14 @@ class Architecture:
     tau: float = 1.0
     # Units of the numbers output: one per word, or a phonetic vocabulary's features (numbers.encoding).
     number_units: int = NUMBER_WORDS
+    # model.loop_gradient: back-propagation through the output-fed loop (through), or not (stopped: the looped
+    # output is an input to the next step, its gradient not followed back into the step that produced it)
+    loop_gradient: str = "through"
+
+    @property
+    def loop_stops_gradient(self) -> bool:
+        """Whether the gradient stops at the loop (only an output-fed loop carries one at all)."""
+        return self.loop and self.loop_feed == "output" and self.loop_gradient == "stopped"
 
     def block_sizes(self) -> dict[str, int]:
         sizes = {"trigger": 1, "visual": self.locations, "gesture": GESTURE_DIMS}
@@ -85,6 +93,35 @@ def glorot_init(arch: Architecture, rng: np.random.Generator) -> dict[str, np.nd
         else:
             params[name] = np.zeros(shape)
     return params
+
+
+def init_weights(arch: Architecture, rng: np.random.Generator, recurrent: str = "glorot_uniform"
+                 ) -> dict[str, np.ndarray]:
+    """One network's initial weights: glorot_init's, the context weights orthogonal instead with
+    `recurrent="orthogonal"` (model.recurrent_init). The orthogonal matrix is drawn after every Glorot draw,
+    so the default's draws are untouched and the other matrices are the default's own."""
+    params = glorot_init(arch, rng)
+    if recurrent == "orthogonal":
+        params["context"] = orthogonal(arch.hidden, rng)
+    return params
+
+
+def orthogonal(n: int, rng: np.random.Generator) -> np.ndarray:
+    """TensorFlow's orthogonal initialiser at gain 1 (Keras' recurrent default): Q of the QR decomposition of
+    a standard normal n x n matrix, each column's sign set by R's diagonal (so uniform over the orthogonal
+    matrices)."""
+    q, r = np.linalg.qr(rng.standard_normal((n, n)))
+    return q * np.sign(np.diag(r))
+
+
+def loss_weights(arch: Architecture, layout: Layout, loss: str = "sum") -> dict[str, float]:
+    """Each output block's factor on its sum of squared errors in the loss trained on (train.loss): 1 (sum),
+    or one over the block's units x network steps x sequences (mean: the block's mean squared error, as
+    Keras' compile(loss='mse') reduces each output before summing them)."""
+    if loss == "sum":
+        return {block: 1.0 for block in arch.outputs}
+    cells = layout.sequences * layout.steps * layout.substeps
+    return {block: 1.0 / (cells * arch.output_size(block)) for block in arch.outputs}
 
 
 def stack_population(networks: list[dict[str, np.ndarray]], dtype: torch.dtype) -> dict[str, torch.Tensor]:
@@ -146,7 +183,8 @@ def forward(params: dict[str, torch.Tensor], arch: Architecture, batch: Batch,
         if arch.loop:
             y = torch.baddbmm(params["gestures_bias"][:, None, :], h, params["gestures"])
             gestures.append(y)
-            looped = y if arch.loop_feed == "output" else batch.gesture[:, :, t]
+            fed = y.detach() if arch.loop_stops_gradient else y
+            looped = fed if arch.loop_feed == "output" else batch.gesture[:, :, t]
     states = torch.stack(hidden, dim=2)  # [P, S, T, H]
     out = {"hidden": states} if keep_hidden else {}
     flat = states.reshape(P, S * T, arch.hidden)
@@ -172,6 +210,12 @@ def sse(outputs: dict[str, torch.Tensor], batch: Batch) -> dict[str, torch.Tenso
     if "gestures" in outputs:
         losses["gestures"] = ((outputs["gestures"] - batch.gesture) ** 2).sum(dim=(1, 2, 3))
     return losses
+
+
+def weighted(parts: dict[str, torch.Tensor], weights: dict[str, float]) -> torch.Tensor:
+    """The loss trained on: each block's part (sse) times its weight (loss_weights), summed. A weight of 1 is
+    not multiplied in, so the sum of squared errors is computed exactly as without weights."""
+    return sum(part if weights[block] == 1 else weights[block] * part for block, part in parts.items())
 
 
 class ReferenceNetwork(torch.nn.Module):
@@ -204,7 +248,8 @@ class ReferenceNetwork(torch.nn.Module):
             if "gestures" in arch.outputs:
                 y = h @ w["gestures"] + w["gestures_bias"]
                 gestures.append(y)
-                looped = y if arch.loop_feed == "output" else gesture[:, t]
+                fed = y.detach() if arch.loop_stops_gradient else y
+                looped = fed if arch.loop_feed == "output" else gesture[:, t]
         out = {}
         if numbers:
             out["numbers"] = torch.stack(numbers, dim=1)
@@ -224,5 +269,5 @@ def make_batch(
         visual=torch.as_tensor(sub.visual, dtype=dtype),
         gesture=prototypes[torch.as_tensor(layout.held(sub.gesture_index, axis=-1))],
         numbers=torch.tensor(np.tile(layout.held(layout.number_targets(), axis=-2), (repeat, 1, 1)), dtype=dtype),
-        loop_start=prototypes[table.loop_start_index(layout.gesture_pad)],
+        loop_start=prototypes[table.loop_start_index(layout.gesture_pad, layout.loop_start)],
     )

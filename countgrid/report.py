@@ -123,12 +123,11 @@ def _ms(mean, sd) -> str:
 
 
 def headline(fidelity: pd.DataFrame, claims: pd.DataFrame) -> str:
-    """The report's first line: how many published values and claims this run reproduces."""
-    from countgrid import statistics
+    """The report's first line: how many published values this run reproduces (indistinguishable, and
+    equivalent within the margin), how far from them it is (the distance), and how many claims."""
+    from countgrid import agreement
 
-    same = int((fidelity.verdict == "indistinguishable").sum()) if len(fidelity) else 0
-    line = (f"**{same} of {len(fidelity)} published values indistinguishable** (Welch's t-test, p > "
-            f"{statistics.FIDELITY_ALPHA}); ")
+    line = f"**{agreement.line(fidelity)}**; "
     if claims.empty:
         return line + "no claims declared"
     reproduced, untestable = (int((claims.verdict == v).sum()) for v in ("reproduced", "not testable"))
@@ -139,20 +138,25 @@ def headline(fidelity: pd.DataFrame, claims: pd.DataFrame) -> str:
 def fidelity_markdown(f: pd.DataFrame) -> str:
     import pandas as pd
 
-    from countgrid import statistics
+    from countgrid import agreement, statistics
 
     if f.empty:
         return "This run covers none of the paper's published values."
+    margin = f"±{agreement.EQUIVALENCE_MARGIN:g}"
     lines = [f"Each published value against ours: Welch's t-test from the two summaries (ours over the non-diverged "
              f"repetitions, the paper's n = {statistics.PAPER_REPETITIONS}); indistinguishable at p > "
-             f"{statistics.FIDELITY_ALPHA}.", "",
-             "| pad | cell | measure | ours | paper | diff | t | p | verdict |", "|" + "---|" * 9]
+             f"{statistics.FIDELITY_ALPHA}. Equivalent: the two one-sided tests (TOST) put the difference within "
+             f"{margin} percentage points at p < {agreement.EQUIVALENCE_ALPHA}. The distance sums t² over the "
+             "testable values (docs/agreement.md).", "",
+             f"| pad | cell | measure | ours | paper | diff | t | t² | p | verdict | TOST p ({margin}) | equivalent |",
+             "|" + "---|" * 12]
     for _, r in f.iterrows():
-        stats = ["-", "-"] if pd.isna(r.p) else [f"{r.t:.2f}", f"{r.p:.2g}"]
+        stats = ["-", "-", "-"] if pd.isna(r.p) else [f"{r.t:.2f}", f"{r.t2:.2f}", f"{r.p:.2g}"]
+        tost = ["-", "-"] if pd.isna(r.tost_p) else [f"{r.tost_p:.2g}", "yes" if r.equivalent else "no"]
         ours, paper = f"{_ms(r['mean'], r.sd)} (n = {r.n})", _ms(r.paper_mean, r.paper_sd)
         lines.append(f"| {r.gesture_pad} | {r.cell} | {r.measure} | {ours} | {paper} | {r['diff']:+.1f} | "
-                     + " | ".join(stats) + f" | {r.verdict} |")
-    return "\n".join(lines)
+                     + " | ".join(stats) + f" | {r.verdict} | " + " | ".join(tost) + " |")
+    return "\n".join(lines + ["", agreement.line(f) + "."])
 
 
 def table_markdown(s: pd.DataFrame) -> str:
@@ -205,16 +209,26 @@ def claims_markdown(claims: pd.DataFrame) -> str:
 
     if claims.empty:
         return "No claims are declared for this study."
+    from countgrid.statistics import expected_result
+
     counts = claims.verdict.value_counts()
     lines = [", ".join(f"{counts.get(v, 0)} {v}" for v in ("reproduced", "not reproduced", "not testable")), "",
-             "| claim | paper | ours: mean a / mean b | F | p | np2 | verdict |", "|---|---|---|---|---|---|---|"]
+             "| claim | claimed | ours: mean a / mean b | F | p | np2 | verdict |", "|---|---|---|---|---|---|---|"]
     for _, c in claims.iterrows():
-        paper = c.paper_result
+        # the paper's claims as the paper states them; a study's own as its author's
+        paper = f"paper: {c.paper_result}" if c.source == "paper" else f"your claim: {expected_result(c)}"
         means = f"{c.mean_a:.1f} / {c.mean_b:.1f}" if not pd.isna(c.mean_a) and not pd.isna(c.mean_b) else "-"
         stats = ["-", "-", "-"] if pd.isna(c.p) else [f"{c.F:.2f}" if not pd.isna(c.F) else "-", f"{c.p:.2g}",
                                                       f"{c.np2:.2f}" if not pd.isna(c.np2) else "-"]
         lines.append(f"| {c.claim} | {paper} | {means} | " + " | ".join(stats) + f" | {c.verdict} |")
     return "\n".join(lines)
+
+
+def claims_heading(claims: pd.DataFrame) -> str:
+    """Whose claims the section tests: the paper's, yours, or both."""
+    sources = set(claims.source) if "source" in claims and len(claims) else {"paper"}
+    return {frozenset({"paper"}): "The paper's claims", frozenset({"user"}): "Your claims"}.get(
+        frozenset(sources), "Claims: the paper's and yours")
 
 
 def errors_markdown(e: pd.DataFrame) -> str:
@@ -296,7 +310,7 @@ def draw(a: Analysis, fig_dir: Path, title: str) -> None:
                        cells)
     staged = "pretrain" in a.frame
     figures.loss_curves(loss_groups(a), fig_dir / "loss_curves.png",
-                        "counting part of the loss, mean over each cell's repetitions" +
+                        "the loss by part, mean over each cell's repetitions" +
                         (" (Stage 2; cf. the paper's Fig. 4)" if staged else ""), cells,
                         mark=(10000, "the paper's Fig. 4 shows the\nfirst 10000 sub-epochs") if staged else None)
     figures.robot_picture(fig_dir / "robot_pointing.png")
@@ -343,6 +357,17 @@ def write_tables(a: Analysis, out_dir: Path) -> None:
         write_atomic(out_dir / name, lambda tmp, t=tidy(table): t.to_csv(tmp, index=False))
 
 
+def provenance_lines(a: Analysis) -> list[str]:
+    """The report header's lines on what the runs saw (the camera), what produced them, and how it scores."""
+    lines = [f"- {run.path.name}: {camera_line(run.info['camera'])}" for run in a.runs if run.info.get("camera")]
+    windows = sorted({str(r.info["reading"]["keys"].get("scoring.gesture_window")) for r in a.runs})
+    lines += [f"- {run.path.name}: {provenance.summary(run.info)}" for run in a.runs if provenance.summary(run.info)]
+    return lines + [f"- versions: {provenance.versions_line(a.runs[0].info['versions'])}",
+                    "- scores in percent over the test sets; mean (SD, ddof = 1) over non-diverged repetitions;",
+                    f"  gestures scored over the window {', '.join(windows)} (scoring.gesture_window; "
+                    "docs/model.md#scoring: n_plus_1, the first n+1 elements)", ""]
+
+
 def write_report(a: Analysis, out_dir: Path) -> None:
     """report.md, fidelity.csv, the statistics' tables (TABLES) and figures/ for one analysis."""
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -362,24 +387,15 @@ def write_report(a: Analysis, out_dir: Path) -> None:
             cells = "; ".join(f"{cell}: {where}" for cell, where in n["cells"].items())
             lines.append(f"- {run.path.name}: networks {n['trained']} trained, {n['reused']} from the store "
                          f"({n['rescored']} scored again), {n['shared']} shared between cells; {cells}")
-    for run in a.runs:
-        if run.info.get("camera"):
-            lines.append(f"- {run.path.name}: {camera_line(run.info['camera'])}")
-    windows = sorted({str(r.info["reading"]["keys"].get("scoring.gesture_window")) for r in a.runs})
-    for run in a.runs:
-        if provenance.summary(run.info):
-            lines.append(f"- {run.path.name}: {provenance.summary(run.info)}")
-    lines += [f"- versions: {provenance.versions_line(a.runs[0].info['versions'])}",
-              "- scores in percent over the test sets; mean (SD, ddof = 1) over non-diverged repetitions;",
-              f"  gestures scored over the window {', '.join(windows)} (scoring.gesture_window; docs/model.md#scoring: "
-              "n_plus_1, the first n+1 elements)", ""]
+    lines += provenance_lines(a)
     for pad in a.pads:
         lines += [f"## Results, gesture_pad {pad}", "", table_markdown(a.summary[a.summary.gesture_pad == pad]), ""]
     tables = pretraining_tables(a.summary)
     if tables:
         lines += ["## Pre-training (the paper's Tables II and III)", "", tables, ""]
     lines += ["## Fidelity: each published value", "", fidelity_markdown(a.fidelity), ""]
-    lines += ["## The paper's claims (one-way ANOVA on the repetition scores)", "", claims_markdown(a.claims), ""]
+    lines += [f"## {claims_heading(a.claims)} (one-way ANOVA on the repetition scores)", "", claims_markdown(a.claims),
+              ""]
     if a.omnibus:
         lines += ["## Omnibus ANOVA over the cells, with post-hoc pairs", "",
                   "Welch's ANOVA and Games-Howell's pairs where Levene's test finds unequal variances; the classic "
@@ -438,11 +454,21 @@ def main(argv=None) -> None:
     parser = Parser(prog="countgrid-report", description=__doc__, formatter_class=RawDescriptionHelpFormatter)
     parser.add_argument("runs", nargs="+", type=Path, help="run directories or multirun directories")
     parser.add_argument("--out", type=Path, default=None, help="where to write (default: the first run directory)")
+    parser.add_argument("--docs", type=Path, default=None, metavar="PAGE",
+                        help="write the report as a page of the docs site instead (e.g. docs/report-example.md, "
+                             "its figures as small PNGs beside it); the run folders are only read")
     args = parser.parse_args(argv)
     for path in args.runs:
         if not path.is_dir():
             raise InputError(f"{path}: no such folder; give a run directory (python -m countgrid writes "
                              "outputs/<date>/<time>/) or a multirun directory")
+    if args.docs is not None:
+        from countgrid import docspage
+
+        command = f"python -m countgrid.report {' '.join(map(str, args.runs))} --docs {args.docs}"
+        for written in docspage.write(args.runs, args.docs, command):
+            print(f"wrote {written}")
+        return
     out = args.out or args.runs[0]
     for written in build(args.runs, out):
         print(f"wrote {written}")

@@ -41,7 +41,8 @@ class Stage(Condition):
 class Cell:
     """A cell of a study: a condition, its hidden size and learning rate, optionally pre-training stages."""
 
-    condition: Condition = MISSING  # composed from conf/condition/ by the study's defaults list
+    # Any: a name is a string, the blocks a mapping (config.validate_condition checks them)
+    condition: Any = MISSING  # a condition's name (c1: conf/condition/c1.yaml or the search path's) or its blocks
     lr: float = MISSING  # the cell's learning rate
     hidden: Optional[int] = None  # a pre-trained cell's is the stages' side by side
     pretrain: list[str] = field(default_factory=list)  # the stages (study.stages) pre-training the cell, in order
@@ -52,7 +53,7 @@ class Cell:
 
 @dataclass
 class Claim:
-    """One of the paper's statistical claims: groups a and b, a measure, what the paper found."""
+    """A statistical claim of a study: groups a and b, a measure, what is expected; the paper's or yours."""
 
     id: str = MISSING  # the claim's identifier
     text: str = ""  # the claim as the report states it
@@ -62,6 +63,7 @@ class Claim:
     expect: str = MISSING  # greater (a > b at p < alpha) | differ (p < alpha) | same (p >= alpha)
     alpha: float = MISSING  # the claim's significance level
     paper_p: Optional[float] = None  # the p the paper reports, where it gives one
+    source: str = "user"  # paper: a claim the paper makes (the shipped studies') | user: your own (the default)
 
 
 @dataclass
@@ -70,7 +72,7 @@ class Study:
     title: str = ""  # the report's title
     cells: dict[str, Cell] = MISSING
     stages: dict[str, Stage] = field(default_factory=dict)
-    stage2: Any = None  # Study 2: the order of the stages' hidden units and the rates a cell can take
+    stage2: Any = None  # Study 2: the stages' order, the rates a cell can take, stage_networks (shared | per_loop)
     claims: list[Claim] = field(default_factory=list)
 
 
@@ -81,6 +83,9 @@ class Model:
     hidden_activation: str = MISSING
     loop_feed: str = MISSING
     tau: float = MISSING
+    loop_start: str = MISSING
+    loop_gradient: str = MISSING
+    recurrent_init: str = MISSING
 
 
 @dataclass
@@ -91,11 +96,13 @@ class Train:
     locations: int = MISSING
     adam_betas: list[float] = MISSING
     adam_eps: float = MISSING
+    adam_eps_form: str = MISSING
     dtype: str = MISSING
     engine: str = MISSING
     chunk: int = MISSING
     max_population: int = MISSING
     substeps: int = MISSING
+    loss: str = MISSING
 
 
 @dataclass
@@ -138,12 +145,28 @@ class Visual:
 class Scoring:
     word_threshold: float = MISSING
     gesture_window: str = MISSING
+    word_rule: str = MISSING
+    gesture_tolerance: Optional[float] = None
+    gesture_prototypes: str = MISSING
+    empty_set: bool = MISSING
+    trigger_off: bool = MISSING
+
+
+@dataclass
+class GestureRobot:
+    """gestures.robot: the robot's open choices (conf/robot_variants.yaml), each a shipped table."""
+
+    base: str = MISSING
+    line_height: str = MISSING
+    line_centre: str = MISSING
+    record: str = MISSING
 
 
 @dataclass
 class Gestures:
     table: Optional[str] = None
     scale: float = MISSING
+    robot: GestureRobot = field(default_factory=GestureRobot)
 
 
 @dataclass
@@ -215,11 +238,19 @@ class TuneRoot(Root):
     tune: Any = None
 
 
+@dataclass
+class FitRoot(Root):
+    """conf/fit.yaml: the run's config, the space of open choices (conf/fit/) and the fit's own keys."""
+
+    fit: Any = None
+
+
 def register() -> None:
     """Put the schemas where the YAML defaults lists find them (idempotent: the store is keyed by name)."""
     store = ConfigStore.instance()
     store.store(name="countgrid_schema", node=Root, provider="countgrid")
     store.store(name="countgrid_tune_schema", node=TuneRoot, provider="countgrid")
+    store.store(name="countgrid_fit_schema", node=FitRoot, provider="countgrid")
 
 
 register()

@@ -9,7 +9,8 @@ cells, with post-hoc pairs: the classic ANOVA and Tukey's pairs, or, where Leven
 variances, Welch's ANOVA and Games-Howell's pairs.
 
 Fidelity compares each published value with ours from the two summaries alone (the paper gives a mean
-and an SD per cell, not its repetitions): Welch's t-test, which does not assume equal variances.
+and an SD per cell, not its repetitions): Welch's t-test, which does not assume equal variances, and the
+equivalence test against a fixed margin (countgrid.agreement, which also sums the rows into a distance).
 """
 
 from __future__ import annotations
@@ -20,8 +21,10 @@ import warnings
 import numpy as np
 import pandas as pd
 
+from countgrid import agreement
+from countgrid.agreement import FIDELITY_ALPHA, INDISTINGUISHABLE
+
 PAPER_REPETITIONS = 15  # the paper's n behind every published mean (SD): 15 repetitions per cell
-FIDELITY_ALPHA = 0.05   # a published value and ours are indistinguishable when Welch's p exceeds this
 
 
 def _pingouin():
@@ -76,23 +79,36 @@ def verdict(expect: str, alpha: float, mean_a: float, mean_b: float, p: float) -
     return "reproduced" if not significant else "not reproduced"
 
 
-CLAIM_COLUMNS = ["id", "claim", "measure", "expect", "alpha", "paper_p", "paper_result", "n_a", "n_b", "mean_a",
-                 "mean_b", "F", "p", "np2", "verdict"]
+CLAIM_COLUMNS = ["id", "claim", "source", "measure", "expect", "alpha", "paper_p", "paper_result", "n_a", "n_b",
+                 "mean_a", "mean_b", "F", "p", "np2", "verdict"]
 
 
-def paper_result(claim: dict) -> str:
-    """What the paper states of a claim: its p where it gives one, else the level it reports the result at
-    (`p < 0.001`), or `n.s.` (p at or above the level) for a difference it did not find."""
+def source(claim: dict) -> str:
+    """Whose claim it is: `paper` or `user` (schema.Claim.source). A claim saved without the field was
+    composed before it existed, when only the shipped studies, the paper's, declared claims."""
+    return str(claim.get("source") or "paper")
+
+
+def expected_result(claim: dict) -> str:
+    """What a claim expects: the p the paper gives where it gives one, else `p < alpha` for a difference, or
+    `n.s.` (p at or above alpha) for none."""
     if claim.get("paper_p") is not None and not pd.isna(claim["paper_p"]):
         return f"p = {claim['paper_p']}"
     return "n.s." if claim["expect"] == "same" else f"p < {claim['alpha']}"
+
+
+def paper_result(claim: dict) -> str:
+    """What the paper states of a claim (expected_result); empty for a user's own claim, which the paper
+    does not make."""
+    return expected_result(claim) if source(claim) == "paper" else ""
 
 
 def test_claims(frame: pd.DataFrame, claims: list[dict]) -> pd.DataFrame:
     rows = []
     for claim in claims:
         a, b = (select(frame, claim[g], claim["measure"]) for g in ("a", "b"))
-        row = {"id": claim["id"], "claim": claim["text"], "measure": claim["measure"], "expect": claim["expect"],
+        row = {"id": claim["id"], "claim": claim["text"], "source": source(claim), "measure": claim["measure"],
+               "expect": claim["expect"],
                "alpha": claim["alpha"], "paper_p": claim.get("paper_p"), "paper_result": paper_result(claim),
                "n_a": len(a), "n_b": len(b),
                "mean_a": a.mean() if len(a) else np.nan, "mean_b": b.mean() if len(b) else np.nan}
@@ -150,12 +166,16 @@ def welch(mean_a: float, sd_a: float, n_a: int, mean_b: float, sd_b: float, n_b:
 
 def fidelity(values: pd.DataFrame) -> pd.DataFrame:
     """One row per published value: `values` has gesture_pad, cell, measure, mean, sd, n (ours, over the
-    non-diverged repetitions) and paper_mean, paper_sd; adds diff, Welch's t and p and the verdict."""
+    non-diverged repetitions) and paper_mean, paper_sd; adds diff, Welch's t, t squared (the row's share of
+    the distance) and p, the verdict, and the equivalence test's p and outcome (countgrid.agreement)."""
     rows = []
     for _, v in values.iterrows():
-        t, p = welch(v["mean"], v["sd"], int(v["n"]), v.paper_mean, v.paper_sd, PAPER_REPETITIONS)
-        verdict = "not testable" if np.isnan(p) else ("indistinguishable" if p > FIDELITY_ALPHA else "differs")
-        rows.append({**v.to_dict(), "paper_n": PAPER_REPETITIONS, "diff": v["mean"] - v.paper_mean, "t": t, "p": p,
-                     "verdict": verdict})
-    columns = list(values.columns) + ["paper_n", "diff", "t", "p", "verdict"]
+        summaries = (v["mean"], v["sd"], int(v["n"]), v.paper_mean, v.paper_sd, PAPER_REPETITIONS)
+        t, p = welch(*summaries)
+        tost = agreement.equivalence(*summaries)
+        verdict = "not testable" if np.isnan(p) else (INDISTINGUISHABLE if p > FIDELITY_ALPHA else "differs")
+        rows.append({**v.to_dict(), "paper_n": PAPER_REPETITIONS, "diff": v["mean"] - v.paper_mean, "t": t,
+                     "t2": t * t, "p": p, "verdict": verdict, "tost_p": tost,
+                     "equivalent": bool(tost < agreement.EQUIVALENCE_ALPHA)})
+    columns = list(values.columns) + ["paper_n", "diff", "t", "t2", "p", "verdict", "tost_p", "equivalent"]
     return pd.DataFrame(rows, columns=columns)

@@ -36,11 +36,67 @@ def test_study_1_smoke_run_writes_results_and_report(tmp_path, app):
     assert (run / "countgrid.log").exists()  # the Hydra job is named countgrid, not __main__
 
 
+def help_keys(text: str) -> dict[str, tuple[str, str, str]]:
+    """The help's key lines: key -> (value, type, meaning)."""
+    return {m["key"]: (m["value"], m["type"], m["meaning"]) for m in re.finditer(
+        r"^  (?P<key>[\w.]+)=(?P<value>.*?) +\((?P<type>[^()]+)\) (?P<meaning>.+)$", text, re.M)}
+
+
+def help_groups(text: str) -> dict[str, str]:
+    part = text.split("== Config groups", 1)[1].split("\n\n", 1)[0]
+    return {line.split(":")[0].split(" (")[0]: line.split(": ", 1)[1] for line in part.splitlines()[1:]}
+
+
 def test_the_help_names_countgrid_and_the_overrides_a_user_reaches_for(tmp_path):
     text = run_countgrid("--help", cwd=tmp_path).stdout
     assert text.startswith("countgrid: ") and "__main__" not in text
-    for override in ("+study=1", "reading=spec|inferred", "scoring.gesture_window", "gestures.scale", "store=DIR/"):
+    for override in ("+study=1", "reading: inferred, spec", "scoring.gesture_window=n_plus_1", "gestures.scale=1.0",
+                     "store=DIR/"):
         assert override in text
+
+
+def test_the_help_lists_every_key_the_run_reads_with_its_type_default_and_meaning(tmp_path):
+    """countgrid --help: every key of the schema a run reads (visual=ideal leaves the camera's unset), its type
+    as the schema has it, its default as composed and a meaning from conf/'s comments; the groups a run
+    uses and the launchers, not the robot's, the search's or the pre-training stages' groups."""
+    from hydra import compose, initialize_config_dir
+    from omegaconf import OmegaConf
+
+    from countgrid import reference, schema
+    from countgrid.config import CONF_DIR
+
+    text = run_countgrid("--help", cwd=tmp_path).stdout
+    keys = help_keys(text)
+    schema_keys = {key: kind for key, kind, _ in reference._leaves(schema.Root, "")
+                   if not key.startswith(("study", "tuned", "visual.scene", "visual.camera"))}
+    assert set(keys) == set(schema_keys)
+    with initialize_config_dir(config_dir=CONF_DIR, version_base=None):
+        cfg = compose(config_name="config")
+    docs = reference.run_comments()
+    for key, (value, kind, meaning) in keys.items():
+        assert kind == schema_keys[key], key
+        default = reference._value(cfg, key)  # an interpolation (n_jobs): the value it has on this machine
+        assert value == (str(OmegaConf.select(cfg, key)) if isinstance(default, reference.Raw)
+                         else reference._flow(default)), key
+        assert meaning != "-" and docs[key].startswith(meaning.removesuffix(" ...")), key
+    assert "visual.camera.*, visual.scene.*" in text
+    groups = help_groups(text)
+    assert set(groups) == {"condition", "gesture_pad", "visual", "hparams", "reading", "debug", "study",
+                           "hydra/launcher"}
+    assert {"slurm", "submitit_local", "joblib", "basic"} <= set(groups["hydra/launcher"].split(", "))
+
+
+def test_the_search_and_the_robot_help_list_their_own_groups_and_keys(tmp_path):
+    tune = run_countgrid("--help", cwd=tmp_path, module="countgrid.tune").stdout
+    assert "search" in help_groups(tune) and "robot" not in help_groups(tune)
+    keys = help_keys(tune)
+    assert keys["search.sampler.name"] == ("TPESampler", "str", keys["search.sampler.name"][2])
+    assert keys["tune.n_jobs"][:2] == (keys["n_jobs"][0], "int") and "model.hidden" in keys
+    robot = run_countgrid("--help", cwd=tmp_path, module="countgrid.robot").stdout
+    assert set(help_groups(robot)) == {"robot", "visual"}
+    keys = help_keys(robot)
+    assert "robot.solver.max_abduction" in keys and "visual.camera.focal" in keys and "model.hidden" not in keys
+    assert all(meaning != "-" for _, _, meaning in keys.values()), [k for k, v in keys.items() if v[2] == "-"]
 
 
 def test_a_new_condition_is_one_yaml_file_on_the_search_path(tmp_path, app):
@@ -146,7 +202,9 @@ def test_a_sweep_gets_a_report_per_setting_and_a_sensitivity_report(tmp_path, ap
     text = (multi / "sensitivity.md").read_text()
     assert "gestures.scale=0.5" in text and "| stay c3 gestures | 34.2 (2.9) |" in text
     row = table[table.setting == "gestures.scale=0.5"].iloc[0]
-    assert f"| gestures.scale=0.5 | {int(row.indistinguishable)} of 12 | {int(row.claims_reproduced)} of 5 |" in text
+    assert (f"| gestures.scale=0.5 | {int(row.indistinguishable)} of 12 | {int(row.equivalent)} of 12 | "
+            f"{row.distance:.1f} | {int(row.claims_reproduced)} of 5 |") in text
+    assert "## Spread over the settings" in text
 
 
 def test_the_benchmark_times_the_start_middle_and_end_and_ends_with_the_speedup_line(tmp_path, capsys):
@@ -212,6 +270,33 @@ def test_every_command_starts_with_the_preflight(tmp_path, monkeypatch, capsys):
 
 
 # ----------------------------------------------------------------------------- first contact: start-up and errors
+
+def hydra_apps() -> list[str]:
+    """Every Hydra command of the package: a module whose task is under countgrid.cli.command."""
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent
+    return sorted(str(p.relative_to(root).with_suffix("")).replace("/", ".").removesuffix(".__main__")
+                  for p in (root / "countgrid").rglob("*.py") if "@command(" in p.read_text() and p.name != "cli.py")
+
+
+@pytest.mark.parametrize("module", hydra_apps())
+def test_every_hydra_commands_help_lists_its_groups_and_keys(module, tmp_path):
+    text = run_countgrid("--help", cwd=tmp_path, module=module).stdout
+    assert help_groups(text), f"{module} --help lists no config groups"
+    keys = help_keys(text)
+    assert len(keys) >= 10 and all(kind for _, kind, _ in keys.values()), f"{module} --help lists no keys"
+
+
+def test_a_cell_naming_a_condition_that_does_not_exist_is_one_line(tmp_path):
+    (tmp_path / "mine" / "study").mkdir(parents=True)
+    (tmp_path / "mine" / "study" / "typo.yaml").write_text(
+        "# @package _global_\nstudy:\n  name: typo\n  cells:\n    a: {condition: c33, hidden: 8, lr: 0.01}\n")
+    proc = run_countgrid("+study=typo", f"hydra.searchpath=[file://{tmp_path / 'mine'}]", cwd=tmp_path, check=False)
+    assert error_of(proc) == ("config error: study.cells.a.condition = 'c33' is not allowed; no such condition; "
+                              "available: c1, c2, c3, c4, c5, c6, c7, c8")
+    assert not (tmp_path / "outputs").exists()
+
 
 def imported(stderr: str) -> set[str]:
     """The modules `python -X importtime` says were imported."""

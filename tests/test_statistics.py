@@ -7,7 +7,7 @@ import pandas as pd
 import pytest
 from scipy import stats as scipy_stats
 
-from countgrid import statistics
+from countgrid import agreement, statistics
 from countgrid.report import TABLES as KINDS
 
 TABLES = ["report.md", "fidelity.csv", *KINDS.values()]  # what the report command writes beside figures/
@@ -57,6 +57,25 @@ def test_diverged_repetitions_are_left_out():
     frame.loc[frame.cell == "x", "diverged"] = [True] * 14 + [False]
     result = statistics.test_claims(frame, [claim("greater")])
     assert result.n_a[0] == 1 and result.verdict[0] == "not testable"
+
+
+def test_a_users_claim_is_reported_as_theirs_and_the_papers_as_the_papers():
+    """A study's own claim (source: user, the schema's default) is not the paper's: claims.csv says whose it is
+    and gives no paper_result; the report calls it "your claim" under "Your claims"."""
+    from countgrid.report import claims_heading, claims_markdown
+
+    rng = np.random.default_rng(3)
+    frame = frame_of({"x": rng.normal(98, 1, 15), "y": rng.normal(85, 5, 15)})
+    mine, papers = {**claim("same", 0.05), "source": "user"}, {**claim("greater"), "source": "paper"}
+    results = statistics.test_claims(frame, [mine])
+    assert list(results.source) == ["user"] and results.paper_result[0] == ""
+    text = claims_markdown(results)
+    assert "| t | your claim: n.s. |" in text and "paper:" not in text
+    assert claims_heading(results) == "Your claims"
+    both = statistics.test_claims(frame, [mine, papers])
+    assert "| t | paper: p < 0.001 |" in claims_markdown(both)
+    assert claims_heading(both) == "Claims: the paper's and yours"
+    assert claims_heading(statistics.test_claims(frame, [papers])) == "The paper's claims"
 
 
 def test_omnibus_uses_games_howell_when_variances_differ():
@@ -143,7 +162,8 @@ def test_the_report_command_regenerates_identical_files(tmp_path, app):
                                                  equal_var=False)
         assert r.p == pytest.approx(welch.pvalue, rel=1e-12) and r.n == 3
     same = int((fidelity.verdict == "indistinguishable").sum())
-    assert report.splitlines()[2].startswith(f"**{same} of 12 published values indistinguishable**")
+    assert report.splitlines()[2].startswith(f"**{same} of 12 published values indistinguishable (Welch p > 0.05), ")
+    assert f"**{agreement.line(fidelity)}**" in report.splitlines()[2]
     assert "claims reproduced**" in report.splitlines()[2]
     assert "counting: 7 > 1" in report and "![results beside the paper](figures/results.png)" in report
     claims, omnibus, posthoc = (pd.read_csv(run / f) for f in ("claims.csv", "omnibus.csv", "posthoc.csv"))

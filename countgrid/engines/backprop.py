@@ -68,7 +68,8 @@ class Inputs:
         numbers = layout.held(layout.number_targets(), axis=-2)
         return cls._assemble(arch, trigger, torch.from_numpy(visual), torch.from_numpy(gesture),
                              torch.tensor(np.swapaxes(numbers, 0, 1), dtype=dtype),
-                             torch.from_numpy(prototypes[table.loop_start_index(layout.gesture_pad)]))
+                             torch.from_numpy(prototypes[table.loop_start_index(layout.gesture_pad,
+                                                                                layout.loop_start)]))
 
     @classmethod
     def _assemble(cls, arch, trigger, visual, gesture, number_targets, loop_start) -> Inputs:
@@ -109,6 +110,7 @@ def torch_core(sizes: dict, inputs: dict, params: dict, backward: bool) -> dict:
     """The recurrent core in torch; compiled.core computes the same (see core.cpp for the contract)."""
     P, T, S, H, Ic, Iv, Kn = (sizes[k] for k in ("P", "T", "S", "H", "Ic", "Iv", "Kn"))
     loop = slice(sizes["loop_row"], sizes["loop_row"] + sizes["Kg"]) if sizes["loop_row"] >= 0 else None
+    elman = params["recurrent"]  # R itself: what the gradient goes back through when the loop stops it
     if loop is not None:
         folded = fold_loop(params, loop, inputs["loop_start"])
         params = {**params, **folded}
@@ -134,19 +136,11 @@ def torch_core(sizes: dict, inputs: dict, params: dict, backward: bool) -> dict:
     outputs = torch.cat([torch.sigmoid(raw[..., :Kn]), raw[..., Kn:]], dim=-1)
     if not backward:  # a forward call returns the outputs; a backward one the losses and gradients
         return {"outputs": outputs}
-    result = {}
-    targets = []
-    if Kn:
-        targets.append(inputs["number_targets"].expand(P, T, S, Kn))
-    if sizes["Kg"]:
-        targets.append(inputs["gesture_targets"])
-    err = outputs - torch.cat(targets, dim=-1)
-    result["loss"] = torch.stack([(err[..., :Kn] ** 2).sum(dim=(1, 2, 3)), (err[..., Kn:] ** 2).sum(dim=(1, 2, 3))], 1)
-    dz = 2 * err
-    dz[..., :Kn] *= outputs[..., :Kn] * (1 - outputs[..., :Kn])
+    result, dz = output_deltas(sizes, inputs, outputs)
     slope = acts - acts * acts if sizes["activation"] == "sigmoid" else 1 - acts * acts
     from_outputs = torch.bmm(dz.view(P, T * S, -1), weights.transpose(1, 2)).view(P, T, S, H)
-    delta = recur_back(from_outputs, slope, recurrent.transpose(1, 2).contiguous(), tau)
+    through = elman if sizes.get("loop_stopped") else recurrent  # model.loop_gradient=stopped: R^T, not M^T
+    delta = recur_back(from_outputs, slope, through.transpose(1, 2).contiguous(), tau)
     result["recurrent"] = torch.bmm(states[:, :-1].reshape(P, -1, H).transpose(1, 2), delta[:, 1:].reshape(P, -1, H))
     d_weights = torch.bmm(states.view(P, T * S, H).transpose(1, 2), dz.view(P, T * S, -1))
     d_bias = dz.sum(dim=(1, 2))
@@ -165,8 +159,28 @@ def torch_core(sizes: dict, inputs: dict, params: dict, backward: bool) -> dict:
     if loop is not None:
         result["gestures"] = result["gestures"].contiguous()
         unfold_loop(params, loop, inputs["loop_start"], delta[:, 0].sum(dim=1), delta[:, 1:].sum(dim=(1, 2)),
-                    result)
+                    result, through=not sizes.get("loop_stopped"))
     return result
+
+
+def output_deltas(sizes: dict, inputs: dict, outputs: torch.Tensor) -> tuple[dict, torch.Tensor]:
+    """{"loss": each block's sum of squared errors [P, 2]} and dz [P, T, S, units], the gradient of the loss
+    trained on with respect to the output units' pre-activations (each block's weighted by its loss weight)."""
+    P, T, S, Kn = (sizes[k] for k in ("P", "T", "S", "Kn"))
+    targets = []
+    if Kn:
+        targets.append(inputs["number_targets"].expand(P, T, S, Kn))
+    if sizes["Kg"]:
+        targets.append(inputs["gesture_targets"])
+    err = outputs - torch.cat(targets, dim=-1)
+    loss = torch.stack([(err[..., :Kn] ** 2).sum(dim=(1, 2, 3)), (err[..., Kn:] ** 2).sum(dim=(1, 2, 3))], 1)
+    dz = 2 * err
+    for part, name in ((slice(None, Kn), "scale_numbers"), (slice(Kn, None), "scale_gestures")):
+        # train.loss=mean: each block's mean squared error (a factor of 1 is not multiplied in)
+        if (scale := sizes.get(name, 1.0)) != 1:
+            dz[..., part] *= scale
+    dz[..., :Kn] *= outputs[..., :Kn] * (1 - outputs[..., :Kn])
+    return {"loss": loss}, dz
 
 
 def recur(drive: torch.Tensor, recurrent: torch.Tensor, act, tau: float) -> tuple[torch.Tensor, torch.Tensor]:
@@ -228,8 +242,9 @@ class Pass:
     """One batch through the population: `outputs()` forward only, `backward()` losses and gradients."""
 
     def __init__(self, params: dict[str, torch.Tensor], arch: Architecture, inputs: Inputs | Batch,
-                 core="torch"):
+                 core="torch", loss_weights: dict[str, float] | None = None):
         self.params, self.arch, self.core = params, arch, core
+        weights = loss_weights or {}
         self.inputs = inputs if isinstance(inputs, Inputs) else Inputs.of(arch, inputs)
         rows = arch.input_rows()
         self.folded = arch.loop and arch.loop_feed == "output"
@@ -245,6 +260,9 @@ class Pass:
             "activation": arch.activation,
             "loop_row": rows["loop"].start if self.folded else -1,
             "tau": arch.tau,
+            "loop_stopped": int(self.folded and arch.loop_stops_gradient),
+            # each block's factor on its squared errors (train.loss); the losses returned stay the sums
+            "scale_numbers": float(weights.get("numbers", 1.0)), "scale_gestures": float(weights.get("gestures", 1.0)),
         }
         core_params = {"input": params["input"], "hidden_bias": params["hidden_bias"],
                        "recurrent": params["context"]}
@@ -267,7 +285,8 @@ class Pass:
         return out
 
     def backward(self) -> tuple[dict[str, torch.Tensor], dict[str, torch.Tensor]]:
-        """SSE losses per network and output block, and the gradient of their sum for every parameter."""
+        """SSE losses per network and output block, and for every parameter the gradient of their sum, each
+        block's weighted by its loss weight."""
         params, arch = self.params, self.arch
         core = self._run(backward=True)
         losses = {b: core["loss"][:, i] for i, b in enumerate(("numbers", "gestures")) if b in arch.outputs}
@@ -286,14 +305,16 @@ def fold_loop(params: dict, loop: slice, loop_start: torch.Tensor) -> dict:
 
 
 def unfold_loop(params: dict, loop: slice, loop_start: torch.Tensor, first: torch.Tensor, later: torch.Tensor,
-                grads: dict) -> None:
+                grads: dict, through: bool = True) -> None:
     """Undo the fold in the gradients, in place: M = W_hh + W_g W_loop (grads["recurrent"] is dL/dM,
     which is dL/dW_hh), and b_g W_loop feeds every step after the first (first, later: the sums of the
-    deltas at t = 0 and over t >= 1)."""
+    deltas at t = 0 and over t >= 1). Without `through` (model.loop_gradient=stopped) the gesture weights get
+    no gradient by way of the loop, and W_loop that of an input: the looped outputs times the deltas."""
     W_loop = params["input"][:, loop]
     d_recurrent = grads["recurrent"]
-    grads["gestures"].baddbmm_(d_recurrent, W_loop.transpose(1, 2))
-    grads["gestures_bias"].add_(torch.bmm(W_loop, later[:, :, None])[..., 0])
+    if through:
+        grads["gestures"].baddbmm_(d_recurrent, W_loop.transpose(1, 2))
+        grads["gestures_bias"].add_(torch.bmm(W_loop, later[:, :, None])[..., 0])
     grads["input"][:, loop] = (
         torch.bmm(params["gestures"].transpose(1, 2), d_recurrent)
         + params["gestures_bias"][:, :, None] * later[:, None, :]
@@ -306,9 +327,10 @@ class BackpropEngine(TorchAdam):
 
     core = "torch"
 
-    def __init__(self, params: dict[str, torch.Tensor], arch: Architecture, lr: float, betas, eps: float):
-        super().__init__(params, lr, betas, eps)
-        self.arch = arch
+    def __init__(self, params: dict[str, torch.Tensor], arch: Architecture, lr: float, betas, eps: float,
+                 eps_hat: bool = False, loss_weights: dict[str, float] | None = None):
+        super().__init__(params, lr, betas, eps, eps_hat)
+        self.arch, self.loss_weights = arch, loss_weights
 
     def lay_out(self, drawn: list[SubEpochs], layout: Layout, table: GestureTable, dtype: torch.dtype) -> Inputs:
         return Inputs.of_sub_epochs(self.arch, drawn, layout, table, dtype)
@@ -317,10 +339,10 @@ class BackpropEngine(TorchAdam):
         losses = torch.zeros(count, inputs.networks, len(LOSS_PARTS), dtype=torch.float64)
         for c in range(count):
             with torch.no_grad():
-                parts, grads = Pass(self.params, self.arch, inputs[c], self.core).backward()
+                parts, grads = Pass(self.params, self.arch, inputs[c], self.core, self.loss_weights).backward()
             for name, p in self.params.items():
                 p.grad = grads[name]
-            self.optimiser.step()
+            self.step()
             for i, name in enumerate(LOSS_PARTS):
                 if name in parts:
                     losses[c, :, i] = parts[name]

@@ -13,6 +13,22 @@ from countgrid.cli import command, writable
 from countgrid.config import ConfigError
 
 log = logging.getLogger("countgrid.robot")
+RECORDS = ("simulated", "solver")  # robot.record: the joints read back from the simulated arm, or the solver's
+
+
+def variant_robot(cfg: DictConfig) -> DictConfig:
+    """The robot config with the command's `variant` choices applied, each checked."""
+    from countgrid.robot import variants
+
+    for name, values in variants.choices().items():
+        if str(cfg.variant[name]) not in values:
+            raise ConfigError(f"variant.{name}", cfg.variant[name], f"allowed values: {', '.join(values)}")
+    if unknown := set(cfg.variant) - set(variants.choices()):
+        raise ConfigError(f"variant.{sorted(unknown)[0]}", None, f"allowed keys: {', '.join(variants.choices())}")
+    robot = variants.apply(cfg.robot, cfg.variant)
+    if robot.get("record", "simulated") not in RECORDS:
+        raise ConfigError("robot.record", robot.record, f"allowed values: {', '.join(RECORDS)}")
+    return robot
 
 
 @command("robot_gestures")
@@ -21,6 +37,7 @@ def main(cfg: DictConfig) -> None:
     out = Path(cfg.output) if cfg.output else Path(HydraConfig.get().runtime.output_dir)
     if not writable(out):
         raise ConfigError("output", cfg.output, "a folder that can be written (it is made if missing)")
+    robot = variant_robot(cfg)
     # pybullet and matplotlib only here: --help and a config error end without them
     import matplotlib
 
@@ -32,7 +49,7 @@ def main(cfg: DictConfig) -> None:
     from countgrid.robot.gestures import point, write_table
 
     out.mkdir(parents=True, exist_ok=True)
-    pointing = point(cfg.robot)
+    pointing = point(robot)
     write_table(out / "postures.csv", pointing)
     pointing.reach.to_csv(out / "reach.csv", index=False, float_format="%.8f")
     plt.imsave(out / "pointing.png", pointing.picture)
