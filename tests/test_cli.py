@@ -81,7 +81,7 @@ def test_the_help_lists_every_key_the_run_reads_with_its_type_default_and_meanin
         assert meaning != "-" and docs[key].startswith(meaning.removesuffix(" ...")), key
     assert "visual.camera.*, visual.scene.*" in text
     groups = help_groups(text)
-    assert set(groups) == {"condition", "gesture_pad", "visual", "hparams", "reading", "debug", "study",
+    assert set(groups) == {"condition", "gesture_pad", "visual", "parallel", "hparams", "reading", "debug", "study",
                            "hydra/launcher"}
     assert {"slurm", "submitit_local", "joblib", "basic"} <= set(groups["hydra/launcher"].split(", "))
 
