@@ -27,7 +27,7 @@ def _install_torch(session):
 
 def _install(session):
     _install_torch(session)
-    session.install("-e", ".[test]", "-c", "constraints.txt")  # constraints.txt: the torch pinned
+    session.install("-e", ".[test,cluster]", "-c", "constraints.txt")  # constraints.txt: the torch pinned
 
 
 @nox.session

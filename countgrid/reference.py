@@ -191,8 +191,8 @@ def _group_files(group: str) -> list[tuple[str, str]]:
     return [(path.stem, _opening(path)) for path in sorted((Path(CONF_DIR) / group).glob("*.yaml"))]
 
 
-GROUPS = ("condition", "gesture_pad", "visual", "reading", "hparams", "study", "pretrain", "debug", "words",
-          "search", "fit", "robot", "hydra/launcher")
+GROUPS = ("condition", "gesture_pad", "visual", "parallel", "reading", "hparams", "study", "pretrain", "debug",
+          "words", "search", "fit", "robot", "hydra/launcher")
 # Options a search or a plugin provides, not a file of conf/: what each is.
 OTHER_OPTIONS = {
     "hparams": [("tuned", "what `python -m countgrid.tune` found per cell (sweeps/hparams/tuned.yaml, written by "
@@ -207,7 +207,8 @@ OTHER_OPTIONS = {
                         "countgrid.")],
 }
 # Nodes documented from a group's file (their keys' comments live there, not in config.yaml).
-_FROM_FILES = {"visual": "visual/camera.yaml", "gesture_pad": "gesture_pad/stay.yaml"}
+_FROM_FILES = {"visual": "visual/camera.yaml", "gesture_pad": "gesture_pad/stay.yaml",
+               "parallel": "parallel/local.yaml"}
 # Nodes a study file fills: documented from the schema (their defaults are the dataclass's).
 _STUDY_CLASSES = ((schema.Study, "study."), (schema.Cell, "study.cells.<cell>."),
                   (schema.Stage, "study.stages.<stage>."), (schema.Claim, "study.claims[<i>]."))

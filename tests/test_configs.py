@@ -24,7 +24,7 @@ def group_options(group):
     return GlobalHydra.instance().config_loader().get_group_options(group)
 
 
-@pytest.mark.parametrize("group", ["condition", "gesture_pad", "study", "reading"])
+@pytest.mark.parametrize("group", ["condition", "gesture_pad", "study", "reading", "parallel"])
 def test_every_option_of_every_group_composes_and_validates(hydra_conf, group):
     options = group_options(group)
     assert options, f"no options in conf/{group}"
@@ -251,6 +251,8 @@ def test_bare_study_numbers_are_quoted_for_hydra():
     ("model.tau=inf", "model.tau"),
     ("train.substeps=0", "train.substeps"),
     ("train.substeps=-2", "train.substeps"),
+    ("parallel.backend=mpi", "parallel.backend"),
+    ("parallel.cluster=slurm", "parallel.cluster"),  # parallel=dask's, under parallel=local
     ("train.loss=median", "train.loss"),
     ("model.recurrent_init=identity", "model.recurrent_init"),
     ("model.loop_start=base", "model.loop_start"),
