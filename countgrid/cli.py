@@ -23,12 +23,17 @@ from countgrid.config import CONF_DIR
 from countgrid.errors import (
     BAD_INPUT,
     FAULT,
-    INTERRUPTED,
     InputError,
     Interrupted,
+    WorkerDied,
     fail,
     fault_message,
     input_message,
+    interrupted,
+    received,
+    stop_on_signals,
+    worker_died,
+    worker_message,
 )
 
 _GROUP_OVERRIDE = re.compile(r"^(\+{0,2}study)=([0-9][0-9,]*)$")
@@ -352,6 +357,16 @@ def preflight(argv: list[str], config_name: str = "config", shown: list[str] | N
     return None
 
 
+def stored(cfg: DictConfig) -> str | None:
+    return OmegaConf.select(cfg, "store", default=None)
+
+
+def kept(cfg: DictConfig) -> str:
+    """What a stopped or failed task keeps, for its one line."""
+    store = stored(cfg)
+    return f"finished networks are kept in the store (store={store})" if store else "what was written is whole"
+
+
 def command(config_name: str):
     """Make a Hydra task function (cfg -> None) into a command: call the result with no arguments."""
     def decorate(task):
@@ -363,12 +378,19 @@ def command(config_name: str):
                 # One clear line and a non-zero exit, not a traceback: the config is the user's interface.
                 fail(input_message(error), BAD_INPUT)
             except (Interrupted, KeyboardInterrupt) as stop:
-                fail(str(stop) if isinstance(stop, Interrupted) else "interrupted; rerun the same command to resume",
-                     INTERRUPTED)
+                stop = interrupted(stop, kept(cfg))
+                fail(str(stop), stop.code)
+            except WorkerDied as error:
+                fail(f"error: {error}", FAULT)
             except (OSError, sqlite3.Error) as error:
-                store = OmegaConf.select(cfg, "store", default=None)
-                kept = f"finished networks are kept in the store (store={store}): " if store else ""
-                fail(fault_message(error, kept), FAULT)
+                fail(fault_message(error, kept(cfg) + ": " if stored(cfg) else ""), FAULT)
+            except Exception as error:
+                if not worker_died(error):
+                    raise
+                if (stop := received()) is not None:
+                    stop = interrupted(stop, kept(cfg))
+                    fail(str(stop), stop.code)
+                fail(f"error: {worker_message(error, kept(cfg))}", FAULT)
 
         hydra_main = hydra.main(version_base=None, config_path=CONF_DIR, config_name=config_name)(handled)
 
@@ -380,17 +402,19 @@ def command(config_name: str):
             sys.argv = multirun_first(quote_study_overrides(sys.argv))
             shown = [] if wants_help(sys.argv[1:]) else None
             try:
-                if (problem := preflight(sys.argv[1:], config_name, shown)) is not None:
-                    fail(problem, BAD_INPUT)
-                if shown:
-                    print(shown[0])
-                else:
-                    hydra_main()
+                with stop_on_signals():
+                    if (problem := preflight(sys.argv[1:], config_name, shown)) is not None:
+                        fail(problem, BAD_INPUT)
+                    if shown:
+                        print(shown[0])
+                    else:
+                        hydra_main()
             except BrokenPipeError:  # e.g. `countgrid --help | head`: the reader left; no traceback (Python docs)
                 os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
                 sys.exit(FAULT)
-            except KeyboardInterrupt:  # before the task started (composing, importing): nothing was written
-                fail("interrupted before anything was written", INTERRUPTED)
+            except KeyboardInterrupt as stop:  # before the task started (composing), or a multirun's launcher
+                stop = interrupted(stop, "what finished is kept")
+                fail(str(stop), stop.code)
 
         return start
 

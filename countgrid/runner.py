@@ -17,12 +17,10 @@ from __future__ import annotations
 import dataclasses
 import logging
 import multiprocessing
-import signal
 import socket
 import threading
 import time
 from collections import Counter
-from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -33,7 +31,7 @@ from tqdm.contrib.logging import logging_redirect_tqdm
 
 from countgrid import keys, scoring
 from countgrid.data import GestureTable
-from countgrid.errors import Interrupted
+from countgrid.errors import WorkerDied, interrupted, received, stop_on_signals, worker_died, worker_message
 from countgrid.grid import Cell, Settings
 from countgrid.model import stack_population
 from countgrid.stages import transplant
@@ -131,7 +129,10 @@ def train_and_score(job: Job, table: GestureTable, test_sets: int, rules: scorin
     report = None
     if progress_queue is not None:
         def report(count):
-            progress_queue.put(count * len(job.repetitions))
+            try:
+                progress_queue.put(count * len(job.repetitions))
+            except (OSError, EOFError):  # the progress bar's process is gone (killed): the training goes on
+                pass
     trained = train_population(job, table, weights=weights, progress=report)
     networks = [Network({name: p[i].numpy() for name, p in trained.params.items()},
                         trained.losses[:, i].astype(np.float32), int(trained.diverged_at[i]), origin)
@@ -153,19 +154,6 @@ def row_of(cell: Cell, job: Job, k: int, network: Network, scores: dict) -> dict
         "final_loss_numbers": float(final[0]), "final_loss_gestures": float(final[1]),
         **scores,
     }
-
-
-@contextmanager
-def stop_on_signals():
-    """Turn SIGTERM into the same clean stop as Ctrl-C (SIGINT) while a grid runs."""
-    def handler(signum, frame):
-        raise KeyboardInterrupt(signal.Signals(signum).name)
-
-    previous = signal.signal(signal.SIGTERM, handler)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, previous)
 
 
 @dataclass
@@ -234,11 +222,19 @@ class _Run:
                     missing = [nk for nk in missing if nk not in self.networks]
                 self._rescore()
         except KeyboardInterrupt as stop:
-            stored = f"; {len(self.trained)} networks trained before the stop are in {self.store.path}" \
-                if self.store is not None else ""
-            raise Interrupted(f"interrupted ({stop or 'SIGINT'}){stored}; rerun the same command to resume") \
-                from None
+            raise interrupted(stop, self._kept()) from None
+        except Exception as error:  # joblib's TerminatedWorkerError: the populations it was training are lost
+            if not worker_died(error):
+                raise
+            if (stop := received()) is not None:  # the signal that stopped this run reached its workers first
+                raise interrupted(stop, self._kept()) from None
+            raise WorkerDied(worker_message(error, self._kept())) from None
         return [self._result(u, k) for u in self.units for k in u.job.repetitions]
+
+    def _kept(self) -> str:
+        if self.store is None:
+            return "nothing is kept (store=null)"
+        return f"{len(self.trained)} networks this run trained are in {self.store.path}"
 
     def _result(self, u: Population, k: int) -> RepetitionResult:
         nk = self.nkey[(u.cell.name, k)]
@@ -420,5 +416,8 @@ def _task(index: int, *args) -> tuple[int, list]:
 
 
 def _follow(queue, bar) -> None:
-    while (count := queue.get()) is not None:
-        bar.update(count)
+    try:
+        while (count := queue.get()) is not None:
+            bar.update(count)
+    except (EOFError, OSError):  # the manager ended with a stopped run (a signal to the process group)
+        pass

@@ -14,8 +14,8 @@ from test_outputs import assert_documented
 from countgrid.bench import main as bench_main
 from countgrid.cli import command
 from countgrid.config import ConfigError
+from countgrid.errors import Interrupted
 from countgrid.report import main as report_main
-from countgrid.runner import Interrupted
 from countgrid.startup import heavy_imports
 
 
