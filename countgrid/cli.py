@@ -363,6 +363,8 @@ def stored(cfg: DictConfig) -> str | None:
 
 def kept(cfg: DictConfig) -> str:
     """What a stopped or failed task keeps, for its one line."""
+    if OmegaConf.select(cfg, "tune") is not None:  # countgrid.tune: the search's trials, not networks
+        return "finished trials are kept in the search's storage (tune.storage)"
     store = stored(cfg)
     return f"finished networks are kept in the store (store={store})" if store else "what was written is whole"
 

@@ -14,6 +14,9 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import os
+import socket
+import time
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -22,6 +25,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from countgrid.cli import command
 from countgrid.config import ConfigError, gesture_table, prepare_engine, sweeps_dir, validate
+from countgrid.errors import InputError, WorkerDied, interrupted, received, worker_died, worker_message
 
 # numpy, optuna, pandas and torch are imported by the functions that use them: `countgrid-tune --help` and
 # a config error end before any of them would be needed
@@ -100,12 +104,20 @@ def _component(spec: dict, module):
 
 
 def _storage(cfg: DictConfig) -> str:
-    """tune.storage (an Optuna storage URL), or the study's JournalStorage file under outputs/optuna/."""
-    if cfg.tune.storage:
-        return str(cfg.tune.storage)
-    path = Path("outputs") / "optuna" / f"study{cfg.study.name}.journal"
-    path.parent.mkdir(parents=True, exist_ok=True)
-    return str(path)
+    """tune.storage (an Optuna storage URL or a journal file), or the study's JournalStorage file under
+    outputs/optuna/; a journal file's folder is made."""
+    where = str(cfg.tune.storage or Path("outputs") / "optuna" / f"study{cfg.study.name}.journal")
+    if "://" not in where:
+        if Path(where).is_dir():
+            raise InputError(f"tune.storage = {where!r} is a folder; give a journal file (e.g. {where}/search.journal) "
+                             "or an Optuna storage URL")
+        try:
+            Path(where).parent.mkdir(parents=True, exist_ok=True)
+        except OSError as error:
+            why = f"{error.filename} is a file" if isinstance(error, FileExistsError) else error.strerror
+            raise InputError(f"tune.storage = {where!r}: its folder cannot be made ({why}); "
+                             "choose a journal file in a folder that can be written") from None
+    return where
 
 
 def _open(storage: str):
@@ -117,7 +129,41 @@ def _open(storage: str):
     return optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(storage))
 
 
-def _worker(name: str, cells, settings: Settings, table, sp: dict, trials: int, storage: str, worker: int) -> None:
+def _studies(where: str, names: list[str]):
+    """The storage with a study of each name (made if new): a storage that cannot be opened or read (a
+    journal file that is not one, a database that is not there) is named, before anything trains."""
+    import optuna
+
+    try:
+        storage = _open(where)
+        for name in names:
+            optuna.create_study(study_name=name, storage=storage, direction="maximize", load_if_exists=True)
+    except Exception as error:  # noqa: BLE001 - the storage's library and its database driver raise their own
+        why = f"{type(error).__name__}: {str(error).strip().splitlines()[0] if str(error).strip() else ''}"
+        kind = ("an Optuna storage URL that cannot be opened" if "://" in where else
+                "a journal file that cannot be written" if isinstance(error, OSError) else "not an Optuna journal file")
+        raise InputError(f"tune.storage {where}: {kind} ({why[:200]}); point tune.storage at another file or "
+                         "URL, or move the file aside to start a new search") from None
+    return storage
+
+
+def _fail_running(storage, names: list[str], run: str) -> int:
+    """Mark failed the trials this run left running (its workers were ended with it), so that the storage
+    says what became of every trial; returns how many."""
+    import optuna
+
+    failed = 0
+    for name in names:
+        for trial in optuna.load_study(study_name=name, storage=storage).get_trials(
+                deepcopy=False, states=(optuna.trial.TrialState.RUNNING,)):
+            if trial.user_attrs.get("run") == run:
+                storage.set_trial_state_values(trial._trial_id, optuna.trial.TrialState.FAIL)
+                failed += 1
+    return failed
+
+
+def _worker(name: str, cells, settings: Settings, table, sp: dict, trials: int, storage: str, worker: int,
+            run: str = "") -> None:
     """One search worker: load the shared study and add `trials` trials to it.
 
     A seeded sampler is seeded per worker and per number of trials already in the study: identically
@@ -140,7 +186,13 @@ def _worker(name: str, cells, settings: Settings, table, sp: dict, trials: int, 
         value = "" if trial.value is None else f" {trial.value:.2f}"
         print(f"{name}: trial {trial.number} {trial.state.name.lower()}{value} {trial.params}", flush=True)
 
-    study.optimize(objective(cells, settings, table, sp), n_trials=trials, callbacks=[progress])
+    search = objective(cells, settings, table, sp)
+
+    def marked(trial) -> float:  # which run a trial is of, for _fail_running
+        trial.set_user_attr("run", run)
+        return search(trial)
+
+    study.optimize(marked, n_trials=trials, callbacks=[progress])
 
 
 def search(cfg: DictConfig, out: Path, choices: dict) -> dict:
@@ -165,20 +217,28 @@ def search(cfg: DictConfig, out: Path, choices: dict) -> dict:
         if n not in by_name:
             raise ConfigError("tune.cells", n, f"cells of study {cfg.study.name} without pre-training: "
                               + ", ".join(by_name))
-    where = _storage(cfg)
-    storage = _open(where)
     groups = ({f"countgrid-study{cfg.study.name}-{n}": [by_name[n]] for n in names}
               if cfg.tune.rule == "per_cell" else
               {f"countgrid-study{cfg.study.name}-shared-" + "-".join(names): [by_name[n] for n in names]})
+    where = _storage(cfg)
+    storage = _studies(where, list(groups))
     n_jobs, trials = int(cfg.tune.n_jobs), int(sp["trials"])
     settings = grid.settings(cfg, table)
+    run = f"{socket.gethostname()}:{os.getpid()}:{time.time()}"
     best = {}
     for name, cells in groups.items():
-        study = optuna.create_study(study_name=name, storage=storage, direction="maximize", load_if_exists=True)
-        before = len(study.trials)
+        before = len(optuna.load_study(study_name=name, storage=storage).trials)
         shares = [trials // n_jobs + (1 if i < trials % n_jobs else 0) for i in range(n_jobs)]
-        Parallel(n_jobs=n_jobs)(delayed(_worker)(name, cells, settings, table, sp, k, where, i)
-                                for i, k in enumerate(shares) if k)
+        try:
+            Parallel(n_jobs=n_jobs)(delayed(_worker)(name, cells, settings, table, sp, k, where, i, run)
+                                    for i, k in enumerate(shares) if k)
+        except (KeyboardInterrupt, Exception) as error:
+            if not isinstance(error, KeyboardInterrupt) and not worker_died(error):
+                raise
+            kept = f"the finished trials are kept in {where}; trials it left running, marked failed: " \
+                   f"{_fail_running(storage, list(groups), run)}"
+            stop = error if isinstance(error, KeyboardInterrupt) else received()
+            raise (interrupted(stop, kept) if stop is not None else WorkerDied(worker_message(error, kept))) from None
         study = optuna.load_study(study_name=name, storage=storage)
         log.info("%s: %d trials before this run, %d now; best %.2f with %s", name, before, len(study.trials),
                  study.best_value, study.best_params)
