@@ -35,6 +35,7 @@ from countgrid.errors import (
     worker_died,
     worker_message,
 )
+from countgrid.files import folder_problem
 
 _GROUP_OVERRIDE = re.compile(r"^(\+{0,2}study)=([0-9][0-9,]*)$")
 
@@ -85,13 +86,6 @@ def _roots(argv: list[str]) -> list[Path]:
             roots += [Path(p.strip().strip("'\"")[len("file://"):]) for p in arg.split("=", 1)[1].strip("[]").split(",")
                       if p.strip().strip("'\"").startswith("file://")]
     return roots
-
-
-def writable(folder: Path) -> bool:
-    """Whether a folder could be made and written: its nearest existing ancestor is writable."""
-    while not folder.exists() and folder != folder.parent:
-        folder = folder.parent
-    return folder.is_dir() and os.access(folder, os.W_OK)
 
 
 _IN_FILE = re.compile(r"^In '([^']+)': \w+ raised while composing config:\n")
@@ -340,9 +334,9 @@ def preflight(argv: list[str], config_name: str = "config", shown: list[str] | N
                 return unknown
             if (bad := value_problem(cfg, config_name)) is not None:
                 return bad
-            if not writable(out):
+            if (why := folder_problem(out)) is not None:
                 return f"config error: hydra.{'sweep' if multirun else 'run'}.dir = {str(out)!r} cannot be written " \
-                       "(a read-only or missing place); choose another folder"
+                       f"({why}); choose another folder"
         except yaml.YAMLError as error:
             mark = getattr(error, "problem_mark", None)
             name = getattr(mark, "name", None)
@@ -385,7 +379,7 @@ def command(config_name: str):
             except WorkerDied as error:
                 fail(f"error: {error}", FAULT)
             except (OSError, sqlite3.Error) as error:
-                fail(fault_message(error, kept(cfg) + ": " if stored(cfg) else ""), FAULT)
+                fail(fault_message(error, kept(cfg)), FAULT)
             except Exception as error:
                 if not worker_died(error):
                     raise

@@ -147,9 +147,14 @@ def input_message(error: InputError) -> str:
     return text if text.startswith("config error") else f"error: {text}"
 
 
-def fault_message(error: BaseException, kept: str = "") -> str:
-    """A failing disk or store, e.g. one that filled up: every file is written whole or not at all."""
-    return f"error: {error}; {kept}free the space or choose another place and rerun the same command"
+def fault_message(error: BaseException, kept: str = "what was written is whole") -> str:
+    """A failing disk or store, e.g. one that filled up, or a place that cannot be written: the file it
+    is, and that every file is written whole or not at all (countgrid.files)."""
+    from countgrid.files import write_problem
+
+    cause = write_problem(error) if isinstance(error, OSError) else \
+        f"{error} (the results store); free the space or choose another place"
+    return f"error: {cause}; {kept}; rerun the same command"
 
 
 class Parser(argparse.ArgumentParser):

@@ -18,13 +18,21 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
+from countgrid.files import write_atomic  # noqa: E402
 from countgrid.scoring import MEASURES  # noqa: E402
+
+
+def _write(fig, path: Path) -> None:
+    """A PNG written whole or not at all (a stopped report or a full disk leaves no truncated picture)."""
+    try:
+        write_atomic(Path(path), lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
+    finally:
+        plt.close(fig)
 
 
 def _save(fig, path: Path) -> None:
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _write(fig, path)
 
 
 @dataclass(frozen=True)
@@ -59,8 +67,7 @@ class Cells:
 def _save_with_key(fig, path: Path, rows: int) -> None:
     """Save with room below the panels for a cell key of `rows` lines."""
     fig.tight_layout(rect=(0, min(0.5, 0.02 + 0.032 * rows), 1, 1))
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _write(fig, path)
 
 
 def _key_rows(labels: list) -> int:

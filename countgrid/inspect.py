@@ -23,6 +23,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from countgrid.errors import InputError, Parser, guarded
+from countgrid.files import folder_problem
 
 # torch, pandas and the run's analysis are imported by the functions that use them: --help and a missing
 # folder end before any of them would be needed
@@ -176,7 +177,7 @@ def inspect_run(path: Path, out: Path, drawn: int = 3) -> Path:
     from countgrid import figures, grid
     from countgrid.analysis import Run
     from countgrid.config import ConfigError, gesture_table
-    from countgrid.report import write_atomic
+    from countgrid.files import write_atomic
 
     run = Run(path)
     networks = load_networks(path)
@@ -222,7 +223,10 @@ def main(argv=None) -> None:
         raise InspectError(f"{args.run}: no such folder; give the run directory of a run with keep_weights=true")
     if not (args.run / "results.csv").exists():
         raise InspectError(f"{args.run} is not a run directory (no results.csv)")
-    print(f"wrote {inspect_run(args.run, args.out or args.run, args.repetitions)}")
+    out = args.out or args.run
+    if (why := folder_problem(out)) is not None:
+        raise InspectError(f"{'--out ' if args.out else ''}{out} cannot be written ({why}); choose another folder")
+    print(f"wrote {inspect_run(args.run, out, args.repetitions)}")
 
 
 if __name__ == "__main__":

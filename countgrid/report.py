@@ -20,6 +20,7 @@ import numpy as np
 
 from countgrid import provenance
 from countgrid.errors import InputError, Parser, guarded
+from countgrid.files import folder_problem, write_atomic
 from countgrid.scoring import ERRORS, MEASURES, confusion_column
 from countgrid.words import NUMBER_WORDS
 
@@ -75,17 +76,6 @@ def results_frame(rows: list[dict]) -> pd.DataFrame:
             if (c := confusion_column(d, w)) in frame.columns]
     known = [c for c in FIRST + DETAILS if c in frame.columns] + errors + by_n + said
     return frame[known + sorted(c for c in frame.columns if c not in known)]
-
-
-def write_atomic(path: Path, write) -> None:
-    """Write through a temporary file and rename, so a crash never leaves a half-written file."""
-    tmp = path.with_name(path.name + ".tmp")
-    try:
-        write(tmp)
-    except BaseException:
-        tmp.unlink(missing_ok=True)  # e.g. the disk filled up: no partial file is left either
-        raise
-    tmp.replace(path)
 
 
 def save_arrays(path: Path, arrays: dict[str, np.ndarray]) -> None:
@@ -444,6 +434,8 @@ def main(argv=None) -> None:
             raise InputError(f"{path}: no such folder; give a run directory (python -m countgrid writes "
                              "outputs/<date>/<time>/) or a multirun directory")
     out = args.out or args.runs[0]
+    if (why := folder_problem(out)) is not None:
+        raise InputError(f"{'--out ' if args.out else ''}{out} cannot be written ({why}); choose another folder")
     for written in build(args.runs, out):
         print(f"wrote {written}")
 

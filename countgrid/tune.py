@@ -26,6 +26,7 @@ from omegaconf import DictConfig, OmegaConf
 from countgrid.cli import command
 from countgrid.config import ConfigError, gesture_table, prepare_engine, sweeps_dir, validate
 from countgrid.errors import InputError, WorkerDied, interrupted, received, worker_died, worker_message
+from countgrid.files import folder_problem, write_atomic
 
 # numpy, optuna, pandas and torch are imported by the functions that use them: `countgrid-tune --help` and
 # a config error end before any of them would be needed
@@ -195,12 +196,19 @@ def _worker(name: str, cells, settings: Settings, table, sp: dict, trials: int, 
     study.optimize(marked, n_trials=trials, callbacks=[progress])
 
 
+def output_folder(cfg: DictConfig) -> Path:
+    """Where the best values go (tuned*.yaml)."""
+    return Path(cfg.tune.output) if cfg.tune.output else Path(sweeps_dir()) / "hparams"
+
+
 def search(cfg: DictConfig, out: Path, choices: dict) -> dict:
     validate(cfg)
     if cfg.get("study") is None:
         raise ConfigError("study", None, "name a study to tune, e.g. +study=1")
     if cfg.tune.rule not in ("per_cell", "shared"):
         raise ConfigError("tune.rule", cfg.tune.rule, "allowed values: per_cell, shared")
+    if (why := folder_problem(output_folder(cfg))) is not None:  # known before hours of search, not after
+        raise ConfigError("tune.output", str(output_folder(cfg)), f"a folder that can be written: {why}")
     table = gesture_table(cfg)
     # the search's libraries, after the config and its files are known to be good
     import optuna
@@ -279,12 +287,13 @@ def write_results(cfg: DictConfig, best: dict, out: Path) -> Path:
     found = {}
     for name, (cells, study) in best.items():
         frame = study.trials_dataframe()
-        frame.to_csv(out / f"trials_{name}.csv", index=False)
+        write_atomic(out / f"trials_{name}.csv", lambda tmp, frame=frame: frame.to_csv(tmp, index=False))
         states = pd.Series([t.state.name for t in study.trials]).value_counts()
         lines.append(f"| {name} | {len(study.trials)} | {states.get('COMPLETE', 0)} | {states.get('PRUNED', 0)} | "
                      f"{study.best_value:.2f} | {study.best_params} |")
         ax = plot_optimization_history(study)
-        ax.figure.savefig(out / f"history_{name}.png", dpi=100, bbox_inches="tight")
+        write_atomic(out / f"history_{name}.png",
+                     lambda tmp, fig=ax.figure: fig.savefig(tmp, dpi=100, bbox_inches="tight", format="png"))
         matplotlib.pyplot.close(ax.figure)
         params = study.best_params if len(cells) == 1 else best_mean_rank(study, cells)
         if len(cells) > 1:
@@ -293,8 +302,8 @@ def write_results(cfg: DictConfig, best: dict, out: Path) -> Path:
             found[cell.name] = {k: (float(v) if k == "lr" else int(v)) for k, v in params.items()}
     for name in best:
         lines += ["", f"![optimisation history of {name}](history_{name}.png)"]
-    (out / "tuning.md").write_text("\n".join(lines) + "\n")
-    folder = Path(cfg.tune.output) if cfg.tune.output else Path(sweeps_dir()) / "hparams"
+    write_atomic(out / "tuning.md", lambda tmp: tmp.write_text("\n".join(lines) + "\n"))
+    folder = output_folder(cfg)
     target = folder / ("tuned.yaml" if cfg.tune.rule == "per_cell" else "tuned_shared.yaml")
     target.parent.mkdir(parents=True, exist_ok=True)
     existing = yaml.safe_load(target.read_text()) if target.exists() else None
@@ -303,7 +312,8 @@ def write_results(cfg: DictConfig, best: dict, out: Path) -> Path:
     tuned.setdefault(key, {"cells": {}})["cells"].update(found)
     text = ("# @package _global_\n# Written by `python -m countgrid.tune`; used by `hparams="
             f"{target.stem}`: per study, the cells' best lr and hidden (validation score).\n")
-    target.write_text(text + yaml.safe_dump({"tuned": tuned}, sort_keys=True))
+    # whole or not at all: a later study run reads it (hparams=tuned)
+    write_atomic(target, lambda tmp: tmp.write_text(text + yaml.safe_dump({"tuned": tuned}, sort_keys=True)))
     log.info("best values: %s -> %s", found, target)
     return target
 

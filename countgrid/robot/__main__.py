@@ -9,8 +9,9 @@ from pathlib import Path
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
-from countgrid.cli import command, writable
+from countgrid.cli import command
 from countgrid.config import ConfigError
+from countgrid.files import folder_problem, write_atomic
 
 log = logging.getLogger("countgrid.robot")
 
@@ -19,8 +20,8 @@ log = logging.getLogger("countgrid.robot")
 def main(cfg: DictConfig) -> None:
     """The `countgrid-robot` command (and `python -m countgrid.robot`)."""
     out = Path(cfg.output) if cfg.output else Path(HydraConfig.get().runtime.output_dir)
-    if not writable(out):
-        raise ConfigError("output", cfg.output, "a folder that can be written (it is made if missing)")
+    if (why := folder_problem(out)) is not None:
+        raise ConfigError("output", cfg.output, f"a folder that can be written (it is made if missing): {why}")
     # pybullet and matplotlib only here: --help and a config error end without them
     import matplotlib
 
@@ -34,8 +35,8 @@ def main(cfg: DictConfig) -> None:
     out.mkdir(parents=True, exist_ok=True)
     pointing = point(cfg.robot)
     write_table(out / "postures.csv", pointing)
-    pointing.reach.to_csv(out / "reach.csv", index=False, float_format="%.8f")
-    plt.imsave(out / "pointing.png", pointing.picture)
+    write_atomic(out / "reach.csv", lambda tmp: pointing.reach.to_csv(tmp, index=False, float_format="%.8f"))
+    write_atomic(out / "pointing.png", lambda tmp: plt.imsave(tmp, pointing.picture, format="png"))
     log.info("explained variance of %d components: %.4f (%s)", len(pointing.explained),
              pointing.explained.sum(), ", ".join(f"{r:.4f}" for r in pointing.explained))
     log.info("worst reach error after simulation: %.2f mm (solver: %.2g mm)",

@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from countgrid.files import write_atomic
 from countgrid.robot.kinematics import Chain, urdf
 from countgrid.robot.simulation import Arm
 from countgrid.robot.solver import Problem, solve
@@ -105,4 +106,4 @@ def write_table(path: Path, pointing: Pointing) -> None:
     ratios = ", ".join(f"pc{i + 1} {r:.6f}" for i, r in enumerate(pointing.explained))
     header = (f"# countgrid gesture table: joint angles in radians; PCA (mean-centred, unscaled) explained "
               f"variance: {ratios}; total {pointing.explained.sum():.6f}\n")
-    path.write_text(header + pointing.postures.to_csv(float_format="%.10f"))
+    write_atomic(path, lambda tmp: tmp.write_text(header + pointing.postures.to_csv(float_format="%.10f")))
