@@ -19,6 +19,7 @@ from countgrid.config import (
     gesture_table,
     prepare_engine,
     reading_settings,
+    require_study,
     robot_description,
     validate,
     vocabulary,
@@ -29,6 +30,7 @@ log = logging.getLogger("countgrid")
 
 
 def run(cfg: DictConfig, out_dir: Path, choices: dict, overrides: list[str] = ()) -> None:
+    require_study(cfg, choices)
     validate(cfg)
     table = gesture_table(cfg)
     # torch, scipy and matplotlib come with these: after the config and its files are known to be good

@@ -67,15 +67,24 @@ def multirun_first(argv: list[str]) -> list[str]:
     return [argv[0], flags[0], *[a for a in argv[1:] if a not in ("-m", "--multirun")]]
 
 
+def yaml_message(path, error) -> str:
+    """A YAML error as one line: the file, the line where the parser stopped, what it found."""
+    where = getattr(error, "problem_mark", None)
+    line = f", line {where.line + 1}" if where is not None else ""
+    why = getattr(error, "problem", None) or str(error).strip().splitlines()[0]
+    return f"{path}{line}: malformed YAML ({why})"
+
+
 def _yaml_problem(path: Path) -> str | None:
     import yaml
 
     try:
-        yaml.load(path.read_text(), Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader))  # libyaml's: 10x faster
+        # bytes: a file that is not text is the parser's to name (libyaml's loader: 10x faster)
+        loaded = yaml.load(path.read_bytes(), Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader))
     except yaml.YAMLError as error:
-        where = getattr(error, "problem_mark", None)
-        line = f", line {where.line + 1}" if where is not None else ""
-        return f"{path}{line}: malformed YAML ({getattr(error, 'problem', None) or error})"
+        return yaml_message(path, error)
+    if loaded is not None and not isinstance(loaded, dict):
+        return f"{path}: not a config file: it holds a {type(loaded).__name__}, not keys (`key: value` lines)"
     return None
 
 
@@ -264,12 +273,13 @@ def value_problem(cfg: DictConfig, config_name: str) -> str | None:
         return None
     from omegaconf import open_dict
 
-    from countgrid.config import validate
+    from countgrid.config import require_study, validate
 
     job = cfg.copy()
     with open_dict(job):
         job.pop("hydra", None)
     try:
+        require_study(job, OmegaConf.select(cfg, "hydra.runtime.choices", default=None) or {})
         validate(job)
     except InputError as error:
         return input_message(error)
@@ -338,17 +348,34 @@ def preflight(argv: list[str], config_name: str = "config", shown: list[str] | N
                 return f"config error: hydra.{'sweep' if multirun else 'run'}.dir = {str(out)!r} cannot be written " \
                        f"({why}); choose another folder"
         except yaml.YAMLError as error:
-            mark = getattr(error, "problem_mark", None)
-            name = getattr(mark, "name", None)
-            return f"config error: {broken.get(name) or error}"
+            name = getattr(getattr(error, "problem_mark", None), "name", None) or getattr(error, "name", None)
+            return f"config error: {broken.get(name) or yaml_message(name or 'a config file', error)}"
         except ConfigCompositionException as error:
             return (group_problem(error, config_name, fixed + list(job)) or schema_problem(error)
                     or composition_problem(error))
+        except (ValueError, OSError) as error:  # Hydra's: a defaults list that is not one, a file of no keys
+            if "Invalid loaded object type" in str(error):
+                found = next((p for p in broken.values() if "not a config file" in p), str(error))
+                return f"config error: {found}"
+            if "defaults" in str(error):
+                return composition_problem(error)
+            continue
         except Exception:  # noqa: BLE001 - any other composition error is Hydra's to report, as it does
             continue
     for problem in broken.values():
         print(f"warning: {problem}; this run does not use it", file=sys.stderr)
     return None
+
+
+def config_problem(error: Exception) -> str | None:
+    """An error of OmegaConf's reading the config inside the task (a value the checks before it let through)
+    as one line naming the key; None for any other error."""
+    from omegaconf.errors import OmegaConfBaseException
+
+    if not isinstance(error, OmegaConfBaseException):
+        return None
+    key = getattr(error, "full_key", None)
+    return f"config error: {key + ': ' if key else ''}{str(error).strip().splitlines()[0]}"
 
 
 def stored(cfg: DictConfig) -> str | None:
@@ -381,6 +408,8 @@ def command(config_name: str):
             except (OSError, sqlite3.Error) as error:
                 fail(fault_message(error, kept(cfg)), FAULT)
             except Exception as error:
+                if (problem := config_problem(error)) is not None:
+                    fail(problem, BAD_INPUT)
                 if not worker_died(error):
                     raise
                 if (stop := received()) is not None:

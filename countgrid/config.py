@@ -6,7 +6,9 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import math
 import os
+import re
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -233,8 +235,20 @@ def unknown_key(node: DictConfig, prefix: str = "") -> tuple[str, type] | None:
     return None
 
 
+def require_resolvable(cfg: DictConfig) -> None:
+    """Every interpolation names a key that exists (`lr: ${model.lrr}` would otherwise end the run where it
+    is first read). A resolver that needs a running Hydra job (${hydra:...}) is left to the job."""
+    from omegaconf.errors import InterpolationKeyError, InterpolationToMissingValueError
+
+    try:
+        OmegaConf.to_container(cfg, resolve=True)
+    except (InterpolationKeyError, InterpolationToMissingValueError) as error:
+        raise InputError(f"config error: {error.full_key}: {str(error).splitlines()[0]}") from None
+
+
 def validate(cfg: DictConfig) -> None:
     """Check everything a run uses, before anything is trained or written."""
+    require_resolvable(cfg)
     if (found := unknown_key(cfg)) is not None:
         key, kind = found
         raise ConfigError(key, OmegaConf.select(cfg, key), f"{kind.__name__} has no such key; allowed keys: "
@@ -308,43 +322,157 @@ def prepare_engine(cfg: DictConfig) -> None:
         raise ConfigError("train.engine", "compiled", str(err)) from None
 
 
+# A name that becomes part of file names and keys (networks.npz's `cell/repetition/parameter`, the
+# search's `study<name>` files): letters, digits and _ . - only.
+NAME = re.compile(r"[A-Za-z0-9_.-]+")
+# What a claim's group may select its repetitions by (columns of results.csv).
+GROUP_KEYS = ("cell", "gesture_pad", "study")
+
+
+def require_name(key: str, value) -> None:
+    if not (isinstance(value, str) and NAME.fullmatch(value)):
+        raise ConfigError(key, value, "a name of letters, digits and _ . - (it becomes part of file names)")
+
+
+def require_study(cfg: DictConfig, choices: dict) -> None:
+    """A study chosen (+study=mine) whose file declares no `study:` block would run the default condition."""
+    if choices.get("study") and cfg.get("study") is None:
+        raise ConfigError("study", choices["study"], f"study/{choices['study']}.yaml declares no study (a `study:` "
+                          "block with name and cells, under `# @package _global_`)")
+
+
 def validate_study(cfg: DictConfig) -> None:
-    """A study's stages, claims, cells and the values a search found for them."""
+    """A study's name, stages, claims, cells and the values a search found for them."""
+    require_name("study.name", cfg.study.get("name"))
     cells = cfg.study.get("cells")
     if not isinstance(cells, DictConfig) or len(cells) == 0:
         raise ConfigError("study.cells", cells, "a non-empty mapping of cell name -> cell")
     stages = cfg.study.get("stages") or {}
-    rates = OmegaConf.select(cfg, "study.stage2.rates")
-    if rates is not None:  # checked before any cell's lr reads it
-        for key, choice in (cfg.get("pretrained_lr") or {}).items():
-            require_choice(f"pretrained_lr.{key}", choice, tuple(rates))
+    validate_stage2(cfg, stages)
     for name, stage in stages.items():
         key = f"study.stages.{name}"
         validate_condition(key, stage, STAGE_KEYS)
         require_choice(f"{key}.data", stage.get("data"), STAGE_DATA)
         for part, integer in (("hidden", True), ("lr", False), ("length", True)):
             require_positive(cfg, f"{key}.{part}", integer)
-    for i, claim in enumerate(cfg.study.get("claims") or []):
+        validate_paper(f"{key}.paper", stage.get("paper"))
+    validate_claims(cfg.study.get("claims") or [])
+    for name, cell in cells.items():
+        key = f"study.cells.{name}"
+        require_name(key, name)
+        validate_condition(f"{key}.condition", cell.get("condition"))
+        for stage in cell.get("pretrain") or []:
+            require_choice(f"{key}.pretrain", stage, tuple(stages) or ("(no stages declared)",))
+        if not cell.get("pretrain"):
+            require_positive(cfg, f"{key}.hidden", integer=True)
+        require_positive(cfg, f"{key}.lr", integer=False)
+        if cell.get("sub_epochs") is not None:
+            require_positive(cfg, f"{key}.sub_epochs", integer=True)
+        if cell.get("tau") is not None:
+            require_tau(cfg, f"{key}.tau")
+        validate_paper(f"{key}.paper", cell.get("paper"))
+    validate_tuned(cfg, cells)
+
+
+def validate_stage2(cfg: DictConfig, stages) -> None:
+    """Study 2's stage2 block: the stages' order in a pre-trained network, and the rates a cell can take
+    (checked before any cell's lr reads them)."""
+    node = cfg.study.get("stage2")
+    if node is None:
+        return
+    if not isinstance(node, DictConfig) or (unknown := set(node) - {"order", "lr", "rates"}):
+        raise ConfigError("study.stage2" + (f".{sorted(unknown)[0]}" if isinstance(node, DictConfig) else ""),
+                          node, "a mapping with order, lr and rates")
+    order = node.get("order")
+    if order is not None:
+        for stage in order if isinstance(order, ListConfig) else []:
+            require_choice("study.stage2.order", stage, tuple(stages) or ("(no stages declared)",))
+        if not isinstance(order, ListConfig) or len(set(order)) != len(order):
+            raise ConfigError("study.stage2.order", order, f"a list of the study's stages, each once: "
+                              f"{', '.join(stages)}")
+    if node.get("lr") is not None:
+        require_positive(cfg, "study.stage2.lr", integer=False)
+    rates = node.get("rates")
+    if rates is not None:
+        if not isinstance(rates, DictConfig) or len(rates) == 0:
+            raise ConfigError("study.stage2.rates", rates, "a mapping of rate name -> learning rate")
+        for key, choice in (cfg.get("pretrained_lr") or {}).items():
+            require_choice(f"pretrained_lr.{key}", choice, tuple(rates))
+
+
+def _mean_sd(key: str, value) -> None:
+    """A published value: [mean, SD] in percent, or null where the paper gives none."""
+    def number(v) -> bool:
+        return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+    if value is None:
+        return
+    if not (isinstance(value, ListConfig) and len(value) == 2 and all(number(v) for v in value) and value[1] >= 0):
+        shown = OmegaConf.to_container(value) if isinstance(value, (DictConfig, ListConfig)) else value
+        raise ConfigError(key, shown, "[mean, SD]: two numbers (percent, SD >= 0), or null where the paper gives none")
+
+
+def validate_paper(key: str, node) -> None:
+    """A cell's or stage's published values: measure -> [mean, SD] | null, or one per padding
+    ({stay: [...], base: [...]})."""
+    if node is None:
+        return
+    if not isinstance(node, DictConfig):
+        raise ConfigError(key, OmegaConf.to_container(node) if isinstance(node, ListConfig) else node,
+                          f"a mapping of measure ({', '.join(MEASURES)}) -> [mean, SD], or null")
+    for measure, value in node.items():
+        require_choice(key, measure, MEASURES)
+        if isinstance(value, DictConfig):
+            for pad, pair in value.items():
+                require_choice(f"{key}.{measure}", pad, GESTURE_PADS)
+                _mean_sd(f"{key}.{measure}.{pad}", pair)
+        else:
+            _mean_sd(f"{key}.{measure}", value)
+
+
+def validate_claims(claims) -> None:
+    """Each claim: an id of its own, a measure, what is expected at which level, two different groups."""
+    ids = set()
+    for i, claim in enumerate(claims):
         key = f"study.claims[{i}]"
+        if not claim.get("id"):
+            raise ConfigError(f"{key}.id", claim.get("id"), "each claim needs an id of its own, e.g. count_c8_gt_c1")
+        if claim.id in ids:
+            raise ConfigError(f"{key}.id", claim.id, "another claim has this id; each claim's is its own")
+        ids.add(claim.id)
         require_choice(f"{key}.measure", claim.get("measure"), MEASURES)
         require_choice(f"{key}.expect", claim.get("expect"), LEVELS)
         if not (isinstance(claim.get("alpha"), float) and 0 < claim.alpha < 1):
             raise ConfigError(f"{key}.alpha", claim.get("alpha"), "a significance level between 0 and 1")
+        if claim.get("paper_p") is not None and not 0 <= claim.paper_p <= 1:
+            raise ConfigError(f"{key}.paper_p", claim.paper_p, "the p the paper reports: a number in [0, 1], or null")
         for group in ("a", "b"):
-            if not isinstance(claim.get(group), DictConfig) or "cell" not in claim[group]:
-                raise ConfigError(f"{key}.{group}", claim.get(group), "a mapping naming at least a cell")
-    for name, cell in cells.items():
-        validate_condition(f"study.cells.{name}.condition", cell.get("condition"))
-        for stage in cell.get("pretrain") or []:
-            require_choice(f"study.cells.{name}.pretrain", stage, tuple(stages) or ("(no stages declared)",))
-        if not cell.get("pretrain"):
-            require_positive(cfg, f"study.cells.{name}.hidden", integer=True)
-        require_positive(cfg, f"study.cells.{name}.lr", integer=False)
-        if cell.get("tau") is not None:
-            require_tau(cfg, f"study.cells.{name}.tau")
-    # hparams=tuned: what a search wrote (sweeps/hparams/), for cells of this study
+            node = claim.get(group)
+            if not isinstance(node, DictConfig) or "cell" not in node:
+                raise ConfigError(f"{key}.{group}", node, "a mapping naming at least a cell")
+            for part, value in node.items():
+                require_choice(f"{key}.{group}", part, GROUP_KEYS)
+                if not isinstance(value, (str, int)) or isinstance(value, bool):
+                    raise ConfigError(f"{key}.{group}.{part}", value, "one name (a cell, a padding or a study)")
+            if node.get("gesture_pad") is not None:
+                require_choice(f"{key}.{group}.gesture_pad", node.gesture_pad, GESTURE_PADS)
+        if claim.a == claim.b:
+            raise ConfigError(f"{key}.b", OmegaConf.to_container(claim.b), "the same group as a; a claim compares two")
+
+
+def validate_tuned(cfg: DictConfig, cells) -> None:
+    """hparams=tuned: what a search wrote (sweeps/hparams/), for cells of this study."""
     tuned_key = f"tuned.study{cfg.study.name}.cells"
-    for name, found in (OmegaConf.select(cfg, tuned_key) or {}).items():
+    try:
+        tuned = OmegaConf.select(cfg, tuned_key)
+    except Exception:  # noqa: BLE001 - a node on the way is not a mapping (tuned: is free-form)
+        raise ConfigError(f"tuned.study{cfg.study.name}", OmegaConf.select(cfg, f"tuned.study{cfg.study.name}"),
+                          "a mapping cells: {cell: {lr, hidden}}, as countgrid.tune writes it") from None
+    if tuned is None:
+        return
+    if not isinstance(tuned, DictConfig):
+        raise ConfigError(tuned_key, tuned, "a mapping of cell -> {lr, hidden}, as countgrid.tune writes it")
+    for name, found in tuned.items():
         require_choice(f"{tuned_key}", name, tuple(cells))
         if not isinstance(found, DictConfig) or set(found) - {"lr", "hidden"}:
             raise ConfigError(f"{tuned_key}.{name}", found, "a mapping with lr and/or hidden")
