@@ -338,8 +338,8 @@ def visual_cost(table: GestureTable, layout: Layout, count: int) -> None:
               f"{train['ideal'] * 1000 / count:.3f} (ratio {train[label] / train['ideal']:.2f}x)")
 
 
-@guarded
-def main(argv=None) -> None:
+def options() -> Parser:
+    """countgrid-bench's options."""
     parser = Parser(prog="countgrid-bench", description=__doc__, formatter_class=RawDescriptionHelpFormatter)
     parser.add_argument("--repetitions", type=int, default=15)
     parser.add_argument("--schedule", type=int, default=20000, help="the training's length in sub-epochs")
@@ -358,6 +358,12 @@ def main(argv=None) -> None:
     parser.add_argument("--startup", action="store_true",
                         help="only time how long the commands take to start: --help, a config error, the report's "
                              "--help (countgrid.startup)")
+    return parser
+
+
+@guarded
+def main(argv=None) -> None:
+    parser = options()
     args = parser.parse_args(argv)
     if args.rounds < 1:
         parser.error(f"--rounds must be at least 1 (got {args.rounds})")

@@ -288,6 +288,39 @@ def value_problem(cfg: DictConfig, config_name: str) -> str | None:
     return None
 
 
+def unreadable_override(args: list[str]) -> str | None:
+    """The override Hydra's parser cannot read: its message quotes only the character it stopped at."""
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+    from hydra.errors import OverrideParseException
+
+    for arg in args:
+        try:
+            OverridesParser.create().parse_overrides([arg])
+        except OverrideParseException as error:
+            why = str(error).splitlines()[0]
+            return f"config error: {arg}: not an override Hydra can read ({why}); write key=value, " \
+                   "group=option or +key=value, and quote values with spaces or brackets"
+    return None
+
+
+def composition_error(error: Exception, broken: dict, config_name: str, overrides: list[str]) -> str | None:
+    """An error composing a job's config as one line (None: Hydra's own to report): a malformed YAML file
+    (`broken`: each file's problem), an unknown option or key, a defaults list or a file that is not one."""
+    import yaml
+    from hydra.errors import ConfigCompositionException
+
+    if isinstance(error, yaml.YAMLError):
+        name = getattr(getattr(error, "problem_mark", None), "name", None) or getattr(error, "name", None)
+        return f"config error: {broken.get(name) or yaml_message(name or 'a config file', error)}"
+    if isinstance(error, ConfigCompositionException):
+        return group_problem(error, config_name, overrides) or schema_problem(error) or composition_problem(error)
+    if isinstance(error, OSError) and "Invalid loaded object type" in str(error):  # Hydra's: a file of no keys
+        return f"config error: {next((p for p in broken.values() if 'not a config file' in p), str(error))}"
+    if isinstance(error, ValueError) and "defaults" in str(error):  # a defaults list that is not one
+        return composition_problem(error)
+    return None
+
+
 def preflight(argv: list[str], config_name: str = "config", shown: list[str] | None = None) -> str | None:
     """What would stop the command inside Hydra with a traceback, as one message; None if nothing does:
     the first malformed YAML file it composes (named with its line), or an output folder it cannot
@@ -299,10 +332,9 @@ def preflight(argv: list[str], config_name: str = "config", shown: list[str] | N
     """
     import warnings
 
-    import yaml
     from hydra import compose, initialize_config_dir
     from hydra.core.override_parser.overrides_parser import OverridesParser
-    from hydra.errors import ConfigCompositionException, OverrideParseException
+    from hydra.errors import OverrideParseException
 
     try:
         args = overrides_of(argv)
@@ -311,14 +343,7 @@ def preflight(argv: list[str], config_name: str = "config", shown: list[str] | N
     try:
         overrides = OverridesParser.create().parse_overrides(args)
     except OverrideParseException:
-        for arg in args:  # the one it is: Hydra's message quotes only the character it stopped at
-            try:
-                OverridesParser.create().parse_overrides([arg])
-            except OverrideParseException as error:
-                why = str(error).splitlines()[0]
-                return f"config error: {arg}: not an override Hydra can read ({why}); write key=value, " \
-                       "group=option or +key=value, and quote values with spaces or brackets"
-        return None
+        return unreadable_override(args)
     fixed = [o.input_line for o in overrides if not o.is_sweep_override()]
     sweeps = [[f"{o.get_key_element()}={v}" for v in o.sweep_string_iterator()]
               for o in overrides if o.is_sweep_override()]
@@ -347,21 +372,9 @@ def preflight(argv: list[str], config_name: str = "config", shown: list[str] | N
             if (why := folder_problem(out)) is not None:
                 return f"config error: hydra.{'sweep' if multirun else 'run'}.dir = {str(out)!r} cannot be written " \
                        f"({why}); choose another folder"
-        except yaml.YAMLError as error:
-            name = getattr(getattr(error, "problem_mark", None), "name", None) or getattr(error, "name", None)
-            return f"config error: {broken.get(name) or yaml_message(name or 'a config file', error)}"
-        except ConfigCompositionException as error:
-            return (group_problem(error, config_name, fixed + list(job)) or schema_problem(error)
-                    or composition_problem(error))
-        except (ValueError, OSError) as error:  # Hydra's: a defaults list that is not one, a file of no keys
-            if "Invalid loaded object type" in str(error):
-                found = next((p for p in broken.values() if "not a config file" in p), str(error))
-                return f"config error: {found}"
-            if "defaults" in str(error):
-                return composition_problem(error)
-            continue
-        except Exception:  # noqa: BLE001 - any other composition error is Hydra's to report, as it does
-            continue
+        except Exception as error:  # noqa: BLE001 - what is not composition_error's is Hydra's to report
+            if (problem := composition_error(error, broken, config_name, fixed + list(job))) is not None:
+                return problem
     for problem in broken.values():
         print(f"warning: {problem}; this run does not use it", file=sys.stderr)
     return None

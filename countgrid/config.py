@@ -246,13 +246,17 @@ def require_resolvable(cfg: DictConfig) -> None:
         raise InputError(f"config error: {error.full_key}: {str(error).splitlines()[0]}") from None
 
 
-def validate(cfg: DictConfig) -> None:
-    """Check everything a run uses, before anything is trained or written."""
-    require_resolvable(cfg)
+def require_known(cfg: DictConfig) -> None:
     if (found := unknown_key(cfg)) is not None:
         key, kind = found
         raise ConfigError(key, OmegaConf.select(cfg, key), f"{kind.__name__} has no such key; allowed keys: "
                           f"{', '.join(f.name for f in dataclasses.fields(kind))}")
+
+
+def validate(cfg: DictConfig) -> None:
+    """Check everything a run uses, before anything is trained or written."""
+    require_resolvable(cfg)
+    require_known(cfg)
     for key in ("repetitions", "test_sets", "n_jobs", "model.hidden", "train.sub_epochs", "train.steps",
                 "train.max_objects", "train.locations", "train.chunk", "train.max_population"):
         require_positive(cfg, key, integer=True)

@@ -333,14 +333,9 @@ def write_tables(a: Analysis, out_dir: Path) -> None:
         write_atomic(out_dir / name, lambda tmp, t=tidy(table): t.to_csv(tmp, index=False))
 
 
-def write_report(a: Analysis, out_dir: Path) -> None:
-    """report.md, fidelity.csv, the statistics' tables (TABLES) and figures/ for one analysis."""
-    out_dir.mkdir(parents=True, exist_ok=True)
-    write_tables(a, out_dir)
-    title = a.runs[0].info.get("title") or f"cell {a.runs[0].cells[0].name}"
-    draw(a, out_dir / "figures", title)
-
-    lines = [f"# countgrid report: {title}", "", headline(a.fidelity, a.claims), ""]
+def run_lines(a: Analysis) -> list[str]:
+    """The report's list of its runs: settings, where the networks came from, the camera, provenance, versions."""
+    lines = []
     for run in a.runs:
         i = run.info
         lines.append(f"- {run.path.name}: seed {i['seed']}, {i['repetitions']} repetitions x {i['test_sets']} test "
@@ -363,6 +358,18 @@ def write_report(a: Analysis, out_dir: Path) -> None:
               "- scores in percent over the test sets; mean (SD, ddof = 1) over non-diverged repetitions;",
               f"  gestures scored over the window {', '.join(windows)} (scoring.gesture_window; docs/model.md#scoring: "
               "n_plus_1, the first n+1 elements)", ""]
+    return lines
+
+
+def write_report(a: Analysis, out_dir: Path) -> None:
+    """report.md, fidelity.csv, the statistics' tables (TABLES) and figures/ for one analysis."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    write_tables(a, out_dir)
+    title = a.runs[0].info.get("title") or f"cell {a.runs[0].cells[0].name}"
+    draw(a, out_dir / "figures", title)
+
+    lines = [f"# countgrid report: {title}", "", headline(a.fidelity, a.claims), ""]
+    lines += run_lines(a)
     for pad in a.pads:
         lines += [f"## Results, gesture_pad {pad}", "", table_markdown(a.summary[a.summary.gesture_pad == pad]), ""]
     tables = pretraining_tables(a.summary)

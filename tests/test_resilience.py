@@ -10,8 +10,10 @@ import time
 
 import pandas as pd
 import pytest
+import test_cli
 from conftest import ROOT, in_process, run_countgrid
 
+garbage, fake_run = test_cli.garbage, test_cli.fake_run  # the fixtures of test_cli, used here too
 SMALL = ["+study=1", "repetitions=2", "test_sets=2", "train.sub_epochs=400", "train.max_population=1"]
 
 
@@ -57,6 +59,8 @@ def test_an_interrupted_study_resumes_to_the_uninterrupted_results(sig, tmp_path
     assert proc.returncode != 0
     assert not (tmp_path / "first" / "results.csv").exists()
     if sig != signal.SIGKILL:
+        assert proc.returncode == 128 + sig and "Traceback" not in err
+        assert err.strip().splitlines()[-1].startswith(f"interrupted by {signal.Signals(sig).name}; ")
         assert "rerun the same command to resume" in err
     kept = stored(store)
     assert 3 <= kept < 16
@@ -171,3 +175,202 @@ def test_the_compiled_engine_without_a_compiler_names_the_way_out(tmp_path):
     assert "train.engine" in proc.stderr and "C++ compiler" in proc.stderr and "train.engine=backprop" in proc.stderr
     assert "Traceback" not in proc.stderr
     assert not (run / "results.csv").exists() and not (tmp_path / "s.sqlite").exists()
+
+
+# ----------------------------------------------------------------------------- every stop signal, a dead worker
+
+def start(module: str, *args: str, cwd) -> subprocess.Popen:
+    """A command in its own session and process group, with SIGINT as a terminal leaves it (see above)."""
+    return subprocess.Popen(
+        [sys.executable, "-m", module, *args], cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        start_new_session=True,
+        env={**os.environ, "PYTHONPATH": os.pathsep.join(p for p in (str(ROOT), os.environ.get("PYTHONPATH")) if p)},
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+
+
+def session(pid: int) -> list[str]:
+    """The command lines of the processes still in the session a command started (its workers, helpers)."""
+    out = subprocess.run(["ps", "-o", "stat=,args=", "-s", str(pid)], capture_output=True, text=True).stdout
+    return [line for line in out.splitlines() if line.strip() and not line.lstrip().startswith("Z")]
+
+
+def ended(proc: subprocess.Popen) -> str:
+    """The command's stderr once it and every process it started have ended."""
+    _, err = proc.communicate(timeout=120)
+    deadline = time.time() + 20
+    while session(proc.pid) and time.time() < deadline:
+        time.sleep(0.2)
+    assert not session(proc.pid), f"left behind: {session(proc.pid)}"
+    return err
+
+
+def loky_workers(pid: int) -> list[int]:
+    out = subprocess.run(["ps", "-o", "pid=,args=", "-s", str(pid)], capture_output=True, text=True).stdout
+    return [int(line.split()[0]) for line in out.splitlines() if "LokyProcess" in line]
+
+
+# SIGHUP to the whole group (a closed terminal) in the default suite: it also reaches the helper processes
+# (loky's resource tracker, the progress manager), which must survive it; the others are the same ending
+@pytest.mark.parametrize("sig", [signal.SIGHUP, pytest.param(signal.SIGTERM, marks=pytest.mark.slow),
+                                 pytest.param(signal.SIGQUIT, marks=pytest.mark.slow)])
+def test_a_stop_signal_to_the_process_group_is_one_line_naming_it_and_the_rerun_takes_what_finished(sig, tmp_path):
+    store = tmp_path / "store.sqlite"
+    proc = start("countgrid", *SMALL, f"store={store}", f"hydra.run.dir={tmp_path / 'first'}", cwd=tmp_path)
+    deadline = time.time() + 120
+    while stored(store) < 2 and time.time() < deadline and proc.poll() is None:
+        time.sleep(0.05)
+    assert proc.poll() is None, "the run finished before it could be stopped"
+    os.killpg(proc.pid, sig)
+    err = ended(proc)
+    assert proc.returncode == 128 + sig
+    assert "Traceback" not in err and "Error" not in err, err
+    name = signal.Signals(sig).name
+    kept = stored(store)
+    assert err.strip().splitlines()[-1] == f"interrupted by {name}; {kept} networks this run trained are in " \
+                                             f"{store}; rerun the same command to resume"
+    assert 2 <= kept < 16
+    second = run_countgrid(*SMALL, f"store={store}", f"hydra.run.dir={tmp_path / 'second'}", cwd=tmp_path)
+    assert f"{kept} networks in" in second.stderr and f"{16 - kept} to train" in second.stderr
+
+
+def test_a_worker_killed_part_way_is_one_line_and_the_rerun_takes_what_finished(tmp_path, uninterrupted):
+    store = tmp_path / "store.sqlite"
+    proc = start("countgrid", *SMALL, f"store={store}", f"hydra.run.dir={tmp_path / 'first'}", cwd=tmp_path)
+    deadline = time.time() + 120
+    while stored(store) < 2 and time.time() < deadline and proc.poll() is None:
+        time.sleep(0.05)
+    workers = loky_workers(proc.pid)
+    assert proc.poll() is None and workers
+    os.kill(workers[0], signal.SIGKILL)  # as the out-of-memory killer does
+    err = ended(proc)
+    kept = stored(store)
+    assert proc.returncode == 1 and "Traceback" not in err
+    assert err.strip().splitlines()[-1] == "error: a worker process died part-way (its exit: SIGKILL(-9)); " \
+        f"{kept} networks this run trained are in {store}; rerun the same command to resume"
+    second = run_countgrid(*SMALL, f"store={store}", f"hydra.run.dir={tmp_path / 'second'}", cwd=tmp_path)
+    assert f"{kept} networks in" in second.stderr and f"{16 - kept} to train" in second.stderr
+    pd.testing.assert_frame_equal(pd.read_csv(tmp_path / "second" / "results.csv"), uninterrupted)
+
+
+def test_the_benchmark_stopped_by_sigterm_leaves_no_worker_behind(tmp_path):
+    proc = start("countgrid.bench", "--repetitions", "2", "--schedule", "4000", "--sub-epochs", "2000",
+                 "--baseline-sub-epochs", "20", "--rounds", "1", "--states", str(tmp_path / "states"), cwd=tmp_path)
+    deadline = time.time() + 120
+    while not loky_workers(proc.pid) and time.time() < deadline and proc.poll() is None:
+        time.sleep(0.1)
+    time.sleep(1)  # the workers at work
+    assert proc.poll() is None
+    os.kill(proc.pid, signal.SIGTERM)  # the main process only: it must end its workers itself
+    err = ended(proc)
+    assert proc.returncode == 128 + signal.SIGTERM
+    assert err.strip().splitlines() == ["interrupted by SIGTERM; what was written is whole; rerun the same command "
+                                        "to resume"]
+    assert not list((tmp_path / "states").glob("*.tmp"))
+
+
+TUNE = ["+study=1", "tune.cells=[c1]", "search.repetitions=2", "search.sub_epochs=600", "search.report_every=200",
+        "search.validation_sets=2"]
+
+
+def trials(journal) -> list[str]:
+    import optuna
+
+    storage = optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(str(journal)))
+    return [t.state.name for t in optuna.load_study(study_name="countgrid-study1-c1", storage=storage).trials]
+
+
+def test_a_stopped_search_keeps_its_finished_trials_and_leaves_none_running(tmp_path):
+    journal = tmp_path / "search" / "study1.journal"  # its folder is made
+    proc = start("countgrid.tune", *TUNE, "search.trials=8", f"tune.storage={journal}", f"tune.output={tmp_path}",
+                 f"hydra.run.dir={tmp_path / 'run'}", cwd=tmp_path)
+    deadline = time.time() + 120
+    while (not journal.exists() or "COMPLETE" not in trials(journal)) and time.time() < deadline:
+        time.sleep(0.2)
+    assert proc.poll() is None
+    os.kill(proc.pid, signal.SIGTERM)
+    err = ended(proc)
+    assert proc.returncode == 128 + signal.SIGTERM and "Traceback" not in err
+    line = err.strip().splitlines()[-1]
+    assert line.startswith(f"interrupted by SIGTERM; the finished trials are kept in {journal}; ")
+    states = trials(journal)
+    assert "COMPLETE" in states and "RUNNING" not in states
+    assert line.count(f"marked failed: {states.count('FAIL')};") == 1
+    assert not (tmp_path / "tuned.yaml").exists()
+
+
+@pytest.mark.parametrize("storage, says", [
+    ("{garbage}", "not an Optuna journal file"),
+    ("{tmp}", "is a folder"),
+    ("{garbage}/x.journal", "is a file"),
+    ("sqlite:///{tmp}/no/such/folder/x.db", "an Optuna storage URL that cannot be opened"),
+    ("postgresql://nohost/db", "an Optuna storage URL that cannot be opened"),
+])
+def test_a_broken_search_storage_is_named_in_one_line(storage, says, garbage, tmp_path):
+    where = storage.format(garbage=garbage, tmp=tmp_path)
+    proc = run_countgrid(*TUNE, "search.trials=1", f"tune.storage={where}", f"hydra.run.dir={tmp_path / 'run'}",
+                         cwd=tmp_path, module="countgrid.tune", check=False)
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    lines = [line for line in proc.stderr.strip().splitlines() if not line.startswith("[")]
+    assert len(lines) == 1 and where in lines[0] and says in lines[0], proc.stderr
+    assert "trial 0" not in proc.stdout
+
+
+# ----------------------------------------------------------------------------- writes that fail
+
+def test_a_write_that_fails_part_way_names_its_file_and_leaves_the_old_one(tmp_path):
+    from countgrid.errors import fault_message
+    from countgrid.files import write_atomic
+
+    target = tmp_path / "results.csv"
+    target.write_text("what was there\n")
+
+    def full(tmp):
+        tmp.write_text("half")
+        raise OSError(28, "No space left on device")  # a write() names no file
+
+    with pytest.raises(OSError) as error:
+        write_atomic(target, full)
+    assert error.value.filename == str(target)
+    assert target.read_text() == "what was there\n" and list(tmp_path.iterdir()) == [target]
+    line = fault_message(error.value)
+    assert str(target) in line and "disk is full" in line and "free the space" in line
+
+
+def test_a_full_store_part_way_keeps_what_was_stored(tmp_path, app, monkeypatch, capsys):
+    from countgrid.store import Store
+
+    added, add = [], Store.add
+
+    def filling(self, networks, scores):
+        if added:
+            raise sqlite3.OperationalError("database or disk is full")
+        added.append(len(networks))
+        add(self, networks, scores)
+
+    monkeypatch.setattr(Store, "add", filling)
+    store = tmp_path / "store.sqlite"
+    with pytest.raises(SystemExit) as stop:
+        app(*SMALL, f"store={store}", f"hydra.run.dir={tmp_path / 'run'}")
+    assert stop.value.code == 1
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert "database or disk is full" in lines[-1] and f"store={store}" in lines[-1] and "Traceback" not in lines[-1]
+    assert stored(store) == added[0] >= 1 and not (tmp_path / "run" / "results.csv").exists()
+
+
+@pytest.mark.parametrize("module, args, says", [
+    ("countgrid.report", ["{run}", "--out", "{file}"], "--out {file} cannot be written ({file} is a file, not a"),
+    ("countgrid.report", ["{run}", "--out", "{long}"], "is longer than the file system allows"),
+    ("countgrid.inspect", ["{run}", "--out", "{file}/sub"], "({file} is a file, not a folder)"),
+    ("countgrid", ["debug=smoke", "hydra.run.dir={long}"], "config error: hydra.run.dir = "),
+    ("countgrid.robot", ["output={long}"], "config error: output = "),
+    ("countgrid.tune", ["+study=1", "tune.output={file}"], "config error: tune.output = "),
+])
+def test_an_output_place_that_cannot_be_written_is_named_before_any_work(module, args, says, fake_run, garbage,
+                                                                         tmp_path):
+    values = {"run": fake_run, "file": garbage, "long": tmp_path / ("n" * 300)}
+    proc = run_countgrid(*[a.format(**values) for a in args], cwd=tmp_path, module=module, check=False)
+    lines = [line for line in proc.stderr.strip().splitlines() if not line.startswith("[")]
+    assert proc.returncode == 2 and len(lines) == 1 and says.format(**values) in lines[0], proc.stderr
+    assert not (fake_run / "report.md").exists()
+    if module not in ("countgrid.tune", "countgrid.robot"):  # these check their output in the task (a run folder made)
+        assert not (tmp_path / "outputs").exists()

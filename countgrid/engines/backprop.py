@@ -114,19 +114,9 @@ def torch_core(sizes: dict, inputs: dict, params: dict, backward: bool) -> dict:
         params = {**params, **folded}
     act = torch.sigmoid if sizes["activation"] == "sigmoid" else torch.tanh
     W_in, constant, varying = params["input"], inputs["constant"], inputs["varying"]
-    base = params["hidden_bias"][:, None, :]
-    if Ic:
-        base = torch.baddbmm(base, constant, W_in[:, :Ic])
-    drive = base[:, None].expand(P, T, S, H)
-    if Iv:
-        drive = drive + torch.bmm(varying.reshape(P, T * S, Iv), W_in[:, Ic : Ic + Iv]).view(P, T, S, H)
-    if params.get("first") is not None:
-        drive = drive.clone()
-        drive[:, 0] += params["first"][:, None]
-        drive[:, 1:] += params["later"][:, None, None]
     recurrent = params["recurrent"]
     tau = sizes.get("tau", 1.0)
-    states, acts = recur(drive, recurrent, act, tau)
+    states, acts = recur(input_drive(sizes, inputs, params), recurrent, act, tau)
     blocks = [b for b in ("numbers", "gestures") if params.get(b) is not None]
     weights = torch.cat([params[b] for b in blocks], dim=2)
     bias = torch.cat([params[f"{b}_bias"] for b in blocks], dim=1)
@@ -167,6 +157,23 @@ def torch_core(sizes: dict, inputs: dict, params: dict, backward: bool) -> dict:
         unfold_loop(params, loop, inputs["loop_start"], delta[:, 0].sum(dim=1), delta[:, 1:].sum(dim=(1, 2)),
                     result)
     return result
+
+
+def input_drive(sizes: dict, inputs: dict, params: dict) -> torch.Tensor:
+    """What the inputs (and the folded gesture loop) add to each hidden unit at each step: [P, T, S, H]."""
+    P, T, S, H, Ic, Iv = (sizes[k] for k in ("P", "T", "S", "H", "Ic", "Iv"))
+    W_in, constant, varying = params["input"], inputs["constant"], inputs["varying"]
+    base = params["hidden_bias"][:, None, :]
+    if Ic:
+        base = torch.baddbmm(base, constant, W_in[:, :Ic])
+    drive = base[:, None].expand(P, T, S, H)
+    if Iv:
+        drive = drive + torch.bmm(varying.reshape(P, T * S, Iv), W_in[:, Ic : Ic + Iv]).view(P, T, S, H)
+    if params.get("first") is not None:
+        drive = drive.clone()
+        drive[:, 0] += params["first"][:, None]
+        drive[:, 1:] += params["later"][:, None, None]
+    return drive
 
 
 def recur(drive: torch.Tensor, recurrent: torch.Tensor, act, tau: float) -> tuple[torch.Tensor, torch.Tensor]:
