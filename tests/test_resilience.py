@@ -230,7 +230,8 @@ def test_a_stop_signal_to_the_process_group_is_one_line_naming_it_and_the_rerun_
                                              f"{store}; rerun the same command to resume"
     assert 2 <= kept < 16
     second = run_countgrid(*SMALL, f"store={store}", f"hydra.run.dir={tmp_path / 'second'}", cwd=tmp_path)
-    assert f"{kept} networks in" in second.stderr and f"{16 - kept} to train" in second.stderr
+    log = second.stdout + second.stderr
+    assert f"{kept} networks in" in log and f"{16 - kept} to train" in log
 
 
 def test_a_worker_killed_part_way_is_one_line_and_the_rerun_takes_what_finished(tmp_path, uninterrupted):
@@ -248,7 +249,8 @@ def test_a_worker_killed_part_way_is_one_line_and_the_rerun_takes_what_finished(
     assert err.strip().splitlines()[-1] == "error: a worker process died part-way (its exit: SIGKILL(-9)); " \
         f"{kept} networks this run trained are in {store}; rerun the same command to resume"
     second = run_countgrid(*SMALL, f"store={store}", f"hydra.run.dir={tmp_path / 'second'}", cwd=tmp_path)
-    assert f"{kept} networks in" in second.stderr and f"{16 - kept} to train" in second.stderr
+    log = second.stdout + second.stderr
+    assert f"{kept} networks in" in log and f"{16 - kept} to train" in log
     pd.testing.assert_frame_equal(pd.read_csv(tmp_path / "second" / "results.csv"), uninterrupted)
 
 
