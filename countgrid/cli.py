@@ -2,8 +2,9 @@
 `countgrid.robot`) are each one task function under `command(config_name)`, which gives them the same
 start (`+study=1` quoted, the preflight of the files the command composes) and the same ending for what
 goes wrong (countgrid.errors): a config error is one line and exit 2, a stop signal exit 128 + its number
-(finished repetitions are in the store), a failing disk or store or a dead worker exit 1, never a traceback. The module imports
-only Hydra and countgrid.config: `--help` and a config error end before any heavy library is loaded."""
+(finished repetitions are in the store), a failing disk or store or a dead worker exit 1, never a
+traceback. The module imports only Hydra and countgrid.config: `--help` and a config error end before
+any heavy library is loaded."""
 
 from __future__ import annotations
 
