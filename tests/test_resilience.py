@@ -376,3 +376,100 @@ def test_an_output_place_that_cannot_be_written_is_named_before_any_work(module,
     assert not (fake_run / "report.md").exists()
     if module not in ("countgrid.tune", "countgrid.robot"):  # these check their output in the task (a run folder made)
         assert not (tmp_path / "outputs").exists()
+
+
+# ----------------------------------------------------------------------------- a user's own files, malformed
+
+MINE = """\
+# @package _global_
+defaults:
+  - /condition@study.cells.pointing.condition: pointing_only
+  - /condition@study.cells.c6.condition: c6
+study:
+  name: mine
+  cells:
+    pointing:
+      hidden: ${model.hidden}
+      lr: ${model.lr}
+      paper: {counting: [90.0, 3.0], gestures: null}
+    c6:
+      hidden: ${model.hidden}
+      lr: ${model.lr}
+      paper: {counting: [96.9, 1.6], gestures: [97.7, 1.9]}
+  claims:
+    - {id: same, measure: counting, a: {cell: pointing}, b: {cell: c6}, expect: same, alpha: 0.05, paper_p: null}
+"""
+POINTING = "inputs: [gesture]\noutputs: [numbers]\n"
+C6 = "      paper: {counting: [96.9, 1.6], gestures: [97.7, 1.9]}\n"
+STAGE = "  - /condition@study.cells.c6.condition: c6\n  - /pretrain@study.stages.recite: recite\n"
+
+# (file, what it says instead of the above, what the one line says)
+MALFORMED = {
+    "a paper value that is not a number": ("study", ("[96.9, 1.6]", "[high, 1.6]"),
+                                           "study.cells.c6.paper.counting = ['high', 1.6] is not allowed; [mean, SD]"),
+    "a paper value of one number": ("study", ("[96.9, 1.6]", "96.9"), "study.cells.c6.paper.counting = 96.9"),
+    "a paper value of three numbers": ("study", ("[96.9, 1.6]", "[96.9, 1.6, 3]"), "[96.9, 1.6, 3] is not allowed"),
+    "a negative SD": ("study", ("[96.9, 1.6]", "[96.9, -1.6]"), "SD >= 0"),
+    "a paper value per unknown padding": ("study", ("counting: [96.9, 1.6]", "counting: {middle: [96.9, 1.6]}"),
+                                          "study.cells.c6.paper.counting = 'middle' is not allowed; allowed"),
+    "paper that is a list": ("study", ("{counting: [96.9, 1.6], gestures: [97.7, 1.9]}", "[96.9, 1.6]"),
+                             "study.cells.c6.paper = [96.9, 1.6] is not allowed; a mapping of measure"),
+    "a cell that is a list": ("study", ("    c6:\n      hidden: ${model.hidden}\n      lr: ${model.lr}\n" + C6,
+                                        "    c6: [1, 2]\n"), "list is not a subclass of Cell. value: [1, 2]"),
+    "a cell that is a number": ("study", ("    c6:\n      hidden: ${model.hidden}\n      lr: ${model.lr}\n" + C6,
+                                          "    c6: 3\n"), "int is not a subclass of Cell. value: 3"),
+    "a cell's sub_epochs of 0": ("study", (C6, C6 + "      sub_epochs: 0\n"), "study.cells.c6.sub_epochs = 0"),
+    "a cell name with a slash": ("study", ("cells.c6.condition", "cells.c6/x.condition", "    c6:\n", "    c6/x:\n",
+                                           "{cell: c6}", "{cell: c6/x}"), "study.cells.c6/x = 'c6/x' is not allowed"),
+    "a claim without an id": ("study", ("{id: same, ", "{"), "study.claims[0].id = None is not allowed"),
+    "two claims with one id": ("study", ("paper_p: null}\n", "paper_p: null}\n    - {id: same, measure: counting, "
+                                         "a: {cell: c6}, b: {cell: pointing}, expect: same, alpha: 0.05}\n"),
+                               "study.claims[1].id = 'same' is not allowed; another claim has this id"),
+    "a claim of one group twice": ("study", ("b: {cell: c6}", "b: {cell: pointing}"), "the same group as a"),
+    "a claim's group of an unknown key": ("study", ("a: {cell: pointing}", "a: {cell: pointing, colour: red}"),
+                                          "study.claims[0].a = 'colour' is not allowed; allowed values: cell, "),
+    "a claim's cell that is a list": ("study", ("a: {cell: pointing}", "a: {cell: [pointing]}"),
+                                      "study.claims[0].a.cell = ['pointing'] is not allowed"),
+    "a claim's paper_p above 1": ("study", ("paper_p: null", "paper_p: 2.0"), "study.claims[0].paper_p = 2.0"),
+    "a stage order naming an unknown stage": ("study", ("  - /condition@study.cells.c6.condition: c6\n", STAGE,
+                                                        "  claims:", "  stage2: {order: [recite, nosuch]}\n  claims:"),
+                                              "study.stage2.order = 'nosuch' is not allowed; allowed values: recite"),
+    "stage2 that is a list": ("study", ("  claims:", "  stage2: [1]\n  claims:"), "study.stage2 = [1] is not allowed"),
+    "a study without a name": ("study", ("  name: mine\n", ""), "study.name = None is not allowed"),
+    "a study file that declares no study": ("study", (MINE, "# @package _global_\n# nothing yet\n"),
+                                            "study = 'mine' is not allowed; study/mine.yaml declares no study"),
+    "a study file that holds a number": ("study", (MINE, "42\n"), "mine.yaml: not a config file: it holds a int"),
+    "a study file that is not text": ("study", (MINE, "\x00\x01 garbage"), "mine.yaml: malformed YAML (unacceptable"),
+    "a defaults list that is not a list": ("study", ("defaults:\n  - /condition@study.cells.pointing.condition: "
+                                                     "pointing_only\n  - /condition@study.cells.c6.condition: c6\n",
+                                                     "defaults: 3\n"), "defaults must be a list (got int)"),
+    "an interpolation to no key": ("study", ("      lr: ${model.lr}\n" + C6, "      lr: ${model.lrr}\n" + C6),
+                                   "study.cells.c6.lr: Interpolation key 'model.lrr' not found"),
+    "an empty condition file": ("condition", (POINTING, ""), "study.cells.pointing.condition.inputs = None"),
+    "a condition file that holds a number": ("condition", (POINTING, "5\n"), "pointing_only.yaml: not a config file"),
+    "a condition of an unknown block": ("condition", ("gesture", "smell"), "'smell' is not allowed; allowed values: "),
+    "a condition's block that is a list": ("condition", ("[gesture]", "[[gesture]]"), "= ['gesture'] is not allowed"),
+    "a condition with one key twice": ("condition", (POINTING, POINTING + "inputs: [visual]\n"),
+                                       "pointing_only.yaml, line 3: malformed YAML (found duplicate key inputs)"),
+}
+
+
+@pytest.mark.parametrize("case", list(MALFORMED))
+def test_a_malformed_entry_of_a_users_file_is_one_line_naming_it_before_anything_trains(case, tmp_path, app,
+                                                                                        capsys):
+    which, changes, says = MALFORMED[case]
+    text = {"study": MINE, "condition": POINTING}[which]
+    for old, new in zip(changes[::2], changes[1::2]):
+        assert old in text
+        text = text.replace(old, new)
+    (tmp_path / "mine" / "study").mkdir(parents=True)
+    (tmp_path / "mine" / "condition").mkdir()
+    (tmp_path / "mine" / "study" / "mine.yaml").write_text(MINE if which != "study" else text)
+    (tmp_path / "mine" / "condition" / "pointing_only.yaml").write_text(POINTING if which != "condition" else text)
+    with pytest.raises(SystemExit) as stop:
+        app("+study=mine", f"hydra.searchpath=[file://{tmp_path / 'mine'}]", "debug=smoke", "store=null",
+            f"hydra.run.dir={tmp_path / 'run'}")
+    err = capsys.readouterr().err
+    assert stop.value.code == 2 and "Traceback" not in err
+    assert len(err.strip().splitlines()) == 1 and says in err, err
+    assert not (tmp_path / "run").exists()
