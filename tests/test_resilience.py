@@ -190,7 +190,7 @@ def start(module: str, *args: str, cwd) -> subprocess.Popen:
 
 def session(pid: int) -> list[str]:
     """The command lines of the processes still in the session a command started (its workers, helpers)."""
-    out = subprocess.run(["ps", "-o", "stat=,args=", "-s", str(pid)], capture_output=True, text=True).stdout
+    out = subprocess.run(["ps", "-ww", "-o", "stat=,args=", "-s", str(pid)], capture_output=True, text=True).stdout
     return [line for line in out.splitlines() if line.strip() and not line.lstrip().startswith("Z")]
 
 
@@ -205,7 +205,7 @@ def ended(proc: subprocess.Popen) -> str:
 
 
 def loky_workers(pid: int) -> list[int]:
-    out = subprocess.run(["ps", "-o", "pid=,args=", "-s", str(pid)], capture_output=True, text=True).stdout
+    out = subprocess.run(["ps", "-ww", "-o", "pid=,args=", "-s", str(pid)], capture_output=True, text=True).stdout
     return [int(line.split()[0]) for line in out.splitlines() if "LokyProcess" in line]
 
 
