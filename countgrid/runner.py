@@ -20,6 +20,7 @@ import multiprocessing
 import socket
 import threading
 import time
+import warnings
 from collections import Counter
 from dataclasses import dataclass, field
 
@@ -39,6 +40,10 @@ from countgrid.store import FolderStore, Network, Store
 from countgrid.training import DTYPES, Job, evaluate, initial_weights, train_population
 
 log = logging.getLogger(__name__)
+# A run that stops (a signal, a full disk) drops the populations in flight on purpose, what finished being
+# stored: joblib's warning that it cancelled them would be a second line after the command's one.
+warnings.filterwarnings("ignore", r"\d+ tasks which were still being processed by the workers have been cancelled",
+                        UserWarning)
 # How often a job waiting for networks that another job is training looks for them (seconds).
 POLL_SECONDS = 2.0
 

@@ -226,8 +226,8 @@ def test_a_stop_signal_to_the_process_group_is_one_line_naming_it_and_the_rerun_
     assert "Traceback" not in err and "Error" not in err, err
     name = signal.Signals(sig).name
     kept = stored(store)
-    assert err.strip().splitlines()[-1] == f"interrupted by {name}; {kept} networks this run trained are in " \
-                                             f"{store}; rerun the same command to resume"
+    assert err.strip().splitlines() == [f"interrupted by {name}; {kept} networks this run trained are in {store}; "
+                                        "rerun the same command to resume"]
     assert 2 <= kept < 16
     second = run_countgrid(*SMALL, f"store={store}", f"hydra.run.dir={tmp_path / 'second'}", cwd=tmp_path)
     log = second.stdout + second.stderr
@@ -246,8 +246,8 @@ def test_a_worker_killed_part_way_is_one_line_and_the_rerun_takes_what_finished(
     err = ended(proc)
     kept = stored(store)
     assert proc.returncode == 1 and "Traceback" not in err
-    assert err.strip().splitlines()[-1] == "error: a worker process died part-way (its exit: SIGKILL(-9)); " \
-        f"{kept} networks this run trained are in {store}; rerun the same command to resume"
+    assert err.strip().splitlines() == ["error: a worker process died part-way (its exit: SIGKILL(-9)); "
+                                        f"{kept} networks this run trained are in {store}; rerun the same command to resume"]
     second = run_countgrid(*SMALL, f"store={store}", f"hydra.run.dir={tmp_path / 'second'}", cwd=tmp_path)
     log = second.stdout + second.stderr
     assert f"{kept} networks in" in log and f"{16 - kept} to train" in log
@@ -355,7 +355,7 @@ def test_a_full_store_part_way_keeps_what_was_stored(tmp_path, app, monkeypatch,
         app(*SMALL, f"store={store}", f"hydra.run.dir={tmp_path / 'run'}")
     assert stop.value.code == 1
     lines = capsys.readouterr().err.strip().splitlines()
-    assert "database or disk is full" in lines[-1] and f"store={store}" in lines[-1] and "Traceback" not in lines[-1]
+    assert len(lines) == 1 and "database or disk is full" in lines[0] and f"store={store}" in lines[0]
     assert stored(store) == added[0] >= 1 and not (tmp_path / "run" / "results.csv").exists()
 
 
