@@ -247,7 +247,8 @@ def test_a_worker_killed_part_way_is_one_line_and_the_rerun_takes_what_finished(
     kept = stored(store)
     assert proc.returncode == 1 and "Traceback" not in err
     assert err.strip().splitlines() == ["error: a worker process died part-way (its exit: SIGKILL(-9)); "
-                                        f"{kept} networks this run trained are in {store}; rerun the same command to resume"]
+                                        f"{kept} networks this run trained are in {store}; "
+                                        "rerun the same command to resume"]
     second = run_countgrid(*SMALL, f"store={store}", f"hydra.run.dir={tmp_path / 'second'}", cwd=tmp_path)
     log = second.stdout + second.stderr
     assert f"{kept} networks in" in log and f"{16 - kept} to train" in log
