@@ -340,8 +340,8 @@ def visual_cost(table: GestureTable, layout: Layout, count: int) -> None:
               f"{train['ideal'] * 1000 / count:.3f} (ratio {train[label] / train['ideal']:.2f}x)")
 
 
-@guarded
-def main(argv=None) -> None:
+def options() -> Parser:
+    """countgrid-bench's options."""
     parser = Parser(prog="countgrid-bench", description=__doc__, formatter_class=RawDescriptionHelpFormatter)
     parser.add_argument("--repetitions", type=int, default=15)
     parser.add_argument("--schedule", type=int, default=20000, help="the training's length in sub-epochs")
@@ -368,6 +368,12 @@ def main(argv=None) -> None:
                         help="only time a scoring-only search (countgrid.fit) over the paper's networks in STORE "
                              "against a rescoring run of the main command (countgrid.fit_speed)")
     parser.add_argument("--fit-trials", type=int, default=50, help="with --fit: the search's trials")
+    return parser
+
+
+@guarded
+def main(argv=None) -> None:
+    parser = options()
     args = parser.parse_args(argv)
     if args.fit is not None:
         from countgrid.fit_speed import report
@@ -398,6 +404,11 @@ def main(argv=None) -> None:
     if args.visual:
         visual_cost(table, layout, args.sub_epochs)
         return
+    speedup(args, table, layout)
+
+
+def speedup(args, table, layout) -> None:
+    """The trainers compared over the whole schedule (the module's docstring); prints `speedup:` last."""
     _warm(args.n_jobs, table)
     rate = matmul_rate()
     print(f"machine: {args.n_jobs} workers x 1 torch thread; large matmul {rate / 1e9:.0f} GFLOP/s per core")

@@ -1,9 +1,10 @@
 """How every command starts and ends. The Hydra entry points (`countgrid`, `countgrid.tune`,
 `countgrid.robot`) are each one task function under `command(config_name)`, which gives them the same
 start (`+study=1` quoted, the preflight of the files the command composes) and the same ending for what
-goes wrong (countgrid.errors): a config error is one line and exit 2, an interruption exit 130 (finished
-repetitions are in the store), a failing disk or store exit 1, never a traceback. The module imports
-only Hydra and countgrid.config: `--help` and a config error end before any heavy library is loaded."""
+goes wrong (countgrid.errors): a config error is one line and exit 2, a stop signal exit 128 + its number
+(finished repetitions are in the store), a failing disk or store or a dead worker exit 1, never a
+traceback. The module imports only Hydra and countgrid.config: `--help` and a config error end before
+any heavy library is loaded."""
 
 from __future__ import annotations
 
@@ -23,13 +24,19 @@ from countgrid.config import CONF_DIR
 from countgrid.errors import (
     BAD_INPUT,
     FAULT,
-    INTERRUPTED,
     InputError,
     Interrupted,
+    WorkerDied,
     fail,
     fault_message,
     input_message,
+    interrupted,
+    received,
+    stop_on_signals,
+    worker_died,
+    worker_message,
 )
+from countgrid.files import folder_problem
 
 _GROUP_OVERRIDE = re.compile(r"^(\+{0,2}study)=([0-9][0-9,]*)$")
 
@@ -61,15 +68,24 @@ def multirun_first(argv: list[str]) -> list[str]:
     return [argv[0], flags[0], *[a for a in argv[1:] if a not in ("-m", "--multirun")]]
 
 
+def yaml_message(path, error) -> str:
+    """A YAML error as one line: the file, the line where the parser stopped, what it found."""
+    where = getattr(error, "problem_mark", None)
+    line = f", line {where.line + 1}" if where is not None else ""
+    why = getattr(error, "problem", None) or str(error).strip().splitlines()[0]
+    return f"{path}{line}: malformed YAML ({why})"
+
+
 def _yaml_problem(path: Path) -> str | None:
     import yaml
 
     try:
-        yaml.load(path.read_text(), Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader))  # libyaml's: 10x faster
+        # bytes: a file that is not text is the parser's to name (libyaml's loader: 10x faster)
+        loaded = yaml.load(path.read_bytes(), Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader))
     except yaml.YAMLError as error:
-        where = getattr(error, "problem_mark", None)
-        line = f", line {where.line + 1}" if where is not None else ""
-        return f"{path}{line}: malformed YAML ({getattr(error, 'problem', None) or error})"
+        return yaml_message(path, error)
+    if loaded is not None and not isinstance(loaded, dict):
+        return f"{path}: not a config file: it holds a {type(loaded).__name__}, not keys (`key: value` lines)"
     return None
 
 
@@ -80,13 +96,6 @@ def _roots(argv: list[str]) -> list[Path]:
             roots += [Path(p.strip().strip("'\"")[len("file://"):]) for p in arg.split("=", 1)[1].strip("[]").split(",")
                       if p.strip().strip("'\"").startswith("file://")]
     return roots
-
-
-def writable(folder: Path) -> bool:
-    """Whether a folder could be made and written: its nearest existing ancestor is writable."""
-    while not folder.exists() and folder != folder.parent:
-        folder = folder.parent
-    return folder.is_dir() and os.access(folder, os.W_OK)
 
 
 _IN_FILE = re.compile(r"^In '([^']+)': \w+ raised while composing config:\n")
@@ -267,18 +276,52 @@ def value_problem(cfg: DictConfig, config_name: str) -> str | None:
     from hydra.core.hydra_config import HydraConfig
     from omegaconf import open_dict
 
-    from countgrid.config import validate
+    from countgrid.config import require_study, validate
 
     job = cfg.copy()
     with open_dict(job):
         job.pop("hydra", None)
     HydraConfig.instance().set_config(cfg)  # the search path, as the task finds it (a cell's condition by name)
     try:
+        require_study(job, OmegaConf.select(cfg, "hydra.runtime.choices", default=None) or {})
         validate(job)
     except InputError as error:
         return input_message(error)
     except Exception:  # noqa: BLE001 - e.g. a resolver of Hydra's: the task validates inside the run
         pass
+    return None
+
+
+def unreadable_override(args: list[str]) -> str | None:
+    """The override Hydra's parser cannot read: its message quotes only the character it stopped at."""
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+    from hydra.errors import OverrideParseException
+
+    for arg in args:
+        try:
+            OverridesParser.create().parse_overrides([arg])
+        except OverrideParseException as error:
+            why = str(error).splitlines()[0]
+            return f"config error: {arg}: not an override Hydra can read ({why}); write key=value, " \
+                   "group=option or +key=value, and quote values with spaces or brackets"
+    return None
+
+
+def composition_error(error: Exception, broken: dict, config_name: str, overrides: list[str]) -> str | None:
+    """An error composing a job's config as one line (None: Hydra's own to report): a malformed YAML file
+    (`broken`: each file's problem), an unknown option or key, a defaults list or a file that is not one."""
+    import yaml
+    from hydra.errors import ConfigCompositionException
+
+    if isinstance(error, yaml.YAMLError):
+        name = getattr(getattr(error, "problem_mark", None), "name", None) or getattr(error, "name", None)
+        return f"config error: {broken.get(name) or yaml_message(name or 'a config file', error)}"
+    if isinstance(error, ConfigCompositionException):
+        return group_problem(error, config_name, overrides) or schema_problem(error) or composition_problem(error)
+    if isinstance(error, OSError) and "Invalid loaded object type" in str(error):  # Hydra's: a file of no keys
+        return f"config error: {next((p for p in broken.values() if 'not a config file' in p), str(error))}"
+    if isinstance(error, ValueError) and "defaults" in str(error):  # a defaults list that is not one
+        return composition_problem(error)
     return None
 
 
@@ -293,10 +336,9 @@ def preflight(argv: list[str], config_name: str = "config", shown: list[str] | N
     """
     import warnings
 
-    import yaml
     from hydra import compose, initialize_config_dir
     from hydra.core.override_parser.overrides_parser import OverridesParser
-    from hydra.errors import ConfigCompositionException, OverrideParseException
+    from hydra.errors import OverrideParseException
 
     try:
         args = overrides_of(argv)
@@ -305,14 +347,7 @@ def preflight(argv: list[str], config_name: str = "config", shown: list[str] | N
     try:
         overrides = OverridesParser.create().parse_overrides(args)
     except OverrideParseException:
-        for arg in args:  # the one it is: Hydra's message quotes only the character it stopped at
-            try:
-                OverridesParser.create().parse_overrides([arg])
-            except OverrideParseException as error:
-                why = str(error).splitlines()[0]
-                return f"config error: {arg}: not an override Hydra can read ({why}); write key=value, " \
-                       "group=option or +key=value, and quote values with spaces or brackets"
-        return None
+        return unreadable_override(args)
     fixed = [o.input_line for o in overrides if not o.is_sweep_override()]
     sweeps = [[f"{o.get_key_element()}={v}" for v in o.sweep_string_iterator()]
               for o in overrides if o.is_sweep_override()]
@@ -338,21 +373,38 @@ def preflight(argv: list[str], config_name: str = "config", shown: list[str] | N
                 return unknown
             if (bad := value_problem(cfg, config_name)) is not None:
                 return bad
-            if not writable(out):
+            if (why := folder_problem(out)) is not None:
                 return f"config error: hydra.{'sweep' if multirun else 'run'}.dir = {str(out)!r} cannot be written " \
-                       "(a read-only or missing place); choose another folder"
-        except yaml.YAMLError as error:
-            mark = getattr(error, "problem_mark", None)
-            name = getattr(mark, "name", None)
-            return f"config error: {broken.get(name) or error}"
-        except ConfigCompositionException as error:
-            return (group_problem(error, config_name, fixed + list(job)) or schema_problem(error)
-                    or composition_problem(error))
-        except Exception:  # noqa: BLE001 - any other composition error is Hydra's to report, as it does
-            continue
+                       f"({why}); choose another folder"
+        except Exception as error:  # noqa: BLE001 - what is not composition_error's is Hydra's to report
+            if (problem := composition_error(error, broken, config_name, fixed + list(job))) is not None:
+                return problem
     for problem in broken.values():
         print(f"warning: {problem}; this run does not use it", file=sys.stderr)
     return None
+
+
+def config_problem(error: Exception) -> str | None:
+    """An error of OmegaConf's reading the config inside the task (a value the checks before it let through)
+    as one line naming the key; None for any other error."""
+    from omegaconf.errors import OmegaConfBaseException
+
+    if not isinstance(error, OmegaConfBaseException):
+        return None
+    key = getattr(error, "full_key", None)
+    return f"config error: {key + ': ' if key else ''}{str(error).strip().splitlines()[0]}"
+
+
+def stored(cfg: DictConfig) -> str | None:
+    return OmegaConf.select(cfg, "store", default=None)
+
+
+def kept(cfg: DictConfig) -> str:
+    """What a stopped or failed task keeps, for its one line."""
+    if OmegaConf.select(cfg, "tune") is not None:  # countgrid.tune: the search's trials, not networks
+        return "finished trials are kept in the search's storage (tune.storage)"
+    store = stored(cfg)
+    return f"finished networks are kept in the store (store={store})" if store else "what was written is whole"
 
 
 def command(config_name: str):
@@ -366,12 +418,21 @@ def command(config_name: str):
                 # One clear line and a non-zero exit, not a traceback: the config is the user's interface.
                 fail(input_message(error), BAD_INPUT)
             except (Interrupted, KeyboardInterrupt) as stop:
-                fail(str(stop) if isinstance(stop, Interrupted) else "interrupted; rerun the same command to resume",
-                     INTERRUPTED)
+                stop = interrupted(stop, kept(cfg))
+                fail(str(stop), stop.code)
+            except WorkerDied as error:
+                fail(f"error: {error}", FAULT)
             except (OSError, sqlite3.Error) as error:
-                store = OmegaConf.select(cfg, "store", default=None)
-                kept = f"finished networks are kept in the store (store={store}): " if store else ""
-                fail(fault_message(error, kept), FAULT)
+                fail(fault_message(error, kept(cfg)), FAULT)
+            except Exception as error:
+                if (problem := config_problem(error)) is not None:
+                    fail(problem, BAD_INPUT)
+                if not worker_died(error):
+                    raise
+                if (stop := received()) is not None:
+                    stop = interrupted(stop, kept(cfg))
+                    fail(str(stop), stop.code)
+                fail(f"error: {worker_message(error, kept(cfg))}", FAULT)
 
         hydra_main = hydra.main(version_base=None, config_path=CONF_DIR, config_name=config_name)(handled)
 
@@ -383,17 +444,19 @@ def command(config_name: str):
             sys.argv = multirun_first(quote_study_overrides(sys.argv))
             shown = [] if wants_help(sys.argv[1:]) else None
             try:
-                if (problem := preflight(sys.argv[1:], config_name, shown)) is not None:
-                    fail(problem, BAD_INPUT)
-                if shown:
-                    print(shown[0])
-                else:
-                    hydra_main()
+                with stop_on_signals():
+                    if (problem := preflight(sys.argv[1:], config_name, shown)) is not None:
+                        fail(problem, BAD_INPUT)
+                    if shown:
+                        print(shown[0])
+                    else:
+                        hydra_main()
             except BrokenPipeError:  # e.g. `countgrid --help | head`: the reader left; no traceback (Python docs)
                 os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
                 sys.exit(FAULT)
-            except KeyboardInterrupt:  # before the task started (composing, importing): nothing was written
-                fail("interrupted before anything was written", INTERRUPTED)
+            except KeyboardInterrupt as stop:  # before the task started (composing), or a multirun's launcher
+                stop = interrupted(stop, "what finished is kept")
+                fail(str(stop), stop.code)
 
         return start
 

@@ -67,8 +67,11 @@ def _indexed(index: int, function: Callable, args: tuple, progress) -> tuple[int
 
 
 def _follow(queue, bar) -> None:
-    while (count := queue.get()) is not None:
-        bar.update(count)
+    try:
+        while (count := queue.get()) is not None:
+            bar.update(count)
+    except (EOFError, OSError):  # the manager ended with a stopped run (a signal to the process group)
+        pass
 
 
 class Local:

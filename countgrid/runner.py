@@ -19,9 +19,9 @@ from __future__ import annotations
 
 import dataclasses
 import logging
-import signal
 import socket
 import time
+import warnings
 from collections import Counter
 from contextlib import contextmanager
 from dataclasses import dataclass, field
@@ -31,7 +31,7 @@ import torch
 
 from countgrid import keys, scoring
 from countgrid.data import GestureTable
-from countgrid.errors import Interrupted
+from countgrid.errors import WorkerDied, interrupted, received, stop_on_signals, worker_died, worker_message
 from countgrid.grid import Cell, Settings
 from countgrid.model import Architecture, stack_population
 from countgrid.parallel import ClusterError, Local, Task
@@ -40,6 +40,10 @@ from countgrid.store import FolderStore, Network, Store
 from countgrid.training import DTYPES, Job, evaluate, initial_weights, train_population
 
 log = logging.getLogger(__name__)
+# A run that stops (a signal, a full disk) drops the populations in flight on purpose, what finished being
+# stored: joblib's warning that it cancelled them would be a second line after the command's one.
+warnings.filterwarnings("ignore", r"\d+ tasks which were still being processed by the workers have been cancelled",
+                        UserWarning)
 # How often a job waiting for networks that another job is training looks for them (seconds).
 POLL_SECONDS = 2.0
 
@@ -157,7 +161,10 @@ def train_and_score(job: Job, table: GestureTable, test_sets: int, rules: scorin
     report = None
     if progress_queue is not None:
         def report(count):
-            progress_queue.put(count * len(job.repetitions))
+            try:
+                progress_queue.put(count * len(job.repetitions))
+            except (OSError, EOFError):  # the progress bar's process is gone (killed): the training goes on
+                pass
     trained = train_population(job, table, weights=weights, progress=report)
     networks = [Network({name: p[i].numpy() for name, p in trained.params.items()},
                         trained.losses[:, i].astype(np.float32), int(trained.diverged_at[i]), origin)
@@ -179,19 +186,6 @@ def row_of(cell: Cell, job: Job, k: int, network: Network, scores: dict) -> dict
         "final_loss_numbers": float(final[0]), "final_loss_gestures": float(final[1]),
         **scores,
     }
-
-
-@contextmanager
-def stop_on_signals():
-    """Turn SIGTERM into the same clean stop as Ctrl-C (SIGINT) while a grid runs."""
-    def handler(signum, frame):
-        raise KeyboardInterrupt(signal.Signals(signum).name)
-
-    previous = signal.signal(signal.SIGTERM, handler)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, previous)
 
 
 @dataclass
@@ -445,20 +439,26 @@ def run_study(settings: Settings, cells: list[Cell], table: GestureTable, store:
 
 @contextmanager
 def _stopping(phases: list[_Run], store: Store | FolderStore | None):
-    """A stop (Ctrl-C, SIGTERM) or a lost cluster as one line saying what is kept: every network stored
-    before it."""
-    def kept(what: str) -> str:
-        trained = sum(len(phase.trained) for phase in phases)
-        return f"; {trained} networks trained before {what} are in {store.path}" if store is not None else ""
+    """A stop (a signal: errors.stop_on_signals), a worker that died or a lost cluster as one line saying
+    what is kept: every network stored before it."""
+    def kept() -> str:
+        if store is None:
+            return "nothing is kept (store=null)"
+        return f"{sum(len(phase.trained) for phase in phases)} networks this run trained are in {store.path}"
 
     try:
         with stop_on_signals():
             yield
     except KeyboardInterrupt as stop:
-        raise Interrupted(f"interrupted ({stop or 'SIGINT'}){kept('the stop')}; rerun the same command to resume") \
-            from None
+        raise interrupted(stop, kept()) from None
     except ClusterError as error:
-        raise ClusterError(f"{error}{kept('it')}; rerun the same command to resume") from None
+        raise ClusterError(f"{error}; {kept()}; rerun the same command to resume") from None
+    except Exception as error:  # joblib's TerminatedWorkerError: the populations it was training are lost
+        if not worker_died(error):
+            raise
+        if (stop := received()) is not None:  # the signal that stopped this run reached its workers first
+            raise interrupted(stop, kept()) from None
+        raise WorkerDied(worker_message(error, kept())) from None
 
 
 def origins(results: list[RepetitionResult]) -> dict[str, str]:

@@ -16,6 +16,9 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import os
+import socket
+import time
 from pathlib import Path
 from typing import TYPE_CHECKING
 from uuid import uuid4
@@ -25,6 +28,8 @@ from omegaconf import DictConfig, OmegaConf
 
 from countgrid.cli import command
 from countgrid.config import ConfigError, gesture_table, prepare_engine, sweeps_dir, validate
+from countgrid.errors import InputError, WorkerDied, interrupted, received, worker_died, worker_message
+from countgrid.files import folder_problem, write_atomic
 
 # numpy, optuna, pandas and torch are imported by the functions that use them: `countgrid-tune --help` and
 # a config error end before any of them would be needed
@@ -103,13 +108,22 @@ def _component(spec: dict, module):
 
 
 def _storage(cfg: DictConfig) -> str:
-    """tune.storage (an Optuna storage URL, or a journal file), or the study's JournalStorage file under
-    outputs/optuna/, as an absolute path."""
-    if cfg.tune.storage and "://" in str(cfg.tune.storage):
-        return str(cfg.tune.storage)
-    path = Path(cfg.tune.storage) if cfg.tune.storage else Path("outputs") / "optuna" / f"study{cfg.study.name}.journal"
-    path.parent.mkdir(parents=True, exist_ok=True)
-    return str(path.resolve())  # a dask worker's working folder is not this one
+    """tune.storage (an Optuna storage URL or a journal file), or the study's JournalStorage file under
+    outputs/optuna/, as an absolute path (a dask worker's working folder is not this one); a journal file's
+    folder is made."""
+    where = str(cfg.tune.storage or Path("outputs") / "optuna" / f"study{cfg.study.name}.journal")
+    if "://" in where:
+        return where
+    if Path(where).is_dir():
+        raise InputError(f"tune.storage = {where!r} is a folder; give a journal file (e.g. {where}/search.journal) "
+                         "or an Optuna storage URL")
+    try:
+        Path(where).parent.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        why = f"{error.filename} is a file" if isinstance(error, FileExistsError) else error.strerror
+        raise InputError(f"tune.storage = {where!r}: its folder cannot be made ({why}); "
+                         "choose a journal file in a folder that can be written") from None
+    return str(Path(where).resolve())
 
 
 def _open(storage: str):
@@ -119,6 +133,39 @@ def _open(storage: str):
     if "://" in storage:
         return storage
     return optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(storage))
+
+
+def _studies(where: str, names: list[str]):
+    """The storage with a study of each name (made if new): a storage that cannot be opened or read (a
+    journal file that is not one, a database that is not there) is named, before anything trains."""
+    import optuna
+
+    try:
+        storage = _open(where)
+        for name in names:
+            optuna.create_study(study_name=name, storage=storage, direction="maximize", load_if_exists=True)
+    except Exception as error:  # noqa: BLE001 - the storage's library and its database driver raise their own
+        why = f"{type(error).__name__}: {str(error).strip().splitlines()[0] if str(error).strip() else ''}"
+        kind = ("an Optuna storage URL that cannot be opened" if "://" in where else
+                "a journal file that cannot be written" if isinstance(error, OSError) else "not an Optuna journal file")
+        raise InputError(f"tune.storage {where}: {kind} ({why[:200]}); point tune.storage at another file or "
+                         "URL, or move the file aside to start a new search") from None
+    return storage
+
+
+def _fail_running(storage, names: list[str], run: str) -> int:
+    """Mark failed the trials this run left running (its workers were ended with it), so that the storage
+    says what became of every trial; returns how many."""
+    import optuna
+
+    failed = 0
+    for name in names:
+        for trial in optuna.load_study(study_name=name, storage=storage).get_trials(
+                deepcopy=False, states=(optuna.trial.TrialState.RUNNING,)):
+            if trial.user_attrs.get("run") == run:
+                storage.set_trial_state_values(trial._trial_id, optuna.trial.TrialState.FAIL)
+                failed += 1
+    return failed
 
 
 def _load(name: str, storage: str, sp: dict, worker: int):
@@ -142,14 +189,20 @@ def _progress(name: str, trial) -> None:  # one line per trial: a search takes h
     print(f"{name}: trial {trial.number} {trial.state.name.lower()}{value} {trial.params}", flush=True)
 
 
-def _worker(name: str, cells, settings: Settings, table, sp: dict, trials: int, storage: str, worker: int) -> None:
+def _worker(name: str, cells, settings: Settings, table, sp: dict, trials: int, storage: str, worker: int,
+            run: str = "") -> None:
     """One search worker (parallel=local): load the shared study and add `trials` trials to it."""
     import torch
 
     torch.set_num_threads(1)
     study = _load(name, storage, sp, worker)
-    study.optimize(objective(cells, settings, table, sp), n_trials=trials,
-                   callbacks=[lambda study, trial: _progress(name, trial)])
+    search = objective(cells, settings, table, sp)
+
+    def marked(trial) -> float:  # which run a trial is of, for _fail_running
+        trial.set_user_attr("run", run)
+        return search(trial)
+
+    study.optimize(marked, n_trials=trials, callbacks=[lambda study, trial: _progress(name, trial)])
 
 
 def _space(sp: dict, tune_hidden: bool) -> dict:
@@ -217,12 +270,19 @@ def ask_and_tell(client, name: str, cells, settings: Settings, table, sp: dict, 
             start()
 
 
+def output_folder(cfg: DictConfig) -> Path:
+    """Where the best values go (tuned*.yaml)."""
+    return Path(cfg.tune.output) if cfg.tune.output else Path(sweeps_dir()) / "hparams"
+
+
 def search(cfg: DictConfig, out: Path, choices: dict) -> dict:
     validate(cfg)
     if cfg.get("study") is None:
         raise ConfigError("study", None, "name a study to tune, e.g. +study=1")
     if cfg.tune.rule not in ("per_cell", "shared"):
         raise ConfigError("tune.rule", cfg.tune.rule, "allowed values: per_cell, shared")
+    if (why := folder_problem(output_folder(cfg))) is not None:  # known before hours of search, not after
+        raise ConfigError("tune.output", str(output_folder(cfg)), f"a folder that can be written: {why}")
     table = gesture_table(cfg)
     # the search's libraries, after the config and its files are known to be good
     import optuna
@@ -239,24 +299,33 @@ def search(cfg: DictConfig, out: Path, choices: dict) -> dict:
         if n not in by_name:
             raise ConfigError("tune.cells", n, f"cells of study {cfg.study.name} without pre-training: "
                               + ", ".join(by_name))
-    where = _storage(cfg)
-    storage = _open(where)
     groups = ({f"countgrid-study{cfg.study.name}-{n}": [by_name[n]] for n in names}
               if cfg.tune.rule == "per_cell" else
               {f"countgrid-study{cfg.study.name}-shared-" + "-".join(names): [by_name[n] for n in names]})
+    where = _storage(cfg)
+    storage = _studies(where, list(groups))
     n_jobs, trials = int(cfg.tune.n_jobs), int(sp["trials"])
     settings = grid.settings(cfg, table)
+    run = f"{socket.gethostname()}:{os.getpid()}:{time.time()}"
     best = {}
     with parallel.connect(OmegaConf.to_container(cfg.parallel), n_jobs) as backend:
         for name, cells in groups.items():
-            study = optuna.create_study(study_name=name, storage=storage, direction="maximize", load_if_exists=True)
-            before = len(study.trials)
-            if backend.overlaps:  # dask
-                ask_and_tell(backend.client, name, cells, settings, table, sp, trials, where, n_jobs)
-            else:
-                shares = [trials // n_jobs + (1 if i < trials % n_jobs else 0) for i in range(n_jobs)]
-                Parallel(n_jobs=n_jobs)(delayed(_worker)(name, cells, settings, table, sp, k, where, i)
-                                        for i, k in enumerate(shares) if k)
+            before = len(optuna.load_study(study_name=name, storage=storage).trials)
+            try:
+                if backend.overlaps:  # dask
+                    ask_and_tell(backend.client, name, cells, settings, table, sp, trials, where, n_jobs)
+                else:
+                    shares = [trials // n_jobs + (1 if i < trials % n_jobs else 0) for i in range(n_jobs)]
+                    Parallel(n_jobs=n_jobs)(delayed(_worker)(name, cells, settings, table, sp, k, where, i, run)
+                                            for i, k in enumerate(shares) if k)
+            except (KeyboardInterrupt, Exception) as error:
+                if not isinstance(error, KeyboardInterrupt) and not worker_died(error):
+                    raise
+                kept = f"the finished trials are kept in {where}; trials it left running, marked failed: " \
+                       f"{_fail_running(storage, list(groups), run)}"
+                stop = error if isinstance(error, KeyboardInterrupt) else received()
+                raise (interrupted(stop, kept) if stop is not None else WorkerDied(worker_message(error, kept))) \
+                    from None
             study = optuna.load_study(study_name=name, storage=storage)
             log.info("%s: %d trials before this run, %d now; best %.2f with %s", name, before, len(study.trials),
                      study.best_value, study.best_params)
@@ -297,12 +366,13 @@ def write_results(cfg: DictConfig, best: dict, out: Path) -> Path:
     found = {}
     for name, (cells, study) in best.items():
         frame = study.trials_dataframe()
-        frame.to_csv(out / f"trials_{name}.csv", index=False)
+        write_atomic(out / f"trials_{name}.csv", lambda tmp, frame=frame: frame.to_csv(tmp, index=False))
         states = pd.Series([t.state.name for t in study.trials]).value_counts()
         lines.append(f"| {name} | {len(study.trials)} | {states.get('COMPLETE', 0)} | {states.get('PRUNED', 0)} | "
                      f"{study.best_value:.2f} | {study.best_params} |")
         ax = plot_optimization_history(study)
-        ax.figure.savefig(out / f"history_{name}.png", dpi=100, bbox_inches="tight")
+        write_atomic(out / f"history_{name}.png",
+                     lambda tmp, fig=ax.figure: fig.savefig(tmp, dpi=100, bbox_inches="tight", format="png"))
         matplotlib.pyplot.close(ax.figure)
         params = study.best_params if len(cells) == 1 else best_mean_rank(study, cells)
         if len(cells) > 1:
@@ -311,8 +381,8 @@ def write_results(cfg: DictConfig, best: dict, out: Path) -> Path:
             found[cell.name] = {k: (float(v) if k == "lr" else int(v)) for k, v in params.items()}
     for name in best:
         lines += ["", f"![optimisation history of {name}](history_{name}.png)"]
-    (out / "tuning.md").write_text("\n".join(lines) + "\n")
-    folder = Path(cfg.tune.output) if cfg.tune.output else Path(sweeps_dir()) / "hparams"
+    write_atomic(out / "tuning.md", lambda tmp: tmp.write_text("\n".join(lines) + "\n"))
+    folder = output_folder(cfg)
     target = folder / ("tuned.yaml" if cfg.tune.rule == "per_cell" else "tuned_shared.yaml")
     target.parent.mkdir(parents=True, exist_ok=True)
     existing = yaml.safe_load(target.read_text()) if target.exists() else None
@@ -321,7 +391,8 @@ def write_results(cfg: DictConfig, best: dict, out: Path) -> Path:
     tuned.setdefault(key, {"cells": {}})["cells"].update(found)
     text = ("# @package _global_\n# Written by `python -m countgrid.tune`; used by `hparams="
             f"{target.stem}`: per study, the cells' best lr and hidden (validation score).\n")
-    target.write_text(text + yaml.safe_dump({"tuned": tuned}, sort_keys=True))
+    # whole or not at all: a later study run reads it (hparams=tuned)
+    write_atomic(target, lambda tmp: tmp.write_text(text + yaml.safe_dump({"tuned": tuned}, sort_keys=True)))
     log.info("best values: %s -> %s", found, target)
     return target
 
