@@ -10,8 +10,9 @@ from pathlib import Path
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
-from countgrid.cli import command, writable
+from countgrid.cli import command
 from countgrid.config import ConfigError
+from countgrid.files import folder_problem
 
 log = logging.getLogger("countgrid.robot.tables")
 
@@ -19,8 +20,8 @@ log = logging.getLogger("countgrid.robot.tables")
 @command("robot_gestures")
 def main(cfg: DictConfig) -> None:
     out = Path(cfg.output) if cfg.output else Path(HydraConfig.get().runtime.output_dir)
-    if not writable(out):
-        raise ConfigError("output", cfg.output, "a folder that can be written (it is made if missing)")
+    if (why := folder_problem(out)) is not None:
+        raise ConfigError("output", cfg.output, f"a folder that can be written (it is made if missing): {why}")
     from tqdm import tqdm
 
     from countgrid.robot import variants
