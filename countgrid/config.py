@@ -355,6 +355,8 @@ def require_known(cfg: DictConfig) -> None:
 
 def validate(cfg: DictConfig) -> None:
     """Check everything a run uses, before anything is trained or written."""
+    if isinstance(cfg.get("study"), DictConfig):  # a cell's lr reads the rate its pretrained_lr names: first
+        validate_stage2(cfg, cfg.study.get("stages") or {})
     require_resolvable(cfg)
     require_known(cfg)
     for key in ("repetitions", "test_sets", "n_jobs", "model.hidden", "train.sub_epochs", "train.steps",

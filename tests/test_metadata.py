@@ -34,7 +34,7 @@ def test_the_install_takes_torchs_cpu_build_of_the_pinned_version():
         torch = [line for line in lines if line.startswith("pip install torch")]
         assert torch == [f"pip install torch=={version} --index-url {CPU_INDEX}"], f"{page.name}: {torch}"
         package = [line for line in lines if line.startswith("pip install -e")]
-        assert package == ['pip install -e ".[test]" -c constraints.txt'], f"{page.name}: {package}"
+        assert package == ['pip install -e ".[test,cluster]" -c constraints.txt'], f"{page.name}: {package}"
         assert lines.index(torch[0]) < lines.index(package[0]), f"{page.name}: torch's CPU build comes first"
         text = page.read_text()
         assert "(CPU)" not in text.split("```bash", 2)[1], f"{page.name}: the pin names a version, not a build"
@@ -47,7 +47,7 @@ def test_ci_and_nox_install_torch_as_the_readme_does():
     clone off these machines gets the CPU build, not PyPI's CUDA one."""
     ci = (ROOT / ".ci" / "run").read_text()
     assert "grep -E '^torch==' constraints.txt" in ci and f"--index-url {CPU_INDEX}" in ci
-    assert ci.index(CPU_INDEX) < ci.index('pip install --quiet -e ".[test]" -c constraints.txt')
+    assert ci.index(CPU_INDEX) < ci.index('pip install --quiet -e ".[test,cluster]" -c constraints.txt')
     nox = (ROOT / "noxfile.py").read_text()
     assert f'CPU_INDEX = "{CPU_INDEX}"' in nox and 'line.startswith("torch==")' in nox
     assert "torch==" + pinned_torch() in (ROOT / "constraints.txt").read_text() and CPU_INDEX in \
@@ -95,7 +95,8 @@ def test_a_run_records_the_checkouts_version_and_commit():
 
 def _entry(module: str) -> Path:
     path = ROOT / Path(*module.split("."))
-    return path / "__main__.py" if path.is_dir() else path.with_suffix(".py")
+    # a module beside a folder of its name (countgrid/robot/tables.py and its tables/) is the module
+    return path.with_suffix(".py") if path.with_suffix(".py").is_file() else path / "__main__.py"
 
 
 def test_the_docs_call_hydra_apps_only_the_commands_that_are():
