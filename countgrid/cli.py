@@ -138,13 +138,22 @@ def group_options(group: str, config_name: str) -> list[str]:
 def default_groups(config_name: str) -> dict[str, bool]:
     """The config groups a command's defaults lists name, its own file's and those of the configs it starts
     from (conf/tune.yaml's `config`), each with whether it is optional (`optional hparams: null`)."""
+    return dict(_default_groups(config_name))
+
+
+@functools.cache
+def _default_groups(config_name: str) -> dict[str, bool]:
+    import yaml
+
     path = Path(CONF_DIR) / f"{config_name}.yaml"
-    defaults = (OmegaConf.load(path).get("defaults") or []) if path.is_file() else []
+    # read once a process, with libyaml's loader (--help, the preflight and the help's groups all ask)
+    loaded = yaml.load(path.read_bytes(), Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader)) \
+        if path.is_file() else None
     groups = {}
-    for entry in defaults:
+    for entry in (loaded or {}).get("defaults") or []:
         if isinstance(entry, str) and entry != "_self_" and "/" not in entry:
             groups.update(default_groups(entry))
-        elif isinstance(entry, DictConfig):
+        elif isinstance(entry, dict):
             groups.update({str(key).split()[-1]: str(key).startswith("optional ") for key in entry})
     return groups
 
