@@ -380,7 +380,8 @@ def preflight(argv: list[str], config_name: str = "config", shown: list[str] | N
                     shown.append(app_help(cfg))
             if unknown is not None:
                 return unknown
-            if (bad := value_problem(cfg, config_name)) is not None:
+            # --help shows the keys as composed; their values are the run's to check (it does not run)
+            if shown is None and (bad := value_problem(cfg, config_name)) is not None:
                 return bad
             if (why := folder_problem(out)) is not None:
                 return f"config error: hydra.{'sweep' if multirun else 'run'}.dir = {str(out)!r} cannot be written " \
