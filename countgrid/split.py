@@ -92,9 +92,3 @@ def folds(split: str, fit: list[str], held_out: list[str], catalogue: pd.DataFra
         return [fold(f"held out {t}", [u for u in TABLES if u != t], [t], catalogue) for t in TABLES]
     raise ConfigError("fit.split", split, "allowed values: fixed, leave_one_table_out")
 
-
-def runs_needed(items: list[str], catalogue: pd.DataFrame) -> set[tuple[str, str]]:
-    """The (study, padding) runs whose cells give these tables or values."""
-    names = set(_members(items, catalogue, "fit_on"))
-    rows = catalogue[catalogue.value.isin(names)]
-    return set(zip(rows.study, rows.gesture_pad))
