@@ -34,6 +34,7 @@ from countgrid.config import ConfigError, validate
 log = logging.getLogger("countgrid.fit")
 
 MODES = ("search", "screen", "screen_then_search")
+JUDGES = ("every", "chosen")
 KINDS = ("scoring", "training")
 
 
@@ -148,6 +149,8 @@ class Search:
         self.cfg, self.base, f = cfg, base, cfg.fit
         if f.mode not in MODES:
             raise ConfigError("fit.mode", f.mode, f"allowed values: {', '.join(MODES)}")
+        if f.judge not in JUDGES:
+            raise ConfigError("fit.judge", f.judge, f"allowed values: {', '.join(JUDGES)}")
         self.dims = restricted(dimensions(f), f.only)
         if not self.dims:
             raise ConfigError("fit.dimensions", [], "a space needs at least one dimension")
@@ -155,12 +158,21 @@ class Search:
         self.folds = split.folds(str(f.split), list(f.fit_on), list(f.held_out), self.catalogue)
         names = {n for fold in self.folds for n in fold.fit + fold.held_out}
         needed = self.catalogue[self.catalogue.value.isin(names)]
-        self.runs = [r for r in trial.PAPER_RUNS if (r.study, r.pad) in set(zip(needed.study, needed.gesture_pad))]
+        self.runs = self.runs_of(needed)
+        # what a trial runs: every run of the split, or (fit.judge=chosen) its fold's fitted values' alone
+        self.trial_runs = {fold.label: self.runs if f.judge == "every" else
+                           self.runs_of(self.catalogue[self.catalogue.value.isin(set(fold.fit))])
+                           for fold in self.folds}
         self.studies = {d.key: list(d.studies) for d in self.dims}
         self.spec = self.check()
         self.storage = storage_of(cfg)
         self.store = trial.Remembered(open_store(cfg.store)) if cfg.store else None
         self.cache = self.stored_evaluations()
+
+    @staticmethod
+    def runs_of(values) -> list:
+        """The paper's runs that make some published values (rows of the catalogue)."""
+        return [r for r in trial.PAPER_RUNS if (r.study, r.pad) in set(zip(values.study, values.gesture_pad))]
 
     def check(self) -> dict:
         """Every dimension a key of the runs it changes, its spec value the spec reading's, every candidate
@@ -200,15 +212,25 @@ class Search:
                     cache[ev["key"]] = ev
         return cache
 
-    def values(self, choices: dict) -> dict:
-        """A trial's values: from this search or its storage when the same choices ran before, else run."""
-        off = {k: v for k, v in choices.items() if v != self.spec.get(k)}
-        key = trial.cache_key(self.runs, self.base, off)
+    def values(self, choices: dict, runs: list | None = None) -> dict:
+        """A trial's values over `runs` (every run of the split unless given): from this search or its storage
+        when the same choices ran before, else run."""
+        runs = self.runs if runs is None else runs
+        key = trial.cache_key(runs, self.base, self.off(choices))
         if key in self.cache:  # nothing trained or scored for it now
             ev = self.cache[key]
             return {**ev, "networks": dict.fromkeys(ev["networks"], 0), "repeated": True}
-        self.cache[key] = {"key": key, **trial.evaluate(self.runs, self.base, off, self.studies, self.store)}
+        self.cache[key] = {"key": key, **trial.evaluate(runs, self.base, self.off(choices), self.studies, self.store)}
         return self.cache[key]
+
+    def off(self, choices: dict) -> dict:
+        return {k: v for k, v in choices.items() if v != self.spec.get(k)}
+
+    def known_values(self, choices: dict) -> dict | None:
+        """A trial's values over every run of the split if they were ever made (fit.judge=chosen makes them
+        for the chosen trials alone), else None."""
+        ev = self.cache.get(trial.cache_key(self.runs, self.base, self.off(choices)))
+        return None if ev is None else ev["values"]
 
     def judge(self, values: dict, names) -> dict:
         """The agreement of our values with the paper's over some published values."""
@@ -232,7 +254,7 @@ class Search:
     def objective(self, fold, dims: list[Dimension]):
         def run(t) -> float:
             choices = {d.key: t.suggest_categorical(d.key, list(d.values)) for d in dims}
-            ev = self.values(choices)
+            ev = self.values(choices, self.trial_runs[fold.label])
             t.set_user_attr("evaluation", ev)
             return self.score(ev["values"], fold, len(moved(choices, dims)))
 
@@ -285,6 +307,23 @@ class Search:
                                       tuple(a for v, a in zip(d.values, d.arguments) if v in values)))
         return kept
 
+    def judge_chosen(self, studies: list) -> None:
+        """With fit.judge=chosen: the held-out values of each fold's chosen trial (its best objective over the
+        fold's studies), run now and kept with its first study, so a rerun finds them."""
+        import optuna
+
+        if self.cfg.fit.judge == "every":
+            return
+        folds = {}
+        for fold, _, study in studies:
+            for t in study.get_trials(deepcopy=False):
+                if t.state == optuna.trial.TrialState.COMPLETE:
+                    folds.setdefault(fold.label, (study, []))[1].append(t)
+        for study, trials in folds.values():
+            best = min(trials, key=lambda t: t.value)
+            ev = self.values({**self.spec, **best.params})
+            study.set_user_attr("judged " + hashlib.sha256(ev["key"].encode()).hexdigest()[:16], ev)
+
     def run(self, out: Path) -> None:
         from countgrid import fit_report
 
@@ -298,6 +337,7 @@ class Search:
             studies.append((fold, "screen", screen))
             if mode == "screen_then_search" and (kept := self.helping(screen, self.dims)):
                 studies.append((fold, "search", self.optimise(fold, kept, "search")))
+        self.judge_chosen(studies)
         readings = {}
         for name, choices in reading_points(self.dims).items():
             ev = self.values(choices)

@@ -15,12 +15,15 @@ def _judged(prefix: str, summary: dict) -> dict:
 
 
 def _row(search, fold, values: dict, off: dict) -> dict:
-    """A trial's or a reading's columns of one fold, judged against the published values as they are now."""
+    """A trial's or a reading's columns of one fold, judged against the published values as they are now;
+    the held-out columns empty for a trial whose held-out values were not made (fit.judge=chosen)."""
+    fitted = search.judge(values, fold.fit)
+    held_out = search.judge(values, fold.held_out) if set(fold.held_out) <= set(values) else \
+        dict.fromkeys(fitted, float("nan"))
     return {"moved": "; ".join(f"{k}={v}" for k, v in off.items()) or "(spec reading)", "k": len(off),
             **{d.key: off.get(d.key, d.spec) for d in search.dims},
             "objective": search.score(values, fold, len(off)),
-            **_judged("fit", search.judge(values, fold.fit)),
-            **_judged("held_out", search.judge(values, fold.held_out))}
+            **_judged("fit", fitted), **_judged("held_out", held_out)}
 
 
 def rows(search, studies, readings) -> list[dict]:
@@ -34,8 +37,9 @@ def rows(search, studies, readings) -> list[dict]:
                 continue
             ev = t.user_attrs["evaluation"]
             off = {d.key: t.params[d.key] for d in search.dims if t.params.get(d.key, d.spec) != d.spec}
+            values = search.known_values({**search.spec, **t.params}) or ev["values"]
             out.append({"fold": fold.label, "mode": mode, "trial": t.number, "reading": "",
-                        **_row(search, fold, ev["values"], off),
+                        **_row(search, fold, values, off),
                         **{f"networks_{k}": v for k, v in ev["networks"].items()}})
     for name, (choices, values) in readings.items():
         off = {k: v for k, v in choices.items() if v != search.spec.get(k)}
@@ -46,8 +50,21 @@ def rows(search, studies, readings) -> list[dict]:
 
 
 def _count(r, side: str) -> str:
+    if r[f"{side}_values"] != r[f"{side}_values"]:
+        return "not judged (fit.judge=chosen)"
     return (f"{int(r[f'{side}_indistinguishable'])} / {int(r[f'{side}_equivalent'])} of {int(r[f'{side}_values'])}; "
             f"{r[f'{side}_distance']:.1f}")
+
+
+def _change(r, spec, side: str) -> str:
+    d, d0 = r[f"{side}_distance"], spec[f"{side}_distance"]
+    return "not judged" if r[f"{side}_values"] != r[f"{side}_values"] else f"{d:.1f} ({d - d0:+.1f})"
+
+
+def _indistinguishable(r, side: str) -> str:
+    if r[f"{side}_values"] != r[f"{side}_values"]:
+        return "not judged"
+    return f"{int(r[f'{side}_indistinguishable'])} of {int(r[f'{side}_values'])}"
 
 
 def _line(r, label: str) -> str:
@@ -60,7 +77,7 @@ HEADER = ["| trial | choices off the spec reading | objective | fitted: indist. 
 
 def fold_markdown(frame, fold, search) -> list[str]:
     """One fold's sections: the ranking, the chosen trial beside the readings, each candidate alone."""
-    trials = frame[(frame.fold == fold.label) & (frame["mode"] != "reading")].sort_values("objective")
+    trials = frame[(frame.fold == fold.label) & (frame["mode"] != "reading")].sort_values("objective", kind="stable")
     readings = frame[(frame.fold == fold.label) & (frame["mode"] == "reading")]
     if trials.empty:
         return [f"## {fold.label}", "", "No trial finished."]
@@ -82,10 +99,8 @@ def fold_markdown(frame, fold, search) -> list[str]:
               "held-out indist. |", "|---|---|---|---|---|"]
     alone = trials[trials.k == 1].drop_duplicates("moved")
     for _, r in alone.iterrows():
-        lines.append(f"| {r.moved} | {r.fit_distance:.1f} ({r.fit_distance - s.fit_distance:+.1f}) | "
-                     f"{r.held_out_distance:.1f} ({r.held_out_distance - s.held_out_distance:+.1f}) | "
-                     f"{int(r.fit_indistinguishable)} of {int(r.fit_values)} | "
-                     f"{int(r.held_out_indistinguishable)} of {int(r.held_out_values)} |")
+        lines.append(f"| {r.moved} | {_change(r, s, 'fit')} | {_change(r, s, 'held_out')} | "
+                     f"{_indistinguishable(r, 'fit')} | {_indistinguishable(r, 'held_out')} |")
     if alone.empty:
         lines.append("| (no trial moved a single dimension) | | | | |")
     return lines
@@ -128,7 +143,7 @@ def figure(frame, search, path: Path) -> None:
         trials, readings = part[part["mode"] != "reading"], part[part["mode"] == "reading"]
         ax.scatter(trials.fit_distance, trials.held_out_distance, s=14, color="0.5", label="trials")
         if not trials.empty:
-            best = trials.sort_values("objective").iloc[0]
+            best = trials.sort_values("objective", kind="stable").iloc[0]
             ax.scatter([best.fit_distance], [best.held_out_distance], s=90, facecolors="none", edgecolors="C3",
                        label="chosen")
         for (_, r), marker in zip(readings.iterrows(), "*D^sv"):
@@ -153,7 +168,7 @@ def write(out: Path, search, studies, readings) -> None:
     write_atomic(out / "fit.csv", lambda tmp: tidy(frame).to_csv(tmp, index=False))
     figure(frame, search, out / "fit.png")
     write_atomic(out / "fit.md", lambda tmp: tmp.write_text(markdown(frame, search)))
-    best = {label: part.sort_values("objective").iloc[0].moved
+    best = {label: part.sort_values("objective", kind="stable").iloc[0].moved
             for label, part in frame[frame["mode"] != "reading"].groupby("fold", sort=False)}
     write_atomic(out / "fit.json", lambda tmp: tmp.write_text(json.dumps({"chosen": best}, indent=1)))
     print(f"wrote {out / 'fit.md'}")

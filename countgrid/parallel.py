@@ -130,6 +130,7 @@ class Dask:
     _futures: dict = field(default_factory=dict)  # task key -> future
     _stack: ExitStack | None = None
     _bar: tqdm | None = None
+    _submitted: int = 0
 
     def submit(self, tasks: list[Task], done: Callable[[int, Any], None], label: str) -> None:
         if self._bar is None:
@@ -141,8 +142,11 @@ class Dask:
         self._bar.set_description(label)  # one bar for every batch in flight: named after the last
         channel = Events(self.topic)
         for i, t in enumerate(tasks):
+            # Tasks start in the order submitted (the runner's: stages first, largest first), as joblib hands
+            # them out: left to itself the scheduler starts the ones submitted together in no such order.
+            self._submitted += 1
             future = self.client.submit(t.function, *t.args, progress_queue=channel, key=t.key, pure=True,
-                                        retries=self.retries)
+                                        retries=self.retries, priority=-self._submitted)
             self._pending[future] = (done, i)
             self._futures[t.key] = future
 
@@ -183,6 +187,18 @@ class Dask:
             raise
 
 
+# How the clusters this process starts are set up. A worker's nanny sets MALLOC_TRIM_THRESHOLD_=65536 by
+# default, which fixes glibc's malloc thresholds: every large tensor of a population's pass is then mapped
+# and unmapped afresh, and training ran 17 % slower than under joblib (docs/clusters.md). Unset, malloc
+# keeps its own adaptive thresholds, as in a local run. A worker holds one task at a time (saturation 1.0,
+# not 1.1's two), so that no task waits behind a busy worker while another worker is free.
+CLUSTER_CONFIG = {"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
+                  "distributed.scheduler.worker-saturation": 1.0}
+# The same for workers started elsewhere (a SLURM job's, or `dask worker` by hand): dask reads its config
+# from the environment, "None" as None.
+WORKER_ENVIRONMENT = "DASK_DISTRIBUTED__NANNY__PRE_SPAWN_ENVIRON__MALLOC_TRIM_THRESHOLD_=None"
+
+
 def slurm_cluster(spec: dict):
     """SLURM jobs of single-threaded worker processes through dask-jobqueue (none submitted yet)."""
     try:
@@ -195,12 +211,14 @@ def slurm_cluster(spec: dict):
         memory=str(s["memory"]), walltime=str(s["walltime"]),
         # retire before the walltime ends a worker mid-task, not all at once (dask-jobqueue #122, #611)
         worker_extra_args=["--lifetime", str(s["lifetime"]), "--lifetime-stagger", str(s["lifetime_stagger"])],
+        job_script_prologue=[f"export {WORKER_ENVIRONMENT}"],
     )
 
 
 def _client(spec: dict, n_jobs: int):
     """The client and, unless it joined a running scheduler, the cluster it started."""
     try:
+        import dask
         from distributed import Client, LocalCluster
     except ImportError:
         raise ClusterError(f"parallel=dask needs dask.distributed: {CLUSTER_EXTRA}") from None
@@ -209,14 +227,8 @@ def _client(spec: dict, n_jobs: int):
     try:
         if address:
             return Client(str(address), timeout=timeout), None
-        if spec.get("cluster") == "slurm":
-            cluster, bounds = slurm_cluster(spec), spec["slurm"]
-            # jobs started as the work needs them, within the bounds
-            cluster.adapt(minimum_jobs=int(bounds["minimum_jobs"]), maximum_jobs=int(bounds["maximum_jobs"]))
-        else:
-            # on this machine only; no dashboard (it needs bokeh, which the extra does not bring)
-            cluster = LocalCluster(n_workers=n_jobs, threads_per_worker=1, processes=True, host="127.0.0.1",
-                                   dashboard_address=None)
+        with dask.config.set(CLUSTER_CONFIG):
+            cluster = _cluster(spec, n_jobs, LocalCluster)
         return Client(cluster, timeout=timeout), cluster
     except (OSError, ValueError, TimeoutError) as error:
         if cluster is not None:
@@ -225,6 +237,33 @@ def _client(spec: dict, n_jobs: int):
         raise ClusterError(f"{where}: no dask scheduler could be reached ({error}); start one with "
                            "`dask scheduler` and give its address, or set parallel.address=null for a "
                            "LocalCluster") from None
+
+
+def _cluster(spec: dict, n_jobs: int, LocalCluster):
+    """The cluster this process starts: SLURM jobs, or worker processes on this machine."""
+    if spec.get("cluster") == "slurm":
+        cluster, bounds = slurm_cluster(spec), spec["slurm"]
+        # jobs started as the work needs them, within the bounds
+        cluster.adapt(minimum_jobs=int(bounds["minimum_jobs"]), maximum_jobs=int(bounds["maximum_jobs"]))
+        return cluster
+    # on this machine only; no dashboard (it needs bokeh, which the extra does not bring)
+    return LocalCluster(n_workers=n_jobs, threads_per_worker=1, processes=True, host="127.0.0.1",
+                        dashboard_address=None)
+
+
+def _trim_threshold() -> str | None:
+    import os
+
+    return os.environ.get("MALLOC_TRIM_THRESHOLD_")
+
+
+def _warn_of_trimming(client) -> None:
+    """Workers started elsewhere with dask's default malloc settings train slower: say how to start them."""
+    trimming = [w for w, value in client.run(_trim_threshold).items() if value is not None]
+    if trimming:
+        log.warning("dask: %d of the workers run with MALLOC_TRIM_THRESHOLD_ set (dask's default), which slows "
+                    "training by about 15 %%; start them with %s (docs/clusters.md)", len(trimming),
+                    WORKER_ENVIRONMENT)
 
 
 @contextmanager
@@ -239,6 +278,8 @@ def connect(spec: dict, n_jobs: int):
     try:
         client.forward_logging("countgrid", level=logging.INFO)
         log.info("dask: scheduler %s", client.scheduler.address)
+        if cluster is None:
+            _warn_of_trimming(client)
         yield Dask(client, retries=int(spec.get("retries", 2)))
     finally:
         # a LocalCluster's nanny ends a worker that is slow to exit (torch's threads): not worth a warning

@@ -2,8 +2,8 @@
 
 Two things, in one command:
 - `+study=1` trained on parallel=local and on parallel=dask (a LocalCluster of --n-jobs single-threaded
-  workers, its start included) on the same machine, one after the other, with nothing stored: the wall
-  time of each, `dask/local:` their ratio, and whether the numbers are the same;
+  workers, its start included) on the same machine, in turns (--rounds of each, the fastest kept), with
+  nothing stored: the wall time of each, `dask/local:` their ratio, and whether the numbers are the same;
 - the planner's makespan (runner.makespan over runner.cost, the populations split as a run splits them for
   that many workers) of Study 1 and of the whole paper (Study 1 and Study 2 under both paddings, each
   network once) on 1, 2, 8, 32 and 128 workers, as a share of one worker's. Pure arithmetic: nothing
@@ -79,19 +79,16 @@ def makespan_table() -> list[str]:
     return lines
 
 
-def _timed(cfg, rounds: int) -> tuple[float, list]:
+def _timed(cfg) -> tuple[float, list]:
     from omegaconf import OmegaConf
 
     from countgrid import parallel, runner
 
     settings, cells, table = _grid(cfg)
-    best, rows = float("inf"), None
-    for _ in range(rounds):
-        t0 = time.perf_counter()
-        with parallel.connect(OmegaConf.to_container(cfg.parallel), settings.n_jobs) as backend:
-            results, _ = runner.run_study(settings, cells, table, None, backend)
-        best, rows = min(best, time.perf_counter() - t0), [r.row for r in results]
-    return best, rows
+    t0 = time.perf_counter()
+    with parallel.connect(OmegaConf.to_container(cfg.parallel), settings.n_jobs) as backend:
+        results, _ = runner.run_study(settings, cells, table, None, backend)
+    return time.perf_counter() - t0, [r.row for r in results]
 
 
 def dask_against_local(repetitions: int, sub_epochs: int, n_jobs: int, rounds: int) -> None:
@@ -99,8 +96,12 @@ def dask_against_local(repetitions: int, sub_epochs: int, n_jobs: int, rounds: i
 
     common = ("+study='1'", f"repetitions={repetitions}", f"train.sub_epochs={sub_epochs}", f"n_jobs={n_jobs}",
               "store=null")
-    local, local_rows = _timed(_composed(*common), rounds)
-    dask, dask_rows = _timed(_composed(*common, "parallel=dask"), rounds)
+    local = dask = float("inf")
+    for _ in range(rounds):  # in turns, so that a machine's drift in speed falls on both alike
+        seconds, local_rows = _timed(_composed(*common))
+        local = min(local, seconds)
+        seconds, dask_rows = _timed(_composed(*common, "parallel=dask"))
+        dask = min(dask, seconds)
     same = pd.DataFrame(local_rows).equals(pd.DataFrame(dask_rows))
     print(f"+study=1, {repetitions} repetitions of {sub_epochs} sub-epochs on {n_jobs} workers, the fastest of "
           f"{rounds}: parallel=local {local:.1f} s, parallel=dask {dask:.1f} s (its LocalCluster's start included); "

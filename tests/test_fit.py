@@ -78,6 +78,31 @@ def test_a_repeated_trial_of_a_screen_is_taken_from_the_storage(searched, monkey
     assert len(screen) == 3 and (screen.networks_trained == 0).all()
 
 
+def test_judged_on_the_chosen_trial_alone_a_trial_runs_only_what_its_fitted_values_need(searched, monkeypatch):
+    """fit.judge=chosen: the trials run Study 1 alone (Table I's values); the chosen trial and the readings
+    are then judged on the held-out values, which need Study 2 under both paddings."""
+    seen, real = [], trial.evaluate
+
+    def spy(runs, *args, **kwargs):
+        seen.append([r.label for r in runs])
+        return real(runs, *args, **kwargs)
+
+    monkeypatch.setattr(trial, "evaluate", spy)
+    args = [a if not a.startswith("fit.storage=") else f"fit.storage={searched / 'chosen.journal'}"
+            for a in fit_args(searched, "fit.judge=chosen", run="chosen")]
+    in_process(monkeypatch, searched)(*args, module="countgrid.fit")
+    f = frame(searched / "chosen")
+    trials = f[f["mode"] == "search"]
+    assert seen[:3] == [["study 1 (stay)"]] * 3
+    assert all(len(runs) == 3 for runs in seen[3:])  # the chosen trial's and the readings' every run
+    judged = trials[trials.held_out_values.notna()]
+    best = trials.loc[trials.objective.idxmin()]
+    # the chosen trial, and a trial that is one of the readings (the spec reading: the readings are judged)
+    assert best.name in judged.index and set(judged.moved) <= {best.moved, "(spec reading)"}
+    assert len(judged) < len(trials) and (judged.held_out_values == 29).all()
+    assert "not judged (fit.judge=chosen)" in (searched / "chosen" / "fit.md").read_text()
+
+
 def chosen(path) -> str:
     return json.loads((path / "fit.json").read_text())["chosen"]["fit I"]
 

@@ -3,6 +3,7 @@ workers) gives the local backend's numbers to the bit, stores every network once
 survives a worker killed mid-task, submits nothing when the store has everything, and a cluster that
 cannot be reached or is lost ends in one line and exit 2 with what finished kept (docs/clusters.md)."""
 
+import logging
 import os
 import signal
 import sqlite3
@@ -279,6 +280,38 @@ def test_a_slurm_cluster_gives_its_workers_a_staggered_lifetime_and_single_threa
         cluster.close()
     assert "--lifetime 3h45m" in script and "--lifetime-stagger 10m" in script
     assert "--nworkers 4" in script and "--nthreads 1" in script and "#SBATCH -t 04:00:00" in script
+    assert f"export {parallel.WORKER_ENVIRONMENT}" in script  # malloc's own thresholds, as in a local run
+
+
+def test_our_local_cluster_keeps_mallocs_own_thresholds_and_workers_with_dasks_are_warned_of(cluster, caplog,
+                                                                                          monkeypatch):
+    """dask's nannies set MALLOC_TRIM_THRESHOLD_, which made training 17 % slower than joblib's workers: the
+    cluster a run starts unsets it; workers started elsewhere with it set are named in a warning."""
+    # the tests' own cluster's nannies left dask's value in this process's environment (a nanny sets
+    # os.environ before it spawns), which a nanny takes over its config: as in a fresh process, without it
+    monkeypatch.delenv("MALLOC_TRIM_THRESHOLD_", raising=False)
+    with parallel.connect(LOCAL_CLUSTER, 2) as backend:
+        assert set(backend.client.run(parallel._trim_threshold).values()) == {None}
+    with caplog.at_level(logging.WARNING, logger="countgrid.parallel"), parallel.connect(on(cluster), 2):
+        pass
+    assert "2 of the workers run with MALLOC_TRIM_THRESHOLD_ set" in caplog.text
+    assert parallel.WORKER_ENVIRONMENT in caplog.text
+
+
+def _started(progress_queue=None) -> float:
+    return time.monotonic()
+
+
+def test_tasks_start_in_the_order_the_runner_submits_them():
+    """The runner hands populations out largest first; on one worker they run in that order, whatever their
+    keys (dask would break the tie by key)."""
+    keys = [f"population-{c}" for c in "fedcba"]
+    started = {}
+    with parallel.connect(LOCAL_CLUSTER, 1) as backend:
+        backend.submit([parallel.Task(k, _started, ()) for k in keys], lambda i, t: started.update({keys[i]: t}),
+                       "order")
+        backend.drain()
+    assert sorted(keys, key=started.get) == keys
 
 
 def test_a_worker_without_a_compiler_says_so_as_a_local_run_does(tmp_path):
