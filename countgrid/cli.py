@@ -366,8 +366,10 @@ def preflight(argv: list[str], config_name: str = "config", shown: list[str] | N
         if not root.is_dir():
             return f"config error: hydra.searchpath: {root}: no such folder; give folders of config groups as " \
                    "hydra.searchpath=[file:///absolute/folder]"
-    broken = {str(path): problem for root in _roots(argv) for path in sorted(root.rglob("*.yaml"))
-              if (problem := _yaml_problem(path))}
+    # every file on the search path read (some 35): only where composing failed, or to warn a run of the
+    # broken ones it does not use (--help shows what composes, and says nothing of the others)
+    broken = functools.cache(lambda: {str(path): problem for root in _roots(argv)
+                                      for path in sorted(root.rglob("*.yaml")) if (problem := _yaml_problem(path))})
     multirun = any(a in ("-m", "--multirun") for a in argv)
     for job in jobs:
         try:
@@ -387,9 +389,9 @@ def preflight(argv: list[str], config_name: str = "config", shown: list[str] | N
                 return f"config error: hydra.{'sweep' if multirun else 'run'}.dir = {str(out)!r} cannot be written " \
                        f"({why}); choose another folder"
         except Exception as error:  # noqa: BLE001 - what is not composition_error's is Hydra's to report
-            if (problem := composition_error(error, broken, config_name, fixed + list(job))) is not None:
+            if (problem := composition_error(error, broken(), config_name, fixed + list(job))) is not None:
                 return problem
-    for problem in broken.values():
+    for problem in broken().values() if shown is None else ():
         print(f"warning: {problem}; this run does not use it", file=sys.stderr)
     return None
 
@@ -419,6 +421,8 @@ def kept(cfg: DictConfig) -> str:
 
 def command(config_name: str):
     """Make a Hydra task function (cfg -> None) into a command: call the result with no arguments."""
+    schema.register(config_name)
+
     def decorate(task):
         @functools.wraps(task)
         def handled(cfg: DictConfig) -> None:

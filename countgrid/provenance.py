@@ -11,7 +11,6 @@ import socket
 import subprocess
 import sys
 from datetime import datetime, timezone
-from importlib.metadata import PackageNotFoundError, requires, version
 from pathlib import Path
 
 PACKAGE = "countgrid"
@@ -38,6 +37,9 @@ def command() -> str:
 
 def versions() -> dict[str, str]:
     """Python's version and that of countgrid and every dependency it declares (its install's metadata)."""
+    # here, not at the top: every command imports this module as it starts, --help too
+    from importlib.metadata import PackageNotFoundError, requires, version
+
     out = {"python": platform.python_version()}
     try:
         out[PACKAGE] = checkout_version(Path(__file__).resolve().parent.parent) or version(PACKAGE)

@@ -173,6 +173,7 @@ def _table(rows: list[tuple[str, str, str, str]]) -> list[str]:
 def _composed():
     from hydra import compose, initialize_config_dir
 
+    schema.register("tune", "fit")
     with initialize_config_dir(config_dir=CONF_DIR, version_base=None):
         return compose(config_name="config"), compose(config_name="tune"), compose(config_name="fit")
 

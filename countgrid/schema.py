@@ -1,5 +1,5 @@
 """The config's typed schema, registered with Hydra's ConfigStore (Hydra's structured-config schema
-pattern): conf/config.yaml and conf/tune.yaml name it first in their defaults lists, so every file and
+pattern): conf/config.yaml, tune.yaml and fit.yaml name it first in their defaults lists, so every file and
 override composed into them is checked against it. A key the schema does not know, or a value of the
 wrong type (`model.hidden=abc`, `loop: maybe`), is refused while composing; countgrid.cli turns that
 into one line naming the key. Values keep their defaults and documentation in the YAML files (fields
@@ -245,12 +245,21 @@ class FitRoot(Root):
     fit: Any = None
 
 
-def register() -> None:
-    """Put the schemas where the YAML defaults lists find them (idempotent: the store is keyed by name)."""
+# Each root config's schema by the name its defaults list gives it (conf/config.yaml, tune.yaml, fit.yaml).
+SCHEMAS = {"config": ("countgrid_schema", Root), "tune": ("countgrid_tune_schema", TuneRoot),
+           "fit": ("countgrid_fit_schema", FitRoot)}
+
+
+def register(*config_names: str) -> None:
+    """Put the schemas of these root configs where their YAML defaults lists find them (idempotent).
+
+    Only the run's own at import: Hydra builds a schema's whole typed tree when it is stored (some 0.1 s a
+    schema), and a command needs its own alone (countgrid.cli.command registers it); composing tune.yaml or
+    fit.yaml through Hydra's compose API needs register("tune") or register("fit") first."""
     store = ConfigStore.instance()
-    store.store(name="countgrid_schema", node=Root, provider="countgrid")
-    store.store(name="countgrid_tune_schema", node=TuneRoot, provider="countgrid")
-    store.store(name="countgrid_fit_schema", node=FitRoot, provider="countgrid")
+    for name in ("config", *config_names):
+        if name in SCHEMAS and f"{SCHEMAS[name][0]}.yaml" not in store.repo:
+            store.store(name=SCHEMAS[name][0], node=SCHEMAS[name][1], provider="countgrid")
 
 
 register()

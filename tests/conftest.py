@@ -7,9 +7,13 @@ import numpy as np
 import pytest
 import torch
 
+from countgrid import schema
 from countgrid.data import GestureTable
 
 ROOT = Path(__file__).resolve().parents[1]
+# The tests compose tune.yaml and fit.yaml through Hydra's compose API, as their commands do after
+# registering their schemas (countgrid.cli.command).
+schema.register("tune", "fit")
 
 
 @pytest.fixture(autouse=True, scope="session")
