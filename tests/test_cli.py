@@ -207,6 +207,7 @@ def test_a_sweep_gets_a_report_per_setting_and_a_sensitivity_report(tmp_path, ap
     assert "## Spread over the settings" in text
 
 
+@pytest.mark.slow  # a developer's tool (nox -s bench), not the run
 def test_the_benchmark_times_the_start_middle_and_end_and_ends_with_the_speedup_line(tmp_path, capsys):
     args = ["--repetitions", "2", "--schedule", "120", "--sub-epochs", "20", "--baseline-sub-epochs", "4",
             "--rounds", "2", "--states", str(tmp_path / "states")]
@@ -543,7 +544,8 @@ def test_each_command_has_its_own_help(module, shows, tmp_path):
     assert "Overrides a user reaches for" not in text
 
 
-@pytest.mark.parametrize("module", ["countgrid.__main__", "countgrid.tune", "countgrid.robot.__main__"])
+@pytest.mark.parametrize("module", ["countgrid.__main__", pytest.param("countgrid.tune", marks=pytest.mark.slow),
+                                    pytest.param("countgrid.robot.__main__", marks=pytest.mark.slow)])
 def test_the_help_is_hydras_template_filled_in_as_hydra_fills_it(module, tmp_path, monkeypatch, capsys):
     """The fast --help (cli.app_help) says what Hydra's own app help says."""
     from countgrid import cli

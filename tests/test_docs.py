@@ -88,12 +88,17 @@ def _compose(module: str, args: list[str]) -> None:
     validate(cfg)
 
 
+FIRST_PAGES = ("README.md", "docs/getting-started.md")
+
+
 def _runnable() -> list:
     params = []
     for page in PAGES:
         blocks = _blocks(page)
         if any(mode == "smoke" or mode == "config" for mode, _, _ in blocks):
-            params.append(pytest.param(page, blocks, id=str(page.relative_to(ROOT))))
+            # the pages a newcomer runs first in the default suite, every other page with the slow tests
+            marks = () if page.relative_to(ROOT).as_posix() in FIRST_PAGES else pytest.mark.slow
+            params.append(pytest.param(page, blocks, id=str(page.relative_to(ROOT)), marks=marks))
     return params
 
 

@@ -342,6 +342,7 @@ def test_where_a_sweep_ran_is_no_setting_to_compare():
     assert sensitivity.groups(runs) == ([], {"": runs})
 
 
+@pytest.mark.slow  # a developer's tool, two trainings of a study on two backends
 def test_the_benchmark_times_dask_against_local_and_prints_the_planners_makespans(capsys):
     """`countgrid-bench --dask` at a tiny length: what it prints, not how fast."""
     import re

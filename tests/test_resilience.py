@@ -306,7 +306,7 @@ def test_a_stopped_search_keeps_its_finished_trials_and_leaves_none_running(tmp_
     ("{tmp}", "is a folder"),
     ("{garbage}/x.journal", "is a file"),
     ("sqlite:///{tmp}/no/such/folder/x.db", "an Optuna storage URL that cannot be opened"),
-    ("postgresql://nohost/db", "an Optuna storage URL that cannot be opened"),
+    pytest.param("postgresql://nohost/db", "an Optuna storage URL that cannot be opened", marks=pytest.mark.slow),
 ])
 def test_a_broken_search_storage_is_named_in_one_line(storage, says, garbage, tmp_path):
     where = storage.format(garbage=garbage, tmp=tmp_path)

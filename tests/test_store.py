@@ -95,6 +95,7 @@ def test_a_store_of_an_earlier_format_is_read_and_none_of_its_records_is_found(t
         assert store.networks(["k"]) == {} and store.scores(["k"]) == {}
 
 
+@pytest.mark.slow  # the SQLite store's two jobs at once are the default suite's
 def test_jobs_sharing_a_folder_store_reuse_each_others_repetitions(tmp_path, app):
     store = f"{tmp_path / 'shared'}/"
     small = ["repetitions=2", "test_sets=2", "train.sub_epochs=60", "n_jobs=1"]
@@ -129,6 +130,7 @@ def paper(tmp_path_factory):
     return tmp
 
 
+@pytest.mark.slow  # the paper's every run trained small first; test_fit's rescoring trials ask the same
 def test_the_scoring_rules_the_text_leaves_open_only_score_the_stored_networks_again(paper):
     rules = networks_of(paper / "rules")
     assert rules["trained"] == 0 and rules["reused"] == 16 and rules["rescored"] == 16
