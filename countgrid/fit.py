@@ -266,22 +266,30 @@ class Search:
         import optuna
         from tqdm import tqdm
 
-        optuna.logging.set_verbosity(optuna.logging.WARNING)
+        # A failed trial's error (a stop signal, a full disk) is the command's to report, in one line: not
+        # Optuna's too, which logs it as a warning with its traceback before study.optimize raises it.
+        optuna.logging.set_verbosity(optuna.logging.ERROR)
         fitted = self.catalogue[self.catalogue.value.isin(set(fold.fit))][["value", "paper_mean", "paper_sd"]]
         f, name = self.cfg.fit, study_name(self.cfg, fold, self.base, dims, mode, fitted.values.tolist())
         grid = points is None and grid_size(dims) <= int(f.grid_limit)
         total = len(points) if points is not None else grid_size(dims) if grid else int(f.trials)
         existing = optuna.create_study(study_name=name, storage=self.storage, direction="minimize",
                                        load_if_exists=True)
-        done = [t for t in existing.get_trials(deepcopy=False) if t.state == optuna.trial.TrialState.COMPLETE]
+        state, trials = optuna.trial.TrialState, existing.get_trials(deepcopy=False)
+        done = [t for t in trials if t.state == state.COMPLETE]
         sampler = (optuna.samplers.GridSampler({d.key: list(d.values) for d in dims}, seed=int(f.seed)) if grid
                    else optuna.samplers.TPESampler(seed=int(f.seed) + len(done)))
         study = optuna.load_study(study_name=name, storage=self.storage, sampler=sampler)
-        # the spec reading first where a sampler would not be sure to propose it (the grid has every point)
-        seen = [t.params for t in done]
-        for point in points if points is not None else [] if grid else [{d.key: d.spec for d in dims}]:
+        # the spec reading first where a sampler would not be sure to propose it (the grid has every point);
+        # a trial that a stop or a fault ended (failed, or left running by a killed run) again, which neither
+        # the grid sampler nor enqueue_trial(skip_if_exists) would do: both count it as visited
+        seen = [t.params for t in done] + [t.system_attrs.get("fixed_params", t.params) for t in trials
+                                             if t.state == state.WAITING]
+        wanted = points if points is not None else [] if grid else [{d.key: d.spec for d in dims}]
+        for point in wanted + [t.params for t in trials if t.state in (state.FAIL, state.RUNNING)]:
             if point not in seen:
-                study.enqueue_trial(point, skip_if_exists=True)
+                study.enqueue_trial(point)
+                seen.append(point)
         left = max(total - len(done), 0)
         with tqdm(total=total, initial=min(len(done), total), desc=f"fit {fold.label} ({mode})", unit="trial",
                   dynamic_ncols=True, disable=None) as bar:

@@ -2,12 +2,17 @@
 judged on held-out ones it never sees (docs/fit.md)."""
 
 import json
+import os
+import signal
+import subprocess
+import sys
+import time
 
 import pandas as pd
 import pytest
 
 from countgrid import split, trial
-from tests.conftest import in_process
+from tests.conftest import ROOT, in_process, run_countgrid
 
 TINY = ["repetitions=2", "test_sets=2", "train.sub_epochs=60", "n_jobs=2"]
 WINDOW = "scoring.gesture_window"
@@ -101,6 +106,32 @@ def test_judged_on_the_chosen_trial_alone_a_trial_runs_only_what_its_fitted_valu
     assert best.name in judged.index and set(judged.moved) <= {best.moved, "(spec reading)"}
     assert len(judged) < len(trials) and (judged.held_out_values == 29).all()
     assert "not judged (fit.judge=chosen)" in (searched / "chosen" / "fit.md").read_text()
+
+
+@pytest.mark.slow  # a process of its own trains the paper's three runs, twice
+def test_a_fit_stopped_by_a_signal_is_one_line_and_its_rerun_resumes(tmp_path):
+    """SIGTERM while the first trial trains: one line naming the signal (no traceback from Optuna's
+    logger), exit 128 + 15, the trial marked failed in the storage; the same command then finishes."""
+    import optuna
+
+    args = [a if not a.startswith("train.sub_epochs=") else "train.sub_epochs=3000" for a in fit_args(tmp_path)]
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    proc = subprocess.Popen([sys.executable, "-m", "countgrid.fit", *args], cwd=tmp_path, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True, env=env)
+    log = tmp_path / "run" / "countgrid-fit.log"
+    deadline = time.monotonic() + 120
+    while not (log.exists() and "populations on" in log.read_text()) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    time.sleep(2)  # the populations handed out, training
+    os.killpg(proc.pid, signal.SIGTERM)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 128 + signal.SIGTERM, err
+    assert "Traceback" not in err and err.strip().splitlines()[-1].startswith("interrupted by SIGTERM"), err
+    storage = optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(str(tmp_path / "fit.journal")))
+    (name,) = optuna.study.get_all_study_names(storage)
+    assert [t.state.name for t in optuna.load_study(study_name=name, storage=storage).trials] == ["FAIL"]
+    run_countgrid(*args, cwd=tmp_path, module="countgrid.fit")
+    assert len(frame(tmp_path / "run")[lambda f: f["mode"] == "search"]) == 3
 
 
 def chosen(path) -> str:
