@@ -119,8 +119,11 @@ def storage_of(cfg: DictConfig):
 
 def study_name(cfg: DictConfig, fold, base: list[str], dims: list[Dimension], mode: str, fitted: list) -> str:
     """A search's Optuna study: its space, fold and mode, and a digest of what its objective depends on (the
-    runs' settings, the space, the fitted published values and the penalty; never a held-out value)."""
+    runs' settings, the space, the fitted published values, the penalty and what a trial runs; never a
+    held-out value)."""
     what = [base, [d.key for d in dims], [list(map(str, d.values)) for d in dims], fitted, float(cfg.fit.penalty)]
+    if cfg.fit.judge == "chosen":  # its trials made no held-out values: not the trials of fit.judge=every
+        what.append("judge=chosen")
     digest = hashlib.sha256(json.dumps(what, sort_keys=True).encode()).hexdigest()[:10]
     return f"fit-{cfg.fit.name}-{mode}-{fold.label.replace(' ', '_')}-{digest}"
 
