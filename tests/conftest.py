@@ -16,6 +16,14 @@ ROOT = Path(__file__).resolve().parents[1]
 schema.register("tune", "fit")
 
 
+def pytest_xdist_auto_num_workers(config):
+    """-n auto (pyproject's addopts): as many test workers as a run's n_jobs default, the cores this
+    process may use (a taskset, a cgroup, SLURM's allocation), where xdist would count the machine's."""
+    from countgrid.config import default_workers
+
+    return default_workers()
+
+
 @pytest.fixture(autouse=True, scope="session")
 def one_thread():
     torch.set_num_threads(1)
