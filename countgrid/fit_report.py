@@ -156,6 +156,14 @@ def figure(frame, search, path: Path) -> None:
     plt.close(fig)
 
 
+def _integral(frame):
+    """The counts as integers in fit.csv, empty where a trial was not judged or a row is a reading's
+    (pandas' nullable Int64: a column with a gap would otherwise be written as 29.0)."""
+    counts = [c for c in frame.columns if c == "trial" or c.startswith("networks_")
+              or c.endswith(("_values", "_testable", "_indistinguishable", "_equivalent"))]
+    return frame.astype(dict.fromkeys(counts, "Int64"))
+
+
 def write(out: Path, search, studies, readings) -> None:
     import pandas as pd
 
@@ -165,7 +173,7 @@ def write(out: Path, search, studies, readings) -> None:
     frame = pd.DataFrame(rows(search, studies, readings))
     search.command = "python -m countgrid.fit " + " ".join(provenance.TYPED)
     out.mkdir(parents=True, exist_ok=True)
-    write_atomic(out / "fit.csv", lambda tmp: tidy(frame).to_csv(tmp, index=False))
+    write_atomic(out / "fit.csv", lambda tmp: tidy(_integral(frame)).to_csv(tmp, index=False))
     figure(frame, search, out / "fit.png")
     write_atomic(out / "fit.md", lambda tmp: tmp.write_text(markdown(frame, search)))
     best = {label: part.sort_values("objective", kind="stable").iloc[0].moved

@@ -76,6 +76,8 @@ def table(analyses: dict, swept: list[str], grouped: dict[str, list]) -> pd.Data
     columns = list(dict.fromkeys(k for r in rows + [paper] for k in r))
     t = pd.DataFrame([paper] + rows, columns=columns)
     counts = ["indistinguishable", "equivalent", "testable", "published", "claims_reproduced", "claims"]
+    # and a swept setting of whole numbers (seed=0,1,2) as such, not 0.0: the paper's row has none
+    counts += [k for k in swept if all(type(r[k]) is int for r in rows)]
     return t.astype({c: "Int64" for c in counts if c in t})  # integers, blank in the paper's row
 
 

@@ -177,6 +177,8 @@ def test_a_seed_sweep_reports_the_spread_of_the_count_and_the_distance_over_the_
     report_main([str(multi)])
     table = pd.read_csv(multi / "sensitivity.csv")
     assert list(table.setting) == ["paper", "seed=0", "seed=1"]
+    # the seed written as the whole number it is, blank in the paper's row
+    assert [line.split(",")[1] for line in (multi / "sensitivity.csv").read_text().splitlines()[1:]] == ["", "0", "1"]
     seeds = table.iloc[1:]
     for _, row in seeds.iterrows():
         f = pd.read_csv(multi / row.setting / "fidelity.csv")

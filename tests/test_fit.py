@@ -106,6 +106,10 @@ def test_judged_on_the_chosen_trial_alone_a_trial_runs_only_what_its_fitted_valu
     assert best.name in judged.index and set(judged.moved) <= {best.moved, "(spec reading)"}
     assert len(judged) < len(trials) and (judged.held_out_values == 29).all()
     assert "not judged (fit.judge=chosen)" in (searched / "chosen" / "fit.md").read_text()
+    # the counts are written as counts, left empty where a trial was not judged (not 29.0)
+    row = (searched / "chosen" / "fit.csv").read_text().splitlines()[1].split(",")
+    header = (searched / "chosen" / "fit.csv").read_text().splitlines()[0].split(",")
+    assert not any("." in row[header.index(c)] for c in ("trial", "held_out_values", "fit_indistinguishable"))
 
 
 @pytest.mark.slow  # a process of its own trains the paper's three runs, twice
