@@ -24,6 +24,7 @@ Kept free of dask at import: `parallel=local` and the default install need none 
 
 from __future__ import annotations
 
+import json
 import logging
 import multiprocessing
 import threading
@@ -187,16 +188,36 @@ class Dask:
             raise
 
 
-# How the clusters this process starts are set up. A worker's nanny sets MALLOC_TRIM_THRESHOLD_=65536 by
-# default, which fixes glibc's malloc thresholds: every large tensor of a population's pass is then mapped
-# and unmapped afresh, and training ran 17 % slower than under joblib (docs/clusters.md). Unset, malloc
-# keeps its own adaptive thresholds, as in a local run. A worker holds one task at a time (saturation 1.0,
-# not 1.1's two), so that no task waits behind a busy worker while another worker is free.
-CLUSTER_CONFIG = {"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
-                  "distributed.scheduler.worker-saturation": 1.0}
-# The same for workers started elsewhere (a SLURM job's, or `dask worker` by hand): dask reads its config
-# from the environment, "None" as None.
-WORKER_ENVIRONMENT = "DASK_DISTRIBUTED__NANNY__PRE_SPAWN_ENVIRON__MALLOC_TRIM_THRESHOLD_=None"
+# How the clusters this process starts are set up (docs/clusters.md#what-a-clusters-workers-need). A
+# worker's nanny sets MALLOC_TRIM_THRESHOLD_=65536 by default, which fixes glibc's malloc thresholds: every
+# large tensor of a population's pass is then mapped and unmapped afresh, and training ran 17 % slower than
+# under joblib. Unset, malloc keeps its own adaptive thresholds, as in a local run. Each worker's event loop
+# also samples its threads' stacks every 10 ms (the dashboard's profile) and every server checks its loop
+# every 20 ms: on cores that every worker keeps busy these wake-ups took 4 % of a core in each worker and as
+# much in this process, and `+study=1` on 2 workers ran 8 to 12 % slower than under joblib. No dashboard is started,
+# a loop blocked for seconds shows as well at a check a second, and a task a worker holds one at a time
+# (saturation 1.0, not 1.1's two, so that no task waits behind a busy worker while another is free) is
+# never stolen: so no profile, a check a second and no work stealing.
+WORKER_CONFIG = {"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
+                 "distributed.worker.profile.enabled": False,
+                 "distributed.admin.tick.interval": "1s"}
+CLUSTER_CONFIG = {**WORKER_CONFIG, "distributed.scheduler.worker-saturation": 1.0,
+                  "distributed.scheduler.work-stealing": False}
+# The workers' part for workers started elsewhere (a SLURM job's, or `dask worker` by hand), as a dask config
+# file (YAML, here in its JSON form) in a folder dask reads (~/.config/dask, or $DASK_CONFIG): not as DASK_*
+# environment variables, which dask reads in lower case, so that MALLOC_TRIM_THRESHOLD_ could not be unset.
+
+
+def worker_config_file() -> str:
+    """WORKER_CONFIG as the text of a dask config file."""
+    nested: dict = {}
+    for key, value in WORKER_CONFIG.items():
+        *path, last = key.split(".")
+        node = nested
+        for part in path:
+            node = node.setdefault(part, {})
+        node[last] = value
+    return json.dumps(nested)
 
 
 def slurm_cluster(spec: dict):
@@ -211,7 +232,8 @@ def slurm_cluster(spec: dict):
         memory=str(s["memory"]), walltime=str(s["walltime"]),
         # retire before the walltime ends a worker mid-task, not all at once (dask-jobqueue #122, #611)
         worker_extra_args=["--lifetime", str(s["lifetime"]), "--lifetime-stagger", str(s["lifetime_stagger"])],
-        job_script_prologue=[f"export {WORKER_ENVIRONMENT}"],
+        job_script_prologue=['export DASK_CONFIG="$(mktemp -d)"',
+                             f"echo '{worker_config_file()}' > \"$DASK_CONFIG/countgrid.yaml\""],
     )
 
 
@@ -262,8 +284,8 @@ def _warn_of_trimming(client) -> None:
     trimming = [w for w, value in client.run(_trim_threshold).items() if value is not None]
     if trimming:
         log.warning("dask: %d of the workers run with MALLOC_TRIM_THRESHOLD_ set (dask's default), which slows "
-                    "training by about 15 %%; start them with %s (docs/clusters.md)", len(trimming),
-                    WORKER_ENVIRONMENT)
+                    "training by about 15 %%; start them with this dask config in ~/.config/dask/countgrid.yaml: "
+                    "%s (docs/clusters.md)", len(trimming), worker_config_file())
 
 
 @contextmanager

@@ -103,7 +103,8 @@ def dask_against_local(repetitions: int, sub_epochs: int, n_jobs: int, rounds: i
         seconds, dask_rows = _timed(_composed(*common, "parallel=dask"))
         dask = min(dask, seconds)
     same = pd.DataFrame(local_rows).equals(pd.DataFrame(dask_rows))
-    print(f"+study=1, {repetitions} repetitions of {sub_epochs} sub-epochs on {n_jobs} workers, the fastest of "
+    workers = f"{n_jobs} worker" + ("s" if n_jobs != 1 else "")
+    print(f"+study=1, {repetitions} repetitions of {sub_epochs} sub-epochs on {workers}, the fastest of "
           f"{rounds}: parallel=local {local:.1f} s, parallel=dask {dask:.1f} s (its LocalCluster's start included); "
           f"the same numbers: {'yes' if same else 'NO'}")
     print(f"dask/local: {dask / local:.3f}")

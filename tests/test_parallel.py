@@ -3,14 +3,18 @@ workers) gives the local backend's numbers to the bit, stores every network once
 survives a worker killed mid-task, submits nothing when the store has everything, and a cluster that
 cannot be reached or is lost ends in one line and exit 2 with what finished kept (docs/clusters.md)."""
 
+import json
 import logging
 import os
 import signal
 import sqlite3
+import subprocess
 import sys
 import threading
 import time
+from pathlib import Path
 
+import dask
 import numpy as np
 import pandas as pd
 import pytest
@@ -280,7 +284,14 @@ def test_a_slurm_cluster_gives_its_workers_a_staggered_lifetime_and_single_threa
         cluster.close()
     assert "--lifetime 3h45m" in script and "--lifetime-stagger 10m" in script
     assert "--nworkers 4" in script and "--nthreads 1" in script and "#SBATCH -t 04:00:00" in script
-    assert f"export {parallel.WORKER_ENVIRONMENT}" in script  # malloc's own thresholds, as in a local run
+    # the job's workers read the workers' dask config: malloc's own thresholds, no profile, a check a second
+    prologue = script[script.index("export DASK_CONFIG"):script.index("countgrid.yaml")] + 'countgrid.yaml"'
+    probe = ("import dask, distributed; c = dask.config.get('distributed');"
+             "print(c['nanny']['pre-spawn-environ'].get('MALLOC_TRIM_THRESHOLD_'), c['worker']['profile']['enabled'],"
+             " c['admin']['tick']['interval'])")
+    shell = subprocess.run(["bash", "-c", f"{prologue}\n{sys.executable} -c \"{probe}\""], capture_output=True,
+                           text=True, check=True)
+    assert shell.stdout.split() == ["None", "False", "1s"]
 
 
 def test_our_local_cluster_keeps_mallocs_own_thresholds_and_workers_with_dasks_are_warned_of(cluster, caplog,
@@ -292,10 +303,14 @@ def test_our_local_cluster_keeps_mallocs_own_thresholds_and_workers_with_dasks_a
     monkeypatch.delenv("MALLOC_TRIM_THRESHOLD_", raising=False)
     with parallel.connect(LOCAL_CLUSTER, 2) as backend:
         assert set(backend.client.run(parallel._trim_threshold).values()) == {None}
+        # nor the wake-ups that took 4 % of a core in each worker: the profiler, a loop check every 20 ms
+        assert set(backend.client.run(dask.config.get, "distributed.worker.profile.enabled").values()) == {False}
+        assert set(backend.client.run(dask.config.get, "distributed.admin.tick.interval").values()) == {"1s"}
+        assert "stealing" not in backend.client.cluster.scheduler.extensions
     with caplog.at_level(logging.WARNING, logger="countgrid.parallel"), parallel.connect(on(cluster), 2):
         pass
     assert "2 of the workers run with MALLOC_TRIM_THRESHOLD_ set" in caplog.text
-    assert parallel.WORKER_ENVIRONMENT in caplog.text
+    assert parallel.worker_config_file() in caplog.text
 
 
 def _started(progress_queue=None) -> float:
@@ -358,3 +373,19 @@ def test_the_benchmark_times_dask_against_local_and_prints_the_planners_makespan
         shares = [float(r[column]) for r in rows]
         assert shares[0] == 1.0 and all(a > b for a, b in zip(shares, shares[1:]))
     assert all(float(r[2]) <= float(r[3]) for r in rows)  # for these studies, handing all out at once is faster
+
+
+def test_the_docs_dask_config_file_is_the_one_our_clusters_run_with():
+    """docs/clusters.md's ~/.config/dask/countgrid.yaml, for a scheduler and workers started by hand, holds
+    the settings of the clusters a run starts, key for key."""
+    import yaml
+
+    text = (Path(__file__).parents[1] / "docs" / "clusters.md").read_text()
+    block = text.split("# ~/.config/dask/countgrid.yaml\n", 1)[1].split("```", 1)[0]
+
+    def flat(node, prefix=""):
+        for key, value in node.items():
+            yield from flat(value, f"{prefix}{key}.") if isinstance(value, dict) else [(prefix + key, value)]
+
+    assert dict(flat(yaml.safe_load(block))) == parallel.CLUSTER_CONFIG
+    assert dict(flat(json.loads(parallel.worker_config_file()))) == parallel.WORKER_CONFIG

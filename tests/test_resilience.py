@@ -13,6 +13,8 @@ import pytest
 import test_cli
 from conftest import ROOT, in_process, run_countgrid
 
+from countgrid.errors import STOP_SIGNALS
+
 garbage, fake_run = test_cli.garbage, test_cli.fake_run  # the fixtures of test_cli, used here too
 SMALL = ["+study=1", "repetitions=2", "test_sets=2", "train.sub_epochs=400", "train.max_population=1"]
 
@@ -46,7 +48,7 @@ def test_an_interrupted_study_resumes_to_the_uninterrupted_results(sig, tmp_path
         env={**os.environ, "PYTHONPATH": os.pathsep.join(p for p in (str(ROOT), os.environ.get("PYTHONPATH")) if p)},
         # a shell running the suite in the background ignores SIGINT, and children inherit that (Python
         # then installs no KeyboardInterrupt): the run must see SIGINT as a user's Ctrl-C would send it
-        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+        preexec_fn=lambda: [signal.signal(s, signal.SIG_DFL) for s in STOP_SIGNALS])
     deadline = time.time() + 120
     while stored(store) < 3 and time.time() < deadline and proc.poll() is None:
         time.sleep(0.05)
@@ -180,12 +182,13 @@ def test_the_compiled_engine_without_a_compiler_names_the_way_out(tmp_path):
 # ----------------------------------------------------------------------------- every stop signal, a dead worker
 
 def start(module: str, *args: str, cwd) -> subprocess.Popen:
-    """A command in its own session and process group, with SIGINT as a terminal leaves it (see above)."""
+    """A command in its own session and process group, with the stop signals as a terminal leaves them: not
+    ignored, as a suite run in the background (SIGINT) or under nohup (SIGHUP) would pass them on."""
     return subprocess.Popen(
         [sys.executable, "-m", module, *args], cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
         start_new_session=True,
         env={**os.environ, "PYTHONPATH": os.pathsep.join(p for p in (str(ROOT), os.environ.get("PYTHONPATH")) if p)},
-        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+        preexec_fn=lambda: [signal.signal(s, signal.SIG_DFL) for s in STOP_SIGNALS])
 
 
 def session(pid: int) -> list[str]:
