@@ -203,13 +203,12 @@ WORKER_CONFIG = {"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": N
                  "distributed.admin.tick.interval": "1s"}
 CLUSTER_CONFIG = {**WORKER_CONFIG, "distributed.scheduler.worker-saturation": 1.0,
                   "distributed.scheduler.work-stealing": False}
-# The workers' part for workers started elsewhere (a SLURM job's, or `dask worker` by hand), as a dask config
-# file (YAML, here in its JSON form) in a folder dask reads (~/.config/dask, or $DASK_CONFIG): not as DASK_*
-# environment variables, which dask reads in lower case, so that MALLOC_TRIM_THRESHOLD_ could not be unset.
 
 
 def worker_config_file() -> str:
-    """WORKER_CONFIG as the text of a dask config file."""
+    """WORKER_CONFIG for workers started elsewhere (a SLURM job's, or `dask worker` by hand) as the text of a
+    dask config file (YAML, in its JSON form) for a folder dask reads (~/.config/dask, or $DASK_CONFIG); not
+    as DASK_* environment variables, which dask reads in lower case: MALLOC_TRIM_THRESHOLD_ stays set so."""
     nested: dict = {}
     for key, value in WORKER_CONFIG.items():
         *path, last = key.split(".")

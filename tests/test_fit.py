@@ -107,8 +107,7 @@ def test_judged_on_the_chosen_trial_alone_a_trial_runs_only_what_its_fitted_valu
     assert len(judged) < len(trials) and (judged.held_out_values == 29).all()
     assert "not judged (fit.judge=chosen)" in (searched / "chosen" / "fit.md").read_text()
     # the counts are written as counts, left empty where a trial was not judged (not 29.0)
-    row = (searched / "chosen" / "fit.csv").read_text().splitlines()[1].split(",")
-    header = (searched / "chosen" / "fit.csv").read_text().splitlines()[0].split(",")
+    header, row = (line.split(",") for line in (searched / "chosen" / "fit.csv").read_text().splitlines()[:2])
     assert not any("." in row[header.index(c)] for c in ("trial", "held_out_values", "fit_indistinguishable"))
 
 

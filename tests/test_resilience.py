@@ -42,13 +42,7 @@ def uninterrupted(tmp_path_factory):
                                  pytest.param(signal.SIGKILL, marks=pytest.mark.slow)])
 def test_an_interrupted_study_resumes_to_the_uninterrupted_results(sig, tmp_path, uninterrupted):
     store = tmp_path / "store.sqlite"
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "countgrid", *SMALL, f"store={store}", f"hydra.run.dir={tmp_path / 'first'}"],
-        cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
-        env={**os.environ, "PYTHONPATH": os.pathsep.join(p for p in (str(ROOT), os.environ.get("PYTHONPATH")) if p)},
-        # a shell running the suite in the background ignores SIGINT, and children inherit that (Python
-        # then installs no KeyboardInterrupt): the run must see SIGINT as a user's Ctrl-C would send it
-        preexec_fn=lambda: [signal.signal(s, signal.SIG_DFL) for s in STOP_SIGNALS])
+    proc = start("countgrid", *SMALL, f"store={store}", f"hydra.run.dir={tmp_path / 'first'}", cwd=tmp_path)
     deadline = time.time() + 120
     while stored(store) < 3 and time.time() < deadline and proc.poll() is None:
         time.sleep(0.05)
@@ -182,8 +176,9 @@ def test_the_compiled_engine_without_a_compiler_names_the_way_out(tmp_path):
 # ----------------------------------------------------------------------------- every stop signal, a dead worker
 
 def start(module: str, *args: str, cwd) -> subprocess.Popen:
-    """A command in its own session and process group, with the stop signals as a terminal leaves them: not
-    ignored, as a suite run in the background (SIGINT) or under nohup (SIGHUP) would pass them on."""
+    """A command in its own session and process group, with the stop signals as a terminal leaves them. A
+    shell running the suite in the background ignores SIGINT, nohup SIGHUP, and children inherit that (a
+    command keeps an ignored signal ignored): the run must see them as a user or a scheduler sends them."""
     return subprocess.Popen(
         [sys.executable, "-m", module, *args], cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
         start_new_session=True,
