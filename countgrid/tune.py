@@ -34,6 +34,8 @@ from countgrid.files import folder_problem, write_atomic
 # numpy, optuna, pandas and torch are imported by the functions that use them: `countgrid-tune --help` and
 # a config error end before any of them would be needed
 if TYPE_CHECKING:
+    from optuna.trial import FrozenTrial
+
     from countgrid.grid import Cell, Settings
 
 log = logging.getLogger("countgrid.tune")
@@ -189,6 +191,34 @@ def _progress(name: str, trial) -> None:  # one line per trial: a search takes h
     print(f"{name}: trial {trial.number} {trial.state.name.lower()}{value} {trial.params}", flush=True)
 
 
+def _ask(study, run: str, space: dict | None = None):
+    """A new trial of `study`, marked as this run's (for _fail_running) in the record that creates it:
+    set after Study.ask, the mark missed the trials a stop caught in between, which then stayed running."""
+    import optuna
+
+    template = optuna.trial.create_trial(state=optuna.trial.TrialState.RUNNING, user_attrs={"run": run})
+    storage = study._storage  # Study.ask has no way to pass a template trial
+    trial = optuna.trial.Trial(study, storage.create_new_trial(study._study_id, template_trial=template))
+    for name, distribution in (space or {}).items():
+        trial._suggest(name, distribution)  # what Study.ask(fixed_distributions) does
+    return trial
+
+
+def _told(study, trial, run) -> FrozenTrial:
+    """Run one trial and tell the study how it ended, as Study.optimize would: pruned, failed (the error
+    goes on up) or complete."""
+    import optuna
+
+    try:
+        value = run(trial)
+    except optuna.TrialPruned:
+        return study.tell(trial, state=optuna.trial.TrialState.PRUNED)
+    except Exception:
+        study.tell(trial, state=optuna.trial.TrialState.FAIL)
+        raise
+    return study.tell(trial, value)
+
+
 def _worker(name: str, cells, settings: Settings, table, sp: dict, trials: int, storage: str, worker: int,
             run: str = "") -> None:
     """One search worker (parallel=local): load the shared study and add `trials` trials to it."""
@@ -197,12 +227,8 @@ def _worker(name: str, cells, settings: Settings, table, sp: dict, trials: int, 
     torch.set_num_threads(1)
     study = _load(name, storage, sp, worker)
     search = objective(cells, settings, table, sp)
-
-    def marked(trial) -> float:  # which run a trial is of, for _fail_running
-        trial.set_user_attr("run", run)
-        return search(trial)
-
-    study.optimize(marked, n_trials=trials, callbacks=[lambda study, trial: _progress(name, trial)])
+    for _ in range(trials):
+        _progress(name, _told(study, _ask(study, run), search))
 
 
 def _space(sp: dict, tune_hidden: bool) -> dict:
@@ -232,7 +258,7 @@ def _trial(name: str, trial_id: int, cells, settings: Settings, table, sp: dict,
 
 
 def ask_and_tell(client, name: str, cells, settings: Settings, table, sp: dict, trials: int, storage: str,
-                 workers: int) -> None:
+                 workers: int, run: str) -> None:
     """parallel=dask: this process asks the study for a trial whenever a worker is free and tells it the
     result, so no worker waits for a batch; the storage is the search's as with local workers."""
     import optuna
@@ -243,7 +269,7 @@ def ask_and_tell(client, name: str, cells, settings: Settings, table, sp: dict, 
     running = {}
 
     def start() -> None:
-        trial = study.ask(space)
+        trial = _ask(study, run, space)
         future = client.submit(_trial, name, trial._trial_id, cells, settings, table, sp, storage,
                                key=f"trial-{name}-{trial.number}-{uuid4().hex[:8]}")
         running[future] = trial
@@ -313,7 +339,7 @@ def search(cfg: DictConfig, out: Path, choices: dict) -> dict:
             before = len(optuna.load_study(study_name=name, storage=storage).trials)
             try:
                 if backend.overlaps:  # dask
-                    ask_and_tell(backend.client, name, cells, settings, table, sp, trials, where, n_jobs)
+                    ask_and_tell(backend.client, name, cells, settings, table, sp, trials, where, n_jobs, run)
                 else:
                     shares = [trials // n_jobs + (1 if i < trials % n_jobs else 0) for i in range(n_jobs)]
                     Parallel(n_jobs=n_jobs)(delayed(_worker)(name, cells, settings, table, sp, k, where, i, run)

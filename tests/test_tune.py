@@ -101,6 +101,26 @@ def test_the_shared_choice_is_the_trial_with_the_best_mean_rank():
     assert best_mean_rank(study, [C("c1"), C("c5")]) == {"lr": 0.03}
 
 
+def test_a_stop_the_moment_a_trial_is_created_leaves_it_marked_failed_not_running(tmp_path, monkeypatch):
+    import optuna
+
+    from countgrid.tune import _ask, _fail_running
+
+    storage = optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(str(tmp_path / "j")))
+    study = optuna.create_study(study_name="s", storage=storage)
+
+    def stopped(*args, **kwargs):  # the stop arrives once the storage holds the trial, before anything else
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(optuna.trial.Trial, "__init__", stopped)
+    with pytest.raises(KeyboardInterrupt):
+        _ask(study, "this run")
+    monkeypatch.undo()
+    other = _ask(study, "another run")  # a run sharing the storage keeps its trial
+    assert _fail_running(storage, ["s"], "this run") == 1
+    assert [t.state.name for t in study.trials] == ["FAIL", "RUNNING"] and other.number == 1
+
+
 @pytest.mark.slow
 def test_parallel_search_workers_propose_different_points(tmp_path):
     import optuna
