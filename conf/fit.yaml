@@ -24,6 +24,9 @@ fit:
   grid_limit: 64      # a space with at most this many combinations is searched whole (Optuna's grid sampler)
   trials: 50          # trials of a larger space (a seeded TPE)
   seed: 0             # the samplers' seed
+  seeds: null         # the run seeds every trial is trained and judged at, e.g. [0,1,2]: each figure (the
+                      # objective's distance, the counts) is then the mean over them, so that a choice is told
+                      # from a new draw (docs/fit.md); null = the run's own seed (the key seed) alone
   storage: null       # an Optuna storage URL, or a journal file; null = outputs/optuna/fit-<space>.journal
 
 hydra:

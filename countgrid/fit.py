@@ -9,7 +9,8 @@ spec reading, so a choice must earn its place (with the default 2, Akaike's crit
 the trials: every combination where the space is small (its grid sampler), a seeded TPE otherwise; or,
 with `fit.mode=screen`, each candidate alone against the spec reading. Trials live in an Optuna storage
 with their values, so a rerun resumes and a repeated trial is not run again; their networks live in the
-store, so a scoring choice only scores stored networks again.
+store, so a scoring choice only scores stored networks again. With `fit.seeds` a trial runs at each of
+several seeds and every figure of it is the mean over them, so that a training choice is told from a draw.
 
 Writes fit.csv (a row per trial and fold), fit.md (the ranking, the chosen trial judged on the held-out
 values beside the spec and inferred readings, each candidate's effect on its own) and fit.png.
@@ -103,6 +104,30 @@ def screen_points(dims: list[Dimension]) -> list[dict]:
     return [spec] + [{**spec, d.key: v} for d in dims for v in d.values if v != d.spec]
 
 
+def seeds_of(cfg: DictConfig, base: list[str]) -> list[int] | None:
+    """fit.seeds: the run seeds every trial is trained and judged at (null: the run's own seed alone)."""
+    seeds = cfg.fit.get("seeds")
+    if seeds is None:
+        return None
+    if isinstance(seeds, (int, str)) or not len(seeds) or any(isinstance(x, bool) or not isinstance(x, int)
+                                                               for x in seeds) or len(set(seeds)) != len(seeds):
+        raise ConfigError("fit.seeds", seeds if isinstance(seeds, (int, str)) else list(seeds),
+                          "a list of distinct whole-number seeds, e.g. [0,1,2], or null for the run's seed")
+    if given := [o for o in base if o.lstrip("+~").split("=")[0] == "seed"]:
+        raise ConfigError("seed", given[0], "fit.seeds names the seeds every trial runs at: leave seed= out")
+    return [int(x) for x in seeds]
+
+
+def per_seed(values) -> list[dict]:
+    """A trial's values at each of its seeds: a list of {name: [mean, sd, n]} under fit.seeds, else one."""
+    return values if isinstance(values, list) else [values]
+
+
+def value_names(values) -> set[str]:
+    """The published values a trial's values cover (at every seed alike)."""
+    return set(per_seed(values)[0])
+
+
 def storage_of(cfg: DictConfig):
     """fit.storage (an Optuna storage URL), or a JournalStorage file outputs/optuna/fit-<space>.journal."""
     import optuna
@@ -124,6 +149,8 @@ def study_name(cfg: DictConfig, fold, base: list[str], dims: list[Dimension], mo
     what = [base, [d.key for d in dims], [list(map(str, d.values)) for d in dims], fitted, float(cfg.fit.penalty)]
     if cfg.fit.judge == "chosen":  # its trials made no held-out values: not the trials of fit.judge=every
         what.append("judge=chosen")
+    if cfg.fit.get("seeds") is not None:  # its objective a mean over seeds: not one seed's trials
+        what.append(["seeds", [int(x) for x in cfg.fit.seeds]])
     digest = hashlib.sha256(json.dumps(what, sort_keys=True).encode()).hexdigest()[:10]
     return f"fit-{cfg.fit.name}-{mode}-{fold.label.replace(' ', '_')}-{digest}"
 
@@ -167,6 +194,7 @@ class Search:
                            self.runs_of(self.catalogue[self.catalogue.value.isin(set(fold.fit))])
                            for fold in self.folds}
         self.studies = {d.key: list(d.studies) for d in self.dims}
+        self.seeds = seeds_of(cfg, base)
         self.spec = self.check()
         self.storage = storage_of(cfg)
         self.store = trial.Remembered(open_store(cfg.store)) if cfg.store else None
@@ -216,40 +244,63 @@ class Search:
         return cache
 
     def values(self, choices: dict, runs: list | None = None) -> dict:
-        """A trial's values over `runs` (every run of the split unless given): from this search or its storage
-        when the same choices ran before, else run."""
+        """A trial's values over `runs` (every run of the split unless given), at the run's seed or at each of
+        fit.seeds (then `values` is a list, a seed's each): from this search or its storage when the same
+        choices ran before, else run."""
         runs = self.runs if runs is None else runs
-        key = trial.cache_key(runs, self.base, self.off(choices))
-        if key in self.cache:  # nothing trained or scored for it now
-            ev = self.cache[key]
-            return {**ev, "networks": dict.fromkeys(ev["networks"], 0), "repeated": True}
-        self.cache[key] = {"key": key, **trial.evaluate(runs, self.base, self.off(choices), self.studies, self.store)}
+        if self.seeds is None:
+            return self._at(runs, self.base, choices)
+        key = trial.cache_key(runs, [*self.base, f"fit.seeds={self.seeds}"], self.off(choices))
+        if key in self.cache:
+            return self._repeated(self.cache[key])
+        evs = [self._at(runs, [*self.base, f"seed={seed}"], choices) for seed in self.seeds]
+        networks = {k: sum(ev["networks"].get(k, 0) for ev in evs) for k in evs[0]["networks"]}
+        self.cache[key] = {"key": key, "seeds": self.seeds, "values": [ev["values"] for ev in evs],
+                           "networks": networks}
         return self.cache[key]
+
+    def _at(self, runs: list, base: list[str], choices: dict) -> dict:
+        key = trial.cache_key(runs, base, self.off(choices))
+        if key in self.cache:  # nothing trained or scored for it now
+            return self._repeated(self.cache[key])
+        self.cache[key] = {"key": key, **trial.evaluate(runs, base, self.off(choices), self.studies, self.store)}
+        return self.cache[key]
+
+    @staticmethod
+    def _repeated(ev: dict) -> dict:
+        return {**ev, "networks": dict.fromkeys(ev["networks"], 0), "repeated": True}
 
     def off(self, choices: dict) -> dict:
         return {k: v for k, v in choices.items() if v != self.spec.get(k)}
 
-    def known_values(self, choices: dict) -> dict | None:
+    def known_values(self, choices: dict) -> dict | list | None:
         """A trial's values over every run of the split if they were ever made (fit.judge=chosen makes them
         for the chosen trials alone), else None."""
-        ev = self.cache.get(trial.cache_key(self.runs, self.base, self.off(choices)))
+        base = self.base if self.seeds is None else [*self.base, f"fit.seeds={self.seeds}"]
+        ev = self.cache.get(trial.cache_key(self.runs, base, self.off(choices)))
         return None if ev is None else ev["values"]
 
-    def judge(self, values: dict, names) -> dict:
-        """The agreement of our values with the paper's over some published values."""
+    def judge(self, values, names) -> dict:
+        """The agreement of our values with the paper's over some published values; under fit.seeds the mean
+        of each figure over the seeds (a count then need not be whole)."""
+        import numpy as np
         import pandas as pd
 
         from countgrid import agreement, statistics
 
         rows = self.catalogue[self.catalogue.value.isin(set(names))]
-        ours = pd.DataFrame([{"value": k, "mean": v[0], "sd": v[1], "n": v[2]} for k, v in values.items()])
-        merged = rows.merge(ours, on="value", how="left")
         columns = ["value", "gesture_pad", "cell", "measure", "mean", "sd", "n", "paper_mean", "paper_sd"]
-        return agreement.summary(statistics.fidelity(merged[columns]))
+        summaries = []
+        for at_seed in per_seed(values):
+            ours = pd.DataFrame([{"value": k, "mean": v[0], "sd": v[1], "n": v[2]} for k, v in at_seed.items()])
+            summaries.append(agreement.summary(statistics.fidelity(rows.merge(ours, on="value", how="left")[columns])))
+        if len(summaries) == 1:
+            return summaries[0]
+        return {k: float(np.mean([s[k] for s in summaries])) for k in summaries[0]}
 
-    def score(self, values: dict, fold, k: int) -> float:
-        """The objective: the fitted values' distance plus the penalty per dimension moved off the spec
-        reading; the held-out values never enter it."""
+    def score(self, values, fold, k: int) -> float:
+        """The objective: the fitted values' distance (its mean over fit.seeds) plus the penalty per dimension
+        moved off the spec reading; the held-out values never enter it."""
         distance = self.judge(values, fold.fit)["distance"]
         # no testable fitted value (every repetition diverged, say): no distance, the worst objective
         return (distance if distance == distance else math.inf) + float(self.cfg.fit.penalty) * k

@@ -16,9 +16,12 @@ def _judged(prefix: str, summary: dict) -> dict:
 
 def _row(search, fold, values: dict, off: dict) -> dict:
     """A trial's or a reading's columns of one fold, judged against the published values as they are now;
-    the held-out columns empty for a trial whose held-out values were not made (fit.judge=chosen)."""
+    the held-out columns empty for a trial whose held-out values were not made (fit.judge=chosen). A value
+    that its runs do not make (per_loop's Stage 1B) is judged as not testable."""
+    from countgrid.fit import value_names
+
     fitted = search.judge(values, fold.fit)
-    held_out = search.judge(values, fold.held_out) if set(fold.held_out) <= set(values) else \
+    held_out = search.judge(values, fold.held_out) if set(fold.held_out) & value_names(values) else \
         dict.fromkeys(fitted, float("nan"))
     return {"moved": "; ".join(f"{k}={v}" for k, v in off.items()) or "(spec reading)", "k": len(off),
             **{d.key: off.get(d.key, d.spec) for d in search.dims},
@@ -49,10 +52,15 @@ def rows(search, studies, readings) -> list[dict]:
     return out
 
 
+def _n(count) -> str:
+    """A count, or under fit.seeds its mean over the seeds, which need not be whole."""
+    return f"{count:.0f}" if float(count).is_integer() else f"{count:.1f}"
+
+
 def _count(r, side: str) -> str:
     if r[f"{side}_values"] != r[f"{side}_values"]:
         return "not judged (fit.judge=chosen)"
-    return (f"{int(r[f'{side}_indistinguishable'])} / {int(r[f'{side}_equivalent'])} of {int(r[f'{side}_values'])}; "
+    return (f"{_n(r[f'{side}_indistinguishable'])} / {_n(r[f'{side}_equivalent'])} of {_n(r[f'{side}_values'])}; "
             f"{r[f'{side}_distance']:.1f}")
 
 
@@ -64,7 +72,7 @@ def _change(r, spec, side: str) -> str:
 def _indistinguishable(r, side: str) -> str:
     if r[f"{side}_values"] != r[f"{side}_values"]:
         return "not judged"
-    return f"{int(r[f'{side}_indistinguishable'])} of {int(r[f'{side}_values'])}"
+    return f"{_n(r[f'{side}_indistinguishable'])} of {_n(r[f'{side}_values'])}"
 
 
 def _line(r, label: str) -> str:
@@ -119,9 +127,11 @@ def markdown(frame, search) -> str:
     from countgrid import agreement
 
     f = search.cfg.fit
+    seeds = (f" Every trial trained and judged at seeds {', '.join(map(str, search.seeds))}: each figure is "
+             "its mean over them." if search.seeds else "")
     lines = [f"# Which reading explains the paper: space `{f.name}`, split `{f.split}`, mode `{f.mode}`", "",
              f"Objective: the distance over the fitted values (the sum of squared Welch t) plus {f.penalty} per "
-             "dimension moved off the spec reading. indist.: Welch p > 0.05; equiv.: equivalent within "
+             f"dimension moved off the spec reading.{seeds} indist.: Welch p > 0.05; equiv.: equivalent within "
              f"±{agreement.EQUIVALENCE_MARGIN} points (two one-sided tests). The held-out values never enter the "
              "objective.", "", f"Command: `{search.command}`", "", "![held-out against fitted distance](fit.png)", ""]
     for fold in search.folds:
@@ -158,10 +168,12 @@ def figure(frame, search, path: Path) -> None:
 
 def _integral(frame):
     """The counts as integers in fit.csv, empty where a trial was not judged or a row is a reading's
-    (pandas' nullable Int64: a column with a gap would otherwise be written as 29.0)."""
+    (pandas' nullable Int64: a column with a gap would otherwise be written as 29.0); a mean over fit.seeds
+    that is not whole stays as it is."""
     counts = [c for c in frame.columns if c == "trial" or c.startswith("networks_")
               or c.endswith(("_values", "_testable", "_indistinguishable", "_equivalent"))]
-    return frame.astype(dict.fromkeys(counts, "Int64"))
+    whole = [c for c in counts if (frame[c].dropna() % 1 == 0).all()]
+    return frame.astype(dict.fromkeys(whole, "Int64"))
 
 
 def write(out: Path, search, studies, readings) -> None:

@@ -197,12 +197,20 @@ class Dask:
 # much in this process, and `+study=1` on 2 workers ran 8 to 12 % slower than under joblib. No dashboard is started,
 # a loop blocked for seconds shows as well at a check a second, and a task a worker holds one at a time
 # (saturation 1.0, not 1.1's two, so that no task waits behind a busy worker while another is free) is
-# never stolen: so no profile, a check a second and no work stealing.
+# never stolen: so no profile, a check a second and no work stealing. The memory monitor (every 100 ms)
+# and the system monitor (every 500 ms) then still took 3.4 % of a core between the run's process and its
+# two workers while idle, 1.4 to 1.6 % at a check of memory a second and of the system every 2 s: a population's
+# memory grows over minutes, not in a second.
 WORKER_CONFIG = {"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
                  "distributed.worker.profile.enabled": False,
-                 "distributed.admin.tick.interval": "1s"}
+                 "distributed.admin.tick.interval": "1s",
+                 "distributed.worker.memory.monitor-interval": "1s",
+                 "distributed.admin.system-monitor.interval": "2s"}
 CLUSTER_CONFIG = {**WORKER_CONFIG, "distributed.scheduler.worker-saturation": 1.0,
                   "distributed.scheduler.work-stealing": False}
+
+
+QUIET_HTTP = {"dashboard_address": "127.0.0.1:0"}  # a LocalCluster's scheduler_kwargs: see _cluster
 
 
 def worker_config_file() -> str:
@@ -267,9 +275,11 @@ def _cluster(spec: dict, n_jobs: int, LocalCluster):
         # jobs started as the work needs them, within the bounds
         cluster.adapt(minimum_jobs=int(bounds["minimum_jobs"]), maximum_jobs=int(bounds["maximum_jobs"]))
         return cluster
-    # on this machine only; no dashboard (it needs bokeh, which the extra does not bring)
+    # on this machine only; no dashboard (it needs bokeh, which the extra does not bring); the scheduler's
+    # HTTP server (health, metrics) comes without it, on 8787 unless told otherwise: any free port, so that
+    # two runs on one machine do not warn of the port
     return LocalCluster(n_workers=n_jobs, threads_per_worker=1, processes=True, host="127.0.0.1",
-                        dashboard_address=None)
+                        dashboard_address=None, scheduler_kwargs=QUIET_HTTP)
 
 
 def _trim_threshold() -> str | None:

@@ -2,8 +2,9 @@
 
 Two things, in one command:
 - `+study=1` trained on parallel=local and on parallel=dask (a LocalCluster of --n-jobs single-threaded
-  workers, its start included) on the same machine, in turns (--rounds of each, the fastest kept), with
-  nothing stored: the wall time of each, `dask/local:` their ratio, and whether the numbers are the same;
+  workers) on the same machine, in turns (--rounds of each, the fastest kept), each starting its workers
+  afresh as a user's command does, with nothing stored: the wall time of each, `dask/local:` their ratio,
+  and whether the numbers are the same;
 - the planner's makespan (runner.makespan over runner.cost, the populations split as a run splits them for
   that many workers) of Study 1 and of the whole paper (Study 1 and Study 2 under both paddings, each
   network once) on 1, 2, 8, 32 and 128 workers, as a share of one worker's. Pure arithmetic: nothing
@@ -93,11 +94,15 @@ def _timed(cfg) -> tuple[float, list]:
 
 def dask_against_local(repetitions: int, sub_epochs: int, n_jobs: int, rounds: int) -> None:
     import pandas as pd
+    from joblib.externals.loky import get_reusable_executor
 
     common = ("+study='1'", f"repetitions={repetitions}", f"train.sub_epochs={sub_epochs}", f"n_jobs={n_jobs}",
               "store=null")
     local = dask = float("inf")
     for _ in range(rounds):  # in turns, so that a machine's drift in speed falls on both alike
+        # joblib keeps its workers for the next run in the same process (the dask run starts its cluster
+        # afresh): a user's command starts its workers, and so does each round here
+        get_reusable_executor().shutdown(wait=True)
         seconds, local_rows = _timed(_composed(*common))
         local = min(local, seconds)
         seconds, dask_rows = _timed(_composed(*common, "parallel=dask"))
@@ -105,7 +110,7 @@ def dask_against_local(repetitions: int, sub_epochs: int, n_jobs: int, rounds: i
     same = pd.DataFrame(local_rows).equals(pd.DataFrame(dask_rows))
     workers = f"{n_jobs} worker" + ("s" if n_jobs != 1 else "")
     print(f"+study=1, {repetitions} repetitions of {sub_epochs} sub-epochs on {workers}, the fastest of "
-          f"{rounds}: parallel=local {local:.1f} s, parallel=dask {dask:.1f} s (its LocalCluster's start included); "
+          f"{rounds}: parallel=local {local:.1f} s, parallel=dask {dask:.1f} s (each starting its workers); "
           f"the same numbers: {'yes' if same else 'NO'}")
     print(f"dask/local: {dask / local:.3f}")
     print("\nthe planner's makespan (runner.makespan), a share of one worker's:")

@@ -170,7 +170,10 @@ def fidelity(values: pd.DataFrame) -> pd.DataFrame:
     the distance) and p, the verdict, and the equivalence test's p and outcome (countgrid.agreement)."""
     rows = []
     for _, v in values.iterrows():
-        summaries = (v["mean"], v["sd"], int(v["n"]), v.paper_mean, v.paper_sd, PAPER_REPETITIONS)
+        # a value the run does not make (under study.stage2.stage_networks=per_loop no stage cell is the
+        # paper's one Stage 1B, but 1B_L and 1B_NL): no repetitions, so not testable
+        n = 0 if pd.isna(v["n"]) else int(v["n"])
+        summaries = (v["mean"], v["sd"], n, v.paper_mean, v.paper_sd, PAPER_REPETITIONS)
         t, p = welch(*summaries)
         tost = agreement.equivalence(*summaries)
         verdict = "not testable" if np.isnan(p) else (INDISTINGUISHABLE if p > FIDELITY_ALPHA else "differs")

@@ -111,6 +111,24 @@ def test_judged_on_the_chosen_trial_alone_a_trial_runs_only_what_its_fitted_valu
     assert not any("." in row[header.index(c)] for c in ("trial", "held_out_values", "fit_indistinguishable"))
 
 
+def test_over_several_seeds_a_trials_figures_are_the_means_of_its_figures_at_each_seed(searched, monkeypatch):
+    """fit.seeds=[0,1]: every trial trained and judged at both seeds, its objective the mean of its fitted
+    distance at each (seed 0's is the search above, seed 1's a search of its own) plus the penalty."""
+    run = in_process(monkeypatch, searched)
+    run(*fit_args(searched, "seed=1", run="seed1"), module="countgrid.fit")
+    run(*fit_args(searched, "fit.seeds=[0,1]", run="seeds"), module="countgrid.fit")
+    by_seed = [frame(searched / r).set_index(["mode", WINDOW.replace(".", "_")]) for r in ("run", "seed1")]
+    both = frame(searched / "seeds").set_index(["mode", WINDOW.replace(".", "_")])
+    assert len(both) == len(by_seed[0]) and (both.loc["search"].networks_trained == 0).all()  # both seeds stored
+    for column in ("fit_distance", "held_out_distance", "fit_indistinguishable", "held_out_equivalent"):
+        mean = (by_seed[0][column] + by_seed[1][column]) / 2
+        pd.testing.assert_series_equal(both[column].astype(float), mean.astype(float).loc[both.index],
+                                       check_names=False)
+    trials = both.loc["search"]
+    assert (trials.objective == trials.fit_distance + 2.0 * trials.k).all()
+    assert "trained and judged at seeds 0, 1" in (searched / "seeds" / "fit.md").read_text()
+
+
 @pytest.mark.slow  # a process of its own trains the paper's three runs, twice
 def test_a_fit_stopped_by_a_signal_is_one_line_and_its_rerun_resumes(tmp_path):
     """SIGTERM while the first trial trains: one line naming the signal (no traceback from Optuna's
@@ -205,6 +223,24 @@ def test_a_value_the_paper_prints_twice_counts_once_on_the_fit_side():
         split.fold("f", ["II"], ["I"], CATALOGUE)
 
 
+def test_a_trial_lacking_one_held_out_value_is_judged_on_the_others():
+    """study.stage2.stage_networks=per_loop has no cell that is the paper's one Stage 1B (1B_L and 1B_NL
+    instead): that value is not testable, its table judged on the rest; a trial that ran none of the
+    held-out values' runs (fit.judge=chosen) is not judged."""
+    from omegaconf import OmegaConf
+
+    from countgrid import fit, fit_report
+
+    search = object.__new__(fit.Search)  # no run composed: judged against the four values above
+    search.catalogue, search.dims = CATALOGUE.assign(cell=["c4", "L_No", "L_No", "L_No"]), []
+    search.cfg = OmegaConf.create({"fit": {"penalty": 2.0}})
+    fold = split.fold("f", ["I"], ["II", "III"], CATALOGUE)
+    made = {"stay c4 counting": [84.0, 8.0, 15], "base L_No counting": [80.0, 10.0, 15]}
+    row = fit_report._row(search, fold, made, {})
+    assert (row["held_out_values"], row["held_out_testable"]) == (2, 1) and row["held_out_distance"] > 0
+    assert pd.isna(fit_report._row(search, fold, {"stay c4 counting": [84.0, 8.0, 15]}, {})["held_out_values"])
+
+
 def test_leave_one_table_out_holds_out_each_table_in_turn():
     folds = split.folds("leave_one_table_out", [], [], CATALOGUE.assign(
         table=["I", "II", "II", "III"], value=["a", "b", "c", "d"], paper_mean=[1.0, 2.0, 3.0, 4.0]))
@@ -230,6 +266,11 @@ def refused(app, capsys, args) -> str:
     (["fit.split=halves"], "fit.split"),
     (["fit.mode=everything"], "fit.mode"),
     (["+study=1"], "leave +study out"),
+    (["fit.seeds=[]"], "fit.seeds"),
+    (["fit.seeds=[0,0]"], "fit.seeds"),
+    (["fit.seeds=[0,half]"], "fit.seeds"),
+    (["fit.seeds=2"], "fit.seeds"),
+    (["fit.seeds=[0,1]", "seed=3"], "leave seed= out"),
 ])
 def test_bad_input_is_one_line_and_exit_2_before_anything_trains(tmp_path, app, capsys, args, says):
     assert says in refused(app, capsys, fit_args(tmp_path) + args)

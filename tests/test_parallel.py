@@ -7,11 +7,14 @@ import json
 import logging
 import os
 import signal
+import socket
 import sqlite3
 import subprocess
 import sys
 import threading
 import time
+import warnings
+from contextlib import contextmanager
 from pathlib import Path
 
 import dask
@@ -38,7 +41,7 @@ LOCAL_CLUSTER = {"backend": "dask", "address": None, "cluster": None, "timeout":
 def cluster():
     """A scheduler and 2 workers of the tests' own, reached as parallel.address."""
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
-                      dashboard_address=None) as running:
+                      dashboard_address=None, scheduler_kwargs=parallel.QUIET_HTTP) as running:
         yield running
 
 
@@ -238,7 +241,8 @@ def test_dask_keys_under_the_local_backend_are_refused_by_name(app, tmp_path, ca
 
 
 def test_a_scheduler_lost_mid_run_is_one_line_and_what_finished_is_kept(local, tmp_path, monkeypatch):
-    doomed = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None)
+    doomed = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None,
+                          scheduler_kwargs=parallel.QUIET_HTTP)
     add = store_module.Store.add
 
     def then_lose_the_scheduler(self, networks, scores):
@@ -288,10 +292,23 @@ def test_a_slurm_cluster_gives_its_workers_a_staggered_lifetime_and_single_threa
     prologue = script[script.index("export DASK_CONFIG"):script.index("countgrid.yaml")] + 'countgrid.yaml"'
     probe = ("import dask, distributed; c = dask.config.get('distributed');"
              "print(c['nanny']['pre-spawn-environ'].get('MALLOC_TRIM_THRESHOLD_'), c['worker']['profile']['enabled'],"
-             " c['admin']['tick']['interval'])")
+             " c['admin']['tick']['interval'], c['worker']['memory']['monitor-interval'],"
+             " c['admin']['system-monitor']['interval'])")
     shell = subprocess.run(["bash", "-c", f"{prologue}\n{sys.executable} -c \"{probe}\""], capture_output=True,
                            text=True, check=True)
-    assert shell.stdout.split() == ["None", "False", "1s"]
+    assert shell.stdout.split() == ["None", "False", "1s", "1s", "2s"]
+
+
+@contextmanager
+def busy_port(port: int):
+    """The port held, as another program would hold it (or already held: then as it is)."""
+    with socket.socket() as held:
+        try:
+            held.bind(("127.0.0.1", port))
+            held.listen()
+        except OSError:
+            pass
+        yield
 
 
 def test_our_local_cluster_keeps_mallocs_own_thresholds_and_workers_with_dasks_are_warned_of(cluster, caplog,
@@ -301,12 +318,19 @@ def test_our_local_cluster_keeps_mallocs_own_thresholds_and_workers_with_dasks_a
     # the tests' own cluster's nannies left dask's value in this process's environment (a nanny sets
     # os.environ before it spawns), which a nanny takes over its config: as in a fresh process, without it
     monkeypatch.delenv("MALLOC_TRIM_THRESHOLD_", raising=False)
-    with parallel.connect(LOCAL_CLUSTER, 2) as backend:
-        assert set(backend.client.run(parallel._trim_threshold).values()) == {None}
-        # nor the wake-ups that took 4 % of a core in each worker: the profiler, a loop check every 20 ms
-        assert set(backend.client.run(dask.config.get, "distributed.worker.profile.enabled").values()) == {False}
-        assert set(backend.client.run(dask.config.get, "distributed.admin.tick.interval").values()) == {"1s"}
-        assert "stealing" not in backend.client.cluster.scheduler.extensions
+    # a second run on the machine (or a test beside it) holding dask's usual port: no warning of it
+    with busy_port(8787), warnings.catch_warnings(record=True) as warned:
+        warnings.simplefilter("always")
+        with parallel.connect(LOCAL_CLUSTER, 2) as backend:
+            assert set(backend.client.run(parallel._trim_threshold).values()) == {None}
+            # nor the wake-ups that took 4 % of a core in each worker (the profiler, a loop check every 20 ms),
+            # then 3.4 % between them all, idle (a memory check every 100 ms, a system record every 500 ms)
+            for key, value in {"distributed.worker.profile.enabled": False, "distributed.admin.tick.interval": "1s",
+                               "distributed.worker.memory.monitor-interval": "1s",
+                               "distributed.admin.system-monitor.interval": "2s"}.items():
+                assert set(backend.client.run(dask.config.get, key).values()) == {value}, key
+            assert "stealing" not in backend.client.cluster.scheduler.extensions
+    assert not [w for w in warned if "8787" in str(w.message)]
     with caplog.at_level(logging.WARNING, logger="countgrid.parallel"), parallel.connect(on(cluster), 2):
         pass
     assert "2 of the workers run with MALLOC_TRIM_THRESHOLD_ set" in caplog.text
@@ -333,6 +357,7 @@ def test_a_worker_without_a_compiler_says_so_as_a_local_run_does(tmp_path):
     """The workers build the compiled core on first use in a cache of their own; without a compiler the run
     ends in the local run's one line, naming the way out."""
     with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None,
+                      scheduler_kwargs=parallel.QUIET_HTTP,
                       env={"CXX": "no-such-compiler", "COUNTGRID_CACHE": str(tmp_path / "cache")}) as bare:
         with pytest.raises(InputError) as refused:
             train(TWO_CELLS, {**on(bare), "retries": 0})
@@ -355,6 +380,29 @@ def test_where_a_sweep_ran_is_no_setting_to_compare():
     runs = [Run(parallel="local"), Run(parallel="dask", **{"parallel.address": "tcp://a:8786"}),
             Run(parallel="dask", **{"parallel.address": "tcp://b:8786", "parallel.retries": 0})]
     assert sensitivity.groups(runs) == ([], {"": runs})
+
+
+def test_each_round_of_the_benchmark_starts_the_local_workers_afresh_as_the_dask_cluster(monkeypatch, capsys):
+    """joblib keeps its workers for the next run in the same process: a second local round on them would
+    skip the start that the dask round pays and a user's command pays."""
+    import os
+
+    from joblib import Parallel, delayed
+
+    from countgrid import scaling
+
+    workers = []
+
+    def timed(cfg):
+        if cfg.parallel.backend == "local":
+            workers.append(set(Parallel(n_jobs=2)(delayed(os.getpid)() for _ in range(4))))
+        return 1.0, [{"counting": 1.0}]
+
+    monkeypatch.setattr(scaling, "_timed", timed)
+    monkeypatch.setattr(scaling, "makespan_table", lambda: [])
+    scaling.dask_against_local(1, 20, 2, rounds=2)
+    assert len(workers) == 2 and not workers[0] & workers[1]
+    assert "dask/local: 1.000" in capsys.readouterr().out
 
 
 @pytest.mark.slow  # a developer's tool, two trainings of a study on two backends

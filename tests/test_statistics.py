@@ -130,9 +130,13 @@ def test_welch_is_untestable_without_variance_or_repetitions():
 def test_fidelity_verdicts():
     values = pd.DataFrame([{"value": "close", "mean": 90.0, "sd": 5.0, "n": 15, "paper_mean": 90.3, "paper_sd": 4.9},
                            {"value": "far", "mean": 46.2, "sd": 8.9, "n": 15, "paper_mean": 87.9, "paper_sd": 5.9},
-                           {"value": "flat", "mean": 100.0, "sd": 0.0, "n": 15, "paper_mean": 100.0, "paper_sd": 0.0}])
+                           {"value": "flat", "mean": 100.0, "sd": 0.0, "n": 15, "paper_mean": 100.0, "paper_sd": 0.0},
+                           # a value the run does not make (no such cell): nothing to test, not an error
+                           {"value": "missing", "mean": np.nan, "sd": np.nan, "n": np.nan, "paper_mean": 45.3,
+                            "paper_sd": 4.0}])
     f = statistics.fidelity(values)
-    assert list(f.verdict) == ["indistinguishable", "differs", "not testable"]
+    assert list(f.verdict) == ["indistinguishable", "differs", "not testable", "not testable"]
+    assert np.isnan(f.tost_p.iloc[3]) and not f.equivalent.iloc[3]
     assert f["diff"].iloc[1] == pytest.approx(46.2 - 87.9) and (f.paper_n == 15).all()
 
 
