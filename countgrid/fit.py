@@ -144,13 +144,11 @@ def storage_of(cfg: DictConfig):
 
 def study_name(cfg: DictConfig, fold, base: list[str], dims: list[Dimension], mode: str, fitted: list) -> str:
     """A search's Optuna study: its space, fold and mode, and a digest of what its objective depends on (the
-    runs' settings, the space, the fitted published values, the penalty and what a trial runs; never a
+    runs' settings and fit.seeds, the space, the fitted published values, the penalty and what a trial runs; never a
     held-out value)."""
     what = [base, [d.key for d in dims], [list(map(str, d.values)) for d in dims], fitted, float(cfg.fit.penalty)]
     if cfg.fit.judge == "chosen":  # its trials made no held-out values: not the trials of fit.judge=every
         what.append("judge=chosen")
-    if cfg.fit.get("seeds") is not None:  # its objective a mean over seeds: not one seed's trials
-        what.append(["seeds", [int(x) for x in cfg.fit.seeds]])
     digest = hashlib.sha256(json.dumps(what, sort_keys=True).encode()).hexdigest()[:10]
     return f"fit-{cfg.fit.name}-{mode}-{fold.label.replace(' ', '_')}-{digest}"
 
@@ -195,6 +193,9 @@ class Search:
                            for fold in self.folds}
         self.studies = {d.key: list(d.studies) for d in self.dims}
         self.seeds = seeds_of(cfg, base)
+        # what a trial's values and a search's study depend on beside the choices: a mean over fit.seeds is
+        # not one seed's values
+        self.key_base = base if self.seeds is None else [*base, f"fit.seeds={self.seeds}"]
         self.spec = self.check()
         self.storage = storage_of(cfg)
         self.store = trial.Remembered(open_store(cfg.store)) if cfg.store else None
@@ -250,7 +251,7 @@ class Search:
         runs = self.runs if runs is None else runs
         if self.seeds is None:
             return self._at(runs, self.base, choices)
-        key = trial.cache_key(runs, [*self.base, f"fit.seeds={self.seeds}"], self.off(choices))
+        key = trial.cache_key(runs, self.key_base, self.off(choices))
         if key in self.cache:
             return self._repeated(self.cache[key])
         evs = [self._at(runs, [*self.base, f"seed={seed}"], choices) for seed in self.seeds]
@@ -276,8 +277,7 @@ class Search:
     def known_values(self, choices: dict) -> dict | list | None:
         """A trial's values over every run of the split if they were ever made (fit.judge=chosen makes them
         for the chosen trials alone), else None."""
-        base = self.base if self.seeds is None else [*self.base, f"fit.seeds={self.seeds}"]
-        ev = self.cache.get(trial.cache_key(self.runs, base, self.off(choices)))
+        ev = self.cache.get(trial.cache_key(self.runs, self.key_base, self.off(choices)))
         return None if ev is None else ev["values"]
 
     def judge(self, values, names) -> dict:
@@ -324,7 +324,7 @@ class Search:
         # Optuna's too, which logs it as a warning with its traceback before study.optimize raises it.
         optuna.logging.set_verbosity(optuna.logging.ERROR)
         fitted = self.catalogue[self.catalogue.value.isin(set(fold.fit))][["value", "paper_mean", "paper_sd"]]
-        f, name = self.cfg.fit, study_name(self.cfg, fold, self.base, dims, mode, fitted.values.tolist())
+        f, name = self.cfg.fit, study_name(self.cfg, fold, self.key_base, dims, mode, fitted.values.tolist())
         grid = points is None and grid_size(dims) <= int(f.grid_limit)
         total = len(points) if points is not None else grid_size(dims) if grid else int(f.trials)
         existing = optuna.create_study(study_name=name, storage=self.storage, direction="minimize",

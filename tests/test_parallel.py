@@ -385,8 +385,6 @@ def test_where_a_sweep_ran_is_no_setting_to_compare():
 def test_each_round_of_the_benchmark_starts_the_local_workers_afresh_as_the_dask_cluster(monkeypatch, capsys):
     """joblib keeps its workers for the next run in the same process: a second local round on them would
     skip the start that the dask round pays and a user's command pays."""
-    import os
-
     from joblib import Parallel, delayed
 
     from countgrid import scaling
