@@ -21,6 +21,8 @@ fit:
                       # fold's chosen trial and the readings alone (a training space at a third of the cost)
   only: null          # the dimensions of the space to use (a list of keys); null = all
   penalty: 2.0        # added to the fitted distance per dimension moved off the spec reading (2: Akaike's criterion)
+  distance: means     # the objective's distance: means (the sum of squared Welch t) | means_and_spreads (plus the
+                      # spread distance, the sum of squared log SD ratio z: a wider spread no longer comes closer)
   grid_limit: 64      # a space with at most this many combinations is searched whole (Optuna's grid sampler)
   trials: 50          # trials of a larger space (a seeded TPE)
   seed: 0             # the samplers' seed

@@ -10,7 +10,11 @@ near the line crosses it with new random draws alone. Beside it:
   off the default reading; it moves continuously with every mean;
 - an **equivalence test** per value, two one-sided Welch tests (TOST) against a margin fixed in
   percentage points: positive evidence that ours is within the margin of the paper's, which a large p
-  of Welch's test is not.
+  of Welch's test is not;
+- the **spread distance**, the sum of squared z of the log SD ratios: how far our spreads are from the
+  paper's, which the distance does not see (a wider spread only shrinks its t). Beside the distance it
+  is, per value, the second of the two summaries compared; their sum is what a choice that widens our
+  spread to come closer cannot lower for free (docs/agreement.md).
 
 Everything here works from the two summaries (mean, SD with ddof = 1, n): the paper gives no
 per-repetition scores, so pingouin's `tost` and statsmodels' `ttost_ind`, which take samples, do not apply.
@@ -65,8 +69,28 @@ def equivalence(mean_a: float, sd_a: float, n_a: int, mean_b: float, sd_b: float
     return float(max(above_lower, below_upper))
 
 
-def _testable(fidelity: pd.DataFrame) -> pd.Series:
-    return fidelity["t"].notna() if len(fidelity) else pd.Series(dtype=bool)
+def spread_z(sd_a: float, n_a: int, sd_b: float, n_b: int) -> float:
+    """How far apart two spreads are, in standard errors: the difference of the two log variances, each
+    less its bias, over the standard error of that difference. For a normal sample of n the log of its
+    variance (ddof = 1) has mean log(sigma^2) + digamma(k/2) - log(k/2) and variance trigamma(k/2), k = n - 1,
+    so z is about standard normal when the two are drawn alike and, like Welch's t, it uses both sides'
+    uncertainty. NaN where untestable: fewer than two repetitions on a side, a value missing, or no
+    variance on a side (its log is minus infinity: the spread distance says over how many values it is)."""
+    values = (sd_a, sd_b)
+    if any(v is None or pd.isna(v) for v in values) or min(n_a, n_b) < 2 or not (sd_a > 0 and sd_b > 0):
+        return np.nan
+    from scipy import special
+
+    def centred(sd: float, n: int) -> float:
+        k = n - 1
+        return 2 * math.log(sd) - (special.digamma(k / 2) - math.log(k / 2))
+
+    se = math.sqrt(special.polygamma(1, (n_a - 1) / 2) + special.polygamma(1, (n_b - 1) / 2))
+    return float((centred(sd_a, n_a) - centred(sd_b, n_b)) / se)
+
+
+def _testable(fidelity: pd.DataFrame, column: str = "t") -> pd.Series:
+    return fidelity[column].notna() if len(fidelity) else pd.Series(dtype=bool)
 
 
 def distance(fidelity: pd.DataFrame) -> float:
@@ -76,21 +100,41 @@ def distance(fidelity: pd.DataFrame) -> float:
     return float((t.astype(float) ** 2).sum()) if len(t) else np.nan
 
 
+def spread(fidelity: pd.DataFrame) -> float:
+    """The spread distance: the sum of squared spread_z over the rows that have one (NaN when none has)."""
+    z = fidelity["spread_z"][_testable(fidelity, "spread_z")] if len(fidelity) else pd.Series(dtype=float)
+    return float((z.astype(float) ** 2).sum()) if len(z) else np.nan
+
+
 def summary(fidelity: pd.DataFrame) -> dict:
     """A fidelity table's agreement: `values` (rows), `testable` (rows with a Welch test),
-    `indistinguishable` (Welch p > FIDELITY_ALPHA), `equivalent` (TOST p < EQUIVALENCE_ALPHA), `distance`."""
+    `indistinguishable` (Welch p > FIDELITY_ALPHA), `equivalent` (TOST p < EQUIVALENCE_ALPHA), `distance`,
+    and `spread` over `spread_testable` rows (the spread distance)."""
     if not len(fidelity):
-        return {"values": 0, "testable": 0, "indistinguishable": 0, "equivalent": 0, "distance": np.nan}
+        return {"values": 0, "testable": 0, "indistinguishable": 0, "equivalent": 0, "distance": np.nan,
+                "spread_testable": 0, "spread": np.nan}
     return {"values": len(fidelity), "testable": int(_testable(fidelity).sum()),
             "indistinguishable": int((fidelity.verdict == INDISTINGUISHABLE).sum()),
-            "equivalent": int((fidelity.tost_p < EQUIVALENCE_ALPHA).sum()), "distance": distance(fidelity)}
+            "equivalent": int((fidelity.tost_p < EQUIVALENCE_ALPHA).sum()), "distance": distance(fidelity),
+            "spread_testable": int(_testable(fidelity, "spread_z").sum()), "spread": spread(fidelity)}
+
+
+def _over(testable: int) -> str:
+    return f"over {testable} value{'s' if testable != 1 else ''}"
 
 
 def distance_text(value: float, testable: int) -> str:
     """`distance 123.4 (sum of squared Welch t over 12 values)`, or why there is none."""
     if testable == 0:
         return "no distance (no testable value)"
-    return f"distance {value:.1f} (sum of squared Welch t over {testable} value{'s' if testable != 1 else ''})"
+    return f"distance {value:.1f} (sum of squared Welch t {_over(testable)})"
+
+
+def spread_text(value: float, testable: int) -> str:
+    """`spread distance 45.6 (sum of squared log SD ratio z over 11 values)`, or why there is none."""
+    if testable == 0:
+        return "no spread distance (no value with a spread on both sides)"
+    return f"spread distance {value:.1f} (sum of squared log SD ratio z {_over(testable)})"
 
 
 def line(fidelity: pd.DataFrame) -> str:
@@ -99,4 +143,4 @@ def line(fidelity: pd.DataFrame) -> str:
     n = s["values"]
     return (f"{s['indistinguishable']} of {n} published values indistinguishable (Welch p > {FIDELITY_ALPHA:g}), "
             f"{s['equivalent']} of {n} equivalent within ±{EQUIVALENCE_MARGIN:g} points (TOST), "
-            + distance_text(s["distance"], s["testable"]))
+            + distance_text(s["distance"], s["testable"]) + ", " + spread_text(s["spread"], s["spread_testable"]))

@@ -5,7 +5,9 @@ candidate values, the spec reading's among them, each argued from the paper's wo
 published values and judged on others it never sees (countgrid.split). A trial is the paper's runs under
 one combination of choices (countgrid.trial); its objective is the distance over the fitted values
 (countgrid.agreement: the sum of squared Welch t) plus `fit.penalty` for every dimension moved off the
-spec reading, so a choice must earn its place (with the default 2, Akaike's criterion). Optuna proposes
+spec reading, so a choice must earn its place (with the default 2, Akaike's criterion); with
+`fit.distance=means_and_spreads` the spread distance too, so a choice that only widens our spread pays
+for it. Optuna proposes
 the trials: every combination where the space is small (its grid sampler), a seeded TPE otherwise; or,
 with `fit.mode=screen`, each candidate alone against the spec reading. Trials live in an Optuna storage
 with their values, so a rerun resumes and a repeated trial is not run again; their networks live in the
@@ -35,6 +37,7 @@ from countgrid.config import ConfigError, validate
 log = logging.getLogger("countgrid.fit")
 
 MODES = ("search", "screen", "screen_then_search")
+DISTANCES = ("means", "means_and_spreads")  # fit.distance: the distance alone, or the distance plus the spread distance
 JUDGES = ("every", "chosen")
 KINDS = ("scoring", "training")
 
@@ -144,11 +147,13 @@ def storage_of(cfg: DictConfig):
 
 def study_name(cfg: DictConfig, fold, base: list[str], dims: list[Dimension], mode: str, fitted: list) -> str:
     """A search's Optuna study: its space, fold and mode, and a digest of what its objective depends on (the
-    runs' settings and fit.seeds, the space, the fitted published values, the penalty and what a trial runs; never a
-    held-out value)."""
+    runs' settings and fit.seeds, the space, the fitted published values, the penalty, the distance and what a
+    trial runs; never a held-out value)."""
     what = [base, [d.key for d in dims], [list(map(str, d.values)) for d in dims], fitted, float(cfg.fit.penalty)]
     if cfg.fit.judge == "chosen":  # its trials made no held-out values: not the trials of fit.judge=every
         what.append("judge=chosen")
+    if cfg.fit.distance != "means":  # another objective; the default's studies keep the names they had
+        what.append(f"distance={cfg.fit.distance}")
     digest = hashlib.sha256(json.dumps(what, sort_keys=True).encode()).hexdigest()[:10]
     return f"fit-{cfg.fit.name}-{mode}-{fold.label.replace(' ', '_')}-{digest}"
 
@@ -179,6 +184,8 @@ class Search:
             raise ConfigError("fit.mode", f.mode, f"allowed values: {', '.join(MODES)}")
         if f.judge not in JUDGES:
             raise ConfigError("fit.judge", f.judge, f"allowed values: {', '.join(JUDGES)}")
+        if f.distance not in DISTANCES:
+            raise ConfigError("fit.distance", f.distance, f"allowed values: {', '.join(DISTANCES)}")
         self.dims = restricted(dimensions(f), f.only)
         if not self.dims:
             raise ConfigError("fit.dimensions", [], "a space needs at least one dimension")
@@ -299,9 +306,15 @@ class Search:
         return {k: float(np.mean([s[k] for s in summaries])) for k in summaries[0]}
 
     def score(self, values, fold, k: int) -> float:
-        """The objective: the fitted values' distance (its mean over fit.seeds) plus the penalty per dimension
-        moved off the spec reading; the held-out values never enter it."""
-        distance = self.judge(values, fold.fit)["distance"]
+        """The objective: the fitted values' distance (its mean over fit.seeds), with fit.distance=
+        means_and_spreads plus their spread distance, plus the penalty per dimension moved off the spec
+        reading; the held-out values never enter it."""
+        judged = self.judge(values, fold.fit)
+        distance = judged["distance"]
+        if self.cfg.fit.distance == "means_and_spreads":
+            # a value without a spread on both sides (a repetition-less SD of 0) adds nothing, as the
+            # distance's untestable values do
+            distance += judged["spread"] if judged["spread"] == judged["spread"] else 0.0
         # no testable fitted value (every repetition diverged, say): no distance, the worst objective
         return (distance if distance == distance else math.inf) + float(self.cfg.fit.penalty) * k
 

@@ -64,8 +64,8 @@ def _count(r, side: str) -> str:
             f"{r[f'{side}_distance']:.1f}")
 
 
-def _change(r, spec, side: str) -> str:
-    d, d0 = r[f"{side}_distance"], spec[f"{side}_distance"]
+def _change(r, spec, side: str, figure: str = "distance") -> str:
+    d, d0 = r[f"{side}_{figure}"], spec[f"{side}_{figure}"]
     return "not judged" if r[f"{side}_values"] != r[f"{side}_values"] else f"{d:.1f} ({d - d0:+.1f})"
 
 
@@ -104,13 +104,15 @@ def fold_markdown(frame, fold, search) -> list[str]:
         return lines + ["The spec reading was not among this fold's trials."]
     s = spec.iloc[0]
     lines += ["| candidate | fitted distance (change) | held-out distance (change) | fitted indist. | "
-              "held-out indist. |", "|---|---|---|---|---|"]
+              "held-out indist. | fitted spread distance (change) | held-out spread distance (change) |",
+              "|---|---|---|---|---|---|---|"]
     alone = trials[trials.k == 1].drop_duplicates("moved")
     for _, r in alone.iterrows():
         lines.append(f"| {r.moved} | {_change(r, s, 'fit')} | {_change(r, s, 'held_out')} | "
-                     f"{_indistinguishable(r, 'fit')} | {_indistinguishable(r, 'held_out')} |")
+                     f"{_indistinguishable(r, 'fit')} | {_indistinguishable(r, 'held_out')} | "
+                     f"{_change(r, s, 'fit', 'spread')} | {_change(r, s, 'held_out', 'spread')} |")
     if alone.empty:
-        lines.append("| (no trial moved a single dimension) | | | | |")
+        lines.append("| (no trial moved a single dimension) | | | | | | |")
     return lines
 
 
@@ -129,11 +131,14 @@ def markdown(frame, search) -> str:
     f = search.cfg.fit
     seeds = (f" Every trial trained and judged at seeds {', '.join(map(str, search.seeds))}: each figure is "
              "its mean over them." if search.seeds else "")
+    spreads = (" plus their spread distance (the sum of squared log SD ratio z),"
+               if f.distance == "means_and_spreads" else "")
     lines = [f"# Which reading explains the paper: space `{f.name}`, split `{f.split}`, mode `{f.mode}`", "",
-             f"Objective: the distance over the fitted values (the sum of squared Welch t) plus {f.penalty} per "
-             f"dimension moved off the spec reading.{seeds} indist.: Welch p > 0.05; equiv.: equivalent within "
-             f"±{agreement.EQUIVALENCE_MARGIN} points (two one-sided tests). The held-out values never enter the "
-             "objective.", "", f"Command: `{search.command}`", "", "![held-out against fitted distance](fit.png)", ""]
+             f"Objective: the distance over the fitted values (the sum of squared Welch t){spreads} plus "
+             f"{f.penalty} per dimension moved off the spec reading.{seeds} indist.: Welch p > 0.05; equiv.: "
+             f"equivalent within ±{agreement.EQUIVALENCE_MARGIN} points (two one-sided tests). The held-out values "
+             "never enter the objective.", "", f"Command: `{search.command}`", "",
+             "![held-out against fitted distance](fit.png)", ""]
     for fold in search.folds:
         lines += fold_markdown(frame, fold, search) + [""]
     return "\n".join(lines + catalogue_markdown(search) + [""])

@@ -4,11 +4,11 @@ A multirun whose jobs differ in their overrides (`-m +study=1 gestures.scale=0.5
 gesture_pad=stay,base reading=spec,inferred`) is grouped by the settings that differ; jobs that differ
 only in the padding or the study are one group, reported together as the paper reports them. Each group
 gets its own report (countgrid.report); this module computes what compares them, which the report
-writes: sensitivity.csv (one row per group: its settings, the fidelity counts, equivalences and
-distance (countgrid.agreement), the claims count, then our mean of each published value), sensitivity.md
-(with the spread of those over the groups: over the seeds, for a seed sweep, how much of a count is
-chance), and figures/sensitivity.png (each value against the swept setting, the paper's mean and SD as a
-band).
+writes: sensitivity.csv (one row per group: its settings, the fidelity counts, equivalences,
+distance and spread distance (countgrid.agreement), the claims count, then our mean of each published
+value), sensitivity.md (with the spread of those over the groups: over the seeds, for a seed sweep,
+how much of a count is chance), and figures/sensitivity.png (each value against the swept setting, the
+paper's mean and SD as a band).
 """
 
 from __future__ import annotations
@@ -69,13 +69,15 @@ def table(analyses: dict, swept: list[str], grouped: dict[str, list]) -> pd.Data
         agree = agreement.summary(f)
         rows.append({"setting": label, **{k: grouped[label][0].setting(k) for k in swept},
                      "indistinguishable": agree["indistinguishable"], "equivalent": agree["equivalent"],
-                     "distance": agree["distance"], "testable": agree["testable"], "published": len(f),
+                     "distance": agree["distance"], "testable": agree["testable"], "spread": agree["spread"],
+                     "spread_testable": agree["spread_testable"], "published": len(f),
                      "claims_reproduced": int((claims.verdict == "reproduced").sum()) if len(claims) else 0,
                      "claims": len(claims), **dict(zip(f.value, f["mean"]))})
     # the groups' columns in their order (settings, counts, then the values), which the paper's row lacks
     columns = list(dict.fromkeys(k for r in rows + [paper] for k in r))
     t = pd.DataFrame([paper] + rows, columns=columns)
-    counts = ["indistinguishable", "equivalent", "testable", "published", "claims_reproduced", "claims"]
+    counts = ["indistinguishable", "equivalent", "testable", "spread_testable", "published", "claims_reproduced",
+              "claims"]
     # and a swept setting of whole numbers (seed=0,1,2) as such, not 0.0: the paper's row has none
     counts += [k for k in swept if all(type(r[k]) is int for r in rows)]
     return t.astype({c: "Int64" for c in counts if c in t})  # integers, blank in the paper's row
@@ -100,7 +102,7 @@ def _spread_of(column: pd.Series, digits: int, of: str, over: str, first: str | 
 
 
 def _bullets(g: pd.DataFrame, seeds: bool) -> list[str]:
-    """The three figures over the groups g: from the first seed, then over the seeds; or over the settings."""
+    """The figures over the groups g: from the first seed, then over the seeds; or over the settings."""
     over = f"over {len(g)} seeds" if seeds else f"over the {len(g)} settings"
     first = re.search(r"seed=[^,]*", g.setting.iloc[0]).group(0) if seeds else None  # its seed alone
     totals = sorted(set(g.published.astype(int)))
@@ -112,11 +114,15 @@ def _bullets(g: pd.DataFrame, seeds: bool) -> list[str]:
     if g.distance.notna().any():
         lines.append("- distance (sum of squared Welch t over the testable values): "
                      + _spread_of(g.distance, 1, "", over, first))
+    if g.spread.notna().any():
+        lines.append("- spread distance (sum of squared log SD ratio z over the values with a spread): "
+                     + _spread_of(g.spread, 1, "", over, first))
     return lines
 
 
 def spread(t: pd.DataFrame, swept: list[str]) -> list[str]:
-    """The fidelity count, the equivalences and the distance over the groups (none for fewer than two).
+    """The fidelity count, the equivalences, the distance and the spread distance over the groups (none for
+    fewer than two).
     Where the seed is swept, the spread over the seeds, which is how far new random draws alone move them:
     the first seed's figures and their range over the seeds, for each setting of the other swept keys
     (`reading=spec,inferred seed=0,1,2`: one list per reading). Otherwise the range over the settings."""
@@ -149,15 +155,16 @@ def markdown(t: pd.DataFrame, long: pd.DataFrame, swept: list[str]) -> str:
              "Each setting's own report is in the folder of that name. A value is indistinguishable from the "
              f"paper's when Welch's p > {agreement.FIDELITY_ALPHA:g}, equivalent when the two one-sided tests "
              f"(TOST) put the difference within {margin} percentage points; the distance is the sum of squared "
-             "Welch t over the testable values, lower is closer (see any report's fidelity table, and "
-             "docs/agreement.md).", "",
-             f"| setting | published values indistinguishable | equivalent ({margin}) | distance | claims reproduced "
-             "| report |", "|---|---|---|---|---|---|"]
+             "Welch t over the testable values, lower is closer, and the spread distance compares our SDs with "
+             "the paper's (see any report's fidelity table, and docs/agreement.md).", "",
+             f"| setting | published values indistinguishable | equivalent ({margin}) | distance | spread distance "
+             "| claims reproduced | report |", "|---|---|---|---|---|---|---|"]
     for _, r in groups_.iterrows():
         counts = {k: int(r[k]) for k in ("indistinguishable", "equivalent", "published", "claims_reproduced",
                                          "claims")}
         lines.append(f"| {r.setting} | {counts['indistinguishable']} of {counts['published']} | "
                      f"{counts['equivalent']} of {counts['published']} | {_distance(r.distance)} | "
+                     f"{_distance(r.spread)} | "
                      f"{counts['claims_reproduced']} of {counts['claims']} | "
                      f"[{folder(r.setting)}/report.md]({folder(r.setting)}/report.md) |")
     lines += ["", *spread(t, swept)]

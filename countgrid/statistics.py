@@ -167,7 +167,8 @@ def welch(mean_a: float, sd_a: float, n_a: int, mean_b: float, sd_b: float, n_b:
 def fidelity(values: pd.DataFrame) -> pd.DataFrame:
     """One row per published value: `values` has gesture_pad, cell, measure, mean, sd, n (ours, over the
     non-diverged repetitions) and paper_mean, paper_sd; adds diff, Welch's t, t squared (the row's share of
-    the distance) and p, the verdict, and the equivalence test's p and outcome (countgrid.agreement)."""
+    the distance) and p, the verdict, the equivalence test's p and outcome, and the log SD ratio's z and its
+    square (the row's share of the spread distance; countgrid.agreement)."""
     rows = []
     for _, v in values.iterrows():
         # a value the run does not make (under study.stage2.stage_networks=per_loop no stage cell is the
@@ -176,9 +177,11 @@ def fidelity(values: pd.DataFrame) -> pd.DataFrame:
         summaries = (v["mean"], v["sd"], n, v.paper_mean, v.paper_sd, PAPER_REPETITIONS)
         t, p = welch(*summaries)
         tost = agreement.equivalence(*summaries)
+        z = agreement.spread_z(v["sd"], n, v.paper_sd, PAPER_REPETITIONS)
         verdict = "not testable" if np.isnan(p) else (INDISTINGUISHABLE if p > FIDELITY_ALPHA else "differs")
         rows.append({**v.to_dict(), "paper_n": PAPER_REPETITIONS, "diff": v["mean"] - v.paper_mean, "t": t,
                      "t2": t * t, "p": p, "verdict": verdict, "tost_p": tost,
-                     "equivalent": bool(tost < agreement.EQUIVALENCE_ALPHA)})
-    columns = list(values.columns) + ["paper_n", "diff", "t", "t2", "p", "verdict", "tost_p", "equivalent"]
+                     "equivalent": bool(tost < agreement.EQUIVALENCE_ALPHA), "spread_z": z, "spread_z2": z * z})
+    columns = list(values.columns) + ["paper_n", "diff", "t", "t2", "p", "verdict", "tost_p", "equivalent",
+                                      "spread_z", "spread_z2"]
     return pd.DataFrame(rows, columns=columns)

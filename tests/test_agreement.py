@@ -1,5 +1,5 @@
 """The agreement measures (countgrid.agreement, docs/agreement.md): the equivalence test from two summaries,
-the distance, the fidelity line every report opens with, and the spread of a seed sweep."""
+the distance, the spread distance, the fidelity line every report opens with, and the spread of a seed sweep."""
 
 import numpy as np
 import pandas as pd
@@ -88,9 +88,13 @@ ROWS = [(90.0, 5.0, 15, 90.3, 4.9), (46.2, 8.9, 15, 87.9, 5.9), (99.2, 1.2, 15, 
         (100.0, 0.0, 15, 100.0, 0.0)]
 
 
-def test_each_fidelity_row_carries_its_squared_t_and_its_equivalence():
+def test_each_fidelity_row_carries_its_squared_t_its_equivalence_and_its_spread_z():
     f = fidelity(ROWS)
     assert f.t2.iloc[:3].tolist() == pytest.approx((f.t.iloc[:3] ** 2).tolist())
+    assert f.spread_z.iloc[:3].tolist() == pytest.approx([agreement.spread_z(s, n, ps, 15)
+                                                          for _, s, n, _, ps in ROWS[:3]])
+    assert f.spread_z2.iloc[:3].tolist() == pytest.approx((f.spread_z.iloc[:3] ** 2).tolist())
+    assert np.isnan(f.spread_z.iloc[3])
     for (m, s, n, pm, ps), (_, r) in zip(ROWS[:3], f.iterrows()):
         assert r.tost_p == pytest.approx(agreement.equivalence(m, s, n, pm, ps, 15))
         assert r.equivalent == (r.tost_p < 0.05)
@@ -102,7 +106,37 @@ def test_the_distance_is_the_sum_of_squared_welch_t_over_the_testable_values():
     assert agreement.distance(f) == pytest.approx(sum(t**2 for t in f.t.iloc[:3]))
     assert np.isnan(agreement.distance(fidelity(ROWS[3:])))  # nothing testable: no distance, not a perfect 0
     assert agreement.summary(f) == {"values": 4, "testable": 3, "indistinguishable": 2, "equivalent": 1,
-                                    "distance": pytest.approx(agreement.distance(f))}
+                                    "distance": pytest.approx(agreement.distance(f)), "spread_testable": 3,
+                                    "spread": pytest.approx(agreement.spread(f))}
+
+
+@pytest.mark.parametrize("n_a, n_b", [(15, 15), (8, 15), (4, 30)])
+def test_the_spread_z_of_two_samples_drawn_alike_is_standard_normal(n_a, n_b):
+    """Pairs of normal samples with one SD: z centred on 0 with variance 1, whatever the two sizes (the log
+    variance's bias and standard error are a sample size's own)."""
+    rng = np.random.default_rng(7)
+    z = np.array([agreement.spread_z(rng.normal(50, 4, n_a).std(ddof=1), n_a, rng.normal(80, 4, n_b).std(ddof=1), n_b)
+                  for _ in range(20_000)])
+    assert abs(z.mean()) < 0.03 and abs(z.var() - 1) < 0.05
+
+
+def test_the_spread_z_grows_with_the_ratio_of_the_sds_either_way_and_is_untestable_without_one():
+    zs = [agreement.spread_z(sd, 15, 2.0, 15) for sd in (0.5, 1, 2, 4, 8)]
+    assert all(a < b for a, b in zip(zs, zs[1:])) and zs[2] == pytest.approx(0)
+    assert agreement.spread_z(4.0, 15, 2.0, 15) == pytest.approx(-agreement.spread_z(1.0, 15, 2.0, 15))
+    assert np.isnan(agreement.spread_z(0.0, 15, 2.0, 15)) and np.isnan(agreement.spread_z(2.0, 1, 2.0, 15))
+    assert np.isnan(agreement.spread_z(np.nan, 0, 2.0, 15))
+
+
+def test_a_spread_widened_past_the_papers_lowers_the_distance_and_raises_the_spread_distance():
+    """The distance's weakness (docs/agreement.md): our repetitions scattering more shrink every t. A
+    ceiling value as the paper has it, 96.9 (1.6), against ours at 99.0 with our SD widened from 2.1: the
+    distance falls all the way, the spread distance rises, and their sum rises past the narrow one's."""
+    rows = [fidelity([(99.0, sd, 15, 96.9, 1.6)]) for sd in (2.1, 3.0, 5.0)]
+    distances, spreads = [agreement.distance(f) for f in rows], [agreement.spread(f) for f in rows]
+    assert distances[0] > distances[1] > distances[2]
+    assert spreads[0] < spreads[1] < spreads[2]
+    assert distances[2] + spreads[2] > distances[0] + spreads[0]
 
 
 def test_the_distance_moves_continuously_where_the_count_jumps():
@@ -123,9 +157,11 @@ def test_the_report_headline_carries_the_count_the_equivalences_and_the_distance
     claims = pd.DataFrame({"verdict": ["reproduced", "not reproduced"]})
     text = headline(f, claims)
     distance = agreement.distance(f)
+    spread = agreement.spread(f)
     assert text.startswith(f"**2 of 4 published values indistinguishable (Welch p > 0.05), 1 of 4 equivalent "
                            f"within ±{MARGIN:g} points (TOST), distance {distance:.1f} (sum of squared Welch t "
-                           "over 3 values)**")
+                           f"over 3 values), spread distance {spread:.1f} (sum of squared log SD ratio z over 3 "
+                           "values)**")
     assert text.endswith("**1 of 2 claims reproduced**")
     assert agreement.line(f) in text
 
@@ -133,7 +169,8 @@ def test_the_report_headline_carries_the_count_the_equivalences_and_the_distance
 def sweep_table(indistinguishable: list[int], equivalent: list[int], distance: list[float],
                 settings: list[str]) -> pd.DataFrame:
     """sensitivity.table's rows for groups with these figures (12 published values each)."""
-    rows = [{"setting": s, "indistinguishable": i, "equivalent": e, "distance": d, "testable": 12, "published": 12}
+    rows = [{"setting": s, "indistinguishable": i, "equivalent": e, "distance": d, "testable": 12,
+             "spread": d / 2, "spread_testable": 12, "published": 12}
             for s, i, e, d in zip(settings, indistinguishable, equivalent, distance)]
     return pd.DataFrame([{"setting": "paper"}] + rows)
 
@@ -148,6 +185,8 @@ def test_the_spread_over_seeds_gives_the_first_seeds_figures_then_their_range_an
            in text
     assert "- distance (sum of squared Welch t over the testable values): 123.4 at seed=0; 80.0 to 150.2 over 5 " \
            "seeds (mean 112.5)" in text
+    assert "- spread distance (sum of squared log SD ratio z over the values with a spread): 61.7 at seed=0; 40.0 " \
+           "to 75.1 over 5 seeds (mean 56.3)" in text
 
 
 def test_another_sweep_gets_the_range_over_its_settings_and_a_single_setting_none():
@@ -182,8 +221,9 @@ def test_a_seed_sweep_reports_the_spread_of_the_count_and_the_distance_over_the_
     seeds = table.iloc[1:]
     for _, row in seeds.iterrows():
         f = pd.read_csv(multi / row.setting / "fidelity.csv")
-        assert agreement.summary(f) == {"values": 2, **{k: pytest.approx(row[k]) for k in
-                                        ("testable", "indistinguishable", "equivalent", "distance")}}
+        assert agreement.summary(f) == {"values": 2, **{k: pytest.approx(row[k], nan_ok=True) for k in
+                                        ("testable", "indistinguishable", "equivalent", "distance", "spread",
+                                         "spread_testable")}}
     text = (multi / "sensitivity.md").read_text()
     count, first = seeds.indistinguishable.astype(int), seeds.iloc[0]
     assert (f"- published values indistinguishable (Welch p > 0.05): {int(first.indistinguishable)} of 2 at "

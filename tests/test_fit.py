@@ -129,6 +129,24 @@ def test_over_several_seeds_a_trials_figures_are_the_means_of_its_figures_at_eac
     assert "trained and judged at seeds 0, 1" in (searched / "seeds" / "fit.md").read_text()
 
 
+def test_with_the_spreads_the_objective_adds_the_fitted_spread_distance_and_scores_the_stored_trials(
+        searched, monkeypatch):
+    """fit.distance=means_and_spreads: a study of its own (its objective is another), whose trials take their
+    values from the storage, each objective the fitted distance plus the fitted spread distance plus the
+    penalty; fit.csv and fit.md carry the spread distances under either distance."""
+    monkeypatch.setattr(trial, "evaluate", lambda *a, **k: pytest.fail("a stored trial ran again"))
+    in_process(monkeypatch, searched)(*fit_args(searched, "fit.distance=means_and_spreads", run="spreads"),
+                                      module="countgrid.fit")
+    means, spreads = (frame(searched / r) for r in ("run", "spreads"))
+    trials = spreads[spreads["mode"] == "search"]
+    assert len(trials) == 3 and (trials.fit_spread > 0).all() and (trials.fit_spread_testable > 0).all()
+    expected = trials.fit_distance + trials.fit_spread + 2.0 * trials.k
+    assert trials.objective.tolist() == pytest.approx(expected.tolist())
+    pd.testing.assert_series_equal(means.fit_spread, spreads.fit_spread)  # the same values, judged alike
+    text = (searched / "spreads" / "fit.md").read_text()
+    assert "plus their spread distance" in text and "fitted spread distance (change)" in text
+
+
 @pytest.mark.slow  # a process of its own trains the paper's three runs, twice
 def test_a_fit_stopped_by_a_signal_is_one_line_and_its_rerun_resumes(tmp_path):
     """SIGTERM while the first trial trains: one line naming the signal (no traceback from Optuna's
@@ -233,7 +251,7 @@ def test_a_trial_lacking_one_held_out_value_is_judged_on_the_others():
 
     search = object.__new__(fit.Search)  # no run composed: judged against the four values above
     search.catalogue, search.dims = CATALOGUE.assign(cell=["c4", "L_No", "L_No", "L_No"]), []
-    search.cfg = OmegaConf.create({"fit": {"penalty": 2.0}})
+    search.cfg = OmegaConf.create({"fit": {"penalty": 2.0, "distance": "means"}})
     fold = split.fold("f", ["I"], ["II", "III"], CATALOGUE)
     made = {"stay c4 counting": [84.0, 8.0, 15], "base L_No counting": [80.0, 10.0, 15]}
     row = fit_report._row(search, fold, made, {})
@@ -265,6 +283,7 @@ def refused(app, capsys, args) -> str:
     (["fit.held_out=['stay c9 counting']"], "fit.held_out"),
     (["fit.split=halves"], "fit.split"),
     (["fit.mode=everything"], "fit.mode"),
+    (["fit.distance=likelihood"], "fit.distance"),
     (["+study=1"], "leave +study out"),
     (["fit.seeds=[]"], "fit.seeds"),
     (["fit.seeds=[0,0]"], "fit.seeds"),
