@@ -312,7 +312,7 @@ class Search:
         judged = self.judge(values, fold.fit)
         distance = judged["distance"]
         if self.cfg.fit.distance == "means_and_spreads":
-            # a value without a spread on both sides (a repetition-less SD of 0) adds nothing, as the
+            # a value without a spread on both sides (an SD of 0: its repetitions all alike) adds nothing, as the
             # distance's untestable values do
             distance += judged["spread"] if judged["spread"] == judged["spread"] else 0.0
         # no testable fitted value (every repetition diverged, say): no distance, the worst objective
