@@ -211,6 +211,9 @@ CLUSTER_CONFIG = {**WORKER_CONFIG, "distributed.scheduler.worker-saturation": 1.
 
 
 QUIET_HTTP = {"dashboard_address": "127.0.0.1:0"}  # a LocalCluster's scheduler_kwargs: see _cluster
+# A SLURM cluster's scheduler runs on the submitting (login) node, which its users share: its HTTP server on
+# any free port of every interface, so that a second user's run does not find 8787 taken (nor warn of it)
+SLURM_HTTP = {"dashboard_address": ":0"}
 
 
 def worker_config_file() -> str:
@@ -241,6 +244,7 @@ def slurm_cluster(spec: dict):
         worker_extra_args=["--lifetime", str(s["lifetime"]), "--lifetime-stagger", str(s["lifetime_stagger"])],
         job_script_prologue=['export DASK_CONFIG="$(mktemp -d)"',
                              f"echo '{worker_config_file()}' > \"$DASK_CONFIG/countgrid.yaml\""],
+        scheduler_options=SLURM_HTTP,
     )
 
 

@@ -281,11 +281,16 @@ def test_tune_on_two_dask_workers_finishes_its_trials_asked_for_and_told_by_the_
 def test_a_slurm_cluster_gives_its_workers_a_staggered_lifetime_and_single_threads():
     """The job script dask-jobqueue would submit (nothing is submitted: adapt needs a scheduler's demand)."""
     cfg = compose_with("parallel=dask", "parallel.cluster=slurm", "parallel.slurm.cores=4")
-    cluster = parallel.slurm_cluster(OmegaConf.to_container(cfg.parallel, resolve=True))
-    try:
-        script = cluster.job_script()
-    finally:
-        cluster.close()
+    # another user's scheduler on the shared login node holding dask's usual port: no warning of it
+    with busy_port(8787), warnings.catch_warnings(record=True) as warned:
+        warnings.simplefilter("always")
+        cluster = parallel.slurm_cluster(OmegaConf.to_container(cfg.parallel, resolve=True))
+        try:
+            script = cluster.job_script()
+            assert cluster.scheduler.http_server.port != 8787
+        finally:
+            cluster.close()
+    assert not [w for w in warned if "8787" in str(w.message)]
     assert "--lifetime 3h45m" in script and "--lifetime-stagger 10m" in script
     assert "--nworkers 4" in script and "--nthreads 1" in script and "#SBATCH -t 04:00:00" in script
     # the job's workers read the workers' dask config: malloc's own thresholds, no profile, a check a second
