@@ -203,7 +203,7 @@ def test_a_sweep_gets_a_report_per_setting_and_a_sensitivity_report(tmp_path, ap
     assert "gestures.scale=0.5" in text and "| stay c3 gestures | 34.2 (2.9) |" in text
     row = table[table.setting == "gestures.scale=0.5"].iloc[0]
     assert (f"| gestures.scale=0.5 | {int(row.indistinguishable)} of 12 | {int(row.equivalent)} of 12 | "
-            f"{row.distance:.1f} | {int(row.claims_reproduced)} of 5 |") in text
+            f"{row.distance:.1f} | {row.spread:.1f} | {int(row.claims_reproduced)} of 5 |") in text
     assert "## Spread over the settings" in text
 
 
