@@ -138,7 +138,7 @@ def spread_text(value: float, testable: int) -> str:
 
 
 def line(fidelity: pd.DataFrame) -> str:
-    """The fidelity line of a report: the count, the equivalences and the distance."""
+    """The fidelity line of a report: the count, the equivalences, the distance and the spread distance."""
     s = summary(fidelity)
     n = s["values"]
     return (f"{s['indistinguishable']} of {n} published values indistinguishable (Welch p > {FIDELITY_ALPHA:g}), "

@@ -114,7 +114,8 @@ def _ms(mean, sd) -> str:
 
 def headline(fidelity: pd.DataFrame, claims: pd.DataFrame) -> str:
     """The report's first line: how many published values this run reproduces (indistinguishable, and
-    equivalent within the margin), how far from them it is (the distance), and how many claims."""
+    equivalent within the margin), how far from them it is (the distance, and the spread distance of the
+    SDs), and how many claims."""
     from countgrid import agreement
 
     line = f"**{agreement.line(fidelity)}**; "
