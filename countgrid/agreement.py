@@ -51,14 +51,18 @@ def _welch_parts(sd_a: float, n_a: int, sd_b: float, n_b: int) -> tuple[float, f
     return math.sqrt(se2), se2**2 / (va**2 / (n_a - 1) + vb**2 / (n_b - 1))
 
 
+def _missing(*values) -> bool:
+    """A summary absent (a value the run does not make)."""
+    return any(v is None or pd.isna(v) for v in values)
+
+
 def equivalence(mean_a: float, sd_a: float, n_a: int, mean_b: float, sd_b: float, n_b: int,
                 margin: float = EQUIVALENCE_MARGIN) -> float:
     """The TOST p that mean_a - mean_b lies within (-margin, +margin): the larger p of the two one-sided
     Welch tests (H0: difference <= -margin; H0: difference >= +margin), on Welch-Satterthwaite degrees of
     freedom, from two summaries (mean, SD with ddof = 1, n). NaN where untestable: fewer than two
     repetitions on a side, no variance on either side, or a value missing."""
-    values = (mean_a, sd_a, mean_b, sd_b)
-    if any(v is None or pd.isna(v) for v in values) or min(n_a, n_b) < 2 or not (sd_a > 0 or sd_b > 0):
+    if _missing(mean_a, sd_a, mean_b, sd_b) or min(n_a, n_b) < 2 or not (sd_a > 0 or sd_b > 0):
         return np.nan
     from scipy import stats  # on first use: training workers import this package and never test
 
@@ -76,8 +80,7 @@ def spread_z(sd_a: float, n_a: int, sd_b: float, n_b: int) -> float:
     so z is about standard normal when the two are drawn alike and, like Welch's t, it uses both sides'
     uncertainty. NaN where untestable: fewer than two repetitions on a side, a value missing, or no
     variance on a side (its log is minus infinity: the spread distance says over how many values it is)."""
-    values = (sd_a, sd_b)
-    if any(v is None or pd.isna(v) for v in values) or min(n_a, n_b) < 2 or not (sd_a > 0 and sd_b > 0):
+    if _missing(sd_a, sd_b) or min(n_a, n_b) < 2 or not (sd_a > 0 and sd_b > 0):
         return np.nan
     from scipy import special
 
