@@ -40,6 +40,12 @@ import pandas as pd
 #   meet; any larger one is a looser standard than the design needs.
 EQUIVALENCE_MARGIN = 3.0
 EQUIVALENCE_ALPHA = 0.05  # equivalent: both one-sided tests reject a difference beyond the margin at this level
+# The floored spread distance's floor, in percentage points: one test response in a repetition's score
+# under the paper's design (50 test sets x 10 scored sequences, n = 1..10: 500 responses, 0.2 points), the
+# finest step a score takes as a whole response. Below it an SD says how many repetitions missed a
+# response or two, not how widely they scatter, and its log (the spread z) grows without bound as it
+# falls (docs/agreement.md). Fixed from the design, as the margin, not from any run's SDs.
+SD_FLOOR = 100 / 500
 FIDELITY_ALPHA = 0.05  # indistinguishable: Welch's two-sided p exceeds this (countgrid.statistics.fidelity)
 INDISTINGUISHABLE = "indistinguishable"  # that verdict in a fidelity table
 
@@ -92,6 +98,15 @@ def spread_z(sd_a: float, n_a: int, sd_b: float, n_b: int) -> float:
     return float((centred(sd_a, n_a) - centred(sd_b, n_b)) / se)
 
 
+def floored_spread_z(sd_a: float, n_a: int, sd_b: float, n_b: int, floor: float = SD_FLOOR) -> float:
+    """spread_z with each SD floored at the scores' resolution (SD_FLOOR): equal to spread_z wherever both
+    SDs reach the floor, bounded where ours falls to 0 (an SD of 0, repetitions all alike, is then a
+    spread of at most one response: testable). NaN with fewer than two repetitions or a value missing."""
+    if _missing(sd_a, sd_b):
+        return np.nan
+    return spread_z(max(sd_a, floor), n_a, max(sd_b, floor), n_b)
+
+
 def _testable(fidelity: pd.DataFrame, column: str = "t") -> pd.Series:
     return fidelity[column].notna() if len(fidelity) else pd.Series(dtype=bool)
 
@@ -103,23 +118,27 @@ def distance(fidelity: pd.DataFrame) -> float:
     return float((t.astype(float) ** 2).sum()) if len(t) else np.nan
 
 
-def spread(fidelity: pd.DataFrame) -> float:
-    """The spread distance: the sum of squared spread_z over the rows that have one (NaN when none has)."""
-    z = fidelity["spread_z"][_testable(fidelity, "spread_z")] if len(fidelity) else pd.Series(dtype=float)
+def spread(fidelity: pd.DataFrame, column: str = "spread_z") -> float:
+    """The spread distance: the sum of squared spread_z over the rows that have one (NaN when none has);
+    with column="spread_z_floored" the floored spread distance."""
+    z = fidelity[column][_testable(fidelity, column)] if len(fidelity) else pd.Series(dtype=float)
     return float((z.astype(float) ** 2).sum()) if len(z) else np.nan
 
 
 def summary(fidelity: pd.DataFrame) -> dict:
     """A fidelity table's agreement: `values` (rows), `testable` (rows with a Welch test),
     `indistinguishable` (Welch p > FIDELITY_ALPHA), `equivalent` (TOST p < EQUIVALENCE_ALPHA), `distance`,
-    and `spread` over `spread_testable` rows (the spread distance)."""
+    `spread` over `spread_testable` rows (the spread distance) and `spread_floored` over
+    `spread_floored_testable` rows (the same with the SDs floored at SD_FLOOR)."""
     if not len(fidelity):
         return {"values": 0, "testable": 0, "indistinguishable": 0, "equivalent": 0, "distance": np.nan,
-                "spread_testable": 0, "spread": np.nan}
+                "spread_testable": 0, "spread": np.nan, "spread_floored_testable": 0, "spread_floored": np.nan}
     return {"values": len(fidelity), "testable": int(_testable(fidelity).sum()),
             "indistinguishable": int((fidelity.verdict == INDISTINGUISHABLE).sum()),
             "equivalent": int((fidelity.tost_p < EQUIVALENCE_ALPHA).sum()), "distance": distance(fidelity),
-            "spread_testable": int(_testable(fidelity, "spread_z").sum()), "spread": spread(fidelity)}
+            "spread_testable": int(_testable(fidelity, "spread_z").sum()), "spread": spread(fidelity),
+            "spread_floored_testable": int(_testable(fidelity, "spread_z_floored").sum()),
+            "spread_floored": spread(fidelity, "spread_z_floored")}
 
 
 def _over(testable: int) -> str:
@@ -140,10 +159,18 @@ def spread_text(value: float, testable: int) -> str:
     return f"spread distance {value:.1f} (sum of squared log SD ratio z {_over(testable)})"
 
 
+def floored_text(value: float, testable: int) -> str:
+    """`floored 30.2 (SDs floored at 0.2 points, over 12 values)`, or why there is none."""
+    if testable == 0:
+        return "no floored spread distance"
+    return f"floored {value:.1f} (SDs floored at {SD_FLOOR:g} points, {_over(testable)})"
+
+
 def line(fidelity: pd.DataFrame) -> str:
     """The fidelity line of a report: the count, the equivalences, the distance and the spread distance."""
     s = summary(fidelity)
     n = s["values"]
     return (f"{s['indistinguishable']} of {n} published values indistinguishable (Welch p > {FIDELITY_ALPHA:g}), "
             f"{s['equivalent']} of {n} equivalent within ±{EQUIVALENCE_MARGIN:g} points (TOST), "
-            + distance_text(s["distance"], s["testable"]) + ", " + spread_text(s["spread"], s["spread_testable"]))
+            + distance_text(s["distance"], s["testable"]) + ", " + spread_text(s["spread"], s["spread_testable"])
+            + "; " + floored_text(s["spread_floored"], s["spread_floored_testable"]))

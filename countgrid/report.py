@@ -139,16 +139,18 @@ def fidelity_markdown(f: pd.DataFrame) -> str:
              f"{statistics.FIDELITY_ALPHA}. Equivalent: the two one-sided tests (TOST) put the difference within "
              f"{margin} percentage points at p < {agreement.EQUIVALENCE_ALPHA}. The distance sums t² over the "
              "testable values; the spread z compares the two SDs (the log of their ratio in its standard errors), "
-             "and the spread distance sums z² (docs/agreement.md).", "",
+             f"and the spread distance sums z² (docs/agreement.md); the floored z, each SD floored at "
+             f"{agreement.SD_FLOOR:g} points (one test response), is bounded at the ceiling.", "",
              f"| pad | cell | measure | ours | paper | diff | t | t² | p | verdict | TOST p ({margin}) | equivalent "
-             "| spread z |", "|" + "---|" * 13]
+             "| spread z | floored z |", "|" + "---|" * 14]
     for _, r in f.iterrows():
         stats = ["-", "-", "-"] if pd.isna(r.p) else [f"{r.t:.2f}", f"{r.t2:.2f}", f"{r.p:.2g}"]
         tost = ["-", "-"] if pd.isna(r.tost_p) else [f"{r.tost_p:.2g}", "yes" if r.equivalent else "no"]
         ours, paper = f"{_ms(r['mean'], r.sd)} (n = {r.n})", _ms(r.paper_mean, r.paper_sd)
         lines.append(f"| {r.gesture_pad} | {r.cell} | {r.measure} | {ours} | {paper} | {r['diff']:+.1f} | "
                      + " | ".join(stats) + f" | {r.verdict} | " + " | ".join(tost)
-                     + f" | {'-' if pd.isna(r.spread_z) else f'{r.spread_z:+.2f}'} |")
+                     + "".join(f" | {'-' if pd.isna(z) else f'{z:+.2f}'}" for z in (r.spread_z, r.spread_z_floored))
+                     + " |")
     return "\n".join(lines + ["", agreement.line(f) + "."])
 
 

@@ -178,10 +178,12 @@ def fidelity(values: pd.DataFrame) -> pd.DataFrame:
         t, p = welch(*summaries)
         tost = agreement.equivalence(*summaries)
         z = agreement.spread_z(v["sd"], n, v.paper_sd, PAPER_REPETITIONS)
+        floored = agreement.floored_spread_z(v["sd"], n, v.paper_sd, PAPER_REPETITIONS)
         verdict = "not testable" if np.isnan(p) else (INDISTINGUISHABLE if p > FIDELITY_ALPHA else "differs")
         rows.append({**v.to_dict(), "paper_n": PAPER_REPETITIONS, "diff": v["mean"] - v.paper_mean, "t": t,
                      "t2": t * t, "p": p, "verdict": verdict, "tost_p": tost,
-                     "equivalent": bool(tost < agreement.EQUIVALENCE_ALPHA), "spread_z": z, "spread_z2": z * z})
+                     "equivalent": bool(tost < agreement.EQUIVALENCE_ALPHA), "spread_z": z, "spread_z2": z * z,
+                     "spread_z_floored": floored, "spread_z2_floored": floored * floored})
     columns = list(values.columns) + ["paper_n", "diff", "t", "t2", "p", "verdict", "tost_p", "equivalent",
-                                      "spread_z", "spread_z2"]
+                                      "spread_z", "spread_z2", "spread_z_floored", "spread_z2_floored"]
     return pd.DataFrame(rows, columns=columns)

@@ -107,7 +107,8 @@ def test_the_distance_is_the_sum_of_squared_welch_t_over_the_testable_values():
     assert np.isnan(agreement.distance(fidelity(ROWS[3:])))  # nothing testable: no distance, not a perfect 0
     assert agreement.summary(f) == {"values": 4, "testable": 3, "indistinguishable": 2, "equivalent": 1,
                                     "distance": pytest.approx(agreement.distance(f)), "spread_testable": 3,
-                                    "spread": pytest.approx(agreement.spread(f))}
+                                    "spread": pytest.approx(agreement.spread(f)), "spread_floored_testable": 4,
+                                    "spread_floored": pytest.approx(agreement.spread(f, "spread_z_floored"))}
 
 
 @pytest.mark.parametrize("n_a, n_b", [(15, 15), (8, 15), (4, 30)])
@@ -126,6 +127,29 @@ def test_the_spread_z_grows_with_the_ratio_of_the_sds_either_way_and_is_untestab
     assert agreement.spread_z(4.0, 15, 2.0, 15) == pytest.approx(-agreement.spread_z(1.0, 15, 2.0, 15))
     assert np.isnan(agreement.spread_z(0.0, 15, 2.0, 15)) and np.isnan(agreement.spread_z(2.0, 1, 2.0, 15))
     assert np.isnan(agreement.spread_z(np.nan, 0, 2.0, 15))
+
+
+def test_the_floored_spread_z_is_bounded_at_the_ceiling_where_todays_explodes_and_equal_away_from_it():
+    """docs/agreement.md: our SD at a ceiling cell falling towards 0 (all but one repetition at 100) sends
+    the log SD ratio's z to minus infinity; floored at one test response (0.2 points) it stops at the
+    floor's z, and an SD of 0 is testable. Away from the ceiling, both SDs above the floor, the two agree."""
+    paper = (96.9, 1.6)  # condition 6's counting
+    sds = [0.15, 0.08, 0.01, 1e-6]
+    today = [agreement.spread_z(sd, 15, paper[1], 15) for sd in sds]
+    floored = [agreement.floored_spread_z(sd, 15, paper[1], 15) for sd in sds]
+    at_floor = agreement.spread_z(agreement.SD_FLOOR, 15, paper[1], 15)
+    assert all(a > b for a, b in zip(today, today[1:])) and today[-1] ** 2 > 1000  # grows without bound
+    assert floored == pytest.approx([at_floor] * len(sds)) and at_floor ** 2 < 60
+    assert agreement.floored_spread_z(0.0, 15, paper[1], 15) == pytest.approx(at_floor)
+    assert np.isnan(agreement.spread_z(0.0, 15, paper[1], 15))
+    for sd in (0.2, 0.5, 2.1, 5.0, 11.7):
+        floored_z, z = agreement.floored_spread_z(sd, 15, paper[1], 15), agreement.spread_z(sd, 15, paper[1], 15)
+        assert floored_z == pytest.approx(z)
+    assert np.isnan(agreement.floored_spread_z(np.nan, 0, 2.0, 15))
+    assert np.isnan(agreement.floored_spread_z(0.0, 1, 2.0, 15))  # one repetition: no spread at all
+    f = fidelity([(99.0, 2.1, 15, *paper), (99.96, 0.08, 15, *paper)])  # seed 0's condition 6, then seed 1's
+    assert f.spread_z_floored.iloc[0] == pytest.approx(f.spread_z.iloc[0])
+    assert agreement.spread(f, "spread_z_floored") < agreement.spread(f) / 1.5
 
 
 def test_a_spread_widened_past_the_papers_lowers_the_distance_and_raises_the_spread_distance():
@@ -157,11 +181,11 @@ def test_the_report_headline_carries_the_count_the_equivalences_and_the_distance
     claims = pd.DataFrame({"verdict": ["reproduced", "not reproduced"]})
     text = headline(f, claims)
     distance = agreement.distance(f)
-    spread = agreement.spread(f)
+    spread, floored = agreement.spread(f), agreement.spread(f, "spread_z_floored")
     assert text.startswith(f"**2 of 4 published values indistinguishable (Welch p > 0.05), 1 of 4 equivalent "
                            f"within ±{MARGIN:g} points (TOST), distance {distance:.1f} (sum of squared Welch t "
                            f"over 3 values), spread distance {spread:.1f} (sum of squared log SD ratio z over 3 "
-                           "values)**")
+                           f"values); floored {floored:.1f} (SDs floored at 0.2 points, over 4 values)**")
     assert text.endswith("**1 of 2 claims reproduced**")
     assert agreement.line(f) in text
 
