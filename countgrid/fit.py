@@ -131,6 +131,15 @@ def value_names(values) -> set[str]:
     return set(per_seed(values)[0])
 
 
+def mean_summary(summaries: list[dict]) -> dict:
+    """Each figure of some seeds' agreement summaries, its mean over them (one seed's: as it is)."""
+    import numpy as np
+
+    if len(summaries) == 1:
+        return summaries[0]
+    return {k: float(np.mean([s[k] for s in summaries])) for k in summaries[0]}
+
+
 def storage_of(cfg: DictConfig):
     """fit.storage (an Optuna storage URL), or a JournalStorage file outputs/optuna/fit-<space>.journal."""
     import optuna
@@ -287,23 +296,35 @@ class Search:
         ev = self.cache.get(trial.cache_key(self.runs, self.key_base, self.off(choices)))
         return None if ev is None else ev["values"]
 
-    def judge(self, values, names) -> dict:
-        """The agreement of our values with the paper's over some published values; under fit.seeds the mean
-        of each figure over the seeds (a count then need not be whole)."""
-        import numpy as np
+    @property
+    def seed_labels(self) -> list[int]:
+        """The seeds a trial's values are at, in their order: fit.seeds, or the run's seed alone."""
+        return self.seeds if self.seeds is not None else [int(self.cfg.seed)]
+
+    def fidelities(self, values, names) -> list:
+        """The fidelity table (countgrid.statistics.fidelity) of some published values at each seed."""
         import pandas as pd
 
-        from countgrid import agreement, statistics
+        from countgrid import statistics
 
         rows = self.catalogue[self.catalogue.value.isin(set(names))]
         columns = ["value", "gesture_pad", "cell", "measure", "mean", "sd", "n", "paper_mean", "paper_sd"]
-        summaries = []
+        out = []
         for at_seed in per_seed(values):
             ours = pd.DataFrame([{"value": k, "mean": v[0], "sd": v[1], "n": v[2]} for k, v in at_seed.items()])
-            summaries.append(agreement.summary(statistics.fidelity(rows.merge(ours, on="value", how="left")[columns])))
-        if len(summaries) == 1:
-            return summaries[0]
-        return {k: float(np.mean([s[k] for s in summaries])) for k in summaries[0]}
+            out.append(statistics.fidelity(rows.merge(ours, on="value", how="left")[columns]))
+        return out
+
+    def judge_each(self, values, names) -> list[dict]:
+        """The agreement of our values with the paper's over some published values, at each seed."""
+        from countgrid import agreement
+
+        return [agreement.summary(f) for f in self.fidelities(values, names)]
+
+    def judge(self, values, names) -> dict:
+        """The agreement of our values with the paper's over some published values; under fit.seeds the mean
+        of each figure over the seeds (a count then need not be whole)."""
+        return mean_summary(self.judge_each(values, names))
 
     def score(self, values, fold, k: int) -> float:
         """The objective: the fitted values' distance (its mean over fit.seeds), with fit.distance=

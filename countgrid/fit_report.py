@@ -5,28 +5,41 @@ effect on its own, the catalogue's arguments) and fit.png (held-out against fitt
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 SHOWN = 15  # trials in each fold's ranking table
+
+
+# the figures fit.csv gives at each seed too (`fit_distance_seed_0`, ...), beside their means: what moves
+# with the seed (a value's count of testable ones and the counts of values do not)
+PER_SEED = ("indistinguishable", "equivalent", "distance", "spread", "spread_floored")
 
 
 def _judged(prefix: str, summary: dict) -> dict:
     return {f"{prefix}_{k}": v for k, v in summary.items()}
 
 
-def _row(search, fold, values: dict, off: dict) -> dict:
-    """A trial's or a reading's columns of one fold, judged against the published values as they are now;
-    the held-out columns empty for a trial whose held-out values were not made (fit.judge=chosen). A value
-    that its runs do not make (per_loop's Stage 1B) is judged as not testable."""
-    from countgrid.fit import value_names
+def _seeded(prefix: str, summaries: list[dict], seeds: list[int]) -> dict:
+    return {f"{prefix}_{k}_seed_{seed}": s[k] for k in PER_SEED for seed, s in zip(seeds, summaries)}
 
-    fitted = search.judge(values, fold.fit)
-    held_out = search.judge(values, fold.held_out) if set(fold.held_out) & value_names(values) else \
-        dict.fromkeys(fitted, float("nan"))
+
+def _row(search, fold, values: dict, off: dict) -> dict:
+    """A trial's or a reading's columns of one fold, judged against the published values as they are now:
+    each figure's mean over the seeds, then its value at each seed (from the values stored per seed, so a
+    trial stored before these columns has them too); the held-out columns empty for a trial whose held-out
+    values were not made (fit.judge=chosen). A value that its runs do not make (per_loop's Stage 1B) is
+    judged as not testable."""
+    from countgrid.fit import mean_summary, value_names
+
+    fitted = search.judge_each(values, fold.fit)
+    held_out = search.judge_each(values, fold.held_out) if set(fold.held_out) & value_names(values) else \
+        [dict.fromkeys(fitted[0], float("nan"))] * len(fitted)
     return {"moved": "; ".join(f"{k}={v}" for k, v in off.items()) or "(spec reading)", "k": len(off),
             **{d.key: off.get(d.key, d.spec) for d in search.dims},
             "objective": search.score(values, fold, len(off)),
-            **_judged("fit", fitted), **_judged("held_out", held_out)}
+            **_judged("fit", mean_summary(fitted)), **_judged("held_out", mean_summary(held_out)),
+            **_seeded("fit", fitted, search.seed_labels), **_seeded("held_out", held_out, search.seed_labels)}
 
 
 def rows(search, studies, readings) -> list[dict]:
@@ -176,7 +189,7 @@ def _integral(frame):
     (pandas' nullable Int64: a column with a gap would otherwise be written as 29.0); a mean over fit.seeds
     that is not whole stays as it is."""
     counts = [c for c in frame.columns if c == "trial" or c.startswith("networks_")
-              or c.endswith(("_values", "_testable", "_indistinguishable", "_equivalent"))]
+              or re.sub(r"_seed_\d+$", "", c).endswith(("_values", "_testable", "_indistinguishable", "_equivalent"))]
     whole = [c for c in counts if (frame[c].dropna() % 1 == 0).all()]
     return frame.astype(dict.fromkeys(whole, "Int64"))
 

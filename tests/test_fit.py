@@ -111,12 +111,21 @@ def test_judged_on_the_chosen_trial_alone_a_trial_runs_only_what_its_fitted_valu
     assert not any("." in row[header.index(c)] for c in ("trial", "held_out_values", "fit_indistinguishable"))
 
 
-def test_over_several_seeds_a_trials_figures_are_the_means_of_its_figures_at_each_seed(searched, monkeypatch):
+@pytest.fixture(scope="module")
+def seeded(searched):
+    """The search above at seed 1 alone, then at seeds 0 and 1 (fit.seeds=[0,1]), both seeds' networks then
+    stored."""
+    with pytest.MonkeyPatch.context() as mp:
+        run = in_process(mp, searched)
+        run(*fit_args(searched, "seed=1", run="seed1"), module="countgrid.fit")
+        run(*fit_args(searched, "fit.seeds=[0,1]", run="seeds"), module="countgrid.fit")
+    return searched
+
+
+def test_over_several_seeds_a_trials_figures_are_the_means_of_its_figures_at_each_seed(seeded):
     """fit.seeds=[0,1]: every trial trained and judged at both seeds, its objective the mean of its fitted
     distance at each (seed 0's is the search above, seed 1's a search of its own) plus the penalty."""
-    run = in_process(monkeypatch, searched)
-    run(*fit_args(searched, "seed=1", run="seed1"), module="countgrid.fit")
-    run(*fit_args(searched, "fit.seeds=[0,1]", run="seeds"), module="countgrid.fit")
+    searched = seeded
     by_seed = [frame(searched / r).set_index(["mode", WINDOW.replace(".", "_")]) for r in ("run", "seed1")]
     both = frame(searched / "seeds").set_index(["mode", WINDOW.replace(".", "_")])
     assert len(both) == len(by_seed[0]) and (both.loc["search"].networks_trained == 0).all()  # both seeds stored
@@ -127,6 +136,29 @@ def test_over_several_seeds_a_trials_figures_are_the_means_of_its_figures_at_eac
     trials = both.loc["search"]
     assert (trials.objective == trials.fit_distance + 2.0 * trials.k).all()
     assert "trained and judged at seeds 0, 1" in (searched / "seeds" / "fit.md").read_text()
+
+
+def test_fit_csv_carries_each_seeds_figures_beside_their_mean(seeded, monkeypatch):
+    """Per seed, fit_<figure>_seed_<seed> and held_out_<figure>_seed_<seed>: each the figure of the search
+    run at that seed alone, and their mean the mean column; made from the values stored per seed, so a
+    rerun that takes every trial from the storage has them too. A one-seed fit has its seed's columns."""
+    monkeypatch.setattr(trial, "evaluate", lambda *a, **k: pytest.fail("a stored trial ran again"))
+    in_process(monkeypatch, seeded)(*fit_args(seeded, "fit.seeds=[0,1]", run="seeds_again"), module="countgrid.fit")
+    key = ["mode", WINDOW.replace(".", "_")]
+    alone = {seed: frame(seeded / r).set_index(key) for seed, r in ((0, "run"), (1, "seed1"))}
+    for run in ("seeds", "seeds_again"):
+        both = frame(seeded / run).set_index(key)
+        for side in ("fit", "held_out"):
+            for figure in ("indistinguishable", "equivalent", "distance", "spread", "spread_floored"):
+                columns = [f"{side}_{figure}_seed_{seed}" for seed in (0, 1)]
+                for seed, column in zip((0, 1), columns):  # a seed's figure: that seed's search's
+                    pd.testing.assert_series_equal(both[column].astype(float), alone[seed].loc[both.index][
+                        f"{side}_{figure}"].astype(float), check_names=False)
+                pd.testing.assert_series_equal(both[columns].astype(float).mean(axis=1),
+                                               both[f"{side}_{figure}"].astype(float), check_names=False)
+    assert "fit_distance_seed_0" in alone[0] and "fit_distance_seed_1" not in alone[0]
+    assert (alone[0].fit_distance_seed_0 == alone[0].fit_distance).all()
+    assert not alone[0].fit_indistinguishable_seed_0.astype(str).str.contains(".", regex=False).any()
 
 
 def test_with_the_spreads_the_objective_adds_the_fitted_spread_distance_and_scores_the_stored_trials(
