@@ -138,7 +138,7 @@ def catalogue_markdown(search) -> list[str]:
     return lines
 
 
-def markdown(frame, search) -> str:
+def markdown(frame, search, forest: bool = True) -> str:
     from countgrid import agreement
 
     f = search.cfg.fit
@@ -152,6 +152,9 @@ def markdown(frame, search) -> str:
              f"equivalent within ±{agreement.EQUIVALENCE_MARGIN} points (two one-sided tests). The held-out values "
              "never enter the objective.", "", f"Command: `{search.command}`", "",
              "![held-out against fitted distance](fit.png)", ""]
+    if forest:
+        lines += ["![ours minus the paper's per published value: the chosen trials and the readings](fit_forest.png)",
+                  ""]
     for fold in search.folds:
         lines += fold_markdown(frame, fold, search) + [""]
     return "\n".join(lines + catalogue_markdown(search) + [""])
@@ -184,6 +187,30 @@ def figure(frame, search, path: Path) -> None:
     plt.close(fig)
 
 
+def forest_fidelities(search, studies, readings) -> dict[str, list]:
+    """What fit_forest.png draws: each fold's chosen trial (the least objective of its studies; a trial
+    chosen by several folds once) and the shipped readings, each with its fidelity tables over the split's
+    published values at each seed."""
+    import optuna
+
+    names = list(dict.fromkeys(n for fold in search.folds for n in fold.fit + fold.held_out))
+    chosen: dict[str, tuple[list[str], object]] = {}
+    for fold, _, study in studies:
+        for t in study.get_trials(deepcopy=False):
+            if t.state == optuna.trial.TrialState.COMPLETE:
+                best = chosen.get(fold.label)
+                chosen[fold.label] = t if best is None or t.value < best.value else best
+    marks: dict[str, tuple[list[str], object]] = {}
+    for label, t in chosen.items():
+        off = {d.key: t.params[d.key] for d in search.dims if t.params.get(d.key, d.spec) != d.spec}
+        moved = "; ".join(f"{k}={v}" for k, v in off.items()) or "(spec reading)"
+        values = search.known_values({**search.spec, **t.params}) or t.user_attrs["evaluation"]["values"]
+        marks.setdefault(moved, ([], values))[0].append(label)
+    out = {f"chosen ({', '.join(folds)}): {moved}": search.fidelities(values, names)
+           for moved, (folds, values) in marks.items()}
+    return out | {f"reading: {name}": search.fidelities(values, names) for name, (_, values) in readings.items()}
+
+
 def _integral(frame):
     """The counts as integers in fit.csv, empty where a trial was not judged or a row is a reading's
     (pandas' nullable Int64: a column with a gap would otherwise be written as 29.0); a mean over fit.seeds
@@ -197,7 +224,7 @@ def _integral(frame):
 def write(out: Path, search, studies, readings) -> None:
     import pandas as pd
 
-    from countgrid import provenance
+    from countgrid import forest, provenance
     from countgrid.report import tidy, write_atomic
 
     frame = pd.DataFrame(rows(search, studies, readings))
@@ -205,7 +232,10 @@ def write(out: Path, search, studies, readings) -> None:
     out.mkdir(parents=True, exist_ok=True)
     write_atomic(out / "fit.csv", lambda tmp: tidy(_integral(frame)).to_csv(tmp, index=False))
     figure(frame, search, out / "fit.png")
-    write_atomic(out / "fit.md", lambda tmp: tmp.write_text(markdown(frame, search)))
+    drawn = forest.draw(forest_fidelities(search, studies, readings), out / "fit_forest.png",
+                        "each published value: the chosen trials and the readings against the paper"
+                        + (f" (mean over seeds {', '.join(map(str, search.seeds))})" if search.seeds else ""))
+    write_atomic(out / "fit.md", lambda tmp: tmp.write_text(markdown(frame, search, drawn)))
     best = {label: part.sort_values("objective", kind="stable").iloc[0].moved
             for label, part in frame[frame["mode"] != "reading"].groupby("fold", sort=False)}
     write_atomic(out / "fit.json", lambda tmp: tmp.write_text(json.dumps({"chosen": best}, indent=1)))

@@ -290,10 +290,11 @@ def cell_names(a: Analysis) -> figures.Cells:
     return figures.Cells.of(labels, names)
 
 
-def draw(a: Analysis, fig_dir: Path, title: str) -> None:
+def draw(a: Analysis, fig_dir: Path, title: str) -> bool:
+    """The report's figures; True where it has the forest plot (a published value testable)."""
     import pandas as pd
 
-    from countgrid import figures, statistics
+    from countgrid import figures, forest, statistics
     from countgrid.analysis import loss_groups, recorded_words
 
     fig_dir.mkdir(exist_ok=True)
@@ -316,6 +317,8 @@ def draw(a: Analysis, fig_dir: Path, title: str) -> None:
     if not a.synchrony.empty:
         figures.synchrony(a.synchrony.set_index(a.labelled(a.synchrony.cell, a.synchrony.gesture_pad)),
                           fig_dir / "synchrony.png", cells)
+    return forest.draw({f"reading {a.runs[0].info['reading']['name']}": [a.fidelity]}, fig_dir / "forest.png",
+                       f"{title}: each published value, ours against the paper's")
 
 
 def camera_line(camera: dict) -> str:
@@ -368,7 +371,7 @@ def write_report(a: Analysis, out_dir: Path) -> None:
     out_dir.mkdir(parents=True, exist_ok=True)
     write_tables(a, out_dir)
     title = a.runs[0].info.get("title") or f"cell {a.runs[0].cells[0].name}"
-    draw(a, out_dir / "figures", title)
+    forest = draw(a, out_dir / "figures", title)
 
     lines = [f"# countgrid report: {title}", "", headline(a.fidelity, a.claims), ""]
     for run in a.runs:
@@ -389,6 +392,7 @@ def write_report(a: Analysis, out_dir: Path) -> None:
     if tables:
         lines += ["## Pre-training (the paper's Tables II and III)", "", tables, ""]
     lines += ["## Fidelity: each published value", "", fidelity_markdown(a.fidelity), ""]
+    lines += ["![ours minus the paper's per published value](figures/forest.png)", ""] if forest else []
     lines += [f"## {claims_heading(a.claims)} (one-way ANOVA on the repetition scores)", "", claims_markdown(a.claims),
               ""]
     if a.omnibus:
@@ -423,7 +427,7 @@ def build(paths: list[Path], out_dir: Path) -> list[Path]:
     """The report of the given runs in out_dir; where their settings differ (a sweep), one report per
     setting in out_dir/<setting>/ and sensitivity.md, .csv and figures/sensitivity.png in out_dir.
     Returns the report files written."""
-    from countgrid import figures, sensitivity
+    from countgrid import figures, forest, sensitivity
     from countgrid.analysis import analyse, find_runs
 
     runs = find_runs(paths)
@@ -440,7 +444,10 @@ def build(paths: list[Path], out_dir: Path) -> list[Path]:
     write_atomic(out_dir / "sensitivity.csv", lambda tmp: tidy(table).to_csv(tmp, index=False))
     (out_dir / "figures").mkdir(exist_ok=True)
     figures.sensitivity(long, out_dir / "figures" / "sensitivity.png", swept[0] if len(swept) == 1 else "setting")
-    write_atomic(out_dir / "sensitivity.md", lambda tmp: tmp.write_text(sensitivity.markdown(table, long, swept)))
+    drawn = forest.draw({label: [a.fidelity] for label, a in analyses.items()}, out_dir / "figures" / "forest.png",
+                        "each published value, ours against the paper's, per setting")
+    text = sensitivity.markdown(table, long, swept, drawn)
+    write_atomic(out_dir / "sensitivity.md", lambda tmp: tmp.write_text(text))
     return [out_dir / sensitivity.folder(label) / "report.md" for label in groups] + [out_dir / "sensitivity.md"]
 
 

@@ -148,7 +148,9 @@ def _distance(value) -> str:
     return "-" if pd.isna(value) else f"{value:.1f}"
 
 
-def markdown(t: pd.DataFrame, long: pd.DataFrame, swept: list[str]) -> str:
+def markdown(t: pd.DataFrame, long: pd.DataFrame, swept: list[str], forest: bool = True) -> str:
+    """sensitivity.md: the groups' figures, their spread, each value per setting and the figures (the forest
+    plot where one was drawn)."""
     groups_ = t[t.setting != "paper"]
     margin = f"±{agreement.EQUIVALENCE_MARGIN:g}"
     lines = [f"# Sensitivity: the paper's values against {', '.join(swept)}", "",
@@ -185,4 +187,6 @@ def markdown(t: pd.DataFrame, long: pd.DataFrame, swept: list[str]) -> str:
                          + ("=" if r.equivalent else ""))
         lines.append(f"| {value} | {first.paper_mean:.1f} ({first.paper_sd:.1f}) | " + " | ".join(cells) + " |")
     lines += ["", "![each value against the setting](figures/sensitivity.png)", ""]
+    lines += ["![ours minus the paper's per published value, a marker per setting](figures/forest.png)", ""] \
+        if forest else []
     return "\n".join(lines)

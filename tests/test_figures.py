@@ -5,6 +5,7 @@ from pathlib import Path
 
 import matplotlib.pyplot as plt
 import numpy as np
+import pytest
 from PIL import Image
 
 from countgrid import figures
@@ -95,3 +96,53 @@ def test_the_sites_example_report_is_a_full_length_runs_made_by_the_command():
     for link in shown:
         with Image.open(page.parent / link) as image:
             assert image.width <= docspage.WIDTH
+
+
+def forest_rows(means: list[float], sds: list[float]):
+    """A fidelity table (countgrid.statistics.fidelity) of four published values against ours."""
+    import pandas as pd
+
+    from countgrid import statistics
+
+    paper = [(86.8, 6.8), (34.2, 2.9), (96.9, 1.6), (98.6, 1.2)]
+    return statistics.fidelity(pd.DataFrame([
+        {"value": f"stay c{i} counting", "gesture_pad": "stay", "cell": f"c{i}", "measure": "counting",
+         "mean": m, "sd": s, "n": 15, "paper_mean": pm, "paper_sd": ps}
+        for i, (m, s, (pm, ps)) in enumerate(zip(means, sds, paper), start=3)]))
+
+
+def test_the_forest_plot_has_a_row_per_value_with_data_a_marker_per_reading_and_each_markers_margin():
+    """Two readings, one of them at two seeds; the last value has no data under either (no repetition left):
+    three rows, a marker per reading and value at its mean t, and behind each marker a band of ±3 points in
+    its own standard errors."""
+    from countgrid import forest
+
+    spec = forest_rows([91.1, 37.2, 99.96, np.nan], [5.0, 2.0, 0.08, np.nan])
+    seeds = [forest_rows([88.0, 35.0, 99.0, np.nan], [6.0, 3.0, 2.1, np.nan]),
+             forest_rows([87.0, 34.0, 98.0, np.nan], [6.5, 3.5, 2.0, np.nan])]
+    long = forest.long_form({"reading spec": [spec], "reading inferred": seeds})
+    fig = forest.figure(long, "title")
+    ax = fig.axes[0]
+    rows = [label.get_text() for label in ax.get_yticklabels()]
+    assert rows == ["stay c3 counting", "stay c4 counting", "stay c5 counting"]
+    markers = [c for c in ax.collections if c.get_label() in ("reading spec", "reading inferred")]
+    assert [len(c.get_offsets()) for c in markers] == [3, 3]
+    inferred = np.asarray(markers[1].get_offsets())[:, 0].tolist()
+    assert inferred == pytest.approx(((seeds[0].t[:3] + seeds[1].t[:3]) / 2).tolist())
+    margins = [c for c in ax.collections if c.get_gid() == forest.MARGIN_GID]
+    assert len(margins) == 2 and all(len(c.get_segments()) == 3 for c in margins)
+    half_widths = [abs(s[1][0] - s[0][0]) / 2 for s in margins[0].get_segments()]
+    se = np.sqrt(spec.sd[:3] ** 2 / 15 + spec.paper_sd[:3] ** 2 / 15)
+    assert half_widths == pytest.approx((3.0 / se).tolist())
+    plt.close(fig)
+    assert forest.long_form({"reading spec": [forest_rows([np.nan] * 4, [np.nan] * 4)]}).empty
+
+
+def test_a_report_shows_its_forest_plot_and_a_run_without_a_testable_value_none(tmp_path):
+    from countgrid import forest
+
+    path = tmp_path / "forest.png"
+    assert not forest.draw({"run": [forest_rows([np.nan] * 4, [np.nan] * 4)]}, path, "t") and not path.exists()
+    assert forest.draw({"run": [forest_rows([91.1, 37.2, 99.96, 98.0], [5.0, 2.0, 0.08, 1.0])]}, path, "t")
+    with Image.open(path) as image:
+        assert image.height > image.width / 4

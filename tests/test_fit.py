@@ -60,6 +60,7 @@ def test_the_report_names_the_chosen_trial_beside_the_readings(searched):
     assert "reading: inferred" in text and "reading: spec" in text
     assert "pretrained_lr.recite=no_pretraining" in text  # the inferred reading's training key
     assert (searched / "run" / "fit.png").stat().st_size > 0
+    assert "](fit_forest.png)" in text and (searched / "run" / "fit_forest.png").stat().st_size > 0
     chosen = json.loads((searched / "run" / "fit.json").read_text())["chosen"]
     assert list(chosen) == ["fit I"]
 
