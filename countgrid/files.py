@@ -57,3 +57,14 @@ def write_atomic(path: Path, write) -> None:
         if isinstance(error, OSError) and error.filename is None:  # a failed write() names no file: say which
             raise OSError(error.errno, error.strerror, str(path)) from None
         raise
+
+
+def save_arrays(path: Path, arrays: dict) -> None:
+    """A compressed .npz of named arrays, written whole or not at all."""
+    import numpy as np
+
+    def save(tmp):
+        with open(tmp, "wb") as f:
+            np.savez_compressed(f, **arrays)
+
+    write_atomic(path, save)

@@ -16,11 +16,9 @@ from argparse import RawDescriptionHelpFormatter
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-import numpy as np
-
 from countgrid import provenance
 from countgrid.errors import InputError, Parser, guarded
-from countgrid.files import folder_problem, write_atomic
+from countgrid.files import folder_problem, save_arrays, write_atomic
 from countgrid.scoring import ERRORS, MEASURES, confusion_column
 from countgrid.words import NUMBER_WORDS
 
@@ -76,15 +74,6 @@ def results_frame(rows: list[dict]) -> pd.DataFrame:
             if (c := confusion_column(d, w)) in frame.columns]
     known = [c for c in FIRST + DETAILS if c in frame.columns] + errors + by_n + said
     return frame[known + sorted(c for c in frame.columns if c not in known)]
-
-
-def save_arrays(path: Path, arrays: dict[str, np.ndarray]) -> None:
-    """A compressed .npz of named arrays, written whole or not at all."""
-    def save(tmp):
-        with open(tmp, "wb") as f:
-            np.savez_compressed(f, **arrays)
-
-    write_atomic(path, save)
 
 
 def write_run(out_dir: Path, results, info: dict, networks: bool = False) -> None:
