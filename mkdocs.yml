@@ -43,6 +43,7 @@ nav:
   - Agreement with the paper: agreement.md
   - An example report: report-example.md
   - Which reading explains the paper: fit.md
+  - The fit's results: fit-results.md
   - Adding a condition and a study: conditions.md
   - Readings and sensitivity: readings.md
   - The search (Optuna): search.md

@@ -157,6 +157,11 @@ def test_fit_csv_carries_each_seeds_figures_beside_their_mean(seeded, monkeypatc
                         f"{side}_{figure}"].astype(float), check_names=False)
                 pd.testing.assert_series_equal(both[columns].astype(float).mean(axis=1),
                                                both[f"{side}_{figure}"].astype(float), check_names=False)
+    from tests.test_outputs import assert_documented
+
+    for run in ("run", "seeds"):  # every column in docs/outputs.md's codebook, of its documented type
+        assert_documented(frame(seeded / run), "fit.csv", pd.read_csv(seeded / run / "fit.csv", dtype=str,
+                                                                     keep_default_na=False))
     assert "fit_distance_seed_0" in alone[0] and "fit_distance_seed_1" not in alone[0]
     assert (alone[0].fit_distance_seed_0 == alone[0].fit_distance).all()
     assert not alone[0].fit_indistinguishable_seed_0.astype(str).str.contains(".", regex=False).any()
