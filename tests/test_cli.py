@@ -199,7 +199,10 @@ def test_a_sweep_gets_a_report_per_setting_and_a_sensitivity_report(tmp_path, ap
         assert row["stay_c8_gestures"] == fidelity.set_index("value").loc["stay c8 gestures", "mean"]
         assert (multi / setting / "report.md").read_text().count("reading spec") == 1
     assert (multi / "figures" / "sensitivity.png").stat().st_size > 0
+    assert (multi / "figures" / "forest.png").stat().st_size > 0  # a marker per setting
+    assert all((multi / s / "figures" / "forest.png").exists() for s in table.setting.iloc[1:])
     text = (multi / "sensitivity.md").read_text()
+    assert "](figures/forest.png)" in text
     assert "gestures.scale=0.5" in text and "| stay c3 gestures | 34.2 (2.9) |" in text
     row = table[table.setting == "gestures.scale=0.5"].iloc[0]
     assert (f"| gestures.scale=0.5 | {int(row.indistinguishable)} of 12 | {int(row.equivalent)} of 12 | "
