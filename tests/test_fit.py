@@ -288,12 +288,13 @@ def test_a_trial_lacking_one_held_out_value_is_judged_on_the_others():
     from countgrid import fit, fit_report
 
     search = object.__new__(fit.Search)  # no run composed: judged against the four values above
-    search.catalogue, search.dims = CATALOGUE.assign(cell=["c4", "L_No", "L_No", "L_No"]), []
-    search.cfg = OmegaConf.create({"fit": {"penalty": 2.0, "distance": "means"}})
+    search.catalogue, search.dims, search.seeds = CATALOGUE.assign(cell=["c4", "L_No", "L_No", "L_No"]), [], None
+    search.cfg = OmegaConf.create({"seed": 0, "fit": {"penalty": 2.0, "distance": "means"}})
     fold = split.fold("f", ["I"], ["II", "III"], CATALOGUE)
     made = {"stay c4 counting": [84.0, 8.0, 15], "base L_No counting": [80.0, 10.0, 15]}
     row = fit_report._row(search, fold, made, {})
     assert (row["held_out_values"], row["held_out_testable"]) == (2, 1) and row["held_out_distance"] > 0
+    assert row["held_out_distance_seed_0"] == row["held_out_distance"]  # the run's one seed
     assert pd.isna(fit_report._row(search, fold, {"stay c4 counting": [84.0, 8.0, 15]}, {})["held_out_values"])
 
 
