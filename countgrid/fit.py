@@ -14,8 +14,9 @@ with their values, so a rerun resumes and a repeated trial is not run again; the
 store, so a scoring choice only scores stored networks again. With `fit.seeds` a trial runs at each of
 several seeds and every figure of it is the mean over them, so that a training choice is told from a draw.
 
-Writes fit.csv (a row per trial and fold), fit.md (the ranking, the chosen trial judged on the held-out
-values beside the spec and inferred readings, each candidate's effect on its own) and fit.png.
+Writes fit.csv (a row per trial and fold, under fit.seeds each figure's mean and every seed's own), fit.md
+(the ranking, the chosen trial judged on the held-out values beside the spec and inferred readings, each
+candidate's effect on its own), fit.png and fit_forest.png (countgrid.forest).
 """
 
 from __future__ import annotations

@@ -1,6 +1,7 @@
 """What `python -m countgrid.fit` leaves: fit.csv (a row per trial and fold, and per reading), fit.md (per
 fold the ranking, the chosen trial judged on the held-out values beside the readings, each candidate's
-effect on its own, the catalogue's arguments) and fit.png (held-out against fitted distance per trial)."""
+effect on its own, the catalogue's arguments), fit.png (held-out against fitted distance per trial) and
+fit_forest.png (every published value for each fold's chosen trial and the readings: countgrid.forest)."""
 
 from __future__ import annotations
 
