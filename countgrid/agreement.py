@@ -141,6 +141,14 @@ def summary(fidelity: pd.DataFrame) -> dict:
             "spread_floored": spread(fidelity, "spread_z_floored")}
 
 
+def mean_summary(summaries: list[dict]) -> dict:
+    """Each figure of some seeds' summaries, its mean over them (a count then need not be whole); one
+    seed's as it is."""
+    if len(summaries) == 1:
+        return summaries[0]
+    return {k: float(np.mean([s[k] for s in summaries])) for k in summaries[0]}
+
+
 def _over(testable: int) -> str:
     return f"over {testable} value{'s' if testable != 1 else ''}"
 

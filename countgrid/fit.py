@@ -132,15 +132,6 @@ def value_names(values) -> set[str]:
     return set(per_seed(values)[0])
 
 
-def mean_summary(summaries: list[dict]) -> dict:
-    """Each figure of some seeds' agreement summaries, its mean over them (one seed's: as it is)."""
-    import numpy as np
-
-    if len(summaries) == 1:
-        return summaries[0]
-    return {k: float(np.mean([s[k] for s in summaries])) for k in summaries[0]}
-
-
 def storage_of(cfg: DictConfig):
     """fit.storage (an Optuna storage URL), or a JournalStorage file outputs/optuna/fit-<space>.journal."""
     import optuna
@@ -210,6 +201,7 @@ class Search:
                            for fold in self.folds}
         self.studies = {d.key: list(d.studies) for d in self.dims}
         self.seeds = seeds_of(cfg, base)
+        self.seed_labels = self.seeds if self.seeds is not None else [int(cfg.seed)]  # a trial's values are at these
         # what a trial's values and a search's study depend on beside the choices: a mean over fit.seeds is
         # not one seed's values
         self.key_base = base if self.seeds is None else [*base, f"fit.seeds={self.seeds}"]
@@ -297,11 +289,6 @@ class Search:
         ev = self.cache.get(trial.cache_key(self.runs, self.key_base, self.off(choices)))
         return None if ev is None else ev["values"]
 
-    @property
-    def seed_labels(self) -> list[int]:
-        """The seeds a trial's values are at, in their order: fit.seeds, or the run's seed alone."""
-        return self.seeds if self.seeds is not None else [int(self.cfg.seed)]
-
     def fidelities(self, values, names) -> list:
         """The fidelity table (countgrid.statistics.fidelity) of some published values at each seed."""
         import pandas as pd
@@ -316,16 +303,13 @@ class Search:
             out.append(statistics.fidelity(rows.merge(ours, on="value", how="left")[columns]))
         return out
 
-    def judge_each(self, values, names) -> list[dict]:
-        """The agreement of our values with the paper's over some published values, at each seed."""
+    def judge(self, values, names, each: bool = False) -> dict | list[dict]:
+        """The agreement of our values with the paper's over some published values; under fit.seeds the mean
+        of each figure over the seeds (a count then need not be whole), or with `each` the list of them."""
         from countgrid import agreement
 
-        return [agreement.summary(f) for f in self.fidelities(values, names)]
-
-    def judge(self, values, names) -> dict:
-        """The agreement of our values with the paper's over some published values; under fit.seeds the mean
-        of each figure over the seeds (a count then need not be whole)."""
-        return mean_summary(self.judge_each(values, names))
+        summaries = [agreement.summary(f) for f in self.fidelities(values, names)]
+        return summaries if each else agreement.mean_summary(summaries)
 
     def score(self, values, fold, k: int) -> float:
         """The objective: the fitted values' distance (its mean over fit.seeds), with fit.distance=

@@ -31,10 +31,11 @@ def _row(search, fold, values: dict, off: dict) -> dict:
     trial stored before these columns has them too); the held-out columns empty for a trial whose held-out
     values were not made (fit.judge=chosen). A value that its runs do not make (per_loop's Stage 1B) is
     judged as not testable."""
-    from countgrid.fit import mean_summary, value_names
+    from countgrid.agreement import mean_summary
+    from countgrid.fit import value_names
 
-    fitted = search.judge_each(values, fold.fit)
-    held_out = search.judge_each(values, fold.held_out) if set(fold.held_out) & value_names(values) else \
+    fitted = search.judge(values, fold.fit, each=True)
+    held_out = search.judge(values, fold.held_out, each=True) if set(fold.held_out) & value_names(values) else \
         [dict.fromkeys(fitted[0], float("nan"))] * len(fitted)
     return {"moved": "; ".join(f"{k}={v}" for k, v in off.items()) or "(spec reading)", "k": len(off),
             **{d.key: off.get(d.key, d.spec) for d in search.dims},
