@@ -72,7 +72,7 @@ def test_the_docs_page_of_a_report_is_made_by_its_command(tmp_path, app):
     assert "**Made from a shortened run (repetitions=2, test_sets=1, train.sub_epochs=30)" in text
     assert "## Fidelity: each published value" in text and "| stay | c8 | counting |" in text
     shown = re.findall(r"\]\(([\w/.-]+\.png)\)", text)
-    assert {"report-example/loss_curves.png", "report-example/results.png"} <= set(shown)
+    assert {"report-example/loss_curves.png", "report-example/results.png", "report-example/forest.png"} <= set(shown)
     for link in shown:
         with Image.open(page.parent / link) as image:
             assert image.width <= docspage.WIDTH and image.mode == "P"
