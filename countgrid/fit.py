@@ -14,8 +14,9 @@ with their values, so a rerun resumes and a repeated trial is not run again; the
 store, so a scoring choice only scores stored networks again. With `fit.seeds` a trial runs at each of
 several seeds and every figure of it is the mean over them, so that a training choice is told from a draw.
 
-Writes fit.csv (a row per trial and fold), fit.md (the ranking, the chosen trial judged on the held-out
-values beside the spec and inferred readings, each candidate's effect on its own) and fit.png.
+Writes fit.csv (a row per trial and fold, under fit.seeds each figure's mean and every seed's own), fit.md
+(the ranking, the chosen trial judged on the held-out values beside the spec and inferred readings, each
+candidate's effect on its own), fit.png and fit_forest.png (countgrid.forest).
 """
 
 from __future__ import annotations
@@ -200,6 +201,7 @@ class Search:
                            for fold in self.folds}
         self.studies = {d.key: list(d.studies) for d in self.dims}
         self.seeds = seeds_of(cfg, base)
+        self.seed_labels = self.seeds if self.seeds is not None else [int(cfg.seed)]  # a trial's values are at these
         # what a trial's values and a search's study depend on beside the choices: a mean over fit.seeds is
         # not one seed's values
         self.key_base = base if self.seeds is None else [*base, f"fit.seeds={self.seeds}"]
@@ -287,23 +289,27 @@ class Search:
         ev = self.cache.get(trial.cache_key(self.runs, self.key_base, self.off(choices)))
         return None if ev is None else ev["values"]
 
-    def judge(self, values, names) -> dict:
-        """The agreement of our values with the paper's over some published values; under fit.seeds the mean
-        of each figure over the seeds (a count then need not be whole)."""
-        import numpy as np
+    def fidelities(self, values, names) -> list:
+        """The fidelity table (countgrid.statistics.fidelity) of some published values at each seed."""
         import pandas as pd
 
-        from countgrid import agreement, statistics
+        from countgrid import statistics
 
         rows = self.catalogue[self.catalogue.value.isin(set(names))]
         columns = ["value", "gesture_pad", "cell", "measure", "mean", "sd", "n", "paper_mean", "paper_sd"]
-        summaries = []
+        out = []
         for at_seed in per_seed(values):
             ours = pd.DataFrame([{"value": k, "mean": v[0], "sd": v[1], "n": v[2]} for k, v in at_seed.items()])
-            summaries.append(agreement.summary(statistics.fidelity(rows.merge(ours, on="value", how="left")[columns])))
-        if len(summaries) == 1:
-            return summaries[0]
-        return {k: float(np.mean([s[k] for s in summaries])) for k in summaries[0]}
+            out.append(statistics.fidelity(rows.merge(ours, on="value", how="left")[columns]))
+        return out
+
+    def judge(self, values, names, each: bool = False) -> dict | list[dict]:
+        """The agreement of our values with the paper's over some published values; under fit.seeds the mean
+        of each figure over the seeds (a count then need not be whole), or with `each` the list of them."""
+        from countgrid import agreement
+
+        summaries = [agreement.summary(f) for f in self.fidelities(values, names)]
+        return summaries if each else agreement.mean_summary(summaries)
 
     def score(self, values, fold, k: int) -> float:
         """The objective: the fitted values' distance (its mean over fit.seeds), with fit.distance=

@@ -1,32 +1,47 @@
 """What `python -m countgrid.fit` leaves: fit.csv (a row per trial and fold, and per reading), fit.md (per
 fold the ranking, the chosen trial judged on the held-out values beside the readings, each candidate's
-effect on its own, the catalogue's arguments) and fit.png (held-out against fitted distance per trial)."""
+effect on its own, the catalogue's arguments), fit.png (held-out against fitted distance per trial) and
+fit_forest.png (every published value for each fold's chosen trial and the readings: countgrid.forest)."""
 
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 SHOWN = 15  # trials in each fold's ranking table
+
+
+# the figures fit.csv gives at each seed too (`fit_distance_seed_0`, ...), beside their means: what moves
+# with the seed (a value's count of testable ones and the counts of values do not)
+PER_SEED = ("indistinguishable", "equivalent", "distance", "spread", "spread_floored")
 
 
 def _judged(prefix: str, summary: dict) -> dict:
     return {f"{prefix}_{k}": v for k, v in summary.items()}
 
 
+def _seeded(prefix: str, summaries: list[dict], seeds: list[int]) -> dict:
+    return {f"{prefix}_{k}_seed_{seed}": s[k] for k in PER_SEED for seed, s in zip(seeds, summaries)}
+
+
 def _row(search, fold, values: dict, off: dict) -> dict:
-    """A trial's or a reading's columns of one fold, judged against the published values as they are now;
-    the held-out columns empty for a trial whose held-out values were not made (fit.judge=chosen). A value
-    that its runs do not make (per_loop's Stage 1B) is judged as not testable."""
+    """A trial's or a reading's columns of one fold, judged against the published values as they are now:
+    each figure's mean over the seeds, then its value at each seed (from the values stored per seed, so a
+    trial stored before these columns has them too); the held-out columns empty for a trial whose held-out
+    values were not made (fit.judge=chosen). A value that its runs do not make (per_loop's Stage 1B) is
+    judged as not testable."""
+    from countgrid.agreement import mean_summary
     from countgrid.fit import value_names
 
-    fitted = search.judge(values, fold.fit)
-    held_out = search.judge(values, fold.held_out) if set(fold.held_out) & value_names(values) else \
-        dict.fromkeys(fitted, float("nan"))
+    fitted = search.judge(values, fold.fit, each=True)
+    held_out = search.judge(values, fold.held_out, each=True) if set(fold.held_out) & value_names(values) else \
+        [dict.fromkeys(fitted[0], float("nan"))] * len(fitted)
     return {"moved": "; ".join(f"{k}={v}" for k, v in off.items()) or "(spec reading)", "k": len(off),
             **{d.key: off.get(d.key, d.spec) for d in search.dims},
             "objective": search.score(values, fold, len(off)),
-            **_judged("fit", fitted), **_judged("held_out", held_out)}
+            **_judged("fit", mean_summary(fitted)), **_judged("held_out", mean_summary(held_out)),
+            **_seeded("fit", fitted, search.seed_labels), **_seeded("held_out", held_out, search.seed_labels)}
 
 
 def rows(search, studies, readings) -> list[dict]:
@@ -125,7 +140,7 @@ def catalogue_markdown(search) -> list[str]:
     return lines
 
 
-def markdown(frame, search) -> str:
+def markdown(frame, search, forest: bool = True) -> str:
     from countgrid import agreement
 
     f = search.cfg.fit
@@ -139,6 +154,9 @@ def markdown(frame, search) -> str:
              f"equivalent within ±{agreement.EQUIVALENCE_MARGIN} points (two one-sided tests). The held-out values "
              "never enter the objective.", "", f"Command: `{search.command}`", "",
              "![held-out against fitted distance](fit.png)", ""]
+    if forest:
+        lines += ["![ours minus the paper's per published value: the chosen trials and the readings](fit_forest.png)",
+                  ""]
     for fold in search.folds:
         lines += fold_markdown(frame, fold, search) + [""]
     return "\n".join(lines + catalogue_markdown(search) + [""])
@@ -171,12 +189,36 @@ def figure(frame, search, path: Path) -> None:
     plt.close(fig)
 
 
+def forest_fidelities(search, studies, readings) -> dict[str, list]:
+    """What fit_forest.png draws: each fold's chosen trial (the least objective of its studies; a trial
+    chosen by several folds once) and the shipped readings, each with its fidelity tables over the split's
+    published values at each seed."""
+    import optuna
+
+    names = list(dict.fromkeys(n for fold in search.folds for n in fold.fit + fold.held_out))
+    chosen: dict[str, tuple[list[str], object]] = {}
+    for fold, _, study in studies:
+        for t in study.get_trials(deepcopy=False):
+            if t.state == optuna.trial.TrialState.COMPLETE:
+                best = chosen.get(fold.label)
+                chosen[fold.label] = t if best is None or t.value < best.value else best
+    marks: dict[str, tuple[list[str], object]] = {}
+    for label, t in chosen.items():
+        off = {d.key: t.params[d.key] for d in search.dims if t.params.get(d.key, d.spec) != d.spec}
+        moved = "; ".join(f"{k}={v}" for k, v in off.items()) or "(spec reading)"
+        values = search.known_values({**search.spec, **t.params}) or t.user_attrs["evaluation"]["values"]
+        marks.setdefault(moved, ([], values))[0].append(label)
+    out = {f"chosen ({', '.join(folds)}): {moved}": search.fidelities(values, names)
+           for moved, (folds, values) in marks.items()}
+    return out | {f"reading: {name}": search.fidelities(values, names) for name, (_, values) in readings.items()}
+
+
 def _integral(frame):
     """The counts as integers in fit.csv, empty where a trial was not judged or a row is a reading's
     (pandas' nullable Int64: a column with a gap would otherwise be written as 29.0); a mean over fit.seeds
     that is not whole stays as it is."""
     counts = [c for c in frame.columns if c == "trial" or c.startswith("networks_")
-              or c.endswith(("_values", "_testable", "_indistinguishable", "_equivalent"))]
+              or re.sub(r"_seed_\d+$", "", c).endswith(("_values", "_testable", "_indistinguishable", "_equivalent"))]
     whole = [c for c in counts if (frame[c].dropna() % 1 == 0).all()]
     return frame.astype(dict.fromkeys(whole, "Int64"))
 
@@ -184,7 +226,7 @@ def _integral(frame):
 def write(out: Path, search, studies, readings) -> None:
     import pandas as pd
 
-    from countgrid import provenance
+    from countgrid import forest, provenance
     from countgrid.report import tidy, write_atomic
 
     frame = pd.DataFrame(rows(search, studies, readings))
@@ -192,7 +234,10 @@ def write(out: Path, search, studies, readings) -> None:
     out.mkdir(parents=True, exist_ok=True)
     write_atomic(out / "fit.csv", lambda tmp: tidy(_integral(frame)).to_csv(tmp, index=False))
     figure(frame, search, out / "fit.png")
-    write_atomic(out / "fit.md", lambda tmp: tmp.write_text(markdown(frame, search)))
+    drawn = forest.draw(forest_fidelities(search, studies, readings), out / "fit_forest.png",
+                        "each published value: the chosen trials and the readings against the paper"
+                        + (f" (mean over seeds {', '.join(map(str, search.seeds))})" if search.seeds else ""))
+    write_atomic(out / "fit.md", lambda tmp: tmp.write_text(markdown(frame, search, drawn)))
     best = {label: part.sort_values("objective", kind="stable").iloc[0].moved
             for label, part in frame[frame["mode"] != "reading"].groupby("fold", sort=False)}
     write_atomic(out / "fit.json", lambda tmp: tmp.write_text(json.dumps({"chosen": best}, indent=1)))

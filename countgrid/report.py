@@ -16,11 +16,9 @@ from argparse import RawDescriptionHelpFormatter
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-import numpy as np
-
 from countgrid import provenance
 from countgrid.errors import InputError, Parser, guarded
-from countgrid.files import folder_problem, write_atomic
+from countgrid.files import folder_problem, save_arrays, write_atomic
 from countgrid.scoring import ERRORS, MEASURES, confusion_column
 from countgrid.words import NUMBER_WORDS
 
@@ -78,15 +76,6 @@ def results_frame(rows: list[dict]) -> pd.DataFrame:
     return frame[known + sorted(c for c in frame.columns if c not in known)]
 
 
-def save_arrays(path: Path, arrays: dict[str, np.ndarray]) -> None:
-    """A compressed .npz of named arrays, written whole or not at all."""
-    def save(tmp):
-        with open(tmp, "wb") as f:
-            np.savez_compressed(f, **arrays)
-
-    write_atomic(path, save)
-
-
 def write_run(out_dir: Path, results, info: dict, networks: bool = False) -> None:
     """results.csv, losses.npz (per sub-epoch: numbers part, gestures part) and run.json, then the report;
     with `networks`, networks.npz too: every repetition's trained weights, as `cell/repetition/parameter`."""
@@ -139,16 +128,18 @@ def fidelity_markdown(f: pd.DataFrame) -> str:
              f"{statistics.FIDELITY_ALPHA}. Equivalent: the two one-sided tests (TOST) put the difference within "
              f"{margin} percentage points at p < {agreement.EQUIVALENCE_ALPHA}. The distance sums t² over the "
              "testable values; the spread z compares the two SDs (the log of their ratio in its standard errors), "
-             "and the spread distance sums z² (docs/agreement.md).", "",
+             f"and the spread distance sums z² (docs/agreement.md); the floored z, each SD floored at "
+             f"{agreement.SD_FLOOR:g} points (one test response), is bounded at the ceiling.", "",
              f"| pad | cell | measure | ours | paper | diff | t | t² | p | verdict | TOST p ({margin}) | equivalent "
-             "| spread z |", "|" + "---|" * 13]
+             "| spread z | floored z |", "|" + "---|" * 14]
     for _, r in f.iterrows():
         stats = ["-", "-", "-"] if pd.isna(r.p) else [f"{r.t:.2f}", f"{r.t2:.2f}", f"{r.p:.2g}"]
         tost = ["-", "-"] if pd.isna(r.tost_p) else [f"{r.tost_p:.2g}", "yes" if r.equivalent else "no"]
         ours, paper = f"{_ms(r['mean'], r.sd)} (n = {r.n})", _ms(r.paper_mean, r.paper_sd)
         lines.append(f"| {r.gesture_pad} | {r.cell} | {r.measure} | {ours} | {paper} | {r['diff']:+.1f} | "
                      + " | ".join(stats) + f" | {r.verdict} | " + " | ".join(tost)
-                     + f" | {'-' if pd.isna(r.spread_z) else f'{r.spread_z:+.2f}'} |")
+                     + "".join(f" | {'-' if pd.isna(z) else f'{z:+.2f}'}" for z in (r.spread_z, r.spread_z_floored))
+                     + " |")
     return "\n".join(lines + ["", agreement.line(f) + "."])
 
 
@@ -288,10 +279,11 @@ def cell_names(a: Analysis) -> figures.Cells:
     return figures.Cells.of(labels, names)
 
 
-def draw(a: Analysis, fig_dir: Path, title: str) -> None:
+def draw(a: Analysis, fig_dir: Path, title: str) -> bool:
+    """The report's figures; True where it has the forest plot (a published value testable)."""
     import pandas as pd
 
-    from countgrid import figures, statistics
+    from countgrid import figures, forest, statistics
     from countgrid.analysis import loss_groups, recorded_words
 
     fig_dir.mkdir(exist_ok=True)
@@ -314,6 +306,8 @@ def draw(a: Analysis, fig_dir: Path, title: str) -> None:
     if not a.synchrony.empty:
         figures.synchrony(a.synchrony.set_index(a.labelled(a.synchrony.cell, a.synchrony.gesture_pad)),
                           fig_dir / "synchrony.png", cells)
+    return forest.draw({f"reading {a.runs[0].info['reading']['name']}": [a.fidelity]}, fig_dir / "forest.png",
+                       f"{title}: each published value, ours against the paper's")
 
 
 def camera_line(camera: dict) -> str:
@@ -366,7 +360,7 @@ def write_report(a: Analysis, out_dir: Path) -> None:
     out_dir.mkdir(parents=True, exist_ok=True)
     write_tables(a, out_dir)
     title = a.runs[0].info.get("title") or f"cell {a.runs[0].cells[0].name}"
-    draw(a, out_dir / "figures", title)
+    forest = draw(a, out_dir / "figures", title)
 
     lines = [f"# countgrid report: {title}", "", headline(a.fidelity, a.claims), ""]
     for run in a.runs:
@@ -387,6 +381,7 @@ def write_report(a: Analysis, out_dir: Path) -> None:
     if tables:
         lines += ["## Pre-training (the paper's Tables II and III)", "", tables, ""]
     lines += ["## Fidelity: each published value", "", fidelity_markdown(a.fidelity), ""]
+    lines += ["![ours minus the paper's per published value](figures/forest.png)", ""] if forest else []
     lines += [f"## {claims_heading(a.claims)} (one-way ANOVA on the repetition scores)", "", claims_markdown(a.claims),
               ""]
     if a.omnibus:
@@ -421,7 +416,7 @@ def build(paths: list[Path], out_dir: Path) -> list[Path]:
     """The report of the given runs in out_dir; where their settings differ (a sweep), one report per
     setting in out_dir/<setting>/ and sensitivity.md, .csv and figures/sensitivity.png in out_dir.
     Returns the report files written."""
-    from countgrid import figures, sensitivity
+    from countgrid import figures, forest, sensitivity
     from countgrid.analysis import analyse, find_runs
 
     runs = find_runs(paths)
@@ -438,7 +433,10 @@ def build(paths: list[Path], out_dir: Path) -> list[Path]:
     write_atomic(out_dir / "sensitivity.csv", lambda tmp: tidy(table).to_csv(tmp, index=False))
     (out_dir / "figures").mkdir(exist_ok=True)
     figures.sensitivity(long, out_dir / "figures" / "sensitivity.png", swept[0] if len(swept) == 1 else "setting")
-    write_atomic(out_dir / "sensitivity.md", lambda tmp: tmp.write_text(sensitivity.markdown(table, long, swept)))
+    drawn = forest.draw({label: [a.fidelity] for label, a in analyses.items()}, out_dir / "figures" / "forest.png",
+                        "each published value, ours against the paper's, per setting")
+    text = sensitivity.markdown(table, long, swept, drawn)
+    write_atomic(out_dir / "sensitivity.md", lambda tmp: tmp.write_text(text))
     return [out_dir / sensitivity.folder(label) / "report.md" for label in groups] + [out_dir / "sensitivity.md"]
 
 

@@ -60,6 +60,7 @@ def test_the_report_names_the_chosen_trial_beside_the_readings(searched):
     assert "reading: inferred" in text and "reading: spec" in text
     assert "pretrained_lr.recite=no_pretraining" in text  # the inferred reading's training key
     assert (searched / "run" / "fit.png").stat().st_size > 0
+    assert "](fit_forest.png)" in text and (searched / "run" / "fit_forest.png").stat().st_size > 0
     chosen = json.loads((searched / "run" / "fit.json").read_text())["chosen"]
     assert list(chosen) == ["fit I"]
 
@@ -111,12 +112,21 @@ def test_judged_on_the_chosen_trial_alone_a_trial_runs_only_what_its_fitted_valu
     assert not any("." in row[header.index(c)] for c in ("trial", "held_out_values", "fit_indistinguishable"))
 
 
-def test_over_several_seeds_a_trials_figures_are_the_means_of_its_figures_at_each_seed(searched, monkeypatch):
+@pytest.fixture(scope="module")
+def seeded(searched):
+    """The search above at seed 1 alone, then at seeds 0 and 1 (fit.seeds=[0,1]), both seeds' networks then
+    stored."""
+    with pytest.MonkeyPatch.context() as mp:
+        run = in_process(mp, searched)
+        run(*fit_args(searched, "seed=1", run="seed1"), module="countgrid.fit")
+        run(*fit_args(searched, "fit.seeds=[0,1]", run="seeds"), module="countgrid.fit")
+    return searched
+
+
+def test_over_several_seeds_a_trials_figures_are_the_means_of_its_figures_at_each_seed(seeded):
     """fit.seeds=[0,1]: every trial trained and judged at both seeds, its objective the mean of its fitted
     distance at each (seed 0's is the search above, seed 1's a search of its own) plus the penalty."""
-    run = in_process(monkeypatch, searched)
-    run(*fit_args(searched, "seed=1", run="seed1"), module="countgrid.fit")
-    run(*fit_args(searched, "fit.seeds=[0,1]", run="seeds"), module="countgrid.fit")
+    searched = seeded
     by_seed = [frame(searched / r).set_index(["mode", WINDOW.replace(".", "_")]) for r in ("run", "seed1")]
     both = frame(searched / "seeds").set_index(["mode", WINDOW.replace(".", "_")])
     assert len(both) == len(by_seed[0]) and (both.loc["search"].networks_trained == 0).all()  # both seeds stored
@@ -127,6 +137,34 @@ def test_over_several_seeds_a_trials_figures_are_the_means_of_its_figures_at_eac
     trials = both.loc["search"]
     assert (trials.objective == trials.fit_distance + 2.0 * trials.k).all()
     assert "trained and judged at seeds 0, 1" in (searched / "seeds" / "fit.md").read_text()
+
+
+def test_fit_csv_carries_each_seeds_figures_beside_their_mean(seeded, monkeypatch):
+    """Per seed, fit_<figure>_seed_<seed> and held_out_<figure>_seed_<seed>: each the figure of the search
+    run at that seed alone, and their mean the mean column; made from the values stored per seed, so a
+    rerun that takes every trial from the storage has them too. A one-seed fit has its seed's columns."""
+    monkeypatch.setattr(trial, "evaluate", lambda *a, **k: pytest.fail("a stored trial ran again"))
+    in_process(monkeypatch, seeded)(*fit_args(seeded, "fit.seeds=[0,1]", run="seeds_again"), module="countgrid.fit")
+    key = ["mode", WINDOW.replace(".", "_")]
+    alone = {seed: frame(seeded / r).set_index(key) for seed, r in ((0, "run"), (1, "seed1"))}
+    for run in ("seeds", "seeds_again"):
+        both = frame(seeded / run).set_index(key)
+        for side in ("fit", "held_out"):
+            for figure in ("indistinguishable", "equivalent", "distance", "spread", "spread_floored"):
+                columns = [f"{side}_{figure}_seed_{seed}" for seed in (0, 1)]
+                for seed, column in zip((0, 1), columns):  # a seed's figure: that seed's search's
+                    pd.testing.assert_series_equal(both[column].astype(float), alone[seed].loc[both.index][
+                        f"{side}_{figure}"].astype(float), check_names=False)
+                pd.testing.assert_series_equal(both[columns].astype(float).mean(axis=1),
+                                               both[f"{side}_{figure}"].astype(float), check_names=False)
+    from tests.test_outputs import assert_documented
+
+    for run in ("run", "seeds"):  # every column in docs/outputs.md's codebook, of its documented type
+        assert_documented(frame(seeded / run), "fit.csv", pd.read_csv(seeded / run / "fit.csv", dtype=str,
+                                                                     keep_default_na=False))
+    assert "fit_distance_seed_0" in alone[0] and "fit_distance_seed_1" not in alone[0]
+    assert (alone[0].fit_distance_seed_0 == alone[0].fit_distance).all()
+    assert not alone[0].fit_indistinguishable_seed_0.astype(str).str.contains(".", regex=False).any()
 
 
 def test_with_the_spreads_the_objective_adds_the_fitted_spread_distance_and_scores_the_stored_trials(
@@ -250,12 +288,13 @@ def test_a_trial_lacking_one_held_out_value_is_judged_on_the_others():
     from countgrid import fit, fit_report
 
     search = object.__new__(fit.Search)  # no run composed: judged against the four values above
-    search.catalogue, search.dims = CATALOGUE.assign(cell=["c4", "L_No", "L_No", "L_No"]), []
+    search.catalogue, search.dims, search.seed_labels = CATALOGUE.assign(cell=["c4", "L_No", "L_No", "L_No"]), [], [0]
     search.cfg = OmegaConf.create({"fit": {"penalty": 2.0, "distance": "means"}})
     fold = split.fold("f", ["I"], ["II", "III"], CATALOGUE)
     made = {"stay c4 counting": [84.0, 8.0, 15], "base L_No counting": [80.0, 10.0, 15]}
     row = fit_report._row(search, fold, made, {})
     assert (row["held_out_values"], row["held_out_testable"]) == (2, 1) and row["held_out_distance"] > 0
+    assert row["held_out_distance_seed_0"] == row["held_out_distance"]  # the run's one seed
     assert pd.isna(fit_report._row(search, fold, {"stay c4 counting": [84.0, 8.0, 15]}, {})["held_out_values"])
 
 
