@@ -127,12 +127,22 @@ gestures:
   scale: 1.0          # the table's PCA scores multiplied by this factor (inputs, targets, loop start and the
                       # scoring prototypes alike); a sensitivity, not a reading
   robot:              # with table null: the robot's choices the paper leaves open (docs/robot.md#7-what-the-paper-does-not-pin-down,
-                      # conf/robot_variants.yaml); another combination reads its shipped table, countgrid/robot/tables/
+                      # conf/robot_variants.yaml); another combination reads its shipped table, countgrid/robot/tables/,
+                      # or one generated on its first use (seconds; kept in ~/.cache/countgrid/robot-tables or
+                      # $COUNTGRID_ROBOT_CACHE)
     base: home        # the arm's base posture: home (the simulator's) | zero (hanging, every joint 0) | elbow_limit
                       # (hanging, the elbow at its 15.5-degree limit)
     line_height: root # "15 cm above its hip": root (the waist, the root frame) | hip_joints (the legs' joints, 12 cm lower)
     line_centre: midline   # the line's centre: midline (the body's) | shoulder (in front of the right shoulder)
     record: simulated # the joints stored: simulated (read back after the simulated motion) | solver (the solver's solution)
+    line_front: root  # "30 cm in front of it", from: root (the root frame's origin, inside the waist) | waist (the
+                      # waist's front, 3.2 cm ahead) | chest (the chest's front at the line's height, 6.0 cm ahead)
+    line_spacing: ends     # the 20 locations "uniformly distributed" over the 30 cm: ends (the first and last at the
+                           # line's ends) | cells (each at the centre of one of 20 equal cells)
+    pointing_order: from_base   # from_base (every pointing solved from the base posture) | left_to_right (one
+                                # after the other, each from the previous pointing's posture)
+    pca_scaling: centred   # the PCA's angles: centred (mean-centred, unscaled) | standardised (per joint)
+    pca_fit: postures      # the PCA fitted on: postures (the 21, the base among them) | targets (the 20 pointings)
 
 # The learning rate of a Study 2 cell, by what it was pre-trained with: a name from the study's
 # `stage2.rates` (conf/study/2.yaml: stage2 = the Stage 2 rate, 0.001; no_pretraining = the "No" cells'

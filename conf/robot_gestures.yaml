@@ -10,12 +10,17 @@ output: null
 
 # The robot's choices the paper leaves open (conf/robot_variants.yaml documents each value): the values
 # replace keys of robot (conf/robot/icub.yaml). The defaults are the shipped robot, postures.csv.
-# `python -m countgrid.robot.tables` writes the table of every other combination (countgrid/robot/tables/).
+# `python -m countgrid.robot.tables` writes the shipped tables of the other combinations (countgrid/robot/tables/).
 variant:
   base: home            # home | zero | elbow_limit
   line_height: root     # root | hip_joints
   line_centre: midline  # midline | shoulder
   record: simulated     # simulated | solver
+  line_front: root      # root | waist | chest
+  line_spacing: ends    # ends | cells
+  pointing_order: from_base   # from_base | left_to_right
+  pca_scaling: centred  # centred | standardised
+  pca_fit: postures     # postures | targets
 
 # scene.png: a scene with objects at these locations (0..19), the eye's image of it and its map; null =
 # the scene a run with visual=camera draws (locations 1, 4, 5, 11, 17: countgrid/robot/camera.py EXAMPLE).

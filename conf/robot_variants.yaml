@@ -1,8 +1,9 @@
 # The robot choices the paper's text leaves open (docs/robot.md#7-what-the-paper-does-not-pin-down), each a
 # set of values that replace keys of conf/robot/icub.yaml. The first value of each is the shipped robot
-# (countgrid/robot/postures.csv). A run picks a combination with gestures.robot.<choice>=<value>; every
-# other combination's table is shipped in countgrid/robot/tables/, written by `python -m countgrid.robot.tables`
-# (one of them: `python -m countgrid.robot variant.<choice>=<value> ...`).
+# (countgrid/robot/postures.csv). A run picks a combination with gestures.robot.<choice>=<value>. Shipped in
+# countgrid/robot/tables/ (written by `python -m countgrid.robot.tables`; one of them: `python -m countgrid.robot
+# variant.<choice>=<value> ...`): every combination of base, line_height, line_centre and record, and each later
+# choice's values alone; any other combination is generated on its first use and cached (docs/robot.md#7).
 base:
   # "the arm base position (where the iCub arm is down aside its body)"; Study 2: "the iCub 'home
   # position' for the robot simulator" [3]
@@ -37,3 +38,44 @@ record:
   # the solver's solution, the posture the controller was sent (getDesired), without the motion's shortfall [5d]
   solver:
     record: solver
+line_front:
+  # "30 cm in front of it", measured from the root frame's origin (x = -0.30), which lies inside the
+  # robot on the torso-pitch axis [1, 4]
+  root: {}
+  # from the front of the waist: iCub_SIM's waist box is 0.064 m deep, centred on the root (the
+  # torso-pitch cylinder's radius is 0.031 m), so its front is 0.032 m ahead of the root: x = -0.332 [7]
+  waist:
+    targets: {x: -0.332}
+  # from the front of the chest, the body at the line's height (z = 0.15 m): iCub_SIM's chest boxes are
+  # 0.109 m deep, centred 0.0055 m ahead of the root, so their front is 0.060 m ahead: x = -0.360 [7]
+  chest:
+    targets: {x: -0.36}
+line_spacing:
+  # "uniformly distributed in a line ... The length of the line was 30 cm": loc00 and loc19 at the
+  # line's ends, 30/19 = 1.58 cm apart [4]
+  ends: {}
+  # 20 equal cells of 1.5 cm, a location at each cell's centre (loc00 at 0.75 cm from the end), as a
+  # 20-unit visual map divides its field [7]
+  cells:
+    targets: {spacing: cells}
+pointing_order:
+  # every pointing solved from the base posture, the arm reset there before each [5a, 7]
+  from_base: {}
+  # "The robot was made to point to 20 locations": one after the other, loc00 to loc19 (the text's order,
+  # "from left to right"), each solved from the posture the previous pointing left the arm in [5a, 7]
+  left_to_right:
+    solver: {start: previous}
+pca_scaling:
+  # "The Principle Component Analysis has been applied on the data": mean-centred, in radians (as
+  # scikit-learn's PCA) [7]
+  centred: {}
+  # each joint also divided by its SD over the fitted postures (StandardScaler before the PCA) [7]
+  standardised:
+    pca_scaling: standardised
+pca_fit:
+  # fitted on the 21 postures: the 20 pointings and "Additionally, the arm base position ... was also
+  # included" [7]
+  postures: {}
+  # fitted on the 20 pointings; the base posture projected on their components [7]
+  targets:
+    pca_fit: targets

@@ -179,26 +179,29 @@ def validate_condition(key: str, condition, keys=CONDITION_KEYS) -> None:
 
 
 def robot_table(cfg: DictConfig) -> Path | None:
-    """The shipped table of the run's gestures.robot choices (checked), or None for postures.csv."""
+    """The robot table of the run's gestures.robot choices (checked): a shipped one, or the cached table of
+    any other combination, generated on its first use (seconds); None for postures.csv."""
     from countgrid.robot import variants
 
     picked = cfg.gestures.get("robot") or variants.defaults()  # runs made before the choices existed
+    picked = {**variants.defaults(), **picked}  # runs made before a choice existed had its first value
     for name, values in variants.choices().items():
-        require_choice(f"gestures.robot.{name}", picked[name], values)
+        require_choice(f"gestures.robot.{name}", str(picked[name]), values)
     if variants.is_default(picked):
         return None
     if cfg.gestures.table is not None:
-        changed = next(n for n, v in variants.defaults().items() if picked[n] != v)
+        changed = variants.changed(picked)
         raise ConfigError(f"gestures.robot.{changed}", picked[changed],
-                          "it picks a shipped robot table; with gestures.table=FILE leave gestures.robot alone")
-    return _PACKAGE / "robot" / "tables" / variants.table_name(picked)
+                          "it picks a robot table; with gestures.table=FILE leave gestures.robot alone")
+    return variants.table_path(picked)
 
 
 def gesture_table_name(cfg: DictConfig) -> str:
     """How run.json names the run's gesture table."""
     shipped = robot_table(cfg)
     if shipped is not None:
-        return f"robot table {shipped.name} (countgrid/robot/tables/)"
+        where = "countgrid/robot/tables/" if shipped.parent.name == "tables" else f"generated, {shipped.parent}"
+        return f"robot table {shipped.name} ({where})"
     return cfg.gestures.table or "robot table (countgrid/robot/postures.csv)"
 def condition_folders(cfg: DictConfig | None = None, searchpath: list[str] | None = None) -> list[Path]:
     """Where a condition a study cell names is looked up, in order: conf/condition/, then condition/ in each

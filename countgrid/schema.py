@@ -154,12 +154,17 @@ class Scoring:
 
 @dataclass
 class GestureRobot:
-    """gestures.robot: the robot's open choices (conf/robot_variants.yaml), each a shipped table."""
+    """gestures.robot: the robot's open choices (conf/robot_variants.yaml), each combination a robot table."""
 
     base: str = MISSING
     line_height: str = MISSING
     line_centre: str = MISSING
     record: str = MISSING
+    line_front: str = MISSING
+    line_spacing: str = MISSING
+    pointing_order: str = MISSING
+    pca_scaling: str = MISSING
+    pca_fit: str = MISSING
 
 
 @dataclass

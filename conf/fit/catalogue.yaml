@@ -3,7 +3,9 @@
 # (`spec`, today's default) among them. kind: scoring (stored networks scored again) | training (networks
 # trained); studies: the studies a key can change. Considered and not a key: the iCub tutorial's torso-pitch
 # cap (it never binds: the solutions' torso pitch lies within [-10, +10.3] degrees on every table),
-# scoring.word_threshold (no other value argued by the text), a sequential solve of the pointings.
+# scoring.word_threshold (no other value argued by the text), a sequential solve from right to left (the text
+# gives the locations "from left to right"). The gestures.robot.* keys are the robot's tables
+# (conf/robot_variants.yaml, docs/robot.md#7-what-the-paper-does-not-pin-down).
 name: catalogue    # the space's name: its Optuna journal is outputs/optuna/fit-catalogue.journal
 dimensions:        # the open choices: key, kind (scoring | training), studies it changes, spec value, candidates
 - key: scoring.gesture_window
@@ -259,3 +261,71 @@ dimensions:        # the open choices: key, kind (scoring | training), studies i
   - value: solver
     section: Model outputs
     argument: '"The joint angles were stored": the controller''s solution, the posture it was sent to (getDesired), without the motion''s shortfall'
+- key: gestures.robot.line_front
+  kind: training
+  studies:
+  - 1
+  - 2
+  spec: root
+  candidates:
+  - value: root
+    section: Model outputs
+    argument: '"a line placed 15 cm above its hip and 30 cm in front of it": 30 cm from the point the height is measured from, the root frame''s origin at the waist (x = -0.30 m), as the iCub''s Cartesian targets are given'
+  - value: waist
+    section: Model outputs
+    argument: '"15 cm above its hip and 30 cm in front of it": "it" is the robot, and a person measures "in front of" a robot from its body''s surface; at the hip, iCub_SIM''s waist is 0.064 m deep about the root, so the line lies 0.332 m in front of the root'
+  - value: chest
+    section: Model outputs
+    argument: '"20 locations in front of it ... 30 cm in front of it": from the body''s front at the line''s own height, 15 cm up, where iCub_SIM''s chest boxes (0.109 m deep, centred 0.0055 m ahead of the root) stand: 0.360 m in front of the root'
+- key: gestures.robot.line_spacing
+  kind: training
+  studies:
+  - 1
+  - 2
+  spec: ends
+  candidates:
+  - value: ends
+    section: Model outputs
+    argument: '"These locations were uniformly distributed in a line ... The length of the line was 30 cm": the line runs from the first location to the last, 30/19 = 1.58 cm apart'
+  - value: cells
+    section: Model outputs; Model inputs (Visual)
+    argument: '"uniformly distributed" over "The length of the line was 30 cm", the locations "corresponding to 20 locations in the visual input" of "20 units corresponding to 20 spacial locations": 20 equal cells of 1.5 cm, each location at its cell''s centre, as a 20-unit map divides its field'
+- key: gestures.robot.pointing_order
+  kind: training
+  studies:
+  - 1
+  - 2
+  spec: from_base
+  candidates:
+  - value: from_base
+    section: Model outputs
+    argument: '"The robot was made to point to 20 locations in front of it ... The joint angles were stored": each pointing a movement of its own from the arm''s base position, which "was also included" as the posture the arm rests in'
+  - value: left_to_right
+    section: Model outputs; Model inputs
+    argument: '"The robot was made to point to 20 locations" with "The right arm Cartesian controller", which solves from the arm''s current posture: one pointing after the other, in the order the text gives the locations ("from left to right"), each solved from the previous pointing''s posture'
+- key: gestures.robot.pca_scaling
+  kind: training
+  studies:
+  - 1
+  - 2
+  spec: centred
+  candidates:
+  - value: centred
+    section: Model outputs
+    argument: '"The Principle Component Analysis has been applied on the data": the angles as stored, mean-centred and unscaled (a PCA''s own preprocessing, scikit-learn''s PCA)'
+  - value: standardised
+    section: Model outputs
+    argument: '"applied on the data ... 3 components carry more than 97% of the total statistical information": each joint''s angle standardised first (the other common preprocessing), so that no joint''s range dominates the "statistical information"'
+- key: gestures.robot.pca_fit
+  kind: training
+  studies:
+  - 1
+  - 2
+  spec: postures
+  candidates:
+  - value: postures
+    section: Model outputs
+    argument: '"The joint angles were stored. Additionally, the arm base position ... was also included. The Principle Component Analysis has been applied on the data": the 21 postures, the base among them'
+  - value: targets
+    section: Model outputs
+    argument: '"The robot was made to point to 20 locations ... The joint angles were stored": the PCA fitted on the 20 pointings, "Additionally" read as the base added to the gesture set after, projected on their components'

@@ -46,6 +46,8 @@ targets:
   z: 0.15           # the line's height, m
   y_from: -0.15     # loc00 is the leftmost location
   y_to: 0.15        # loc19 is the rightmost location
+  spacing: ends     # how the locations divide the line: ends (loc00 at y_from, loc19 at y_to) | cells (count
+                    # equal cells from y_from to y_to, a location at each cell's centre) [4]
 
 # The iCub Cartesian solver's problem [5a, 5c]: position exact, elbow low, rest posture.
 solver:
@@ -57,7 +59,9 @@ solver:
   rest_torso: {torso_pitch: 0.0, torso_yaw: 0.0}
   shoulder_constraints: true   # keep the shoulder within iKin's coupled limits of its three joints (and max_abduction)
   max_abduction: 100.0    # shoulder roll at most this, degrees
-  start: base             # each target solved from the base posture (independent solves)
+  start: base             # where each solve starts: base (the base posture, the arm reset there before each
+                          # pointing) | previous (one after the other, loc00 to loc19, each from the posture the
+                          # previous pointing left the arm in, read back) [7]
   guess: null             # the optimiser's first posture (degrees, controlled joints): null = the base posture
                           # (iKin starts there); a variant whose base SLSQP cannot leave names one (conf/robot_variants.yaml)
 
@@ -70,6 +74,10 @@ simulation:
   gravity: -9.81          # m/s^2 along the root z axis
 
 pca_components: 3   # principal components of the 6 controlled joints' angles kept as the gesture
+pca_scaling: centred      # the angles the PCA sees: centred (mean-centred, in radians) | standardised (each joint
+                          # also divided by its SD over the fitted postures) [7]
+pca_fit: postures         # the rows the PCA is fitted on: postures (the 21: 20 pointings and the base) | targets
+                          # (the 20 pointings; the base projected on their components) [7]
 record: simulated         # the postures stored: simulated (the joints read back from the simulated arm) | solver
                           # (the solver's solution, the posture the controller was sent) [5d]
 

@@ -14,7 +14,23 @@ from countgrid.config import ConfigError
 from countgrid.files import folder_problem, write_atomic
 
 log = logging.getLogger("countgrid.robot")
-RECORDS = ("simulated", "solver")  # robot.record: the joints read back from the simulated arm, or the solver's
+# the robot keys that name a way of making the table, and their values (conf/robot/icub.yaml)
+ROBOT_CHOICES = {
+    "record": ("simulated", "solver"),  # the joints read back from the simulated arm, or the solver's
+    "targets.spacing": ("ends", "cells"),
+    "solver.start": ("base", "previous"),
+    "pca_scaling": ("centred", "standardised"),
+    "pca_fit": ("postures", "targets"),
+}
+PAPER_EXPLAINED = 0.97  # Model outputs: "These 3 components carry more than 97% of the total statistical information"
+
+
+def explained_line(name: str, explained) -> str:
+    """A table's explained variance beside the paper's, naming a table that contradicts it."""
+    total = float(sum(explained))
+    verdict = "as the paper's" if total > PAPER_EXPLAINED else "CONTRADICTS the paper's"
+    return (f"{name}: PCA explained variance of {len(explained)} components {100 * total:.2f} % "
+            f"({', '.join(f'{100 * r:.2f}' for r in explained)}), {verdict} \"more than 97 %\"")
 
 
 def variant_robot(cfg: DictConfig) -> DictConfig:
@@ -27,8 +43,9 @@ def variant_robot(cfg: DictConfig) -> DictConfig:
     if unknown := set(cfg.variant) - set(variants.choices()):
         raise ConfigError(f"variant.{sorted(unknown)[0]}", None, f"allowed keys: {', '.join(variants.choices())}")
     robot = variants.apply(cfg.robot, cfg.variant)
-    if robot.get("record", "simulated") not in RECORDS:
-        raise ConfigError("robot.record", robot.record, f"allowed values: {', '.join(RECORDS)}")
+    for key, values in ROBOT_CHOICES.items():
+        if (value := OmegaConf.select(robot, key)) not in values:
+            raise ConfigError(f"robot.{key}", value, f"allowed values: {', '.join(values)}")
     return robot
 
 
@@ -46,6 +63,7 @@ def main(cfg: DictConfig) -> None:
     import matplotlib.pyplot as plt
 
     from countgrid import figures
+    from countgrid.robot import variants
     from countgrid.robot.camera import EXAMPLE, SceneError, picture
     from countgrid.robot.gestures import point, write_table
 
@@ -54,8 +72,9 @@ def main(cfg: DictConfig) -> None:
     write_table(out / "postures.csv", pointing)
     write_atomic(out / "reach.csv", lambda tmp: pointing.reach.to_csv(tmp, index=False, float_format="%.8f"))
     write_atomic(out / "pointing.png", lambda tmp: plt.imsave(tmp, pointing.picture, format="png"))
-    log.info("explained variance of %d components: %.4f (%s)", len(pointing.explained),
-             pointing.explained.sum(), ", ".join(f"{r:.4f}" for r in pointing.explained))
+    log.info("%s", explained_line(f"{out / 'postures.csv'} (regenerated)", pointing.explained))
+    for name, text in variants.shipped_tables():  # what every table a run can pick without generating one has
+        log.info("shipped %s", explained_line(name, variants.explained(text)))
     log.info("worst reach error after simulation: %.2f mm (solver: %.2g mm)",
              1000 * pointing.reach.hand_error_m.max(), 1000 * pointing.reach.solver_error_m.max())
     objects = list(EXAMPLE) if cfg.scene_picture is None else [int(i) for i in cfg.scene_picture]

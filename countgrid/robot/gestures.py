@@ -27,25 +27,50 @@ class Pointing:
     explained: np.ndarray  # explained variance ratio of the kept components
     reach: pd.DataFrame  # per target: target, solver and simulated hand positions, errors
     picture: np.ndarray | None
+    preprocessing: str = "mean-centred, unscaled"  # how the PCA saw the angles, as the table's header says
 
 
 def targets(cfg) -> np.ndarray:
+    """The line's locations, loc00 (y_from) first: spacing `ends` puts the first and last at the line's
+    ends; `cells` divides the line into `count` equal cells and puts a location at each cell's centre."""
     t = cfg.targets
-    y = np.linspace(t.y_from, t.y_to, int(t.count))
+    count = int(t.count)
+    if t.get("spacing", "ends") == "cells":
+        y = t.y_from + (t.y_to - t.y_from) * (np.arange(count) + 0.5) / count
+    else:
+        y = np.linspace(t.y_from, t.y_to, count)
     return np.column_stack([np.full_like(y, t.x), y, np.full_like(y, t.z)])
 
 
-def pca(X: np.ndarray, components: int) -> tuple[np.ndarray, np.ndarray]:
-    """Mean-centred, unscaled PCA: scores [n, components] and explained variance ratios.
+def pca(X: np.ndarray, components: int, standardise: bool = False,
+        fitted: slice = slice(None)) -> tuple[np.ndarray, np.ndarray]:
+    """PCA of the rows `fitted` of X, mean-centred and (standardise) divided by each column's SD: every
+    row's scores [n, components] and the fitted rows' explained variance ratios.
 
     Signs are fixed so that each component's largest loading is positive (SVD's sign is arbitrary).
     """
-    centred = X - X.mean(axis=0)
-    _, s, vt = np.linalg.svd(centred, full_matrices=False)
+    fit = X[fitted]
+    mean = fit.mean(axis=0)
+    centred = X - mean
+    if standardise:  # the population SD, as scikit-learn's StandardScaler; no division at all otherwise
+        sd = fit.std(axis=0)
+        if not (sd > 0).all():
+            raise ValueError("a recorded joint does not move over the fitted postures: it cannot be standardised")
+        centred = centred / sd
+    _, s, vt = np.linalg.svd(centred[fitted], full_matrices=False)
     flip = np.sign(vt[np.arange(len(vt)), np.abs(vt).argmax(axis=1)])
     vt = vt * flip[:, None]
     explained = s**2 / np.sum(s**2)
     return centred @ vt[:components].T, explained[:components]
+
+
+def preprocessing(cfg) -> str:
+    """The PCA's preprocessing in words (the table's header)."""
+    standardised = cfg.get("pca_scaling", "centred") == "standardised"
+    words = "standardised per joint" if standardised else "mean-centred, unscaled"
+    if cfg.get("pca_fit", "postures") == "targets":
+        words += f"; fitted on the {int(cfg.targets.count)} targets, the base projected"
+    return words
 
 
 def problem(cfg, chain: Chain) -> Problem:
@@ -66,7 +91,8 @@ def posture(chain: Chain, degrees: dict) -> np.ndarray:
 
 
 def point(cfg, render: bool = True) -> Pointing:
-    """Solve every target from the base posture, move the simulated arm there, and record the posture."""
+    """Solve every target (from the base posture, or from the previous pointing's: robot.solver.start), move
+    the simulated arm there, record the posture, and reduce the 21 postures by PCA."""
     chain = Chain.from_config({k: list(v) for k, v in cfg.dh.items()})
     missing = [n for n in RECORDED if n not in cfg.controlled]
     if missing:
@@ -77,16 +103,26 @@ def point(cfg, render: bool = True) -> Pointing:
     prob = problem(cfg, chain)
     goals = targets(cfg)
     sim = cfg.simulation
-    rows, reach = [], []
+    sequential = cfg.solver.get("start", "base") == "previous"
+    rows, reach, solutions = [], [], []
     with Arm(urdf(chain, dict(cfg.limits), dict(cfg.fixed)), sim.gravity) as arm:
         base_controlled = {n: base[chain.joints.index(n)] for n in arm.joints}
+        arm.set(base_controlled)
+        start = base
         for i, goal in enumerate(goals):
-            q = solve(prob, goal, base, guess)  # independent solves, each from the base posture
-            arm.set(base_controlled)
+            # from the base posture (the guess only there: it stands in for a base SLSQP cannot leave), or,
+            # one after the other, from the posture the previous pointing left the arm in, as read back
+            q = solve(prob, goal, start, guess if start is base else None)
+            if not sequential:
+                arm.set(base_controlled)
             read = arm.move({n: q[chain.joints.index(n)] for n in arm.joints}, sim.trajectory_time,
                             sim.settle_time, sim.max_force, sim.position_gain)
             recorded = {n: q[chain.joints.index(n)] for n in RECORDED} if solver_record else dict(zip(arm.joints, read))
             rows.append([recorded[n] for n in RECORDED])
+            solutions.append(q)
+            if sequential:
+                start = q.copy()
+                start[[chain.joints.index(n) for n in arm.joints]] = read
             hand = arm.hand()
             reach.append({"location": f"loc{i:02d}", "x": goal[0], "y": goal[1], "z": goal[2],
                           "solver_error_m": float(np.linalg.norm(chain.hand(q) - goal)),
@@ -95,23 +131,22 @@ def point(cfg, render: bool = True) -> Pointing:
         picture = None
         if render:
             pic = cfg.picture
-            arm.set(base_controlled)
-            q = solve(prob, goals[pic.target], base, guess)
-            arm.set({n: q[chain.joints.index(n)] for n in arm.joints})
+            arm.set({n: solutions[pic.target][chain.joints.index(n)] for n in arm.joints})
             picture = arm.render(goals, pic.target, pic.width, pic.height)
     rows.append([base[chain.joints.index(n)] for n in RECORDED])
     X = np.array(rows)
-    scores, explained = pca(X, int(cfg.pca_components))
+    scores, explained = pca(X, int(cfg.pca_components), cfg.get("pca_scaling", "centred") == "standardised",
+                            slice(0, len(goals)) if cfg.get("pca_fit", "postures") == "targets" else slice(None))
     names = [f"loc{i:02d}" for i in range(len(goals))] + ["base"]
     frame = pd.DataFrame(X, index=pd.Index(names, name="name"), columns=list(RECORDED))
     for c in range(scores.shape[1]):
         frame[f"pc{c + 1}"] = scores[:, c]
-    return Pointing(frame, explained, pd.DataFrame(reach), picture)
+    return Pointing(frame, explained, pd.DataFrame(reach), picture, preprocessing(cfg))
 
 
 def write_table(path: Path, pointing: Pointing) -> None:
     """postures.csv with a header line recording the explained variance of the kept components."""
     ratios = ", ".join(f"pc{i + 1} {r:.6f}" for i, r in enumerate(pointing.explained))
-    header = (f"# countgrid gesture table: joint angles in radians; PCA (mean-centred, unscaled) explained "
+    header = (f"# countgrid gesture table: joint angles in radians; PCA ({pointing.preprocessing}) explained "
               f"variance: {ratios}; total {pointing.explained.sum():.6f}\n")
     write_atomic(path, lambda tmp: tmp.write_text(header + pointing.postures.to_csv(float_format="%.10f")))

@@ -1,6 +1,6 @@
 """`python -m countgrid.robot.tables [output=DIR] [robot.<key>=...]`: write the gesture table of every
-combination of the robot's open choices but the shipped robot's (conf/robot_variants.yaml), named
-<base>-<line_height>-<line_centre>-<record>.csv; `output=countgrid/robot/tables` refreshes the shipped ones."""
+shipped combination of the robot's open choices (conf/robot_variants.yaml; variants.combinations), named by
+the values of every choice (variants.table_name); `output=countgrid/robot/tables` refreshes the shipped ones."""
 
 from __future__ import annotations
 
@@ -27,17 +27,18 @@ def main(cfg: DictConfig) -> None:
     from countgrid.robot import variants
 
     if not variants.is_default(cfg.variant):  # it would be ignored: every combination is written
-        changed = next(n for n, v in variants.defaults().items() if str(cfg.variant[n]) != v)
+        changed = variants.changed(cfg.variant)
         raise ConfigError(f"variant.{changed}", cfg.variant[changed],
                           "this command writes every combination; one is python -m countgrid.robot's variant.*")
+    from countgrid.robot.__main__ import explained_line
     from countgrid.robot.gestures import point, write_table
 
     out.mkdir(parents=True, exist_ok=True)
     for picked in tqdm(variants.combinations(), desc="robot tables"):
         pointing = point(variants.apply(cfg.robot, picked), render=False)
         write_table(out / variants.table_name(picked), pointing)
-        log.info("%s: explained variance %.4f, worst reach error %.2f mm", variants.table_name(picked),
-                 pointing.explained.sum(), 1000 * pointing.reach.hand_error_m.max())
+        log.info("%s; worst reach error %.2f mm", explained_line(variants.table_name(picked), pointing.explained),
+                 1000 * pointing.reach.hand_error_m.max())
     log.info("wrote %d tables to %s", len(variants.combinations()), out)
 
 
