@@ -3,7 +3,7 @@
 # (countgrid/robot/postures.csv). A run picks a combination with gestures.robot.<choice>=<value>. Shipped in
 # countgrid/robot/tables/ (written by `python -m countgrid.robot.tables`; one of them: `python -m countgrid.robot
 # variant.<choice>=<value> ...`): every combination of base, line_height, line_centre and record, and each later
-# choice's values alone; any other combination is generated on its first use and cached (docs/robot.md#7).
+# choice's values alone; any other combination is generated on its first use and cached (docs/robot.md, section 7).
 base:
   # "the arm base position (where the iCub arm is down aside its body)"; Study 2: "the iCub 'home
   # position' for the robot simulator" [3]

@@ -19,11 +19,11 @@ import hashlib
 from dataclasses import dataclass
 
 import numpy as np
-import pybullet as pb
 from scipy.optimize import least_squares
 
 from countgrid.robot.gestures import targets
 from countgrid.robot.kinematics import Chain
+from countgrid.robot.simulation import pb
 from countgrid.visual import CameraMaps
 
 SHAPES = ("sphere", "box", "cylinder")

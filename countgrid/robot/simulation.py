@@ -2,11 +2,30 @@
 
 from __future__ import annotations
 
+import os
+import sys
 import tempfile
 from pathlib import Path
 
 import numpy as np
-import pybullet as pb
+
+
+def _quiet_import():
+    """pybullet, without the build-time banner its C module writes to stderr on import: a command's error
+    stays its one line."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), 2)
+            import pybullet
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+    return pybullet
+
+
+pb = _quiet_import()
 
 TIME_STEP = 1.0 / 240.0
 
