@@ -5,6 +5,7 @@ import pandas as pd
 import pytest
 from conftest import ROOT
 from hydra import compose, initialize_config_dir
+from omegaconf import OmegaConf
 
 from countgrid.config import CONF_DIR
 from countgrid.data import GestureTable
@@ -181,6 +182,8 @@ def test_the_robot_keys_defaults_read_todays_table_and_keep_every_stored_network
 
     every_default = [f"gestures.robot.{name}={value}" for name, value in variants.defaults().items()]
     assert set(NEW_CHOICES) <= set(variants.defaults())
+    robot = OmegaConf.load(ROOT / "conf" / "robot" / "icub.yaml")
+    assert variants.apply(robot, variants.defaults()) == robot  # the defaults replace no robot key
     cfg = compose(config_name="config", overrides=every_default)
     today = GestureTable.from_csv()
     assert robot_table(cfg) is None  # postures.csv itself, as shipped, not a regenerated table
