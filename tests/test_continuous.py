@@ -127,15 +127,18 @@ def test_the_continuous_study_runs_reports_its_synchrony_and_is_inspected_step_b
     from countgrid import inspect as look
 
     run = tmp_path / "run"
-    app("+study=continuous", "debug=smoke", "repetitions=2", "train.sub_epochs=60", "test_sets=2", "keep_weights=true",
-        f"hydra.run.dir={run}")
+    # 1000 sub-epochs: the first at which every network here says some words at their steps (at 60 or 300
+    # none says any, so no step has both a word and a gesture and every synchrony is NaN), in seconds
+    app("+study=continuous", "debug=smoke", "repetitions=2", "train.sub_epochs=1000", "test_sets=2",
+        "keep_weights=true", f"hydra.run.dir={run}")
     results = pd.read_csv(run / "results.csv")
     assert sorted(set(results.tau)) == [1.0, 2.0, 4.0] and set(results.substeps) == {3}
-    assert "synchrony" in results.columns
-    # (after 60 sub-epochs a network may not yet say a word at the right step: then it has no lag)
-    shown = "## Synchrony of gestures and words" in (run / "report.md").read_text()
-    assert shown == bool(results.synchrony.notna().any())
-    assert shown == (run / "figures" / "synchrony.png").exists()
+    assert results.synchrony.notna().all() and (results.counting > 0).any()
+    report = (run / "report.md").read_text()
+    section = report.split("## Synchrony of gestures and words", 1)[1].split("\n## ", 1)[0]
+    for cell, lags in results.groupby("cell").synchrony:  # mean (SD) over the repetitions, as the table says
+        assert f"| stay | {cell} | {lags.mean():.1f} ({lags.std(ddof=1):.1f}) | 2 |" in section
+    assert "![synchrony](figures/synchrony.png)" in section and (run / "figures" / "synchrony.png").exists()
     look.main([str(run), "--repetitions", "1"])
     inspected = pd.read_csv(run / "inspect.csv")
     assert len(inspected) == 9 and f"t{12 - 1}" in inspected.columns and "t12" not in inspected.columns
