@@ -13,11 +13,24 @@ SMOKE = ["+study=1", "tune.cells=[c1]", "search.trials=3", "search.repetitions=2
          "search.report_every=100", "train.sub_epochs=200", "n_jobs=1"]
 
 
-def journal_trials(path):
+def journal_study(path):
     import optuna
 
     storage = optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(str(path)))
-    return len(optuna.load_study(study_name="countgrid-study1-c1", storage=storage).trials)
+    return optuna.load_study(study_name="countgrid-study1-c1", storage=storage)
+
+
+def journal_trials(path):
+    return len(journal_study(path).trials)
+
+
+def best_in_journal(path) -> dict:
+    """The journal's finished trial of the highest validation score, found by hand: the values to write."""
+    import optuna
+
+    done = [t for t in journal_study(path).trials if t.state == optuna.trial.TrialState.COMPLETE]
+    assert len({t.value for t in done}) > 1  # the trials differ: taking any one would not pass by chance
+    return max(done, key=lambda t: t.value).params
 
 
 def test_a_smoke_search_writes_journal_and_best_values_and_a_rerun_adds_trials(tmp_path, app):
@@ -27,12 +40,13 @@ def test_a_smoke_search_writes_journal_and_best_values_and_a_rerun_adds_trials(t
     journal = tmp_path / "outputs" / "optuna" / "study1.journal"
     assert journal.exists() and journal_trials(journal) == 3
     best = yaml.safe_load((out / "tuned.yaml").read_text())["tuned"]["study1"]["cells"]["c1"]
-    assert 1e-4 <= best["lr"] <= 5e-2 and 16 <= best["hidden"] <= 128
+    assert best == best_in_journal(journal)
     assert (tmp_path / "first" / "tuning.md").exists()
     assert any(p.name.startswith("history_") for p in (tmp_path / "first").iterdir())
 
     app(*args, f"hydra.run.dir={tmp_path / 'second'}", module="countgrid.tune")
     assert journal_trials(journal) == 6
+    assert yaml.safe_load((out / "tuned.yaml").read_text())["tuned"]["study1"]["cells"]["c1"] == best_in_journal(journal)
 
     # A study run picks the values up with one override, and shows them in its composed config.
     run = tmp_path / "run"
