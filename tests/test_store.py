@@ -212,8 +212,15 @@ def test_two_jobs_on_one_store_at_once_train_each_network_once(tmp_path):
                              cwd=tmp_path, env={**os.environ, "PYTHONPATH": str(ROOT)}, stdout=subprocess.DEVNULL,
                              stderr=subprocess.DEVNULL) for name in ("a", "b")]
     assert [job.wait(timeout=300) for job in jobs] == [0, 0]
-    a, b = networks_of(tmp_path / "a"), networks_of(tmp_path / "b")
-    assert a["trained"] + b["trained"] == 4 and a["reused"] + b["reused"] == 4
+    # A job claims all the networks it lacks at once, so the first to claim trains all four and the other
+    # reuses them. That they ran at once, not one after the other, is shown by the other's wait: it found
+    # the four claimed by a live process, not yet stored (one after the other, it finds them stored).
+    tallies = {name: networks_of(tmp_path / name) for name in ("a", "b")}
+    trainer, waiter = sorted(tallies, key=lambda name: -tallies[name]["trained"])
+    assert (tallies[trainer]["trained"], tallies[trainer]["reused"]) == (4, 0)
+    assert (tallies[waiter]["trained"], tallies[waiter]["reused"]) == (0, 4)
+    log = (tmp_path / waiter / "countgrid.log").read_text()
+    assert "0 networks in" in log and "waiting for 4 networks that another job is training" in log
     a, b = (pd.read_csv(tmp_path / name / "results.csv") for name in ("a", "b"))
     pd.testing.assert_frame_equal(a, b)
 
