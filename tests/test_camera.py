@@ -58,10 +58,24 @@ def test_the_map_of_a_real_render_peaks_at_the_objects_locations(shape, robot):
 @pytest.mark.parametrize("overrides", [[], ["visual.scene.size=0.005", "visual.scene.jitter=0.002",
                                              "visual.scene.jitter_steps=2"]])
 def test_the_composed_maps_equal_real_renders_of_full_scenes(overrides, robot):
-    maps, info = camera.bank(robot, visual(*overrides), np.random.default_rng(1))
-    assert info["checked_scenes"] == camera.CHECK_SCENES
-    assert info["largest_error"] < 1e-12
-    assert maps.counts.shape == (20, 4 if overrides else 1, 20)
+    """CameraMaps.compose, the map training sees, against the map of a render of the whole scene: each
+    object at the jitter position its uniform picks (the bank's own check, info, compares its counts)."""
+    v = visual(*overrides)
+    maps, info = camera.bank(robot, v, np.random.default_rng(1))
+    assert info["checked_scenes"] == camera.CHECK_SCENES and info["largest_error"] < 1e-12
+    L, J = 20, 4 if overrides else 1
+    assert maps.counts.shape == (L, J, L)
+    eye, rng = camera.check(robot, v), np.random.default_rng(2)
+    where, region = camera.positions(robot, v.scene), camera.regions(eye, targets(robot))
+    with camera.Scene(robot, v.scene, eye) as scene:
+        for n in (1, 5, 20):
+            chosen = np.zeros(L, dtype=bool)
+            chosen[rng.choice(L, n, replace=False)] = True
+            variant = rng.integers(J, size=L)
+            uniforms = np.stack([(variant + 0.5) / J, np.full(L, 0.5)], axis=-1)  # the middle of variant's share
+            pixels = camera.pooled(scene.render(where[chosen, variant[chosen]])[1], region, L)
+            np.testing.assert_allclose(maps.compose(chosen, uniforms if J > 1 else None), pixels / pixels.sum(),
+                                       rtol=0, atol=1e-12)
 
 
 def test_a_camera_map_is_normalised_as_the_ideal_one_and_empty_without_objects():
