@@ -1,5 +1,7 @@
 """docs/model.md#scoring: scoring counting responses and gestures, on hand-built outputs."""
 
+import hashlib
+
 import numpy as np
 import pytest
 
@@ -221,17 +223,17 @@ def sub_epoch_outputs(seed=0, networks=3):
 
 
 def test_the_default_rules_score_as_the_rules_before_them():
+    """The scores of these outputs by countgrid.scoring as it was before the rules were added (commit
+    1269e27's parent), pinned here: the default rules must give them to the bit."""
     outputs, gesture_index, objects, trigger = sub_epoch_outputs()
     result = scoring.score(outputs, gesture_index, objects, trigger, PROTOTYPES, 10, scoring.Rules())
-    mask = (trigger > 0) & (objects >= 1)  # n = 1..10, trigger on
-    words = scoring.decode_words(outputs["numbers"], 0.5)  # the most active unit over 0.5
-    correct = scoring.counting_correct(words, objects, trigger).astype(float)
-    read = scoring.nearest_prototype(outputs["gestures"], PROTOTYPES)
-    share = scoring.gesture_share(read, gesture_index, objects, 20)
-    assert np.array_equal(result["counting"], 100 * correct[..., mask].mean(axis=-1))
-    assert np.array_equal(result["gestures"], 100 * share[..., mask].mean(axis=-1))
-    assert np.array_equal(result["errors"], scoring.error_counts(words, objects, trigger))
+    assert result["counting"].tolist() == [100.0, 70.0, 80.0]
+    assert result["gestures"].tolist() == [78.15404040404042, 82.03860028860028, 75.6067821067821]
+    assert result["errors"].tolist() == [[0, 0, 0, 0, 0, 0, 0], [0, 0, 0, 0, 3, 0, 0], [0, 0, 0, 0, 2, 0, 0]]
     assert result["responses"] == 10
+    assert result["counting_by_n"].tolist() == [[100.0] * 10, [100.0, 100, 100, 0, 100, 100, 100, 0, 0, 100],
+                                                [100.0, 0, 100, 100, 100, 0, 100, 100, 100, 100]]
+    assert hashlib.sha256(np.round(result["gestures_by_n"], 9).tobytes()).hexdigest()[:16] == "6ff2d8dd4b7fbadf"
 
 
 @pytest.mark.parametrize("rule", [{"word_rule": "every_unit"}, {"gesture_tolerance": 0.5}, {"empty_set": True},
