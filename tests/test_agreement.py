@@ -88,26 +88,54 @@ ROWS = [(90.0, 5.0, 15, 90.3, 4.9), (46.2, 8.9, 15, 87.9, 5.9), (99.2, 1.2, 15, 
         (100.0, 0.0, 15, 100.0, 0.0)]
 
 
+def welch(m, s, n, pm, ps, pn=15):
+    return stats.ttest_ind_from_stats(m, s, n, pm, ps, pn, equal_var=False)
+
+
+def pingouin_tost(m, s, n, pm, ps, pn=15) -> float:
+    """pingouin's Welch TOST on samples with the two summaries (the reference of the first test here)."""
+    import pingouin
+
+    result = pingouin.tost(sample(m, s, n, seed=1), sample(pm, ps, pn, seed=2), bound=MARGIN, correction=True)
+    return result["pval"].iloc[0]
+
+
+def integrated_spread_z(sd_a, n_a, sd_b, n_b) -> float:
+    """The log SD ratio z from the sampling distribution itself: (n - 1) s^2 / sigma^2 is chi-squared on
+    n - 1 degrees of freedom, so the bias and variance of log s^2 are integrals over scipy's chi2."""
+    def moments(n):
+        k = n - 1
+        mean = stats.chi2(k).expect(lambda x: np.log(x / k))
+        return mean, stats.chi2(k).expect(lambda x: (np.log(x / k) - mean) ** 2)
+
+    (bias_a, var_a), (bias_b, var_b) = moments(n_a), moments(n_b)
+    return (2 * np.log(sd_a) - bias_a - 2 * np.log(sd_b) + bias_b) / np.sqrt(var_a + var_b)
+
+
 def test_each_fidelity_row_carries_its_squared_t_its_equivalence_and_its_spread_z():
-    f = fidelity(ROWS)
-    assert f.t2.iloc[:3].tolist() == pytest.approx((f.t.iloc[:3] ** 2).tolist())
-    assert f.spread_z.iloc[:3].tolist() == pytest.approx([agreement.spread_z(s, n, ps, 15)
-                                                          for _, s, n, _, ps in ROWS[:3]])
-    assert f.spread_z2.iloc[:3].tolist() == pytest.approx((f.spread_z.iloc[:3] ** 2).tolist())
-    assert np.isnan(f.spread_z.iloc[3])
-    for (m, s, n, pm, ps), (_, r) in zip(ROWS[:3], f.iterrows()):
-        assert r.tost_p == pytest.approx(agreement.equivalence(m, s, n, pm, ps, 15))
+    rows = ROWS + [(37.2, 2.9, 8, 34.2, 2.0)]  # and 8 repetitions of ours: each side's log variance its own bias
+    f = fidelity(rows)
+    for (m, s, n, pm, ps), (_, r) in zip(rows[:3] + rows[4:], f.drop(index=3).iterrows()):
+        assert r.t2 == pytest.approx(welch(m, s, n, pm, ps).statistic ** 2, rel=1e-12)
+        assert r.tost_p == pytest.approx(pingouin_tost(m, s, n, pm, ps), rel=1e-9)
         assert r.equivalent == (r.tost_p < 0.05)
+        assert r.spread_z == pytest.approx(integrated_spread_z(s, n, ps, 15), rel=1e-6)
+        assert r.spread_z2 == pytest.approx(r.spread_z ** 2, rel=1e-12)
+    assert np.isnan(f.spread_z.iloc[3])
     assert np.isnan(f.t2.iloc[3]) and np.isnan(f.tost_p.iloc[3]) and not f.equivalent.iloc[3]
 
 
 def test_the_distance_is_the_sum_of_squared_welch_t_over_the_testable_values():
     f = fidelity(ROWS)
-    assert agreement.distance(f) == pytest.approx(sum(t**2 for t in f.t.iloc[:3]))
+    tests = [welch(m, s, n, pm, ps) for m, s, n, pm, ps in ROWS[:3]]
+    assert agreement.distance(f) == pytest.approx(sum(w.statistic ** 2 for w in tests), rel=1e-12)
     assert np.isnan(agreement.distance(fidelity(ROWS[3:])))  # nothing testable: no distance, not a perfect 0
+    spread = sum(integrated_spread_z(s, n, ps, 15) ** 2 for _, s, n, _, ps in ROWS[:3])
+    assert [w.pvalue > 0.05 for w in tests] == [True, False, True]
+    assert [pingouin_tost(*row) < 0.05 for row in ROWS[:3]] == [False, False, True]
     assert agreement.summary(f) == {"values": 4, "testable": 3, "indistinguishable": 2, "equivalent": 1,
                                     "distance": pytest.approx(agreement.distance(f)), "spread_testable": 3,
-                                    "spread": pytest.approx(agreement.spread(f))}
+                                    "spread": pytest.approx(spread, rel=1e-6)}
 
 
 @pytest.mark.parametrize("n_a, n_b", [(15, 15), (8, 15), (4, 30)])

@@ -46,7 +46,8 @@ def test_a_smoke_search_writes_journal_and_best_values_and_a_rerun_adds_trials(t
 
     app(*args, f"hydra.run.dir={tmp_path / 'second'}", module="countgrid.tune")
     assert journal_trials(journal) == 6
-    assert yaml.safe_load((out / "tuned.yaml").read_text())["tuned"]["study1"]["cells"]["c1"] == best_in_journal(journal)
+    rerun = yaml.safe_load((out / "tuned.yaml").read_text())["tuned"]["study1"]["cells"]["c1"]
+    assert rerun == best_in_journal(journal)  # the best of all six
 
     # A study run picks the values up with one override, and shows them in its composed config.
     run = tmp_path / "run"
