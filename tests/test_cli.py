@@ -4,6 +4,7 @@ import importlib
 import re
 import sys
 import textwrap
+from pathlib import Path
 
 import hydra
 import pandas as pd
@@ -55,30 +56,65 @@ def test_the_help_names_countgrid_and_the_overrides_a_user_reaches_for(tmp_path)
         assert override in text
 
 
+def schema_leaves(cls: type, prefix: str = "") -> set[str]:
+    """The dotted keys of the schema's leaf fields (its dataclasses walked here, not by countgrid.reference)."""
+    import dataclasses
+    import typing
+
+    hints, found = typing.get_type_hints(cls), set()
+    for field in dataclasses.fields(cls):
+        inner = [arg for arg in typing.get_args(hints[field.name]) if arg is not type(None)] or [hints[field.name]]
+        nested = len(inner) == 1 and dataclasses.is_dataclass(inner[0])
+        found |= schema_leaves(inner[0], f"{prefix}{field.name}.") if nested else {f"{prefix}{field.name}"}
+    return found
+
+
+def as_written(value) -> str:
+    """A composed value as a command line writes it (YAML's null, true, [a, b])."""
+    if value is None or isinstance(value, bool):
+        return "null" if value is None else str(value).lower()
+    if isinstance(value, list):
+        return "[" + ", ".join(as_written(v) for v in value) + "]"
+    return str(value)
+
+
 def test_the_help_lists_every_key_the_run_reads_with_its_type_default_and_meaning(tmp_path):
     """countgrid --help: every key of the schema a run reads (visual=ideal leaves the camera's unset), its type
     as the schema has it, its default as composed and a meaning from conf/'s comments; the groups a run
-    uses and the launchers, not the robot's, the search's or the pre-training stages' groups."""
+    uses and the launchers, not the robot's, the search's or the pre-training stages' groups. Checked
+    against lines written out by hand from conf/config.yaml, the composed config and conf/'s own text."""
+    import functools
+    import os
+
     from hydra import compose, initialize_config_dir
     from omegaconf import OmegaConf
 
-    from countgrid import reference, schema
+    from countgrid import schema
     from countgrid.config import CONF_DIR
 
     text = run_countgrid("--help", cwd=tmp_path).stdout
     keys = help_keys(text)
-    schema_keys = {key: kind for key, kind, _ in reference._leaves(schema.Root, "")
-                   if not key.startswith(("study", "tuned", "visual.scene", "visual.camera"))}
-    assert set(keys) == set(schema_keys)
+    assert keys["repetitions"] == ("15", "int", "independent trainings per cell")
+    assert keys["model.lr"] == ("0.005", "float", "Adam learning rate (cells of a study may set their own)")
+    assert keys["train.adam_betas"] == ("[0.9, 0.999]", "list[float]",
+                                        "Adam's beta1 and beta2, each in [0, 1): the decay rates of its moment "
+                                        "estimates")
+    assert keys["store"][:2] == ("outputs/store.sqlite", "str | null")
+    assert keys["scoring.gesture_tolerance"][:2] == ("null", "float | null")
+    assert keys["keep_weights"][:2] == ("false", "bool") and keys["parallel.timeout"][:2] == ("30.0", "float")
+    cpus = os.environ.get("SLURM_CPUS_PER_TASK") or str(len(os.sched_getaffinity(0)))
+    assert keys["n_jobs"] == (cpus, "int", "worker processes, one torch thread each")  # the cores it may use
+
+    assert set(keys) == {key for key in schema_leaves(schema.Root)
+                         if not key.startswith(("study", "tuned", "visual.scene.", "visual.camera."))}
     with initialize_config_dir(config_dir=CONF_DIR, version_base=None):
-        cfg = compose(config_name="config")
-    docs = reference.run_comments()
+        cfg = OmegaConf.to_container(compose(config_name="config"), resolve=True)
+    documented = [*sorted(Path(CONF_DIR).rglob("*.yaml")), Path(schema.__file__)]  # the keys' comments
+    comments = " ".join(line.split("#", 1)[1].strip() for path in documented
+                        for line in path.read_text().splitlines() if "#" in line)
     for key, (value, kind, meaning) in keys.items():
-        assert kind == schema_keys[key], key
-        default = reference._value(cfg, key)  # an interpolation (n_jobs): the value it has on this machine
-        assert value == (str(OmegaConf.select(cfg, key)) if isinstance(default, reference.Raw)
-                         else reference._flow(default)), key
-        assert meaning != "-" and docs[key].startswith(meaning.removesuffix(" ...")), key
+        assert value == as_written(functools.reduce(dict.get, key.split("."), cfg)), key
+        assert meaning != "-" and " ".join(meaning.removesuffix(" ...").split()) in comments, key
     assert "visual.camera.*, visual.scene.*" in text
     groups = help_groups(text)
     assert set(groups) == {"condition", "gesture_pad", "visual", "parallel", "hparams", "reading", "debug", "study",
