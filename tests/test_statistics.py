@@ -1,6 +1,7 @@
 """The paper's claims tested with pingouin; the report rebuilt from saved results."""
 
 import hashlib
+import shutil
 
 import numpy as np
 import pandas as pd
@@ -156,6 +157,7 @@ def test_the_report_command_regenerates_identical_files(tmp_path, app):
             "figures/robot_pointing.png"} <= set(before)
     for f in TABLES:
         (run / f).unlink(missing_ok=True)
+    shutil.rmtree(run / "figures")  # every figure drawn again, not found where the run left it
     report_main([str(run)])
     assert digest(run) == before
     report = (run / "report.md").read_text()
