@@ -43,13 +43,22 @@ def test_the_loss_curves_show_each_part_for_every_cell_with_that_output():
     plt.close(fig)
 
 
-def test_the_loss_figure_has_both_panels(tmp_path):
+def test_the_loss_figure_has_both_panels(tmp_path, monkeypatch):
+    """The figure as saved: two axes that hold curves, numbers then gestures, each with its cell's curve."""
+    saved = []
+    monkeypatch.setattr(figures, "_save_with_key", lambda fig, path, rows, save=figures._save_with_key:
+                        (saved.append(fig), save(fig, path, rows)))
     curves = curves_of({"c2": (False, True), "c5": (True, False)})
     path = tmp_path / "loss_curves.png"
-    figures.loss_curves(curves, path, "title", figures.Cells.of(list(curves), list(curves)))
+    cells = figures.Cells.of(list(curves), list(curves))
+    figures.loss_curves(curves, path, "title", cells)
+    (fig,) = saved
+    panels = [ax for ax in fig.axes if any(np.isfinite(line.get_ydata()).any() for line in ax.get_lines())]
+    assert [ax.get_title() for ax in panels] == ["numbers part of the loss", "gestures part of the loss"]
+    assert [drawn_colours(ax) for ax in panels] == [{cells.colour("c5")}, {cells.colour("c2")}]
     with Image.open(path) as image:
         width, height = image.size
-    assert width > 1.5 * height  # two panels side by side
+    assert width > 1.5 * height  # the two side by side
 
 
 def test_the_docs_page_of_a_report_is_made_by_its_command(tmp_path, app):
