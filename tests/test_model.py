@@ -1,6 +1,8 @@
 """The network (docs/model.md#the-network) and the population contract: one batched population trains
 each repetition exactly as the plain per-network trainer does, whatever the split."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 import torch
@@ -289,18 +291,23 @@ def test_compiled_adam_follows_torch_adam_over_many_steps():
 
     rng = torch.Generator().manual_seed(0)
     ours = [torch.randn(4, 30, 7, generator=rng), torch.randn(4, 7, generator=rng)]
+    start = [p.clone() for p in ours]
     theirs = [p.clone().requires_grad_(True) for p in ours]
     adam = Adam(ours, lr=0.01, betas=(0.9, 0.999), eps=1e-8)
     reference = torch.optim.Adam(theirs, lr=0.01, betas=(0.9, 0.999), eps=1e-8)
-    for _ in range(200):
+    for step in range(200):
         grads = [torch.randn(p.shape, generator=rng) * 1e-3 for p in ours]
         adam.step(grads)
+        if step == 0:  # by hand: the bias-corrected moments are g and g^2, so each moves by lr g / (|g| + eps)
+            for p, p0, g in zip(ours, start, grads):
+                torch.testing.assert_close(p, p0 - 0.01 * g / (g.abs() + 1e-8), rtol=0, atol=1e-6)
         for p, g in zip(theirs, grads):
             p.grad = g.clone()
         reference.step()
     for p, q in zip(ours, theirs):
         torch.testing.assert_close(p, q.detach(), rtol=1e-5, atol=1e-6)
-    assert not torch.equal(ours[0], theirs[0].detach().new_zeros(ours[0].shape))
+    # the parameters moved a thousand times the tolerance: agreeing by standing still is ruled out
+    assert all((p - p0).abs().max() > 1e-3 for p, p0 in zip(ours, start))
 
 
 def test_the_compiled_core_is_built_once_per_machine_and_says_when_it_cannot_be(tmp_path, monkeypatch):
@@ -349,13 +356,34 @@ BUILDS = [
 ]
 
 
+def cpu_flags() -> set[str]:
+    """The CPU's feature flags as /proc/cpuinfo lists them (none known elsewhere)."""
+    try:
+        return set(next(line for line in Path("/proc/cpuinfo").read_text().splitlines()
+                        if line.startswith("flags")).split(":", 1)[1].split())
+    except (OSError, StopIteration):
+        return set()
+
+
+def another_cpu_here(flags: str) -> None:
+    """Skip a build that is this machine's own: -mno-avx512f where the CPU has no AVX-512 (-march=native
+    builds AVX2 already), the emulated AVX-512 layout where it has AVX-512 (the native build has it)."""
+    avx512 = "avx512f" in cpu_flags()
+    if flags == "-mno-avx512f" and not avx512:
+        pytest.skip("this CPU has no AVX-512: -mno-avx512f builds the native AVX2 core again")
+    if "-DCOUNTGRID_LANES=16" in flags and avx512:
+        pytest.skip("this CPU has AVX-512: the native core already has the 16-lane layout")
+
+
 @pytest.mark.parametrize("flags, condition, hidden", BUILDS)
 def test_builds_for_other_cpus_train_the_same_networks(flags, condition, hidden, other_builds, monkeypatch, table):
     """The core is built with -march=native: the vector width (AVX-512 or AVX2, -mno-avx512f) and the
     compiler's tuning for the CPU (an AMD Zen 2's, a generic one) differ between machines, each element's
     arithmetic must not (the gesture loop's fold once rounded differently under Zen tuning, and an AVX2
     build tuned for Zen split multiply-adds). The same parameters to the bit; where the machine has no
-    AVX-512, -mno-avx512f changes nothing, and -DCOUNTGRID_LANES=16 gives it the AVX-512 layout."""
+    AVX-512, -mno-avx512f changes nothing (skipped), and -DCOUNTGRID_LANES=16 gives it the AVX-512 layout
+    (skipped where the CPU has it)."""
+    another_cpu_here(flags)
     _same_networks_from_another_build(flags, job_for(condition, reps=(0, 1), sub_epochs=30, hidden=hidden),
                                       other_builds, monkeypatch, table)
 
@@ -365,6 +393,7 @@ def test_builds_for_other_cpus_train_the_same_leaky_networks(flags, condition, h
                                                              table):
     """The same builds on leaky units (tau 2, 3 substeps a step): their leak forward and back is
     arithmetic of its own, outside the products, and must not depend on the CPU either."""
+    another_cpu_here(flags)
     job = job_for(condition, reps=(0, 1), sub_epochs=30, hidden=hidden, tau=2.0, substeps=3)
     _same_networks_from_another_build(flags, job, other_builds, monkeypatch, table)
 
@@ -378,7 +407,7 @@ def _same_networks_from_another_build(flags, job, other_builds, monkeypatch, tab
     other = folder / "cxx-other"
     other.write_text(f'#!/bin/sh\nexec g++ "$@" {flags}\n')
     other.chmod(0o755)
-    trained = {}
+    trained, built = {}, {}
     try:
         for name, cxx in (("native", None), ("other", str(other))):
             if cxx:  # the native build is the suite's own
@@ -386,8 +415,14 @@ def _same_networks_from_another_build(flags, job, other_builds, monkeypatch, tab
                 monkeypatch.setenv("CXX", cxx)
             compiled.library.cache_clear()
             trained[name] = train_population(job, table).params
+            built[name] = compiled.build_info()["lanes"], compiled.library().path.read_bytes()
     finally:
         compiled.library.cache_clear()
+    # the control: the flags built another program, of the layout they are for
+    assert built["native"][1] != built["other"][1], f"{flags} built the native core again"
+    native = 16 if "avx512f" in cpu_flags() else 8
+    other = 8 if "-mno-avx512f" in flags else 16 if "-DCOUNTGRID_LANES=16" in flags else native
+    assert (built["native"][0], built["other"][0]) == (native, other)
     for key, value in trained["native"].items():
         assert np.array_equal(value.numpy(), trained["other"][key].numpy()), key
 
