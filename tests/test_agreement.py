@@ -236,6 +236,7 @@ def test_a_sweep_of_the_seed_and_a_reading_gets_the_spread_over_the_seeds_of_eac
     assert "10.0 at seed=0; 5.0 to 10.0 over 3 seeds (mean 8.0)" in inferred
 
 
+@pytest.mark.slow_ci
 @pytest.mark.slow  # a real sweep of the made-up tables' spread tests above (a multirun and its report)
 def test_a_seed_sweep_reports_the_spread_of_the_count_and_the_distance_over_the_seeds(tmp_path, app):
     """`python -m countgrid -m ... seed=0,1` then `python -m countgrid.report <multirun dir>`."""

@@ -19,6 +19,8 @@ from countgrid.errors import Interrupted
 from countgrid.report import main as report_main
 from countgrid.startup import heavy_imports
 
+SLOW_CI = (pytest.mark.slow, pytest.mark.slow_ci)  # slow, and in .ci/run's subset of the slow tests
+
 
 def test_study_1_smoke_run_writes_results_and_report(tmp_path, app):
     run = tmp_path / "run"
@@ -201,6 +203,7 @@ def test_study_2_smoke_run_has_eight_stage_2_cells_and_the_stage_rows(tmp_path, 
     assert "99.6 (0.4)" in report and "45.3 (4.0)" in report  # the base-padding columns of the paper
 
 
+@pytest.mark.slow_ci
 @pytest.mark.slow
 def test_multirun_over_both_paddings(tmp_path, app):
     app("-m", "+study=2", "gesture_pad=stay,base", "repetitions=1", "test_sets=1", "train.sub_epochs=100",
@@ -580,8 +583,8 @@ def test_each_command_has_its_own_help(module, shows, tmp_path):
     assert "Overrides a user reaches for" not in text
 
 
-@pytest.mark.parametrize("module", ["countgrid.__main__", pytest.param("countgrid.tune", marks=pytest.mark.slow),
-                                    pytest.param("countgrid.robot.__main__", marks=pytest.mark.slow)])
+@pytest.mark.parametrize("module", ["countgrid.__main__", pytest.param("countgrid.tune", marks=SLOW_CI),
+                                    pytest.param("countgrid.robot.__main__", marks=SLOW_CI)])
 def test_the_help_is_hydras_template_filled_in_as_hydra_fills_it(module, tmp_path, monkeypatch, capsys):
     """The fast --help (cli.app_help) says what Hydra's own app help says."""
     from countgrid import cli

@@ -144,6 +144,7 @@ def test_the_continuous_study_runs_reports_its_synchrony_and_is_inspected_step_b
     assert len(inspected) == 9 and f"t{12 - 1}" in inspected.columns and "t12" not in inspected.columns
 
 
+@pytest.mark.slow_ci
 @pytest.mark.slow  # two smoke runs compared bit for bit; the leaky units are the default suite's (above)
 def test_discrete_time_given_explicitly_changes_no_number(tmp_path, app):
     app("condition=c4", "debug=smoke", f"hydra.run.dir={tmp_path / 'plain'}")

@@ -97,7 +97,7 @@ def _runnable() -> list:
         blocks = _blocks(page)
         if any(mode == "smoke" or mode == "config" for mode, _, _ in blocks):
             # the pages a newcomer runs first in the default suite, every other page with the slow tests
-            marks = () if page.relative_to(ROOT).as_posix() in FIRST_PAGES else pytest.mark.slow
+            marks = () if page.relative_to(ROOT).as_posix() in FIRST_PAGES else (pytest.mark.slow, pytest.mark.slow_ci)
             params.append(pytest.param(page, blocks, id=str(page.relative_to(ROOT)), marks=marks))
     return params
 

@@ -147,6 +147,7 @@ def test_with_the_spreads_the_objective_adds_the_fitted_spread_distance_and_scor
     assert "plus their spread distance" in text and "fitted spread distance (change)" in text
 
 
+@pytest.mark.slow_ci
 @pytest.mark.slow  # a process of its own trains the paper's three runs, twice
 def test_a_fit_stopped_by_a_signal_is_one_line_and_its_rerun_resumes(tmp_path):
     """SIGTERM while the first trial trains: one line naming the signal (no traceback from Optuna's

@@ -141,7 +141,8 @@ def test_networks_that_are_not_the_cells_are_refused_naming_the_file(kept_run, c
     assert not (kept_run / "inspect.md").exists()
 
 
-@pytest.mark.parametrize("module", ["countgrid.inspect", pytest.param("countgrid.report", marks=pytest.mark.slow)])
+@pytest.mark.parametrize("module", ["countgrid.inspect",
+                                    pytest.param("countgrid.report", marks=(pytest.mark.slow, pytest.mark.slow_ci))])
 def test_a_results_file_without_its_run_is_refused_in_one_line(module, kept_run, tmp_path):
     alone = tmp_path / "alone"
     alone.mkdir()

@@ -345,10 +345,11 @@ def other_builds(tmp_path_factory):
 # Each build takes 15-20 s: -mtune=znver2 and -mtune=generic alone are slow tests, as -mno-avx512f
 # -mtune=znver2 is both at once.
 BUILDS = [
-    ("-mno-avx512f", "V->N,G loop", 68), pytest.param("-mtune=znver2", "V->N,G loop", 68, marks=pytest.mark.slow),
+    ("-mno-avx512f", "V->N,G loop", 68),
+    pytest.param("-mtune=znver2", "V->N,G loop", 68, marks=(pytest.mark.slow, pytest.mark.slow_ci)),
     pytest.param("-mtune=generic", "V->N,G loop", 68, marks=pytest.mark.slow),
     # a Zen 2 or 3: AVX2 and GCC's splitting of multiply-add chains (a build of its own: slow)
-    pytest.param("-mno-avx512f -mtune=znver2", "V->G", 33, marks=pytest.mark.slow),
+    pytest.param("-mno-avx512f -mtune=znver2", "V->G", 33, marks=(pytest.mark.slow, pytest.mark.slow_ci)),
     # the AVX-512 layout (16 lanes, 4 x 6 blocks) emulated where there is no AVX-512: V -> N packs its 10
     # outputs into the 68 hidden units' last vector (80 columns for 78), the loop cell's 13 do not fit;
     # -O2 builds it in a third of -O3's 38 s, to the same numbers (not -O1: it fuses fewer multiply-adds)

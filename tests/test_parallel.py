@@ -408,6 +408,7 @@ def test_each_round_of_the_benchmark_starts_the_local_workers_afresh_as_the_dask
     assert "dask/local: 1.000" in capsys.readouterr().out
 
 
+@pytest.mark.slow_ci
 @pytest.mark.slow  # a developer's tool, two trainings of a study on two backends
 def test_the_benchmark_times_dask_against_local_and_prints_the_planners_makespans(capsys):
     """`countgrid-bench --dask` at a tiny length: what it prints, not how fast."""

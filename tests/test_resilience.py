@@ -37,9 +37,12 @@ def uninterrupted(tmp_path_factory):
     return pd.read_csv(tmp / "run" / "results.csv")
 
 
+SLOW_CI = (pytest.mark.slow, pytest.mark.slow_ci)  # slow, and in .ci/run's subset of the slow tests
+
+
 # SIGINT in the default suite; SIGTERM and SIGKILL (the same resume, by other signals) with the slow tests
-@pytest.mark.parametrize("sig", [signal.SIGINT, pytest.param(signal.SIGTERM, marks=pytest.mark.slow),
-                                 pytest.param(signal.SIGKILL, marks=pytest.mark.slow)])
+@pytest.mark.parametrize("sig", [signal.SIGINT, pytest.param(signal.SIGTERM, marks=SLOW_CI),
+                                 pytest.param(signal.SIGKILL, marks=SLOW_CI)])
 def test_an_interrupted_study_resumes_to_the_uninterrupted_results(sig, tmp_path, uninterrupted):
     store = tmp_path / "store.sqlite"
     proc = start("countgrid", *SMALL, f"store={store}", f"hydra.run.dir={tmp_path / 'first'}", cwd=tmp_path)

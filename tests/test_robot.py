@@ -121,6 +121,7 @@ def test_a_variant_table_is_what_the_documented_command_writes(robot_cfg):
     np.testing.assert_allclose(regenerated.postures[list(gestures.RECORDED)].to_numpy()[:20], solved, atol=1e-12)
 
 
+@pytest.mark.slow_ci
 @pytest.mark.slow
 def test_every_variant_table_is_what_the_documented_command_writes(robot_cfg):
     from countgrid.robot import variants

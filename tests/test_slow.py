@@ -9,7 +9,7 @@ from countgrid.config import CONF_DIR
 from countgrid.data import GestureTable, SubEpochStream
 from countgrid.training import evaluate, initial_weights, train_population, train_reference
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.slow_ci]
 
 
 @pytest.fixture(scope="module")

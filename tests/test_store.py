@@ -95,6 +95,7 @@ def test_a_store_of_an_earlier_format_is_read_and_none_of_its_records_is_found(t
         assert store.networks(["k"]) == {} and store.scores(["k"]) == {}
 
 
+@pytest.mark.slow_ci
 @pytest.mark.slow  # the SQLite store's two jobs at once are the default suite's
 def test_jobs_sharing_a_folder_store_reuse_each_others_repetitions(tmp_path, app):
     store = f"{tmp_path / 'shared'}/"
@@ -225,6 +226,7 @@ def test_two_jobs_on_one_store_at_once_train_each_network_once(tmp_path):
     pd.testing.assert_frame_equal(a, b)
 
 
+@pytest.mark.slow_ci
 @pytest.mark.slow
 def test_a_network_trained_twice_into_two_folder_stores_is_the_same_record(tmp_path):
     for name in ("one", "two"):

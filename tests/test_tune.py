@@ -79,6 +79,7 @@ def test_the_slurm_launcher_config_composes():
     assert launcher.cpus_per_task == 2 and launcher.timeout_min == 240 and launcher.partition
 
 
+@pytest.mark.slow_ci
 @pytest.mark.slow
 def test_a_two_job_multirun_with_submitit_local(tmp_path):
     run_countgrid("-m", "hydra/launcher=submitit_local", "condition=c1,c5", "repetitions=1", "test_sets=1",
