@@ -421,9 +421,9 @@ def _same_networks_from_another_build(flags, job, other_builds, monkeypatch, tab
         compiled.library.cache_clear()
     # the control: the flags built another program, of the layout they are for
     assert built["native"][1] != built["other"][1], f"{flags} built the native core again"
-    native = 16 if "avx512f" in cpu_flags() else 8
-    other = 8 if "-mno-avx512f" in flags else 16 if "-DCOUNTGRID_LANES=16" in flags else native
-    assert (built["native"][0], built["other"][0]) == (native, other)
+    native_lanes = 16 if "avx512f" in cpu_flags() else 8
+    other_lanes = 8 if "-mno-avx512f" in flags else 16 if "-DCOUNTGRID_LANES=16" in flags else native_lanes
+    assert (built["native"][0], built["other"][0]) == (native_lanes, other_lanes)
     for key, value in trained["native"].items():
         assert np.array_equal(value.numpy(), trained["other"][key].numpy()), key
 

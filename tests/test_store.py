@@ -226,7 +226,6 @@ def test_two_jobs_on_one_store_at_once_train_each_network_once(tmp_path):
     pd.testing.assert_frame_equal(a, b)
 
 
-@pytest.mark.slow_ci
 @pytest.mark.slow
 def test_a_network_trained_twice_into_two_folder_stores_is_the_same_record(tmp_path):
     for name in ("one", "two"):
