@@ -127,8 +127,8 @@ def test_the_continuous_study_runs_reports_its_synchrony_and_is_inspected_step_b
     from countgrid import inspect as look
 
     run = tmp_path / "run"
-    # 1000 sub-epochs: the first at which every network here says some words at their steps (at 60 or 300
-    # none says any, so no step has both a word and a gesture and every synchrony is NaN), in seconds
+    # 1000 sub-epochs, seconds: every network here then says some steps' words where its gesture is right (at
+    # 60 or 300 no number unit passes the word threshold at such a step, and every synchrony is NaN)
     app("+study=continuous", "debug=smoke", "repetitions=2", "train.sub_epochs=1000", "test_sets=2",
         "keep_weights=true", f"hydra.run.dir={run}")
     results = pd.read_csv(run / "results.csv")
