@@ -354,8 +354,10 @@ def test_builds_for_other_cpus_train_the_same_networks(flags, condition, hidden,
     """The core is built with -march=native: the vector width (AVX-512 or AVX2, -mno-avx512f) and the
     compiler's tuning for the CPU (an AMD Zen 2's, a generic one) differ between machines, each element's
     arithmetic must not (the gesture loop's fold once rounded differently under Zen tuning, and an AVX2
-    build tuned for Zen split multiply-adds). The same parameters to the bit; where the machine has no
-    AVX-512, -mno-avx512f changes nothing, and -DCOUNTGRID_LANES=16 gives it the AVX-512 layout."""
+    build tuned for Zen split multiply-adds). The same parameters and losses to the bit (the 16-lane
+    layout once summed the 10 number words' squared errors in another order than the 8-lane one: the
+    same networks, other losses); where the machine has no AVX-512, -mno-avx512f changes nothing, and
+    -DCOUNTGRID_LANES=16 gives it the AVX-512 layout."""
     _same_networks_from_another_build(flags, job_for(condition, reps=(0, 1), sub_epochs=30, hidden=hidden),
                                       other_builds, monkeypatch, table)
 
@@ -370,7 +372,8 @@ def test_builds_for_other_cpus_train_the_same_leaky_networks(flags, condition, h
 
 
 def _same_networks_from_another_build(flags, job, other_builds, monkeypatch, table):
-    """The job trained by the suite's own build and by one with `flags` added: every parameter to the bit."""
+    """The job trained by the suite's own build and by one with `flags` added: every parameter and every
+    sub-epoch's losses (a run records them) to the bit."""
     from countgrid.engines import compiled
 
     folder = other_builds / flags.replace(" ", "_")
@@ -385,11 +388,12 @@ def _same_networks_from_another_build(flags, job, other_builds, monkeypatch, tab
                 monkeypatch.setenv("COUNTGRID_CACHE", str(folder))
                 monkeypatch.setenv("CXX", cxx)
             compiled.library.cache_clear()
-            trained[name] = train_population(job, table).params
+            trained[name] = train_population(job, table)
     finally:
         compiled.library.cache_clear()
-    for key, value in trained["native"].items():
-        assert np.array_equal(value.numpy(), trained["other"][key].numpy()), key
+    for key, value in trained["native"].params.items():
+        assert np.array_equal(value.numpy(), trained["other"].params[key].numpy()), key
+    np.testing.assert_array_equal(trained["native"].losses, trained["other"].losses, err_msg="losses")
 
 
 def test_the_compiled_core_refuses_inconsistent_shapes_instead_of_reading_past_them(table):

@@ -30,9 +30,10 @@ namespace {
 
 // The vector width and the register budget follow the machine -march=native describes: AVX-512 has 32
 // registers of 16 floats, AVX2 16 of 8. The arithmetic of every element is the same either way (each sum
-// runs over k in order), so both train the same networks. -DCOUNTGRID_LANES=16 builds the AVX-512 layout
-// on a CPU without it (each vector two 256-bit halves, slowly), so that a test checks its 16-lane packing
-// and blocks on any x86 machine.
+// runs over k in order; the one sum across lanes, the losses', runs in 8 lanes: add_by_eights), so both
+// train the same networks to the same losses. -DCOUNTGRID_LANES=16 builds the AVX-512 layout on a CPU
+// without it (each vector two 256-bit halves, slowly), so that a test checks its 16-lane packing and
+// blocks on any x86 machine.
 #if defined(__AVX512F__) || COUNTGRID_LANES == 16
 constexpr int L = 16;      // floats per vector
 constexpr int MAX_NV = 6;  // vectors per row of a register block: 4 rows x 6 = 24 accumulators
@@ -56,6 +57,20 @@ inline void store(float* p, vf v) { std::memcpy(p, &v, sizeof v); }
 // The first n lanes of v into p (all for n >= L), the rest of the vector at p left as it was.
 inline void store_first(float* p, vf v, int n) { store(p, n >= L ? v : lanes() < n ? v : load(p)); }
 inline vf splat(float x) { return x - vf{}; }  // x - 0 is x exactly (x + 0 is not, for -0), so it folds to a broadcast
+
+// The losses' sums run in 8 lanes in either layout: lane m of 8 gathers the columns m, m + 8, ... of each
+// row in turn, and the 8 lanes are added in order at the end. Summed in 16 lanes, columns m and m + 8
+// would stay apart and the 10 number words' squared errors be added in another order: the same networks
+// (no gradient depends on the sum), losses differing in their last bits from an AVX2 machine's.
+static_assert(L % 8 == 0, "the losses' sums take a vector's lanes eight at a time");
+typedef float v8 __attribute__((vector_size(32)));
+inline void add_by_eights(v8& sum, vf v) {
+  for (int h = 0; h < L / 8; ++h) {
+    v8 part;
+    std::memcpy(&part, reinterpret_cast<const float*>(&v) + 8 * h, sizeof part);
+    sum += part;
+  }
+}
 
 // exp with Cephes' expf polynomial (within 2 ulp); NaN stays NaN, so divergence shows as it does in torch.
 inline vf vexp(vf x) {
@@ -519,7 +534,7 @@ int countgrid_core(const Args* a) {
     // delta columns stay zero: there is no delta_T; the others are written by the backward products).
     // 2 x a factor of 1 is 2 exactly: the sum's gradients are computed as they were before the factors
     const vf twice_n = splat(float(2 * a->scale_numbers)), twice_g = splat(float(2 * a->scale_gestures));
-    vf sse_n = {}, sse_g = {};
+    v8 sse_n = {}, sse_g = {};
     const float* yg = a->gesture_targets.of(p);
     for (long r = 0; r < rows; ++r)
       for (int j = 0; j < Kg; ++j) Y[r * Kp + Kn + j] = yg[r * Kg + j];
@@ -529,13 +544,13 @@ int countgrid_core(const Args* a) {
         vf o = load(y + j), err = o - load(Y + r * Kp + j);
         auto is_number = column + j < Kn, is_gesture = (column + j >= Kn) & (column + j < K);
         vf sq = err * err;
-        sse_n += is_number ? sq : vf{};
-        sse_g += is_gesture ? sq : vf{};
+        add_by_eights(sse_n, is_number ? sq : vf{});
+        add_by_eights(sse_g, is_gesture ? sq : vf{});
         store(G + r * ldG + j, is_number ? twice_n * err * o * (1.0f - o) : is_gesture ? twice_g * err : vf{});
       }
     }
     float ln = 0, lg = 0;
-    for (int j = 0; j < L; ++j) { ln += sse_n[j]; lg += sse_g[j]; }
+    for (int j = 0; j < 8; ++j) { ln += sse_n[j]; lg += sse_g[j]; }
     a->loss[2 * p] = ln;
     a->loss[2 * p + 1] = lg;
 
