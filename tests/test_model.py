@@ -381,9 +381,10 @@ def test_builds_for_other_cpus_train_the_same_networks(flags, condition, hidden,
     """The core is built with -march=native: the vector width (AVX-512 or AVX2, -mno-avx512f) and the
     compiler's tuning for the CPU (an AMD Zen 2's, a generic one) differ between machines, each element's
     arithmetic must not (the gesture loop's fold once rounded differently under Zen tuning, and an AVX2
-    build tuned for Zen split multiply-adds). The same parameters to the bit; where the machine has no
-    AVX-512, -mno-avx512f changes nothing (skipped), and -DCOUNTGRID_LANES=16 gives it the AVX-512 layout
-    (skipped where the CPU has it)."""
+    build tuned for Zen split multiply-adds). The same parameters and losses to the bit (the 16-lane
+    layout once summed the 10 number words' squared errors in another order than the 8-lane one: the
+    same networks, other losses); where the machine has no AVX-512, -mno-avx512f changes nothing
+    (skipped), and -DCOUNTGRID_LANES=16 gives it the AVX-512 layout (skipped where the CPU has it)."""
     another_cpu_here(flags)
     _same_networks_from_another_build(flags, job_for(condition, reps=(0, 1), sub_epochs=30, hidden=hidden),
                                       other_builds, monkeypatch, table)
@@ -400,7 +401,8 @@ def test_builds_for_other_cpus_train_the_same_leaky_networks(flags, condition, h
 
 
 def _same_networks_from_another_build(flags, job, other_builds, monkeypatch, table):
-    """The job trained by the suite's own build and by one with `flags` added: every parameter to the bit."""
+    """The job trained by the suite's own build and by one with `flags` added: every parameter and every
+    sub-epoch's losses (a run records them) to the bit."""
     from countgrid.engines import compiled
 
     folder = other_builds / flags.replace(" ", "_")
@@ -415,7 +417,7 @@ def _same_networks_from_another_build(flags, job, other_builds, monkeypatch, tab
                 monkeypatch.setenv("COUNTGRID_CACHE", str(folder))
                 monkeypatch.setenv("CXX", cxx)
             compiled.library.cache_clear()
-            trained[name] = train_population(job, table).params
+            trained[name] = train_population(job, table)
             built[name] = compiled.build_info()["lanes"], compiled.library().path.read_bytes()
     finally:
         compiled.library.cache_clear()
@@ -424,8 +426,9 @@ def _same_networks_from_another_build(flags, job, other_builds, monkeypatch, tab
     native_lanes = 16 if "avx512f" in cpu_flags() else 8
     other_lanes = 8 if "-mno-avx512f" in flags else 16 if "-DCOUNTGRID_LANES=16" in flags else native_lanes
     assert (built["native"][0], built["other"][0]) == (native_lanes, other_lanes)
-    for key, value in trained["native"].items():
-        assert np.array_equal(value.numpy(), trained["other"][key].numpy()), key
+    for key, value in trained["native"].params.items():
+        assert np.array_equal(value.numpy(), trained["other"].params[key].numpy()), key
+    np.testing.assert_array_equal(trained["native"].losses, trained["other"].losses, err_msg="losses")
 
 
 def test_the_compiled_core_refuses_inconsistent_shapes_instead_of_reading_past_them(table):
