@@ -282,8 +282,9 @@ def _cluster(spec: dict, n_jobs: int, LocalCluster):
     # on this machine only; no dashboard (it needs bokeh, which the extra does not bring); the scheduler's
     # HTTP server (health, metrics) comes without it, on 8787 unless told otherwise: any free port, so that
     # two runs on one machine do not warn of the port
+    # its workers' records into the run's log (cluster_logs.LogFile), none on this process's terminal
     return LocalCluster(n_workers=n_jobs, threads_per_worker=1, processes=True, host="127.0.0.1",
-                        dashboard_address=None, scheduler_kwargs=QUIET_HTTP)
+                        dashboard_address=None, scheduler_kwargs=QUIET_HTTP, silence_logs=logging.CRITICAL + 1)
 
 
 def _trim_threshold() -> str | None:
@@ -307,18 +308,23 @@ def connect(spec: dict, n_jobs: int):
     if spec.get("backend", "local") == "local":
         yield Local(n_jobs)
         return
-    # dask's own records of starting and stopping are not the run's: its warnings and errors are
-    logging.getLogger("distributed").setLevel(logging.WARNING)
-    client, cluster = _client(spec, n_jobs)
-    try:
-        client.forward_logging("countgrid", level=logging.INFO)
-        log.info("dask: scheduler %s", client.scheduler.address)
-        if cluster is None:
-            _warn_of_trimming(client)
-        yield Dask(client, retries=int(spec.get("retries", 2)))
-    finally:
-        # a LocalCluster's nanny ends a worker that is slow to exit (torch's threads): not worth a warning
-        logging.getLogger("distributed.nanny").setLevel(logging.ERROR)
-        client.close()
-        if cluster is not None:
-            cluster.close()
+    try:  # distributed's import sets its loggers up: the routing of cluster_logs comes after it
+        from countgrid import cluster_logs
+    except ImportError:
+        raise ClusterError(f"parallel=dask needs dask.distributed: {CLUSTER_EXTRA}") from None
+    with cluster_logs.into_log_file():
+        client, cluster = _client(spec, n_jobs)
+        try:
+            client.forward_logging("countgrid", level=logging.INFO)
+            client.subscribe_topic("all", cluster_logs.report_lost_workers)
+            if cluster is not None and not spec.get("cluster") and (plugin := cluster_logs.worker_log_file()):
+                client.register_plugin(plugin)
+            log.info("dask: scheduler %s", client.scheduler.address)
+            if cluster is None:
+                _warn_of_trimming(client)
+            yield Dask(client, retries=int(spec.get("retries", 2)))
+        finally:
+            client.unsubscribe_topic("all")  # before the scheduler tells this client of its own leaving
+            client.close()
+            if cluster is not None:
+                cluster.close()
