@@ -41,7 +41,12 @@ parallel:
   timeout: 30         # seconds to wait for the scheduler to answer before giving up
   retries: 2          # times a task that raised is run again; a task whose worker died is rerun anyway (up to
                       # dask's distributed.scheduler.allowed-failures, 3)
-  slurm:              # parallel.cluster=slurm: each SLURM job runs `cores` single-threaded workers
+  security:           # TLS for a tls:// scheduler (docs/clusters.md#a-cluster-closed-to-strangers): PEM files, as
+                      # distributed's Security takes them; null = none here (dask's own config may give them)
+    ca_file: null     # the certificate authority's certificate, which signed the scheduler's, the workers' and this one
+    cert: null        # this client's certificate; a cluster this run starts (parallel.cluster) serves with it too
+    key: null         # its private key; null = in the cert file
+  slurm:              # parallel.cluster=slurm: each SLURM job runs `cores` single-threaded workers, over TLS
     queue: null       # the partition; null = the cluster's default
     account: null     # the account charged; null = yours
     cores: 8          # cores per job, as many worker processes
@@ -52,6 +57,9 @@ parallel:
     lifetime_stagger: 10m   # lifetimes spread by up to this, so the workers do not all retire at once
     minimum_jobs: 0   # adaptive bounds: jobs kept while the run has work (0: none when idle)
     maximum_jobs: 16  # at most this many jobs at once
+    shared_temp_directory: null   # without parallel.security's files, the run makes TLS credentials of its own
+                      # (Security.temporary()) and writes the workers' copy here, a folder their nodes read
+                      # (readable by you only, removed when the run ends); null = the folder the run starts in
 
 model:
   hidden: 68          # hidden units (cells of a study may set their own)

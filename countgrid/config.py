@@ -419,11 +419,14 @@ def validate_parallel(cfg: DictConfig) -> None:
 
     p = cfg.parallel
     require_choice("parallel.backend", p.backend, PARALLEL_BACKENDS)
+    tls = {key: value for key, value in p.security.items() if value is not None}
     if p.backend == "local":
-        for key in ("address", "cluster"):
-            if p[key] is not None:
-                raise ConfigError(f"parallel.{key}", p[key], "it is parallel=dask's; add parallel=dask")
+        dask_keys = [("address", p.address), ("cluster", p.cluster), *(("security." + k, v) for k, v in tls.items())]
+        for key, value in dask_keys:
+            if value is not None:
+                raise ConfigError(f"parallel.{key}", value, "it is parallel=dask's; add parallel=dask")
         return
+    validate_security(tls, p.address)
     if p.cluster is not None:
         require_choice("parallel.cluster", p.cluster, CLUSTERS)
     if p.address is not None and not (isinstance(p.address, str) and p.address.strip()):
@@ -439,6 +442,18 @@ def validate_parallel(cfg: DictConfig) -> None:
     needed = ["distributed"] + (["dask_jobqueue"] if p.cluster == "slurm" and p.address is None else [])
     if missing := [name for name in needed if importlib.util.find_spec(name) is None]:
         raise ConfigError("parallel", "dask", f"{missing[0]} is not installed: {CLUSTER_EXTRA}")
+
+
+def validate_security(tls: dict, address) -> None:
+    """parallel.security: the CA and a certificate (the key may be in it), existing files, for a tls:// scheduler."""
+    if tls and not {"ca_file", "cert"} <= tls.keys():
+        missing = "ca_file" if "ca_file" not in tls else "cert"
+        raise ConfigError(f"parallel.security.{missing}", None, "TLS needs the CA's certificate and this client's")
+    for key, path in tls.items():
+        if not Path(str(path)).expanduser().is_file():
+            raise ConfigError(f"parallel.security.{key}", path, "no such file")
+    if tls and address is not None and not str(address).startswith("tls://"):
+        raise ConfigError("parallel.address", address, "parallel.security is for a tls:// scheduler address")
 
 
 def validate_scoring(cfg: DictConfig) -> None:

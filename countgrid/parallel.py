@@ -27,6 +27,7 @@ from __future__ import annotations
 import json
 import logging
 import multiprocessing
+import os
 import threading
 import uuid
 from contextlib import ExitStack, contextmanager
@@ -230,14 +231,39 @@ def worker_config_file() -> str:
     return json.dumps(nested)
 
 
+def security(spec: dict, temporary: bool = False):
+    """distributed's Security of parallel.security's files, one certificate for every role (this client, and
+    the scheduler and workers of a cluster this run starts), encryption required; without them None (dask's
+    own config decides), or with `temporary` credentials made for the run (Security.temporary())."""
+    from distributed import Security
+
+    files = {k: os.path.expanduser(v) for k, v in (spec.get("security") or {}).items() if v is not None}
+    if files:
+        cert, key = files["cert"], files.get("key")
+        return Security(tls_ca_file=files["ca_file"], tls_client_cert=cert, tls_client_key=key,
+                        tls_scheduler_cert=cert, tls_scheduler_key=key, tls_worker_cert=cert, tls_worker_key=key,
+                        require_encryption=True)
+    if not temporary:
+        return None
+    try:
+        return Security.temporary()
+    except ImportError:
+        raise ClusterError("parallel.cluster=slurm makes TLS credentials for the run with the cryptography "
+                           f"package, or takes parallel.security's files: {CLUSTER_EXTRA}") from None
+
+
 def slurm_cluster(spec: dict):
-    """SLURM jobs of single-threaded worker processes through dask-jobqueue (none submitted yet)."""
+    """SLURM jobs of single-threaded worker processes through dask-jobqueue (none submitted yet), over TLS:
+    anyone who reaches a scheduler's port runs code as the user who started it."""
     try:
         from dask_jobqueue import SLURMCluster
     except ImportError:
         raise ClusterError(f"parallel.cluster=slurm needs dask-jobqueue: {CLUSTER_EXTRA}") from None
     s = spec["slurm"]
     return SLURMCluster(
+        # temporary credentials: dask-jobqueue writes the workers' copy into shared_temp_directory (mode 0600)
+        security=security(spec, temporary=True), protocol="tls://",
+        shared_temp_directory=os.path.expanduser(s.get("shared_temp_directory") or os.getcwd()),
         queue=s["queue"], account=s["account"], cores=int(s["cores"]), processes=int(s["cores"]),
         memory=str(s["memory"]), walltime=str(s["walltime"]),
         # retire before the walltime ends a worker mid-task, not all at once (dask-jobqueue #122, #611)
@@ -259,7 +285,7 @@ def _client(spec: dict, n_jobs: int):
     cluster = None
     try:
         if address:
-            return Client(str(address), timeout=timeout), None
+            return Client(str(address), timeout=timeout, security=_client_security(spec, str(address))), None
         with dask.config.set(CLUSTER_CONFIG):
             cluster = _cluster(spec, n_jobs, LocalCluster)
         return Client(cluster, timeout=timeout), cluster
@@ -267,9 +293,37 @@ def _client(spec: dict, n_jobs: int):
         if cluster is not None:
             cluster.close()
         where = f"parallel.address={address}" if address else "parallel=dask"
+        if str(address).startswith("tls://") and _refused_by_tls(error):
+            raise ClusterError(f"{where}: the TLS scheduler and this client did not accept each other's certificates "
+                               f"({error}); parallel.security must name the CA that signed the scheduler's "
+                               "certificate, and a certificate of this client's that it signed") from None
         raise ClusterError(f"{where}: no dask scheduler could be reached ({error}); start one with "
                            "`dask scheduler` and give its address, or set parallel.address=null for a "
                            "LocalCluster") from None
+
+
+def _refused_by_tls(error: BaseException | None) -> bool:
+    """A TLS handshake that failed, on either side, in the error or what caused it."""
+    import ssl
+
+    from distributed.comm.core import FatalCommClosedError
+
+    while error is not None:
+        if isinstance(error, (ssl.SSLError, FatalCommClosedError)):
+            return True
+        error = error.__cause__ or error.__context__
+    return False
+
+
+def _client_security(spec: dict, address: str):
+    """parallel.security's, or dask's own config's: for a tls:// address one of them must give a certificate."""
+    from distributed import Security
+
+    given = security(spec)
+    if address.startswith("tls://") and (given or Security()).get_connection_args("client")["ssl_context"] is None:
+        raise ClusterError(f"parallel.address={address}: a TLS scheduler admits only clients with a certificate its "
+                           "CA signed; give parallel.security.ca_file, .cert and .key (docs/clusters.md)")
+    return given
 
 
 def _cluster(spec: dict, n_jobs: int, LocalCluster):
@@ -288,8 +342,6 @@ def _cluster(spec: dict, n_jobs: int, LocalCluster):
 
 
 def _trim_threshold() -> str | None:
-    import os
-
     return os.environ.get("MALLOC_TRIM_THRESHOLD_")
 
 

@@ -192,6 +192,14 @@ class Slurm:
     lifetime_stagger: str = MISSING
     minimum_jobs: int = MISSING
     maximum_jobs: int = MISSING
+    shared_temp_directory: Optional[str] = MISSING
+
+
+@dataclass
+class Security:
+    ca_file: Optional[str] = MISSING
+    cert: Optional[str] = MISSING
+    key: Optional[str] = MISSING
 
 
 @dataclass
@@ -203,6 +211,7 @@ class Parallel:
     cluster: Optional[str] = MISSING
     timeout: float = MISSING
     retries: int = MISSING
+    security: Security = field(default_factory=Security)
     slurm: Slurm = field(default_factory=Slurm)
 
 

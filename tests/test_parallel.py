@@ -278,9 +278,10 @@ def test_tune_on_two_dask_workers_finishes_its_trials_asked_for_and_told_by_the_
     assert (tmp_path / "hparams" / "tuned.yaml").exists()
 
 
-def test_a_slurm_cluster_gives_its_workers_a_staggered_lifetime_and_single_threads():
+def test_a_slurm_cluster_gives_its_workers_a_staggered_lifetime_and_single_threads(tmp_path):
     """The job script dask-jobqueue would submit (nothing is submitted: adapt needs a scheduler's demand)."""
-    cfg = compose_with("parallel=dask", "parallel.cluster=slurm", "parallel.slurm.cores=4")
+    cfg = compose_with("parallel=dask", "parallel.cluster=slurm", "parallel.slurm.cores=4",
+                       f"parallel.slurm.shared_temp_directory={tmp_path}")  # the run's TLS credentials
     # another user's scheduler on the shared login node holding dask's usual port: no warning of it
     with busy_port(8787), warnings.catch_warnings(record=True) as warned:
         warnings.simplefilter("always")
