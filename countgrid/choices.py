@@ -45,4 +45,4 @@ WORD_RULES = ("most_active", "every_unit")
 GESTURE_PROTOTYPES = ("all", "targets")
 MAX_OUTPUTS = 64  # the compiled core's output columns (core.cpp's MAX_OUTPUTS): number units and gesture components
 # How to install what parallel=dask needs (pyproject.toml's optional extra `cluster`).
-CLUSTER_EXTRA = "pip install 'countgrid[cluster]' (dask, distributed, dask-jobqueue)"
+CLUSTER_EXTRA = "pip install 'countgrid[cluster]' (dask, distributed, dask-jobqueue, cryptography)"
