@@ -130,3 +130,14 @@ def test_the_slurm_cluster_a_run_starts_serves_over_tls(given, ours, tmp_path):
     finally:
         cluster.close()
     assert isinstance(parallel.security(spec, temporary=True), Security)
+
+
+def test_certificates_under_the_local_backend_or_a_ca_alone_are_refused_by_name(ours, app, tmp_path, capsys):
+    with pytest.raises(SystemExit) as stop:
+        app(*TWO_CELLS, *TINY, f"hydra.run.dir={tmp_path / 'local'}", f"parallel.security.ca_file={ours['ca_file']}")
+    assert stop.value.code == 2
+    (line,) = capsys.readouterr().err.strip().splitlines()
+    assert "parallel.security.ca_file" in line and "add parallel=dask" in line
+    line = refused(app, tmp_path, capsys, "parallel.address=tls://127.0.0.1:8786",
+                   f"parallel.security.ca_file={ours['ca_file']}")
+    assert line.startswith("config error: parallel.security.cert") and "TLS needs" in line
