@@ -106,6 +106,7 @@ def report_lost_workers(event) -> None:
     _, message = event
     if not isinstance(message, dict) or message.get("action") != "remove-worker" or message.get("expected"):
         return
-    tasks = [k for k in message.get("processing-tasks", ()) if str(k).startswith("population-")]
-    log.warning("dask: lost the worker %s%s", message.get("worker", "?"),
-                f"; its {len(tasks)} population(s) in training run again on another" if tasks else "")
+    n = len([k for k in message.get("processing-tasks", ()) if str(k).startswith("population-")])
+    again = {0: "", 1: "; the population it was training runs again on another worker"}.get(
+        n, f"; the {n} populations it was training run again on other workers")
+    log.warning("dask: lost the worker %s%s", message.get("worker", "?"), again)

@@ -13,7 +13,7 @@ import threading
 
 import pandas as pd
 import pytest
-from conftest import ROOT
+from conftest import ROOT, in_process
 from distributed import Client
 from test_parallel import TINY, TWO_CELLS, kill_a_busy_worker
 
@@ -63,9 +63,10 @@ def quiet(terminal: str) -> None:
 
 @pytest.fixture(scope="module")
 def unkilled(tmp_path_factory):
-    """The two-cell grid under parallel=local, by the same command."""
+    """The two-cell grid under parallel=local, by the same command (run in this process: the suite's workers)."""
     tmp = tmp_path_factory.mktemp("unkilled")
-    subprocess.run(command(tmp, "local"), cwd=tmp, env=environment(), check=True, capture_output=True, timeout=600)
+    with pytest.MonkeyPatch.context() as monkeypatch:
+        in_process(monkeypatch, tmp)(*command(tmp, "local")[3:])
     return pd.read_csv(tmp / "local" / "results.csv")
 
 
@@ -76,7 +77,7 @@ def test_a_worker_killed_mid_run_is_one_line_on_the_terminal_and_the_numbers_are
     done.set()
     assert code == 0, terminal
     lost = [line for line in terminal.splitlines() if "lost the worker" in line]
-    assert len(lost) == 1 and "its 1 population(s) in training run again on another" in lost[0], terminal
+    assert len(lost) == 1 and "the population it was training runs again on another worker" in lost[0], terminal
     quiet(terminal)
     pd.testing.assert_frame_equal(pd.read_csv(tmp_path / "killed" / "results.csv"), unkilled)
     # distributed's account of it is in the run's log: the worker's death, the scheduler's removing it
