@@ -166,7 +166,8 @@ class Dask:
                 done(i, self._result(future))
         finally:
             if self._stack is not None:
-                self.client.unsubscribe_topic(self.topic)
+                if self.client.status == "running":  # a client that lost its scheduler has closed itself
+                    self.client.unsubscribe_topic(self.topic)
                 self._stack.close()
                 self._stack = self._bar = None
             self._futures.clear()
@@ -376,7 +377,8 @@ def connect(spec: dict, n_jobs: int):
                 _warn_of_trimming(client)
             yield Dask(client, retries=int(spec.get("retries", 2)))
         finally:
-            client.unsubscribe_topic("all")  # before the scheduler tells this client of its own leaving
+            if client.status == "running":  # (a client that lost its scheduler closes itself)
+                client.unsubscribe_topic("all")  # before the scheduler tells this client of its own leaving
             client.close()
             if cluster is not None:
                 cluster.close()
