@@ -128,3 +128,33 @@ def test_a_scheduler_lost_mid_run_is_one_line_and_no_traceback_on_the_terminal(t
     lost = [line for line in terminal.splitlines() if "scheduler was lost" in line]
     assert len(lost) == 1 and "rerun the same command" in lost[0], terminal
     quiet(terminal.replace(lost[0], ""))
+
+
+WORKER_SAYS = '''
+import logging, sys
+from countgrid import parallel
+
+def say():
+    logging.getLogger("distributed.worker").warning("a record of the worker's own")
+    return 1
+
+if __name__ == "__main__":
+    # as Hydra's job logging: the terminal's handler and the run's log file on the root logger
+    logging.basicConfig(level=logging.INFO, format="[%(name)s][%(levelname)s] - %(message)s",
+                        handlers=[logging.StreamHandler(sys.stdout), logging.FileHandler(sys.argv[1])])
+    with parallel.connect({"backend": "dask", "address": None, "cluster": None, "timeout": 60}, 1) as backend:
+        assert backend.client.submit(say, pure=False).result() == 1
+'''
+
+
+def test_a_local_clusters_worker_processes_write_their_records_to_the_log_file_not_the_terminal(tmp_path):
+    """The LocalCluster's workers are this process's children, on its terminal: theirs go to the log too."""
+    (tmp_path / "says.py").write_text(WORKER_SAYS)
+    proc = subprocess.run([sys.executable, "says.py", "run.log"], cwd=tmp_path, capture_output=True, text=True,
+                          env=environment(), timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    terminal = proc.stdout + proc.stderr
+    assert "worker's own" not in terminal and "distributed" not in terminal, terminal
+    log = (tmp_path / "run.log").read_text()
+    assert "[distributed.worker][WARNING] - a record of the worker's own" in log
+    assert "[distributed.scheduler][INFO]" in log  # and the scheduler's, in this process
