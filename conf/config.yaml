@@ -44,7 +44,7 @@ parallel:
   security:           # TLS for a tls:// scheduler (docs/clusters.md#a-cluster-closed-to-strangers): PEM files, as
                       # distributed's Security takes them; null = none here (dask's own config may give them)
     ca_file: null     # the certificate authority's certificate, which signed the scheduler's, the workers' and this one
-    cert: null        # this client's certificate; a cluster this run starts (parallel.cluster) serves with it too
+    cert: null        # this client's certificate; a cluster this run starts (LocalCluster, SLURM) serves with it too
     key: null         # its private key; null = in the cert file
   slurm:              # parallel.cluster=slurm: each SLURM job runs `cores` single-threaded workers, over TLS
     queue: null       # the partition; null = the cluster's default

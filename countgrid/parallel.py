@@ -337,9 +337,12 @@ def _cluster(spec: dict, n_jobs: int, LocalCluster):
     # on this machine only; no dashboard (it needs bokeh, which the extra does not bring); the scheduler's
     # HTTP server (health, metrics) comes without it, on 8787 unless told otherwise: any free port, so that
     # two runs on one machine do not warn of the port
-    # its workers' records into the run's log (cluster_logs.LogFile), none on this process's terminal
+    # its workers' records into the run's log (cluster_logs.LogFile), none on this process's terminal; over TLS
+    # with parallel.security's files (127.0.0.1 is open to the machine's other users)
+    tls = security(spec)
     return LocalCluster(n_workers=n_jobs, threads_per_worker=1, processes=True, host="127.0.0.1",
-                        dashboard_address=None, scheduler_kwargs=QUIET_HTTP, silence_logs=logging.CRITICAL + 1)
+                        dashboard_address=None, scheduler_kwargs=QUIET_HTTP, silence_logs=logging.CRITICAL + 1,
+                        security=tls, protocol="tls://" if tls else None)
 
 
 def _trim_threshold() -> str | None:

@@ -79,6 +79,14 @@ def test_a_study_on_a_tls_scheduler_gives_the_numbers_of_a_local_run(tls_schedul
     same_numbers(on_tls, train(TWO_CELLS)[0])
 
 
+def test_the_local_cluster_a_run_starts_serves_over_tls_given_the_files(ours):
+    """(127.0.0.1 is open to the machine's other users.)"""
+    with parallel.connect({**LOCAL_CLUSTER, "security": ours}, 2) as backend:
+        assert backend.client.scheduler.address.startswith("tls://")
+        assert all(w.startswith("tls://") for w in backend.client.scheduler_info()["workers"])
+        assert backend.client.cluster.security.require_encryption
+
+
 def test_a_client_without_certificates_is_refused_in_one_line(tls_scheduler, app, tmp_path, capsys):
     line = refused(app, tmp_path, capsys, f"parallel.address={tls_scheduler}")
     assert f"parallel.address={tls_scheduler}" in line and "TLS" in line
