@@ -97,8 +97,10 @@ def by_hand(tmp_path, *args) -> subprocess.Popen:
     config = tmp_path / "dask-config"
     config.mkdir(exist_ok=True)
     (config / "countgrid.yaml").write_text(parallel.worker_config_file())
+    # without the MALLOC_TRIM_THRESHOLD_ that other tests' nannies leave in this process's environment
+    env = {k: v for k, v in environment().items() if k != "MALLOC_TRIM_THRESHOLD_"}
     return subprocess.Popen([sys.executable, "-m", "dask", *args], stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL, env={**environment(), "DASK_CONFIG": str(config)})
+                            stderr=subprocess.DEVNULL, env={**env, "DASK_CONFIG": str(config)})
 
 
 def when_training(address, then) -> None:
