@@ -28,6 +28,9 @@ n_jobs: ${countgrid_cpus:}   # worker processes, one torch thread each; default:
 store: outputs/store.sqlite   # results store (relative to where you run): every trained network and its
                               # scores; a later run trains only what it lacks and scores again only what
                               # a changed scoring setting needs; null = keep nothing
+store_on_damage: retrain   # a stored network whose record is damaged (it does not load, or its content hash does
+                           # not match): retrain = say so in one line and train it again | fail = stop, naming
+                           # the store and the record (`python -m countgrid.store verify STORE` lists them all)
 keep_weights: false   # also write every repetition's trained network to networks.npz in the run directory,
                       # for `python -m countgrid.inspect` (the store keeps them in any case)
 

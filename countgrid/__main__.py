@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import sqlite3
 import time
@@ -44,10 +45,12 @@ def run(cfg: DictConfig, out_dir: Path, choices: dict, overrides: list[str] = ()
     cells = grid.cells(cfg, choices)
     started, started_at = time.perf_counter(), provenance.now()
     try:
-        store = open_store(cfg.store) if cfg.store else None
+        store = open_store(cfg.store, cfg.store_on_damage) if cfg.store else None
     except (StoreError, OSError, sqlite3.Error) as error:
         raise ConfigError("store", cfg.store, f"cannot be opened: {error}") from None
-    settings = grid.settings(cfg, table)
+    # the networks' store records say which reading trained them (countgrid-store ls)
+    reading = reading_settings(cfg, choices)["name"]
+    settings = dataclasses.replace(grid.settings(cfg, table), origin=(("reading", reading),))
     try:
         with parallel.connect(OmegaConf.to_container(cfg.parallel), settings.n_jobs) as backend:
             results, tally = runner.run_study(settings, cells, table, store, backend)

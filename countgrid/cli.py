@@ -26,6 +26,7 @@ from countgrid.errors import (
     FAULT,
     InputError,
     Interrupted,
+    StoreDamaged,
     WorkerDied,
     fail,
     fault_message,
@@ -434,7 +435,7 @@ def command(config_name: str):
             except (Interrupted, KeyboardInterrupt) as stop:
                 stop = interrupted(stop, kept(cfg))
                 fail(str(stop), stop.code)
-            except WorkerDied as error:
+            except (WorkerDied, StoreDamaged) as error:
                 fail(f"error: {error}", FAULT)
             except (OSError, sqlite3.Error) as error:
                 fail(fault_message(error, kept(cfg)), FAULT)

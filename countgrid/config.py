@@ -370,6 +370,8 @@ def validate(cfg: DictConfig) -> None:
         raise ConfigError("train.adam_betas", betas, "two numbers in [0, 1): Adam's beta1 and beta2")
     if cfg.store is not None and not (isinstance(cfg.store, str) and cfg.store.strip()):
         raise ConfigError("store", cfg.store, "a file path for the results store, or null")
+    if cfg.get("store_on_damage", "retrain") not in ("retrain", "fail"):
+        raise ConfigError("store_on_damage", cfg.store_on_damage, "retrain (train a damaged network again) or fail")
     if not isinstance(cfg.seed, int) or cfg.seed < 0:
         raise ConfigError("seed", cfg.seed, "it must be a non-negative integer")
     if cfg.train.steps <= cfg.train.max_objects:

@@ -130,6 +130,11 @@ class WorkerDied(Exception):
     """A worker process ended part-way (killed: by the out-of-memory killer, a user, a scheduler)."""
 
 
+class StoreDamaged(Exception):
+    """A damaged record in the results store, under store_on_damage=fail: the message names the store and
+    the record (exit 1, a store fault)."""
+
+
 def worker_died(error: BaseException) -> bool:
     """joblib's TerminatedWorkerError (loky's) or a process pool's BrokenProcessPool, told by its class
     names: this module imports neither library."""
@@ -185,7 +190,7 @@ def guarded(main):
         except (Interrupted, KeyboardInterrupt) as stop:
             stop = interrupted(stop)
             fail(str(stop), stop.code)
-        except WorkerDied as error:
+        except (WorkerDied, StoreDamaged) as error:
             fail(f"error: {error}", FAULT)
         except BrokenPipeError:  # e.g. `countgrid-report --help | head`: the reader left (Python docs)
             import os

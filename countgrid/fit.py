@@ -205,7 +205,7 @@ class Search:
         self.key_base = base if self.seeds is None else [*base, f"fit.seeds={self.seeds}"]
         self.spec = self.check()
         self.storage = storage_of(cfg)
-        self.store = trial.Remembered(open_store(cfg.store)) if cfg.store else None
+        self.store = trial.Remembered(open_store(cfg.store, cfg.store_on_damage)) if cfg.store else None
         self.cache = self.stored_evaluations()
 
     @staticmethod

@@ -47,6 +47,9 @@ class Settings:
     loss: str = "sum"  # train.loss
     eps_form: str = "algorithm_1"  # train.adam_eps_form
     recurrent_init: str = "glorot_uniform"  # model.recurrent_init
+    # what each network's store record says trained it beyond its cell (its origin, for `countgrid-store ls`
+    # and prune --where; never its key): the run's reading, or a search trial's moved keys
+    origin: tuple[tuple[str, str], ...] = ()
 
 
 def settings(cfg: DictConfig, table: GestureTable) -> Settings:

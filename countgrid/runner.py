@@ -154,7 +154,7 @@ def train_and_score(job: Job, table: GestureTable, test_sets: int, rules: scorin
     """Train one population and score it on its test sets (runs inside a worker): (repetition, network,
     scores) each. progress_queue receives the number of network-sub-epochs done, chunk by chunk; arch and
     parts (a Starts) make the repetitions' initial weights when they are not the job's own Glorot draw (a
-    transplant); origin (cell, study) gets the host the networks were trained on."""
+    transplant); origin (what trained them: _Run._origin) gets the host and each network its repetition."""
     torch.set_num_threads(1)
     origin = {**origin, "host": socket.gethostname()}
     weights = None if parts is None else Starts(arch, parts).weights(job)
@@ -167,8 +167,8 @@ def train_and_score(job: Job, table: GestureTable, test_sets: int, rules: scorin
                 pass
     trained = train_population(job, table, weights=weights, progress=report)
     networks = [Network({name: p[i].numpy() for name, p in trained.params.items()},
-                        trained.losses[:, i].astype(np.float32), int(trained.diverged_at[i]), origin)
-                for i in range(len(job.repetitions))]
+                        trained.losses[:, i].astype(np.float32), int(trained.diverged_at[i]),
+                        {**origin, "repetition": k}) for i, k in enumerate(job.repetitions)]
     scores = score(job, networks, table, test_sets, rules, trained.params)
     return list(zip(job.repetitions, networks, scores))
 
@@ -302,9 +302,14 @@ class _Run:
             starts = self.starts(u) if self.starts is not None else None
             transplanted = (None, None) if starts is None else (starts.arch, starts.parts)
             tasks.append(Task(key, train_and_score, (u.job, self.table, s.test_sets, s.rules,
-                                                     {"cell": u.cell.name, "study": u.cell.study}, *transplanted),
+                                                     self._origin(u), *transplanted),
                               len(u.job.repetitions) * u.job.sub_epochs))
         self.backend.submit(tasks, lambda i, finished: self._record(pending[i], finished), self.label)
+
+    def _origin(self, u: Population) -> dict:
+        """What the store's records of a population say trained them (their repetition is added per network)."""
+        return {"cell": u.cell.name, "study": u.cell.study, "seed": u.job.seed, "sub_epochs": u.job.sub_epochs,
+                **dict(self.settings.origin)}
 
     def _record(self, u: Population, finished: list) -> None:
         """Store a finished population's networks and scores (in this process: the client owns the store)."""

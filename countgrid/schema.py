@@ -215,6 +215,7 @@ class Root:
     test_sets: int = MISSING
     n_jobs: int = MISSING
     store: Optional[str] = MISSING
+    store_on_damage: str = MISSING
     keep_weights: bool = MISSING
     parallel: Parallel = field(default_factory=Parallel)
     model: Model = field(default_factory=Model)

@@ -152,6 +152,9 @@ def run_values(run: PaperRun, base: list[str], choices: dict, store) -> tuple[pd
 
     training = tuple(sorted((k, v) for k, v in choices.items() if not k.startswith(SCORING)))
     cfg, cells, settings, table = _setup(run, tuple(base), training)
+    # the networks' store records say which trial's training choices trained them (countgrid-store ls)
+    moved = ", ".join(f"{k}={v}" for k, v in training) or "none (the spec reading)"
+    settings = dataclasses.replace(settings, origin=(("moved", moved),))
     if scoring := {k: v for k, v in choices.items() if k.startswith(SCORING)}:
         settings = dataclasses.replace(settings, rules=rules(cfg, scoring))
     results, tally = runner.run_study(settings, cells, table, store)

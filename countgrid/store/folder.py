@@ -1,0 +1,150 @@
+"""The folder store: one file per record, renamed into place, for jobs on many hosts sharing one folder."""
+
+from __future__ import annotations
+
+import json
+import os
+import socket
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+
+from countgrid.store.records import Base, Network, StoreError, content_hash, problem
+
+
+def _read(file: Path) -> tuple[Network, str | None]:
+    """A network file's record and its stored hash (None: written before hashes existed)."""
+    with np.load(file) as data:
+        info = json.loads(bytes(data["info"]).decode())
+        network = Network({n[2:]: data[n] for n in data.files if n.startswith("w/")}, data["losses"],
+                          info["diverged_at"], info["origin"])
+    return network, info.get("sha256")
+
+
+def _origin(file: Path) -> dict:
+    """A network file's origin, reading only its info (not its arrays); {} if that cannot be read."""
+    try:
+        with np.load(file) as data:
+            return json.loads(bytes(data["info"]).decode())["origin"]
+    except Exception:  # noqa: BLE001 - a damaged file: `verify` says what is wrong with it
+        return {}
+
+
+class FolderStore(Base):
+    """The folder store: <folder>/networks/<key[:2]>/<key>.npz and <folder>/scores/<key[:2]>/<key>.json."""
+
+    def __init__(self, path: str | Path, on_damage: str = "retrain", readonly: bool = False):
+        super().__init__(on_damage)
+        self.path = Path(path)
+        if self.path.exists() and not self.path.is_dir():
+            raise StoreError(f"{path} is a file, not a folder: a folder store needs a folder")
+        if not readonly:
+            self.path.mkdir(parents=True, exist_ok=True)
+
+    def _file(self, kind: str, key: str) -> Path:
+        return self.path / kind / key[:2] / f"{key}.{'npz' if kind == 'networks' else 'json'}"
+
+    def networks(self, keys: list[str]) -> dict[str, Network]:
+        """The stored networks of those keys that have one, each checked (a damaged one is not given)."""
+        found = {}
+        for key in keys:
+            file = self._file("networks", key)
+            if not file.exists():
+                continue
+            network, why, _ = problem(lambda file=file: _read(file))
+            if why is None:
+                found[key] = network
+            else:
+                self.found_damaged(key, _origin(file), why)
+        return found
+
+    def stored_networks(self, keys: list[str]) -> set[str]:
+        return {key for key in keys if self._file("networks", key).exists() and key not in self.damaged}
+
+    def scores(self, keys: list[str]) -> dict[str, dict]:
+        return {key: json.loads(file.read_text())["scores"] for key in keys
+                if (file := self._file("scores", key)).exists()}
+
+    def _write(self, file: Path, write) -> None:
+        file.parent.mkdir(parents=True, exist_ok=True)
+        # a name of its own per writer (host and process), so concurrent writers never share a temporary
+        tmp = file.with_name(f".{file.name}.{socket.gethostname()}.{os.getpid()}.tmp")
+        with open(tmp, "wb") as f:
+            write(f)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, file)
+
+    def add(self, networks: list[tuple[str, Network]], scores: list[tuple[str, str, dict]]) -> None:
+        for key, n in networks:
+            info = json.dumps({"diverged_at": int(n.diverged_at), "origin": n.origin,
+                               "sha256": content_hash(n)}).encode()
+            self._write(self._file("networks", key), lambda f, n=n, info=info: np.savez_compressed(
+                f, info=np.frombuffer(info, dtype=np.uint8), losses=n.losses,
+                **{f"w/{k}": v for k, v in n.weights.items()}))
+            self.damaged.pop(key, None)
+        for key, network, s in scores:
+            text = json.dumps({"network": network, "scores": s}).encode()
+            self._write(self._file("scores", key), lambda f, text=text: f.write(text))
+
+    def claim(self, keys: list[str]) -> tuple[list[str], list[str]]:
+        """No claims across hosts: every network not stored is ours to train (a duplicate writes the same)."""
+        stored = self.stored_networks(keys)
+        return [key for key in keys if key not in stored], []
+
+    def release(self, keys: list[str]) -> None:
+        pass
+
+    # ----------------------------------------------------------------- for countgrid-store
+
+    def _files(self, kind: str) -> Iterator[Path]:
+        folder = self.path / kind
+        return (f for f in sorted(folder.glob("*/*")) if not f.name.startswith(".")) if folder.is_dir() else iter(())
+
+    def network_entries(self) -> Iterator[tuple[str, dict, int, float]]:
+        """Every network record, reading only its info: (key, origin, bytes, written at)."""
+        for file in self._files("networks"):
+            stat = file.stat()
+            yield file.stem, _origin(file), stat.st_size, stat.st_mtime
+
+    def score_entries(self) -> Iterator[tuple[str, str, int, float]]:
+        for file in self._files("scores"):
+            stat = file.stat()
+            try:
+                network = json.loads(file.read_text()).get("network", "")
+            except (OSError, ValueError, AttributeError):
+                network = ""
+            yield file.stem, network, stat.st_size, stat.st_mtime
+
+    def checked(self) -> Iterator[tuple[str, dict, str | None, bool]]:
+        """Every network record read back: (key, origin, what is wrong or None, whether it had a hash)."""
+        for file in self._files("networks"):
+            _, why, hashed = problem(lambda file=file: _read(file))
+            yield file.stem, _origin(file), why, hashed
+
+    def now(self) -> float:
+        import time
+
+        return time.time()
+
+    def remove(self, networks: list[str], scores: list[str], before: float) -> tuple[list[str], list[str]]:
+        """Remove these records' files (each removal atomic) but any written at or after `before`."""
+        gone = {"networks": [], "scores": []}
+        for kind, keys in (("networks", networks), ("scores", scores)):
+            for key in keys:
+                file = self._file(kind, key)
+                try:
+                    if file.stat().st_mtime < before:
+                        file.unlink()
+                        gone[kind].append(key)
+                except FileNotFoundError:  # another prune, or never there
+                    pass
+        return gone["networks"], gone["scores"]
+
+    def compact(self) -> None:
+        """Removed files free their space at once; the folders they leave empty go too."""
+        for kind in ("networks", "scores"):
+            for folder in (self.path / kind).glob("*"):
+                if folder.is_dir() and not any(folder.iterdir()):
+                    folder.rmdir()

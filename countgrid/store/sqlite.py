@@ -1,0 +1,185 @@
+"""The SQLite store: one file, one transaction per finished population, claims between the jobs of a host."""
+
+from __future__ import annotations
+
+import json
+import os
+import socket
+import sqlite3
+from collections.abc import Iterator
+from pathlib import Path
+
+from countgrid.store.records import (
+    SCHEMA,
+    Base,
+    Network,
+    alive,
+    check_existing,
+    content_hash,
+    pack,
+    problem,
+    unpack,
+)
+
+
+class Store(Base):
+    """The SQLite store. `readonly` (countgrid-store ls and verify) reads without creating or changing
+    anything, beside any writer."""
+
+    def __init__(self, path: str | Path, on_damage: str = "retrain", readonly: bool = False):
+        super().__init__(on_damage)
+        self.path = Path(path)
+        check_existing(self.path)
+        self.claimed: set[str] = set()
+        if readonly:
+            self.db = sqlite3.connect(f"file:{self.path}?mode=ro", uri=True, timeout=120, isolation_level=None)
+            return
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.db = sqlite3.connect(self.path, timeout=120, isolation_level=None)
+        self.db.execute("PRAGMA journal_mode=WAL")
+        self.db.executescript(SCHEMA)
+
+    def close(self) -> None:
+        self.release(list(self.claimed))
+        self.db.close()
+
+    def _select(self, query: str, keys: list[str]):
+        for start in range(0, len(keys), 500):
+            chunk = keys[start : start + 500]
+            yield from self.db.execute(query.format(marks=",".join("?" * len(chunk))), chunk)
+
+    def _hashed(self) -> bool:
+        """Whether the store has its hashes table (a store no countgrid with hashes has written to has not)."""
+        return bool(self.db.execute("SELECT 1 FROM sqlite_master WHERE type = 'table' AND name = 'hashes'").fetchall())
+
+    def _rows(self, keys: list[str] | None):
+        """(key, origin, diverged_at, arrays, sha256) of the networks of `keys`, or of every network."""
+        hashed = "h.sha256" if self._hashed() else "NULL"
+        join = "LEFT JOIN hashes h ON h.key = n.key" if hashed != "NULL" else ""
+        query = f"SELECT n.key, n.origin, n.diverged_at, n.arrays, {hashed} FROM networks n {join}"
+        if keys is None:
+            return self.db.execute(query)
+        return self._select(query + " WHERE n.key IN ({marks})", keys)
+
+    def networks(self, keys: list[str]) -> dict[str, Network]:
+        """The stored networks of those keys that have one, each checked (a damaged one is not given)."""
+        found = {}
+        for key, origin, diverged_at, arrays, sha256 in self._rows(keys):
+            origin = json.loads(origin)
+            network, why, _ = problem(lambda: (unpack(arrays, diverged_at, origin), sha256))  # noqa: B023 - called here
+            if why is None:
+                found[key] = network
+            else:
+                self.found_damaged(key, origin, why)
+        return found
+
+    def stored_networks(self, keys: list[str]) -> set[str]:
+        """Which of the keys have a stored network (without reading it; one found damaged has none)."""
+        return {key for (key,) in self._select("SELECT key FROM networks WHERE key IN ({marks})", keys)
+                if key not in self.damaged}
+
+    def scores(self, keys: list[str]) -> dict[str, dict]:
+        return {key: json.loads(scores) for key, scores in
+                self._select("SELECT key, scores FROM scores WHERE key IN ({marks})", keys)}
+
+    def add(self, networks: list[tuple[str, Network]], scores: list[tuple[str, str, dict]]) -> None:
+        """Store finished networks and scores (score key, network key, scores), all or none; the networks'
+        claims go with them."""
+        with self.db:
+            self.db.execute("BEGIN IMMEDIATE")
+            self.db.executemany(
+                "INSERT OR REPLACE INTO networks (key, origin, diverged_at, arrays, created) "
+                "VALUES (?, ?, ?, ?, datetime('now'))",
+                [(key, json.dumps(n.origin), int(n.diverged_at), pack(n)) for key, n in networks])
+            self.db.executemany("INSERT OR REPLACE INTO hashes (key, sha256) VALUES (?, ?)",
+                                [(key, content_hash(n)) for key, n in networks])
+            self.db.executemany("INSERT OR REPLACE INTO scores (key, network, scores, created) "
+                                "VALUES (?, ?, ?, datetime('now'))",
+                                [(key, network, json.dumps(s)) for key, network, s in scores])
+            self.db.executemany("DELETE FROM claims WHERE key = ?", [(key,) for key, _ in networks])
+        self.claimed -= {key for key, _ in networks}
+        for key, _ in networks:
+            self.damaged.pop(key, None)
+
+    def claim(self, keys: list[str]) -> tuple[list[str], list[str]]:
+        """Claim the networks of `keys` that no one has stored or is training: (ours to train, being trained
+        by another process). A claim of a process that no longer exists is taken over."""
+        host, pid = socket.gethostname(), os.getpid()
+        ours, theirs = [], []
+        with self.db:
+            self.db.execute("BEGIN IMMEDIATE")
+            stored = self.stored_networks(keys)
+            claims = {key: (h, p) for key, h, p in
+                      self._select("SELECT key, host, pid FROM claims WHERE key IN ({marks})", keys)}
+            for key in keys:
+                if key in stored:
+                    continue
+                holder = claims.get(key)
+                if holder is not None and holder != (host, pid) and alive(*holder):
+                    theirs.append(key)
+                else:
+                    ours.append(key)
+            self.db.executemany("INSERT OR REPLACE INTO claims VALUES (?, ?, ?, datetime('now'))",
+                                [(key, host, pid) for key in ours])
+        self.claimed |= set(ours)
+        return ours, theirs
+
+    def release(self, keys: list[str]) -> None:
+        """Give up this process's claims of `keys` (an interrupted or finished run)."""
+        if not keys:
+            return
+        with self.db:
+            self.db.executemany("DELETE FROM claims WHERE key = ? AND host = ? AND pid = ?",
+                                [(key, socket.gethostname(), os.getpid()) for key in keys])
+        self.claimed -= set(keys)
+
+    # ----------------------------------------------------------------- for countgrid-store
+
+    def network_entries(self) -> Iterator[tuple[str, dict, int, str]]:
+        """Every network record without reading its arrays: (key, origin, bytes, created)."""
+        for key, origin, size, created in self.db.execute(
+                "SELECT key, origin, length(arrays) + length(origin), created FROM networks"):
+            yield key, json.loads(origin), int(size or 0), created
+
+    def score_entries(self) -> Iterator[tuple[str, str, int, str]]:
+        """Every score record: (key, network key, bytes, created)."""
+        for key, network, size, created in self.db.execute("SELECT key, network, length(scores), created FROM scores"):
+            yield key, network, int(size or 0), created
+
+    def checked(self) -> Iterator[tuple[str, dict, str | None, bool]]:
+        """Every network record read back: (key, origin, what is wrong or None, whether it had a hash)."""
+        for key, origin, diverged_at, arrays, sha256 in self._rows(None):
+            try:
+                origin = json.loads(origin)
+            except (TypeError, ValueError):
+                yield key, {}, "its origin is not JSON", sha256 is not None
+                continue
+            _, why, _ = problem(lambda: (unpack(arrays, diverged_at, origin), sha256))  # noqa: B023 - called here
+            yield key, origin, why, sha256 is not None
+
+    def now(self) -> str:
+        """The store's clock, as `created` has it."""
+        return self.db.execute("SELECT datetime('now')").fetchone()[0]
+
+    def remove(self, networks: list[str], scores: list[str], before: str) -> tuple[list[str], list[str]]:
+        """Remove these records, in one transaction, but any written at or after `before` (a run writing
+        beside the prune wrote it: kept). Returns the keys removed."""
+        with self.db:
+            self.db.execute("BEGIN IMMEDIATE")
+            gone_n = [k for (k,) in self._select("SELECT key FROM networks WHERE key IN ({marks})", networks)
+                      if self._older(k, "networks", before)]
+            gone_s = [k for (k,) in self._select("SELECT key FROM scores WHERE key IN ({marks})", scores)
+                      if self._older(k, "scores", before)]
+            self.db.executemany("DELETE FROM networks WHERE key = ?", [(k,) for k in gone_n])
+            self.db.executemany("DELETE FROM hashes WHERE key = ?", [(k,) for k in gone_n])
+            self.db.executemany("DELETE FROM scores WHERE key = ?", [(k,) for k in gone_s])
+        return gone_n, gone_s
+
+    def _older(self, key: str, table: str, before: str) -> bool:
+        (created,) = self.db.execute(f"SELECT created FROM {table} WHERE key = ?", (key,)).fetchone()
+        return created < before
+
+    def compact(self) -> None:
+        """Give the space of removed records back to the file system (SQLite's VACUUM)."""
+        self.db.execute("VACUUM")
+        self.db.execute("PRAGMA wal_checkpoint(TRUNCATE)")
