@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 import logging
 import sqlite3
 import time
@@ -26,6 +27,7 @@ from countgrid.config import (
     validate,
     vocabulary,
 )
+from countgrid.files import write_atomic
 from countgrid.words import table_path
 
 log = logging.getLogger("countgrid")
@@ -51,6 +53,9 @@ def run(cfg: DictConfig, out_dir: Path, choices: dict, overrides: list[str] = ()
     # the networks' store records say which reading trained them (countgrid-store ls)
     reading = reading_settings(cfg, choices)["name"]
     settings = dataclasses.replace(grid.settings(cfg, table), origin=(("reading", reading),))
+    # written before anything trains: a prune beside this run keeps what it is making (docs/store.md)
+    references = {"store": str(cfg.store) if cfg.store else None, **runner.store_keys(settings, cells)}
+    write_atomic(out_dir / "store_keys.json", lambda tmp: tmp.write_text(json.dumps(references)))
     try:
         with parallel.connect(OmegaConf.to_container(cfg.parallel), settings.n_jobs) as backend:
             results, tally = runner.run_study(settings, cells, table, store, backend)

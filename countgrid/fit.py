@@ -265,6 +265,8 @@ class Search:
         networks = {k: sum(ev["networks"].get(k, 0) for ev in evs) for k in evs[0]["networks"]}
         self.cache[key] = {"key": key, "seeds": self.seeds, "values": [ev["values"] for ev in evs],
                            "networks": networks}
+        if all("store_keys" in ev for ev in evs):  # a seed's trial evaluated before they were kept has none
+            self.cache[key]["store_keys"] = sorted({k for ev in evs for k in ev["store_keys"]})
         return self.cache[key]
 
     def _at(self, runs: list, base: list[str], choices: dict) -> dict:

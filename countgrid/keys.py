@@ -28,6 +28,10 @@ if TYPE_CHECKING:
 # records of another format are simply not found.
 FORMAT = 4
 
+# The hex digits of a key that a reference to a record keeps (store_keys.json, a search's trials): 64 bits,
+# so two records share a reference about never, and if they did `countgrid-store prune` would keep both.
+REFERENCE_DIGITS = 16
+
 # One generator per stream of a repetition: init and train from the network key (less the arithmetic and
 # the length: draws_key), test and validation from the data key, so the sets a network is scored on never
 # overlap what it was trained on.

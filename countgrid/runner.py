@@ -207,6 +207,14 @@ def plan(settings: Settings, cells: list[Cell]) -> list[Population]:
             for reps in populations(settings.repetitions, settings.max_population, settings.n_jobs, len(cells))]
 
 
+def store_keys(settings: Settings, cells: list[Cell]) -> dict[str, list[str]]:
+    """The records a run of these cells refers to in the store: its networks' keys and their scores' under
+    its scoring rules (store_keys.json; `countgrid-store prune --keep-referenced` keeps them)."""
+    networks = sorted({keys.network_key(u.job, k) for u in plan(settings, cells) for k in u.job.repetitions})
+    return {"networks": networks,
+            "scores": sorted(keys.score_key(nk, settings.test_sets, settings.rules) for nk in networks)}
+
+
 def origin_text(origin: dict) -> str:
     study = f", study {origin['study']}" if origin.get("study") else ""
     return f"{origin.get('cell', '?')}{study} of the store"

@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING
 
 from omegaconf import DictConfig, OmegaConf, open_dict
 
+from countgrid import keys
 from countgrid.config import ConfigError, gesture_table, prepare_engine, scoring_rules, validate
 from countgrid.split import table_of
 
@@ -142,8 +143,9 @@ def rules(cfg: DictConfig, scoring: dict):
     return scoring_rules(node)
 
 
-def run_values(run: PaperRun, base: list[str], choices: dict, store) -> tuple[pd.DataFrame, dict]:
-    """Our value of each published value of one run with these choices, and how its networks came."""
+def run_values(run: PaperRun, base: list[str], choices: dict, store) -> tuple[pd.DataFrame, dict, list[str]]:
+    """Our value of each published value of one run with these choices, how its networks came, and the
+    keys of the store's records it used."""
     import pandas as pd
 
     from countgrid import runner
@@ -158,30 +160,33 @@ def run_values(run: PaperRun, base: list[str], choices: dict, store) -> tuple[pd
     if scoring := {k: v for k, v in choices.items() if k.startswith(SCORING)}:
         settings = dataclasses.replace(settings, rules=rules(cfg, scoring))
     results, tally = runner.run_study(settings, cells, table, store)
+    referenced = runner.store_keys(settings, cells)
     # the columns the published values are made of, not results.csv's hundred
     frame = pd.DataFrame([{k: r.row.get(k) for k in ("cell", "diverged", *MEASURES)} for r in results])
     values = published(summary([SimpleNamespace(frame=frame, cells=cells)]))
-    return values[["value", "mean", "sd", "n"]], tally.as_dict()
+    return values[["value", "mean", "sd", "n"]], tally.as_dict(), referenced["networks"] + referenced["scores"]
 
 
 def evaluate(runs: list[PaperRun], base: list[str], choices: dict, studies: dict[str, list[str]], store) -> dict:
     """A trial: our value of every published value of `runs` with `choices` (key -> value) applied where
     they apply (`studies`: key -> the studies it can change; a key not listed applies to every run).
-    Returns {"values": {name: [mean, sd, n]}, "networks": {trained, reused, rescored, shared}}."""
+    Returns {"values": {name: [mean, sd, n]}, "networks": {trained, reused, rescored, shared}, "store_keys":
+    the store's records it used (their keys' first keys.REFERENCE_DIGITS digits, for countgrid-store prune)}."""
     import pandas as pd
 
-    parts, networks = [], {}
+    parts, networks, referenced = [], {}, set()
     for run in runs:
         moved = {k: v for k, v in choices.items() if run.study in studies.get(k, [run.study])}
-        values, tally = run_values(run, base, moved, store)
+        values, tally, used = run_values(run, base, moved, store)
         parts.append(values)
+        referenced.update(key[:keys.REFERENCE_DIGITS] for key in used)
         for k, v in tally.items():
             networks[k] = networks.get(k, 0) + v
         log.info("%s with %s: %d trained, %d reused", run.label, moved or "the spec reading", tally["trained"],
                  tally["reused"])
     values = pd.concat(parts, ignore_index=True).drop_duplicates("value")
     return {"values": {r.value: [float(r["mean"]), float(r.sd), int(r.n)] for _, r in values.iterrows()},
-            "networks": networks}
+            "networks": networks, "store_keys": sorted(referenced)}
 
 
 def cache_key(runs: list[PaperRun], base: list[str], choices: dict) -> str:

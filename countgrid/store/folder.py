@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from countgrid.store.records import Base, Network, StoreError, content_hash, problem
+from countgrid.store.records import Base, Network, StoreError, content_hash, problem, read_scores
 
 
 def _read(file: Path) -> tuple[Network, str | None]:
@@ -29,6 +29,17 @@ def _origin(file: Path) -> dict:
             return json.loads(bytes(data["info"]).decode())["origin"]
     except Exception:  # noqa: BLE001 - a damaged file: `verify` says what is wrong with it
         return {}
+
+
+def _scores(file: Path) -> tuple[dict | None, str | None]:
+    """A score file's scores, or what is wrong with it."""
+    try:
+        record, why = read_scores(file.read_bytes())
+    except OSError as error:
+        return None, f"cannot be read ({error.strerror})"
+    if why is None and not isinstance(record.get("scores"), dict):
+        why = "it holds no scores"
+    return (record["scores"], None) if why is None else (None, why)
 
 
 class FolderStore(Base):
@@ -63,8 +74,16 @@ class FolderStore(Base):
         return {key for key in keys if self._file("networks", key).exists() and key not in self.damaged}
 
     def scores(self, keys: list[str]) -> dict[str, dict]:
-        return {key: json.loads(file.read_text())["scores"] for key in keys
-                if (file := self._file("scores", key)).exists()}
+        """The stored scores of those keys that have one (a damaged one is not given: it is scored again)."""
+        found = {}
+        for key in keys:
+            if (file := self._file("scores", key)).exists():
+                scores, why = _scores(file)
+                if why is None:
+                    found[key] = scores
+                else:
+                    self.found_damaged(key, {}, why, "score")
+        return found
 
     def _write(self, file: Path, write) -> None:
         file.parent.mkdir(parents=True, exist_ok=True)
@@ -122,6 +141,10 @@ class FolderStore(Base):
         for file in self._files("networks"):
             _, why, hashed = problem(lambda file=file: _read(file))
             yield file.stem, _origin(file), why, hashed
+
+    def checked_scores(self) -> Iterator[tuple[str, str | None]]:
+        for file in self._files("scores"):
+            yield file.stem, _scores(file)[1]
 
     def now(self) -> float:
         import time

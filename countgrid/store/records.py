@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import hashlib
 import io
+import json
 import logging
 import os
 import socket
@@ -90,9 +91,20 @@ def problem(read) -> tuple[Network | None, str | None, bool]:
     return network, None, sha256 is not None
 
 
+def read_scores(text) -> tuple[dict | None, str | None]:
+    """A score record's scores, or what is wrong with it."""
+    try:
+        scores = json.loads(text)
+        if isinstance(scores, dict):
+            return scores, None
+        return None, "it is not a JSON object"
+    except (TypeError, ValueError) as error:
+        return None, f"does not load ({type(error).__name__}: {error})"
+
+
 def described(key: str, origin: dict) -> str:
     """A record as a line names it: its key and what trained it."""
-    what = ", ".join(f"{k} {origin[k]}" for k in ("cell", "study", "repetition", "seed") if k in origin)
+    what = ", ".join(f"{k} {origin[k]}" for k in ("cell", "study", "repetition", "seed") if origin.get(k) not in (None, ""))
     return f"network {key}" + (f" ({what})" if what else "")
 
 
@@ -151,14 +163,16 @@ class Base:
         self.on_damage = on_damage
         self.damaged: dict[str, str] = {}  # network key -> what is wrong with its record, as found by this process
 
-    def found_damaged(self, key: str, origin: dict, why: str) -> None:
+    def found_damaged(self, key: str, origin: dict, why: str, kind: str = "network") -> None:
+        """A damaged record of `kind` (network, score) that a run read."""
+        name = described(key, origin) if kind == "network" else f"score {key}"
         if self.on_damage == "fail":
-            raise StoreDamaged(f"{described(key, origin)} in the store {self.path} is damaged: {why}; "
-                               "store_on_damage=fail stops here (store_on_damage=retrain trains it again; "
-                               f"`countgrid-store verify {self.path}` lists every damaged record)")
+            raise StoreDamaged(f"{name} in the store {self.path} is damaged: {why}; store_on_damage=fail stops here "
+                               f"(store_on_damage=retrain makes it again; `countgrid-store verify {self.path}` lists "
+                               "every damaged record)")
         if key not in self.damaged:
-            log.warning("%s in the store %s is damaged (%s): training it again", described(key, origin), self.path,
-                        why)
+            log.warning("%s in the store %s is damaged (%s): %s it again", name, self.path, why,
+                        "training" if kind == "network" else "scoring")
         self.damaged[key] = why
 
     def close(self) -> None:

@@ -18,6 +18,7 @@ from countgrid.store.records import (
     content_hash,
     pack,
     problem,
+    read_scores,
     unpack,
 )
 
@@ -79,8 +80,15 @@ class Store(Base):
                 if key not in self.damaged}
 
     def scores(self, keys: list[str]) -> dict[str, dict]:
-        return {key: json.loads(scores) for key, scores in
-                self._select("SELECT key, scores FROM scores WHERE key IN ({marks})", keys)}
+        """The stored scores of those keys that have one (a damaged one is not given: it is scored again)."""
+        found = {}
+        for key, text in self._select("SELECT key, scores FROM scores WHERE key IN ({marks})", keys):
+            scores, why = read_scores(text)
+            if why is None:
+                found[key] = scores
+            else:
+                self.found_damaged(key, {}, why, "score")
+        return found
 
     def add(self, networks: list[tuple[str, Network]], scores: list[tuple[str, str, dict]]) -> None:
         """Store finished networks and scores (score key, network key, scores), all or none; the networks'
@@ -156,6 +164,11 @@ class Store(Base):
                 continue
             _, why, _ = problem(lambda: (unpack(arrays, diverged_at, origin), sha256))  # noqa: B023 - called here
             yield key, origin, why, sha256 is not None
+
+    def checked_scores(self) -> Iterator[tuple[str, str | None]]:
+        """Every score record read back: (key, what is wrong or None)."""
+        for key, text in self.db.execute("SELECT key, scores FROM scores"):
+            yield key, read_scores(text)[1]
 
     def now(self) -> str:
         """The store's clock, as `created` has it."""
