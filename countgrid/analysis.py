@@ -49,6 +49,37 @@ def read_info(file: Path) -> dict:
     return info
 
 
+def _spans(numbers: list[int]) -> str:
+    """Repetitions as ranges: 3-14, or 2, 5-6."""
+    parts, start = [], None
+    for i, n in enumerate(numbers):
+        start = n if start is None else start
+        if i + 1 == len(numbers) or numbers[i + 1] != n + 1:
+            parts.append(f"{start}" if start == n else f"{start}-{n}")
+            start = None
+    return ", ".join(parts)
+
+
+def require_whole(file: Path, frame: pd.DataFrame, info: dict | None) -> None:
+    """Refuse a results.csv cut short (a copy interrupted, a disk filled): its last line cut, or rows missing
+    that its run.json says the run made (every cell it lists, repetitions 0..repetitions-1)."""
+    with open(file, "rb") as f:
+        f.seek(max(f.seek(0, 2) - 1, 0))
+        if f.read(1) not in (b"\n", b""):
+            raise InputError(f"{file} is cut short: its last line ends part-way through a row; copy it again "
+                             "from the run (or rerun the run: its networks are found in the store)")
+    cells, repetitions = (info or {}).get("networks", {}).get("cells"), (info or {}).get("repetitions")
+    if not isinstance(cells, dict) or not isinstance(repetitions, int):
+        return  # a run.json of before the cells were recorded: nothing to compare with
+    have = {(str(c), int(k)) for c, k in zip(frame["cell"], frame["repetition"]) if pd.notna(k)}
+    lacking = {cell: [k for k in range(repetitions) if (str(cell), k) not in have] for cell in cells}
+    if lacking := {cell: ks for cell, ks in lacking.items() if ks}:
+        count = sum(len(ks) for ks in lacking.values())
+        raise InputError(f"{file} lacks {count} of the {repetitions * len(cells)} rows its run.json says the run "
+                         f"made ({'; '.join(f'{cell} repetitions {_spans(ks)}' for cell, ks in lacking.items())}): "
+                         "cut short? copy it again from the run, or rerun the run (its networks are in the store)")
+
+
 class Run:
     """A saved run directory: its config, cells, results and what was recorded about it."""
 
@@ -74,6 +105,7 @@ class Run:
             "repetitions": cfg.repetitions, "test_sets": cfg.test_sets, "gesture_pad": cfg.gesture_pad.name,
             "gesture_table": cfg.gestures.table or "robot table", "gesture_checksum": "not recorded",
             "versions": "not recorded"}
+        require_whole(path / "results.csv", self.frame, self.info if info.exists() else None)
         self.info.setdefault("reading", reading_settings(cfg, choices))
         recorded = (self.info.get("number_words") or {}).get("table")
         if recorded and not table_path(str(cfg.numbers.words), CONF_DIR).is_file():

@@ -104,7 +104,8 @@ def read_scores(text) -> tuple[dict | None, str | None]:
 
 def described(key: str, origin: dict) -> str:
     """A record as a line names it: its key and what trained it."""
-    what = ", ".join(f"{k} {origin[k]}" for k in ("cell", "study", "repetition", "seed") if origin.get(k) not in (None, ""))
+    what = ", ".join(f"{k} {origin[k]}" for k in ("cell", "study", "repetition", "seed")
+                     if origin.get(k) not in (None, ""))
     return f"network {key}" + (f" ({what})" if what else "")
 
 
