@@ -194,3 +194,31 @@ def test_a_single_condition_of_table_i_is_compared_with_its_published_values(tmp
     app("condition=c2", "repetitions=2", "test_sets=1", "train.sub_epochs=30", "store=null",
         f"hydra.run.dir={tmp_path / 'c2'}")
     assert pd.read_csv(tmp_path / "c2" / "fidelity.csv").empty
+
+
+@pytest.mark.parametrize("cut", ["last line", "rows"])
+def test_a_report_over_a_results_csv_cut_short_names_it_exits_2_and_writes_nothing(runs, tmp_path, cut):
+    import shutil
+
+    from conftest import run_countgrid
+
+    run = tmp_path / "copied"
+    shutil.copytree(runs["study1"] / ".hydra", run / ".hydra")
+    for name in ("run.json", "losses.npz"):
+        shutil.copyfile(runs["study1"] / name, run / name)
+    text = (runs["study1"] / "results.csv").read_text()
+    lines = text.splitlines(keepends=True)
+    # a copy interrupted part-way through a row, or after the rows of the first cells
+    (run / "results.csv").write_text(text[:-25] if cut == "last line" else "".join(lines[:-3]))
+    refused = run_countgrid(str(run), cwd=tmp_path, module="countgrid.report", check=False)
+    assert refused.returncode == 2 and len(refused.stderr.strip().splitlines()) == 1
+    line = refused.stderr.strip()
+    assert line.startswith(f"error: {run / 'results.csv'}")
+    rows = pd.read_csv(runs["study1"] / "results.csv")
+    if cut == "last line":
+        assert "last line" in line
+    else:
+        last = rows.iloc[-3:]
+        assert f"lacks 3 of the {len(rows)} rows its run.json says the run made" in line
+        assert all(f"{cell} repetitions" in line for cell in last.cell.unique())
+    assert sorted(p.name for p in run.iterdir()) == [".hydra", "losses.npz", "results.csv", "run.json"]

@@ -3,6 +3,7 @@
 import json
 import multiprocessing
 import os
+import shutil
 import signal
 import socket
 import sqlite3
@@ -229,3 +230,36 @@ def test_a_network_trained_twice_into_two_folder_stores_is_the_same_record(tmp_p
     for file in files:
         with np.load(tmp_path / "one" / file) as one, np.load(tmp_path / "two" / file) as two:
             assert one.files == two.files and all(np.array_equal(one[k], two[k]) for k in one.files)
+
+
+@pytest.mark.parametrize("how", ["loads", "does not load"])
+def test_a_damaged_network_record_is_trained_again_and_the_numbers_are_an_undamaged_store_s(tmp_path, app, how):
+    from test_store_command import damage
+
+    args = ["condition=c3", *SMOKE]
+    app(*args, f"store={tmp_path / 'store.sqlite'}", f"hydra.run.dir={tmp_path / 'first'}")
+    shutil.copyfile(tmp_path / "store.sqlite", tmp_path / "damaged.sqlite")
+    key = damage(tmp_path / "damaged.sqlite", "c3", how)
+    app(*args, f"store={tmp_path / 'damaged.sqlite'}", f"hydra.run.dir={tmp_path / 'again'}")
+    log = (tmp_path / "again" / "countgrid.log").read_text()
+    named = [line for line in log.splitlines() if "is damaged" in line]
+    assert len(named) == 1 and key in named[0] and "training it again" in named[0]
+    assert networks_of(tmp_path / "again")["trained"] == 1 and networks_of(tmp_path / "again")["reused"] == 1
+    pd.testing.assert_frame_equal(pd.read_csv(tmp_path / "again" / "results.csv"),
+                                  pd.read_csv(tmp_path / "first" / "results.csv"))
+    with Store(tmp_path / "damaged.sqlite") as store:  # the new record replaced the damaged one
+        assert set(store.networks([key])) == {key} and not store.damaged
+
+
+def test_with_store_on_damage_fail_a_damaged_record_stops_the_run_in_one_line(tmp_path):
+    from test_store_command import damage
+
+    args = ["condition=c3", *SMOKE, f"store={tmp_path / 'store.sqlite'}"]
+    run_countgrid(*args, f"hydra.run.dir={tmp_path / 'first'}", cwd=tmp_path)
+    key = damage(tmp_path / "store.sqlite", "c3", "does not load")
+    stopped = run_countgrid(*args, "store_on_damage=fail", f"hydra.run.dir={tmp_path / 'again'}", cwd=tmp_path,
+                            check=False)
+    assert stopped.returncode == 1 and "Traceback" not in stopped.stderr
+    line = stopped.stderr.strip().splitlines()[-1]
+    assert line.startswith("error: ") and key in line and str(tmp_path / "store.sqlite") in line
+    assert "damaged" in line and not (tmp_path / "again" / "results.csv").exists()
