@@ -158,17 +158,17 @@ def test_prune_keep_referenced_keeps_what_the_run_folders_under_the_folders_use(
 def test_prune_beside_a_run_writing_the_store_leaves_both_whole(copy, studies, tmp_path):
     outputs = tmp_path / "outputs"
     # four populations of one network each, so that the run stores its networks one by one during the prunes
-    args = ["condition=c4", *TINY, "repetitions=4", "train.max_population=1", "train.sub_epochs=200",
+    args = ["condition=c4", *TINY, "repetitions=4", "train.max_population=1", "train.sub_epochs=3000",
             f"store={copy}", f"hydra.run.dir={outputs / 'writing'}"]
     run = subprocess.Popen([sys.executable, "-m", "countgrid", *args], cwd=tmp_path, stdout=subprocess.DEVNULL,
                            stderr=subprocess.PIPE, text=True, env={**os.environ, "PYTHONPATH": str(ROOT)})
+    outputs.mkdir()
     prunes = []
-    while run.poll() is None:
-        if (outputs / "writing" / "store_keys.json").exists():
-            prunes.append(store_command("prune", copy, "--keep-referenced", outputs, "--yes", cwd=tmp_path))
+    while run.poll() is None:  # prune after prune while the run trains and stores its networks
+        prunes.append(store_command("prune", copy, "--keep-referenced", outputs, "--yes", cwd=tmp_path))
         time.sleep(0.2)
     assert run.returncode == 0, run.stderr.read()
-    assert len(prunes) >= 2 and all(p.returncode == 0 for p in prunes)
+    assert len(prunes) >= 3 and all(p.returncode == 0 for p in prunes), [p.stderr for p in prunes]
     info = json.loads((outputs / "writing" / "run.json").read_text())
     assert info["networks"]["trained"] == 4 and len(pd.read_csv(outputs / "writing" / "results.csv")) == 4
     # the store: the run's four networks, whole, and none of the studies' (no run folder under outputs uses them)
