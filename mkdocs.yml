@@ -47,6 +47,7 @@ nav:
   - Readings and sensitivity: readings.md
   - The search (Optuna): search.md
   - Multiruns and clusters: clusters.md
+  - The results store: store.md
   - Future work:
       - Continuous time: future/continuous.md
       - Phonetic number words: future/phonetic.md

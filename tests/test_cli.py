@@ -536,6 +536,7 @@ def test_the_search_help_shows_every_key_of_the_search_with_its_default(tmp_path
     ("countgrid.report", ["usage: countgrid-report", "--out OUT", "runs"]),
     ("countgrid.inspect", ["usage: countgrid-inspect", "--repetitions", "keep_weights=true"]),
     ("countgrid.bench", ["usage: countgrid-bench", "--startup", "--rounds", "--states"]),
+    ("countgrid.store", ["usage: countgrid-store", "ls STORE", "verify STORE", "--keep-referenced DIR"]),
 ])
 def test_each_command_has_its_own_help(module, shows, tmp_path):
     text = run_countgrid("--help", cwd=tmp_path, module=module).stdout
