@@ -333,3 +333,21 @@ def test_every_candidate_of_the_catalogue_is_argued_from_the_paper_and_on_the_do
             assert c["section"] and '"' in c["argument"], (d["key"], c["value"])  # a quote of the paper's words
     scoring = yaml.safe_load((ROOT / "conf" / "fit" / "scoring.yaml").read_text())["dimensions"]
     assert scoring == [d for d in dims if d["kind"] == "scoring"]
+
+
+def test_a_searchs_trials_keep_the_store_records_they_used_from_a_prune(searched, tmp_path):
+    import shutil
+
+    store, outputs = tmp_path / "store.sqlite", tmp_path / "outputs"
+    shutil.copyfile(searched / "store.sqlite", store)
+    outputs.mkdir()
+    shutil.copyfile(searched / "fit.journal", outputs / "fit.journal")
+
+    def prune() -> str:
+        return run_countgrid("prune", str(store), "--keep-referenced", str(outputs), "--yes", module="countgrid.store",
+                             cwd=tmp_path).stdout
+
+    pruned = prune()
+    assert "1 search journals" in pruned and "removed 0 networks and 0 scores" in pruned
+    (outputs / "fit.journal").unlink()  # no search under the folder: nothing uses them
+    assert "removed 0 networks" not in prune()

@@ -195,3 +195,43 @@ def test_a_path_that_is_not_a_store_is_refused_in_one_line(make, says, command, 
     assert refused.returncode == 2 and says in refused.stderr and len(refused.stderr.splitlines()) == 1
     assert refused.stderr.startswith("error: ") and not refused.stdout
     assert sorted(p.name for p in tmp_path.rglob("*")) == before  # nothing made or changed
+
+
+def test_a_folder_store_is_listed_and_pruned_as_the_sqlite_one(copy, tmp_path):
+    folder = as_folder(copy, tmp_path / "folder").path
+    listed = [json.loads(store_command("ls", path, "--json", cwd=tmp_path, check=True).stdout)
+              for path in (copy, folder)]
+    assert [{k: v for k, v in g.items() if k != "bytes"} for g in listed[0]["groups"]] == \
+        [{k: v for k, v in g.items() if k != "bytes"} for g in listed[1]["groups"]]
+    files = {p: p.read_bytes() for p in folder.rglob("*") if p.is_file()}
+    store_command("prune", folder, "--where", "cell=c3", "study=1", cwd=tmp_path, check=True)
+    assert {p: p.read_bytes() for p in folder.rglob("*") if p.is_file()} == files
+    c3 = next(k for k, origin in keys_of(copy).items() if origin["cell"] == "c3" and origin["study"] == "1")
+    store_command("prune", folder, "--where", "cell=c3", "study=1", "--yes", cwd=tmp_path, check=True)
+    assert {p.stem for p in (folder / "networks").rglob("*.npz")} == set(keys_of(copy)) - {c3}
+    with sqlite3.connect(copy) as db:
+        (score,) = db.execute("SELECT key FROM scores WHERE network = ?", (c3,)).fetchone()
+    assert not list((folder / "scores").rglob(f"{score}.json")) and len(list((folder / "scores").rglob("*.json"))) == \
+        len(keys_of(copy)) - 1
+    assert store_command("verify", folder, cwd=tmp_path).returncode == 0
+
+
+def test_prune_keep_referenced_keeps_what_a_search_s_trials_used(copy, tmp_path):
+    import optuna
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    searches = tmp_path / "outputs" / "optuna"
+    searches.mkdir(parents=True)
+    storage = optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(str(searches / "fit.journal")))
+    study = optuna.create_study(study_name="fit", storage=storage)
+    used = sorted(keys_of(copy))[:3]
+    trial = study.ask()
+    trial.set_user_attr("evaluation", {"values": {}, "networks": {}, "store_keys": [k[:16] for k in used]})
+    study.tell(trial, 1.0)
+    store_command("prune", copy, "--keep-referenced", tmp_path / "outputs", "--yes", cwd=tmp_path, check=True)
+    assert sorted(keys_of(copy)) == used
+    trial = study.ask()  # a trial of before the keys were kept: what the search uses cannot be told
+    trial.set_user_attr("evaluation", {"values": {}, "networks": {}})
+    study.tell(trial, 2.0)
+    refused = store_command("prune", copy, "--keep-referenced", tmp_path / "outputs", cwd=tmp_path)
+    assert refused.returncode == 2 and "fit.journal" in refused.stderr and len(refused.stderr.splitlines()) == 1
