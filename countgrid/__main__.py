@@ -40,7 +40,7 @@ def run(cfg: DictConfig, out_dir: Path, choices: dict, overrides: list[str] = ()
     # torch, scipy and matplotlib come with these: after the config and its files are known to be good
     from omegaconf import OmegaConf
 
-    from countgrid import grid, parallel, report, runner
+    from countgrid import grid, keys, parallel, report, runner
     from countgrid.store import StoreError, open_store
 
     prepare_engine(cfg)
@@ -54,7 +54,7 @@ def run(cfg: DictConfig, out_dir: Path, choices: dict, overrides: list[str] = ()
     reading = reading_settings(cfg, choices)["name"]
     settings = dataclasses.replace(grid.settings(cfg, table), origin=(("reading", reading),))
     # written before anything trains: a prune beside this run keeps what it is making (docs/store.md)
-    references = {"store": str(cfg.store) if cfg.store else None, **runner.store_keys(settings, cells)}
+    references = {"store": str(cfg.store) if cfg.store else None, **keys.run_keys(settings, cells)}
     write_atomic(out_dir / "store_keys.json", lambda tmp: tmp.write_text(json.dumps(references)))
     try:
         with parallel.connect(OmegaConf.to_container(cfg.parallel), settings.n_jobs) as backend:

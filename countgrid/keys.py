@@ -21,6 +21,7 @@ import numpy as np
 from countgrid.words import NUMBER_WORDS
 
 if TYPE_CHECKING:
+    from countgrid.grid import Cell, Settings
     from countgrid.scoring import Rules
     from countgrid.training import Job
 
@@ -144,6 +145,15 @@ def score_key(network: str, test_sets: int, rules: Rules) -> str:
         # where it differs from its default: every score stored before they existed keeps its key
         **rules.changed(),
     })
+
+
+def run_keys(settings: Settings, cells: list[Cell]) -> dict[str, list[str]]:
+    """The records a run of these cells refers to in the store: its networks' keys and their scores' under
+    its scoring rules (store_keys.json; `countgrid-store prune --keep-referenced` keeps them)."""
+    reps = tuple(range(settings.repetitions))
+    networks = sorted({network_key(cell.job(settings, reps), k) for cell in cells for k in reps})
+    scores = sorted(score_key(nk, settings.test_sets, settings.rules) for nk in networks)
+    return {"networks": networks, "scores": scores}
 
 
 def stream(key: str, name: str) -> np.random.Generator:

@@ -154,7 +154,8 @@ def train_and_score(job: Job, table: GestureTable, test_sets: int, rules: scorin
     """Train one population and score it on its test sets (runs inside a worker): (repetition, network,
     scores) each. progress_queue receives the number of network-sub-epochs done, chunk by chunk; arch and
     parts (a Starts) make the repetitions' initial weights when they are not the job's own Glorot draw (a
-    transplant); origin (what trained them: _Run._origin) gets the host and each network its repetition."""
+    transplant); origin (what trained them: cell, study, seed, sub-epochs, reading) gets the host and each
+    network its repetition."""
     torch.set_num_threads(1)
     origin = {**origin, "host": socket.gethostname()}
     weights = None if parts is None else Starts(arch, parts).weights(job)
@@ -205,14 +206,6 @@ def plan(settings: Settings, cells: list[Cell]) -> list[Population]:
     """The populations of a grid of cells."""
     return [Population(cell, cell.job(settings, reps)) for cell in cells
             for reps in populations(settings.repetitions, settings.max_population, settings.n_jobs, len(cells))]
-
-
-def store_keys(settings: Settings, cells: list[Cell]) -> dict[str, list[str]]:
-    """The records a run of these cells refers to in the store: its networks' keys and their scores' under
-    its scoring rules (store_keys.json; `countgrid-store prune --keep-referenced` keeps them)."""
-    networks = sorted({keys.network_key(u.job, k) for u in plan(settings, cells) for k in u.job.repetitions})
-    return {"networks": networks,
-            "scores": sorted(keys.score_key(nk, settings.test_sets, settings.rules) for nk in networks)}
 
 
 def origin_text(origin: dict) -> str:
@@ -308,16 +301,14 @@ class _Run:
             key = "population-" + keys.digest([nks, [self.skey[nk] for nk in nks]])
             self.task_of.update(dict.fromkeys(nks, key))
             starts = self.starts(u) if self.starts is not None else None
+            # what the store's records say trained them (their repetition is added per network), never their key
+            trained_by = {"cell": u.cell.name, "study": u.cell.study, "seed": u.job.seed,
+                          "sub_epochs": u.job.sub_epochs, **dict(s.origin)}
             transplanted = (None, None) if starts is None else (starts.arch, starts.parts)
             tasks.append(Task(key, train_and_score, (u.job, self.table, s.test_sets, s.rules,
-                                                     self._origin(u), *transplanted),
+                                                     trained_by, *transplanted),
                               len(u.job.repetitions) * u.job.sub_epochs))
         self.backend.submit(tasks, lambda i, finished: self._record(pending[i], finished), self.label)
-
-    def _origin(self, u: Population) -> dict:
-        """What the store's records of a population say trained them (their repetition is added per network)."""
-        return {"cell": u.cell.name, "study": u.cell.study, "seed": u.job.seed, "sub_epochs": u.job.sub_epochs,
-                **dict(self.settings.origin)}
 
     def _record(self, u: Population, finished: list) -> None:
         """Store a finished population's networks and scores (in this process: the client owns the store)."""

@@ -160,7 +160,7 @@ def run_values(run: PaperRun, base: list[str], choices: dict, store) -> tuple[pd
     if scoring := {k: v for k, v in choices.items() if k.startswith(SCORING)}:
         settings = dataclasses.replace(settings, rules=rules(cfg, scoring))
     results, tally = runner.run_study(settings, cells, table, store)
-    referenced = runner.store_keys(settings, cells)
+    referenced = keys.run_keys(settings, cells)
     # the columns the published values are made of, not results.csv's hundred
     frame = pd.DataFrame([{k: r.row.get(k) for k in ("cell", "diverged", *MEASURES)} for r in results])
     values = published(summary([SimpleNamespace(frame=frame, cells=cells)]))
