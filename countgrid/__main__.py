@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+import json
 import logging
 import sqlite3
 import time
@@ -25,6 +27,7 @@ from countgrid.config import (
     validate,
     vocabulary,
 )
+from countgrid.files import write_atomic
 from countgrid.words import table_path
 
 log = logging.getLogger("countgrid")
@@ -37,17 +40,22 @@ def run(cfg: DictConfig, out_dir: Path, choices: dict, overrides: list[str] = ()
     # torch, scipy and matplotlib come with these: after the config and its files are known to be good
     from omegaconf import OmegaConf
 
-    from countgrid import grid, parallel, report, runner
+    from countgrid import grid, keys, parallel, report, runner
     from countgrid.store import StoreError, open_store
 
     prepare_engine(cfg)
     cells = grid.cells(cfg, choices)
     started, started_at = time.perf_counter(), provenance.now()
     try:
-        store = open_store(cfg.store) if cfg.store else None
+        store = open_store(cfg.store, cfg.store_on_damage) if cfg.store else None
     except (StoreError, OSError, sqlite3.Error) as error:
         raise ConfigError("store", cfg.store, f"cannot be opened: {error}") from None
-    settings = grid.settings(cfg, table)
+    # the networks' store records say which reading trained them (countgrid-store ls)
+    reading = reading_settings(cfg, choices)["name"]
+    settings = dataclasses.replace(grid.settings(cfg, table), origin=(("reading", reading),))
+    # written before anything trains: a prune beside this run keeps what it is making (docs/store.md)
+    references = {"store": str(cfg.store) if cfg.store else None, **keys.run_keys(settings, cells)}
+    write_atomic(out_dir / "store_keys.json", lambda tmp: tmp.write_text(json.dumps(references)))
     try:
         with parallel.connect(OmegaConf.to_container(cfg.parallel), settings.n_jobs) as backend:
             results, tally = runner.run_study(settings, cells, table, store, backend)

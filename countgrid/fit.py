@@ -207,7 +207,7 @@ class Search:
         self.key_base = base if self.seeds is None else [*base, f"fit.seeds={self.seeds}"]
         self.spec = self.check()
         self.storage = storage_of(cfg)
-        self.store = trial.Remembered(open_store(cfg.store)) if cfg.store else None
+        self.store = trial.Remembered(open_store(cfg.store, cfg.store_on_damage)) if cfg.store else None
         self.cache = self.stored_evaluations()
 
     @staticmethod
@@ -267,6 +267,8 @@ class Search:
         networks = {k: sum(ev["networks"].get(k, 0) for ev in evs) for k in evs[0]["networks"]}
         self.cache[key] = {"key": key, "seeds": self.seeds, "values": [ev["values"] for ev in evs],
                            "networks": networks}
+        if all("store_keys" in ev for ev in evs):  # a seed's trial evaluated before they were kept has none
+            self.cache[key]["store_keys"] = sorted({k for ev in evs for k in ev["store_keys"]})
         return self.cache[key]
 
     def _at(self, runs: list, base: list[str], choices: dict) -> dict:

@@ -21,12 +21,17 @@ import numpy as np
 from countgrid.words import NUMBER_WORDS
 
 if TYPE_CHECKING:
+    from countgrid.grid import Cell, Settings
     from countgrid.scoring import Rules
     from countgrid.training import Job
 
 # Bump when the same description would now give another network or score (new arithmetic, new rules);
 # records of another format are simply not found.
 FORMAT = 4
+
+# The hex digits of a key that a reference to a record keeps (store_keys.json, a search's trials): 64 bits,
+# so two records share a reference about never, and if they did `countgrid-store prune` would keep both.
+REFERENCE_DIGITS = 16
 
 # One generator per stream of a repetition: init and train from the network key (less the arithmetic and
 # the length: draws_key), test and validation from the data key, so the sets a network is scored on never
@@ -140,6 +145,15 @@ def score_key(network: str, test_sets: int, rules: Rules) -> str:
         # where it differs from its default: every score stored before they existed keeps its key
         **rules.changed(),
     })
+
+
+def run_keys(settings: Settings, cells: list[Cell]) -> dict[str, list[str]]:
+    """The records a run of these cells refers to in the store: its networks' keys and their scores' under
+    its scoring rules (store_keys.json; `countgrid-store prune --keep-referenced` keeps them)."""
+    reps = tuple(range(settings.repetitions))
+    networks = sorted({network_key(cell.job(settings, reps), k) for cell in cells for k in reps})
+    scores = sorted(score_key(nk, settings.test_sets, settings.rules) for nk in networks)
+    return {"networks": networks, "scores": scores}
 
 
 def stream(key: str, name: str) -> np.random.Generator:

@@ -154,7 +154,8 @@ def train_and_score(job: Job, table: GestureTable, test_sets: int, rules: scorin
     """Train one population and score it on its test sets (runs inside a worker): (repetition, network,
     scores) each. progress_queue receives the number of network-sub-epochs done, chunk by chunk; arch and
     parts (a Starts) make the repetitions' initial weights when they are not the job's own Glorot draw (a
-    transplant); origin (cell, study) gets the host the networks were trained on."""
+    transplant); origin (what trained them: cell, study, seed, sub-epochs, reading) gets the host and each
+    network its repetition."""
     torch.set_num_threads(1)
     origin = {**origin, "host": socket.gethostname()}
     weights = None if parts is None else Starts(arch, parts).weights(job)
@@ -167,8 +168,8 @@ def train_and_score(job: Job, table: GestureTable, test_sets: int, rules: scorin
                 pass
     trained = train_population(job, table, weights=weights, progress=report)
     networks = [Network({name: p[i].numpy() for name, p in trained.params.items()},
-                        trained.losses[:, i].astype(np.float32), int(trained.diverged_at[i]), origin)
-                for i in range(len(job.repetitions))]
+                        trained.losses[:, i].astype(np.float32), int(trained.diverged_at[i]),
+                        {**origin, "repetition": k}) for i, k in enumerate(job.repetitions)]
     scores = score(job, networks, table, test_sets, rules, trained.params)
     return list(zip(job.repetitions, networks, scores))
 
@@ -300,9 +301,12 @@ class _Run:
             key = "population-" + keys.digest([nks, [self.skey[nk] for nk in nks]])
             self.task_of.update(dict.fromkeys(nks, key))
             starts = self.starts(u) if self.starts is not None else None
+            # what the store's records say trained them (their repetition is added per network), never their key
+            trained_by = {"cell": u.cell.name, "study": u.cell.study, "seed": u.job.seed,
+                          "sub_epochs": u.job.sub_epochs, **dict(s.origin)}
             transplanted = (None, None) if starts is None else (starts.arch, starts.parts)
             tasks.append(Task(key, train_and_score, (u.job, self.table, s.test_sets, s.rules,
-                                                     {"cell": u.cell.name, "study": u.cell.study}, *transplanted),
+                                                     trained_by, *transplanted),
                               len(u.job.repetitions) * u.job.sub_epochs))
         self.backend.submit(tasks, lambda i, finished: self._record(pending[i], finished), self.label)
 
