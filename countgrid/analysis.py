@@ -19,6 +19,7 @@ from countgrid.config import CONF_DIR, ConfigError, reading_settings
 from countgrid.errors import InputError
 from countgrid.grid import STAGE_2
 from countgrid.scoring import ERRORS, MEASURES, SWAPPED, confusion_column
+from countgrid.store.command import spans
 from countgrid.words import NUMBER_WORDS, Vocabulary, table_path
 
 
@@ -49,17 +50,6 @@ def read_info(file: Path) -> dict:
     return info
 
 
-def _spans(numbers: list[int]) -> str:
-    """Repetitions as ranges: 3-14, or 2, 5-6."""
-    parts, start = [], None
-    for i, n in enumerate(numbers):
-        start = n if start is None else start
-        if i + 1 == len(numbers) or numbers[i + 1] != n + 1:
-            parts.append(f"{start}" if start == n else f"{start}-{n}")
-            start = None
-    return ", ".join(parts)
-
-
 def require_whole(file: Path, frame: pd.DataFrame, info: dict | None) -> None:
     """Refuse a results.csv cut short (a copy interrupted, a disk filled): its last line cut, or rows missing
     that its run.json says the run made (every cell it lists, repetitions 0..repetitions-1)."""
@@ -76,7 +66,7 @@ def require_whole(file: Path, frame: pd.DataFrame, info: dict | None) -> None:
     if lacking := {cell: ks for cell, ks in lacking.items() if ks}:
         count = sum(len(ks) for ks in lacking.values())
         raise InputError(f"{file} lacks {count} of the {repetitions * len(cells)} rows its run.json says the run "
-                         f"made ({'; '.join(f'{cell} repetitions {_spans(ks)}' for cell, ks in lacking.items())}): "
+                         f"made ({'; '.join(f'{cell} repetitions {spans(ks)}' for cell, ks in lacking.items())}): "
                          "cut short? copy it again from the run, or rerun the run (its networks are in the store)")
 
 

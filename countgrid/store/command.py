@@ -73,9 +73,9 @@ def size(n: float) -> str:
     return ""
 
 
-def spans(numbers: list[str]) -> str:
+def spans(numbers: list[str] | list[int]) -> str:
     """Repetitions as ranges: 0-14, or 0-4, 7 (unknown ones as such)."""
-    known = sorted(int(n) for n in numbers if n.isdigit())
+    known = sorted(int(n) for n in numbers if str(n).isdigit())
     parts, start = [], None
     for i, n in enumerate(known):
         start = n if start is None else start
