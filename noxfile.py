@@ -78,6 +78,7 @@ def wheel(session):
                     "assert pathlib.Path('run/countgrid.log').exists(); "
                     "assert pathlib.Path('sweeps/hparams/tuned.yaml').exists(); print('wheel: ok')")
         session.run("countgrid", "--help")
+        session.run("countgrid-store", "--help")
 
 
 @nox.session
