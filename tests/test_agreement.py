@@ -274,9 +274,10 @@ def test_a_seed_sweep_reports_the_spread_of_the_count_and_the_distance_over_the_
     seeds = table.iloc[1:]
     for _, row in seeds.iterrows():
         f = pd.read_csv(multi / row.setting / "fidelity.csv")
-        assert agreement.summary(f) == {"values": 2, **{k: pytest.approx(row[k], nan_ok=True) for k in
-                                        ("testable", "indistinguishable", "equivalent", "distance", "spread",
-                                         "spread_testable")}}
+        summary = agreement.summary(f)  # sensitivity.csv carries these of the run's summary (not the floored spread)
+        carried = ("testable", "indistinguishable", "equivalent", "distance", "spread", "spread_testable")
+        assert summary["values"] == 2
+        assert {k: summary[k] for k in carried} == {k: pytest.approx(row[k], nan_ok=True) for k in carried}
     text = (multi / "sensitivity.md").read_text()
     count, first = seeds.indistinguishable.astype(int), seeds.iloc[0]
     assert (f"- published values indistinguishable (Welch p > 0.05): {int(first.indistinguishable)} of 2 at "
