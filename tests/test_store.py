@@ -271,3 +271,34 @@ def test_with_store_on_damage_fail_a_damaged_record_stops_the_run_in_one_line(tm
     line = stopped.stderr.strip().splitlines()[-1]
     assert line.startswith("error: ") and key in line and str(tmp_path / "store.sqlite") in line
     assert "damaged" in line and not (tmp_path / "again" / "results.csv").exists()
+
+
+def a_store_with_an_origin_that_is_not_json(path) -> tuple[str, str]:
+    """A store of two networks, the first one's origin overwritten with text that is not JSON."""
+    bad, good = "b" * 64, "c" * 64
+    with Store(path) as store:
+        store.add([(bad, network(1)), (good, network(2))], [("s" + bad[1:], bad, {"counting": 1.0})])
+    with sqlite3.connect(path) as db:
+        db.execute("UPDATE networks SET origin = 'not {json' WHERE key = ?", (bad,))
+    return bad, good
+
+
+def test_a_record_whose_origin_is_not_json_is_damaged_and_listed_and_pruned_without_a_traceback(tmp_path):
+    from countgrid.errors import StoreDamaged
+
+    path = tmp_path / "store.sqlite"
+    bad, good = a_store_with_an_origin_that_is_not_json(path)
+    with Store(path) as store:
+        assert set(store.networks([bad, good])) == {good} and "JSON" in store.damaged[bad]
+        assert store.claim([bad, good]) == ([bad], [])  # trained again
+    with Store(path, on_damage="fail") as store, pytest.raises(StoreDamaged, match="origin is not a JSON object"):
+        store.networks([bad])
+    for args in (["ls"], ["ls", "--json"], ["prune", "--where", "cell=unknown"]):
+        done = run_countgrid(args[0], str(path), *args[1:], cwd=tmp_path, module="countgrid.store")
+        assert done.returncode == 0 and "Traceback" not in done.stderr, done.stderr
+    assert "would remove 1 networks" in done.stdout
+    pruned = run_countgrid("prune", str(path), "--where", "cell=unknown", "--yes", cwd=tmp_path,
+                           module="countgrid.store")
+    assert pruned.returncode == 0 and "removed 1 networks" in pruned.stdout, pruned.stderr
+    with sqlite3.connect(path) as db:
+        assert [k for (k,) in db.execute("SELECT key FROM networks")] == [good]

@@ -91,6 +91,15 @@ def problem(read) -> tuple[Network | None, str | None, bool]:
     return network, None, sha256 is not None
 
 
+def read_origin(text) -> dict | None:
+    """A network record's origin, or None if it is not a JSON object (the record is then damaged)."""
+    try:
+        origin = json.loads(text)
+    except (TypeError, ValueError):
+        return None
+    return origin if isinstance(origin, dict) else None
+
+
 def read_scores(text) -> tuple[dict | None, str | None]:
     """A score record's scores, or what is wrong with it."""
     try:

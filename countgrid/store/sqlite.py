@@ -18,6 +18,7 @@ from countgrid.store.records import (
     content_hash,
     pack,
     problem,
+    read_origin,
     read_scores,
     unpack,
 )
@@ -65,8 +66,11 @@ class Store(Base):
     def networks(self, keys: list[str]) -> dict[str, Network]:
         """The stored networks of those keys that have one, each checked (a damaged one is not given)."""
         found = {}
-        for key, origin, diverged_at, arrays, sha256 in self._rows(keys):
-            origin = json.loads(origin)
+        for key, text, diverged_at, arrays, sha256 in self._rows(keys):
+            origin = read_origin(text)
+            if origin is None:
+                self.found_damaged(key, {}, "its origin is not a JSON object")
+                continue
             network, why, _ = problem(lambda: (unpack(arrays, diverged_at, origin), sha256))  # noqa: B023 - called here
             if why is None:
                 found[key] = network
@@ -147,7 +151,7 @@ class Store(Base):
         """Every network record without reading its arrays: (key, origin, bytes, created)."""
         for key, origin, size, created in self.db.execute(
                 "SELECT key, origin, length(arrays) + length(origin), created FROM networks"):
-            yield key, json.loads(origin), int(size or 0), created
+            yield key, read_origin(origin) or {}, int(size or 0), created  # {}: its fields shown as unknown
 
     def score_entries(self) -> Iterator[tuple[str, str, int, str]]:
         """Every score record: (key, network key, bytes, created)."""
@@ -156,11 +160,9 @@ class Store(Base):
 
     def checked(self) -> Iterator[tuple[str, dict, str | None, bool]]:
         """Every network record read back: (key, origin, what is wrong or None, whether it had a hash)."""
-        for key, origin, diverged_at, arrays, sha256 in self._rows(None):
-            try:
-                origin = json.loads(origin)
-            except (TypeError, ValueError):
-                yield key, {}, "its origin is not JSON", sha256 is not None
+        for key, text, diverged_at, arrays, sha256 in self._rows(None):
+            if (origin := read_origin(text)) is None:
+                yield key, {}, "its origin is not a JSON object", sha256 is not None
                 continue
             _, why, _ = problem(lambda: (unpack(arrays, diverged_at, origin), sha256))  # noqa: B023 - called here
             yield key, origin, why, sha256 is not None
