@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import errno
 import os
+import secrets
 from pathlib import Path
 
 
@@ -45,7 +46,10 @@ def write_problem(error: OSError) -> str:
 
 def write_atomic(path: Path, write) -> None:
     """Write through a temporary file and rename, so a crash never leaves a half-written file."""
-    tmp = path.with_name(path.name + ".tmp")
+    # a name of its own per call (process and a random part), so that two processes writing the same file
+    # (the shared robot-table cache) never write into one temporary; made by `write`, not here, so that the
+    # file gets the usual permissions (mkstemp's would be 0600)
+    tmp = path.with_name(f"{path.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp")
     try:
         write(tmp)
         tmp.replace(path)

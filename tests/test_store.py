@@ -302,3 +302,25 @@ def test_a_record_whose_origin_is_not_json_is_damaged_and_listed_and_pruned_with
     assert pruned.returncode == 0 and "removed 1 networks" in pruned.stdout, pruned.stderr
     with sqlite3.connect(path) as db:
         assert [k for (k,) in db.execute("SELECT key FROM networks")] == [good]
+
+
+def test_each_atomic_write_has_a_temporary_of_its_own_and_leaves_none_behind(tmp_path):
+    from countgrid.files import write_atomic
+
+    target, used = tmp_path / "table.csv", []
+
+    def write(tmp):
+        used.append(tmp)
+        tmp.write_text("x")
+
+    write_atomic(target, write)
+    write_atomic(target, write)  # two writers of one file (the robot-table cache) never share a temporary
+    assert used[0] != used[1] and all(t.parent == tmp_path for t in used)
+
+    def fails(tmp):
+        tmp.write_text("half")
+        raise OSError(28, "No space left on device")
+
+    with pytest.raises(OSError, match=str(target)):
+        write_atomic(target, fails)
+    assert [p.name for p in tmp_path.iterdir()] == ["table.csv"] and target.read_text() == "x"
