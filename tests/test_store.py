@@ -324,3 +324,28 @@ def test_each_atomic_write_has_a_temporary_of_its_own_and_leaves_none_behind(tmp
     with pytest.raises(OSError, match=str(target)):
         write_atomic(target, fails)
     assert [p.name for p in tmp_path.iterdir()] == ["table.csv"] and target.read_text() == "x"
+
+
+def free_pages(path) -> int:
+    """The pages of the SQLite file that removed records left (VACUUM gives them back: 0)."""
+    with sqlite3.connect(path) as db:
+        return db.execute("PRAGMA freelist_count").fetchone()[0]
+
+
+def test_a_prune_beside_a_run_holding_claims_removes_the_records_and_compacts_only_after_the_run(tmp_path):
+    path, rng = tmp_path / "store.sqlite", np.random.default_rng(0)
+    keys = [f"{k}" * 64 for k in range(4)]
+    records = [(key, Network({"input": rng.random((100, 100), np.float32)}, np.zeros((5, 2), np.float32), -1,
+                             {"cell": f"c{k % 2}", "study": "1"})) for k, key in enumerate(keys)]
+    run = Store(path)  # a run writing the store: it holds the claim of a network it trains
+    run.add(records, [])
+    run.db.execute("UPDATE networks SET created = datetime('now', '-1 hour')")  # written before the prune
+    assert run.claim(["9" * 64]) == (["9" * 64], [])
+    pruned = run_countgrid("prune", str(path), "--where", "cell=c0", "--yes", cwd=tmp_path, module="countgrid.store")
+    assert "removed 2 networks" in pruned.stdout and "compaction skipped" in pruned.stdout, pruned.stdout
+    assert set(Store(path, readonly=True).stored_networks(keys)) == set(keys[1::2])
+    assert free_pages(path) > 0  # not compacted: VACUUM would have held the run's writes up
+    run.close()  # the run ends, its claim with it: a prune that removes nothing compacts
+    again = run_countgrid("prune", str(path), "--where", "cell=c0", "--yes", cwd=tmp_path, module="countgrid.store")
+    assert "removed 0 networks" in again.stdout and "skipped" not in again.stdout, again.stderr
+    assert free_pages(path) == 0

@@ -185,11 +185,14 @@ def prune(store, args) -> None:
         return
     before = _footprint(store.path)
     removed, removed_scores = store.remove(sorted(networks), sorted(scores), began)
-    store.compact()
+    compacted = store.compact()
     kept = len(networks) - len(removed) + len(scores) - len(removed_scores)
     print(f"removed {len(removed)} networks and {len(removed_scores)} scores"
           + (f" ({kept} written since the prune began kept)" if kept else "")
           + f"; {store.path} went from {size(before)} to {size(_footprint(store.path))}")
+    if not compacted:
+        print(f"compaction skipped: a run is writing {store.path} (it holds claims), and compacting would hold "
+              f"it up; `countgrid-store prune {store.path} ... --yes` again later (after the run) compacts it")
 
 
 def _footprint(path: Path) -> int:

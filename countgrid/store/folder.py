@@ -165,9 +165,7 @@ class FolderStore(Base):
                     pass
         return gone["networks"], gone["scores"]
 
-    def compact(self) -> None:
-        """Removed files free their space at once; the folders they leave empty go too."""
-        for kind in ("networks", "scores"):
-            for folder in (self.path / kind).glob("*"):
-                if folder.is_dir() and not any(folder.iterdir()):
-                    folder.rmdir()
+    def compact(self) -> bool:
+        """Removed files free their space at once. The shard folders stay, even empty: removing one would
+        race a writer's mkdir and open of a file in it."""
+        return True

@@ -194,7 +194,12 @@ class Store(Base):
         (created,) = self.db.execute(f"SELECT created FROM {table} WHERE key = ?", (key,)).fetchone()
         return created < before
 
-    def compact(self) -> None:
-        """Give the space of removed records back to the file system (SQLite's VACUUM)."""
+    def compact(self) -> bool:
+        """Give the space of removed records back to the file system (SQLite's VACUUM), unless a run is
+        writing the store (holds claims): VACUUM holds the write lock for the whole rewrite, which on a large
+        store can outlast the run's wait for it (120 s). Returns whether it compacted."""
+        if any(alive(host, pid) for host, pid in self.db.execute("SELECT host, pid FROM claims")):
+            return False
         self.db.execute("VACUUM")
         self.db.execute("PRAGMA wal_checkpoint(TRUNCATE)")
+        return True
