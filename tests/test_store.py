@@ -349,3 +349,21 @@ def test_a_prune_beside_a_run_holding_claims_removes_the_records_and_compacts_on
     again = run_countgrid("prune", str(path), "--where", "cell=c0", "--yes", cwd=tmp_path, module="countgrid.store")
     assert "removed 0 networks" in again.stdout and "skipped" not in again.stdout, again.stderr
     assert free_pages(path) == 0
+
+
+def test_verify_counts_a_damaged_hashed_folder_record_as_hashed_not_as_written_before_hashes(tmp_path):
+    keys = [f"{k}" * 64 for k in range(4)]
+    FolderStore(tmp_path / "store").add([(key, network(k)) for k, key in enumerate(keys)], [])
+    files = [tmp_path / "store" / "networks" / key[:2] / f"{key}.npz" for key in keys]
+    files[1].write_bytes(files[1].read_bytes()[:200])  # truncated: nothing of it reads
+    with np.load(files[2]) as data:  # its info (with the hash) reads, its arrays do not
+        info, older = data["info"], json.loads(bytes(data["info"]).decode())
+    np.savez_compressed(files[2], info=info)
+    del older["sha256"]  # a record written before hashes: loading it whole is its check
+    with np.load(files[3]) as data:
+        arrays = {name: data[name] for name in data.files if name != "info"}
+    np.savez_compressed(files[3], info=np.frombuffer(json.dumps(older).encode(), np.uint8), **arrays)
+    checked = run_countgrid("verify", str(tmp_path / "store"), cwd=tmp_path, module="countgrid.store", check=False)
+    assert checked.returncode == 1 and not checked.stderr
+    assert "4 networks (3 checked against their hash, 1 written before hashes" in checked.stdout, checked.stdout
+    assert "2 damaged" in checked.stdout

@@ -22,13 +22,20 @@ def _read(file: Path) -> tuple[Network, str | None]:
     return network, info.get("sha256")
 
 
-def _origin(file: Path) -> dict:
-    """A network file's origin, reading only its info (not its arrays); {} if that cannot be read."""
+def _info(file: Path) -> dict | None:
+    """A network file's info (origin, divergence, hash), reading not its arrays; None if it cannot be read."""
     try:
         with np.load(file) as data:
-            return json.loads(bytes(data["info"]).decode())["origin"]
+            info = json.loads(bytes(data["info"]).decode())
+        return info if isinstance(info, dict) else None
     except Exception:  # noqa: BLE001 - a damaged file: `verify` says what is wrong with it
-        return {}
+        return None
+
+
+def _origin(file: Path) -> dict:
+    """A network file's origin; {} if that cannot be read."""
+    origin = (_info(file) or {}).get("origin")
+    return origin if isinstance(origin, dict) else {}
 
 
 def _scores(file: Path) -> tuple[dict | None, str | None]:
@@ -139,8 +146,11 @@ class FolderStore(Base):
     def checked(self) -> Iterator[tuple[str, dict, str | None, bool]]:
         """Every network record read back: (key, origin, what is wrong or None, whether it had a hash)."""
         for file in self._files("networks"):
-            _, why, hashed = problem(lambda file=file: _read(file))
-            yield file.stem, _origin(file), why, hashed
+            _, why, _ = problem(lambda file=file: _read(file))
+            # whether it had a hash, from its info (problem() says no for any record that does not load);
+            # one whose info cannot be read either is not counted as written before hashes
+            info = _info(file)
+            yield file.stem, _origin(file), why, info is None or info.get("sha256") is not None
 
     def checked_scores(self) -> Iterator[tuple[str, str | None]]:
         for file in self._files("scores"):
