@@ -31,8 +31,11 @@ LAYOUTS = {
     "networks": ["key", "origin", "diverged_at", "arrays", "created"],
     "scores": ["key", "network", "scores", "created"],
     "claims": ["key", "host", "pid", "created"],
-    # a network's content hash, in a table of its own: a store written before hashes existed has none,
-    # and an earlier countgrid still writing into this store writes its networks as it always did
+    # a network's content hash, in a table of its own: a store written before hashes existed has none. An
+    # earlier countgrid refuses a store that has this table (check_existing: a table it does not know);
+    # only a process that opened the store before the table was made goes on writing its networks as it
+    # always did, without a hash: verify checks a new one by loading it ("written before hashes"), and one
+    # it replaced keeps the old record's hash, so verify (and a run) finds it damaged and it is trained again
     "hashes": ["key", "sha256"],
 }
 # A store written by an earlier format holds this table; its records are of other keys and never found.
