@@ -367,3 +367,16 @@ def test_verify_counts_a_damaged_hashed_folder_record_as_hashed_not_as_written_b
     assert checked.returncode == 1 and not checked.stderr
     assert "4 networks (3 checked against their hash, 1 written before hashes" in checked.stdout, checked.stdout
     assert "2 damaged" in checked.stdout
+
+
+def test_a_store_in_a_folder_whose_name_has_a_hash_a_question_mark_and_a_percent_is_read(tmp_path):
+    folder = tmp_path / "run #3?a=1 100%"
+    path, key = folder / "store.sqlite", "a" * 64
+    with Store(path) as store:
+        store.add([(key, network(1))], [])
+    with Store(path) as store:  # reopened: checked as a store, read-only, first
+        assert set(store.networks([key])) == {key}
+    with Store(path, readonly=True) as store:
+        assert store.stored_networks([key]) == {key}
+    listed = run_countgrid("ls", str(path), "--json", cwd=tmp_path, module="countgrid.store")
+    assert json.loads(listed.stdout)["networks"] == 1

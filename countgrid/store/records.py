@@ -125,6 +125,11 @@ class StoreError(ValueError):
     """A store path that holds something other than a countgrid results store; never written to."""
 
 
+def readonly_uri(path: Path) -> str:
+    """SQLite's URI opening `path` read-only; percent-encoded, so a ?, # or % in the path is part of it."""
+    return Path(path).resolve().as_uri() + "?mode=ro"
+
+
 def check_existing(path: Path) -> None:
     """Refuse, without writing to it, a file that is not a countgrid SQLite store."""
     if not path.exists() or path.stat().st_size == 0:
@@ -133,7 +138,7 @@ def check_existing(path: Path) -> None:
         if f.read(16) != b"SQLite format 3\x00":
             raise StoreError(f"{path} is not a countgrid results store (not an SQLite file); point store= at a "
                              "new file, or at a folder (a path ending in '/') for a folder store")
-    db = sqlite3.connect(f"file:{path}?mode=ro", uri=True, timeout=120)
+    db = sqlite3.connect(readonly_uri(path), uri=True, timeout=120)
     try:
         tables = [r[0] for r in db.execute("SELECT name FROM sqlite_master WHERE type = 'table'")]
         layouts = {t: [r[1] for r in db.execute(f"PRAGMA table_info({t})")] for t in tables if t in LAYOUTS}

@@ -20,6 +20,7 @@ from countgrid.store.records import (
     problem,
     read_origin,
     read_scores,
+    readonly_uri,
     unpack,
 )
 
@@ -34,7 +35,7 @@ class Store(Base):
         check_existing(self.path)
         self.claimed: set[str] = set()
         if readonly:
-            self.db = sqlite3.connect(f"file:{self.path}?mode=ro", uri=True, timeout=120, isolation_level=None)
+            self.db = sqlite3.connect(readonly_uri(self.path), uri=True, timeout=120, isolation_level=None)
             return
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.db = sqlite3.connect(self.path, timeout=120, isolation_level=None)
