@@ -162,7 +162,7 @@ def test_prune_beside_a_run_writing_the_store_leaves_both_whole(copy, studies, t
             f"store={copy}", f"hydra.run.dir={outputs / 'writing'}"]
     run = subprocess.Popen([sys.executable, "-m", "countgrid", *args], cwd=tmp_path, stdout=subprocess.DEVNULL,
                            stderr=subprocess.PIPE, text=True, env={**os.environ, "PYTHONPATH": str(ROOT)})
-    outputs.mkdir()
+    outputs.mkdir(exist_ok=True)  # the run may have made it already
     prunes = []
     while run.poll() is None:  # prune after prune while the run trains and stores its networks
         prunes.append(store_command("prune", copy, "--keep-referenced", outputs, "--yes", cwd=tmp_path))
