@@ -271,3 +271,112 @@ def test_with_store_on_damage_fail_a_damaged_record_stops_the_run_in_one_line(tm
     line = stopped.stderr.strip().splitlines()[-1]
     assert line.startswith("error: ") and key in line and str(tmp_path / "store.sqlite") in line
     assert "damaged" in line and not (tmp_path / "again" / "results.csv").exists()
+
+
+def a_store_with_an_origin_that_is_not_json(path) -> tuple[str, str]:
+    """A store of two networks, the first one's origin overwritten with text that is not JSON."""
+    bad, good = "b" * 64, "c" * 64
+    with Store(path) as store:
+        store.add([(bad, network(1)), (good, network(2))], [("s" + bad[1:], bad, {"counting": 1.0})])
+    with sqlite3.connect(path) as db:
+        db.execute("UPDATE networks SET origin = 'not {json' WHERE key = ?", (bad,))
+    return bad, good
+
+
+def test_a_record_whose_origin_is_not_json_is_damaged_and_listed_and_pruned_without_a_traceback(tmp_path):
+    from countgrid.errors import StoreDamaged
+
+    path = tmp_path / "store.sqlite"
+    bad, good = a_store_with_an_origin_that_is_not_json(path)
+    with Store(path) as store:
+        assert set(store.networks([bad, good])) == {good} and "JSON" in store.damaged[bad]
+        assert store.claim([bad, good]) == ([bad], [])  # trained again
+    with Store(path, on_damage="fail") as store, pytest.raises(StoreDamaged, match="origin is not a JSON object"):
+        store.networks([bad])
+    for args in (["ls"], ["ls", "--json"], ["prune", "--where", "cell=unknown"]):
+        done = run_countgrid(args[0], str(path), *args[1:], cwd=tmp_path, module="countgrid.store")
+        assert done.returncode == 0 and "Traceback" not in done.stderr, done.stderr
+    assert "would remove 1 networks" in done.stdout
+    pruned = run_countgrid("prune", str(path), "--where", "cell=unknown", "--yes", cwd=tmp_path,
+                           module="countgrid.store")
+    assert pruned.returncode == 0 and "removed 1 networks" in pruned.stdout, pruned.stderr
+    with sqlite3.connect(path) as db:
+        assert [k for (k,) in db.execute("SELECT key FROM networks")] == [good]
+
+
+def test_each_atomic_write_has_a_temporary_of_its_own_and_leaves_none_behind(tmp_path):
+    from countgrid.files import write_atomic
+
+    target, used = tmp_path / "table.csv", []
+
+    def write(tmp):
+        used.append(tmp)
+        tmp.write_text("x")
+
+    write_atomic(target, write)
+    write_atomic(target, write)  # two writers of one file (the robot-table cache) never share a temporary
+    assert used[0] != used[1] and all(t.parent == tmp_path for t in used)
+
+    def fails(tmp):
+        tmp.write_text("half")
+        raise OSError(28, "No space left on device")
+
+    with pytest.raises(OSError, match=str(target)):
+        write_atomic(target, fails)
+    assert [p.name for p in tmp_path.iterdir()] == ["table.csv"] and target.read_text() == "x"
+
+
+def free_pages(path) -> int:
+    """The pages of the SQLite file that removed records left (VACUUM gives them back: 0)."""
+    with sqlite3.connect(path) as db:
+        return db.execute("PRAGMA freelist_count").fetchone()[0]
+
+
+def test_a_prune_beside_a_run_holding_claims_removes_the_records_and_compacts_only_after_the_run(tmp_path):
+    path, rng = tmp_path / "store.sqlite", np.random.default_rng(0)
+    keys = [f"{k}" * 64 for k in range(4)]
+    records = [(key, Network({"input": rng.random((100, 100), np.float32)}, np.zeros((5, 2), np.float32), -1,
+                             {"cell": f"c{k % 2}", "study": "1"})) for k, key in enumerate(keys)]
+    run = Store(path)  # a run writing the store: it holds the claim of a network it trains
+    run.add(records, [])
+    run.db.execute("UPDATE networks SET created = datetime('now', '-1 hour')")  # written before the prune
+    assert run.claim(["9" * 64]) == (["9" * 64], [])
+    pruned = run_countgrid("prune", str(path), "--where", "cell=c0", "--yes", cwd=tmp_path, module="countgrid.store")
+    assert "removed 2 networks" in pruned.stdout and "compaction skipped" in pruned.stdout, pruned.stdout
+    assert set(Store(path, readonly=True).stored_networks(keys)) == set(keys[1::2])
+    assert free_pages(path) > 0  # not compacted: VACUUM would have held the run's writes up
+    run.close()  # the run ends, its claim with it: a prune that removes nothing compacts
+    again = run_countgrid("prune", str(path), "--where", "cell=c0", "--yes", cwd=tmp_path, module="countgrid.store")
+    assert "removed 0 networks" in again.stdout and "skipped" not in again.stdout, again.stderr
+    assert free_pages(path) == 0
+
+
+def test_verify_counts_a_damaged_hashed_folder_record_as_hashed_not_as_written_before_hashes(tmp_path):
+    keys = [f"{k}" * 64 for k in range(4)]
+    FolderStore(tmp_path / "store").add([(key, network(k)) for k, key in enumerate(keys)], [])
+    files = [tmp_path / "store" / "networks" / key[:2] / f"{key}.npz" for key in keys]
+    files[1].write_bytes(files[1].read_bytes()[:200])  # truncated: nothing of it reads
+    with np.load(files[2]) as data:  # its info (with the hash) reads, its arrays do not
+        info, older = data["info"], json.loads(bytes(data["info"]).decode())
+    np.savez_compressed(files[2], info=info)
+    del older["sha256"]  # a record written before hashes: loading it whole is its check
+    with np.load(files[3]) as data:
+        arrays = {name: data[name] for name in data.files if name != "info"}
+    np.savez_compressed(files[3], info=np.frombuffer(json.dumps(older).encode(), np.uint8), **arrays)
+    checked = run_countgrid("verify", str(tmp_path / "store"), cwd=tmp_path, module="countgrid.store", check=False)
+    assert checked.returncode == 1 and not checked.stderr
+    assert "4 networks (3 checked against their hash, 1 written before hashes" in checked.stdout, checked.stdout
+    assert "2 damaged" in checked.stdout
+
+
+def test_a_store_in_a_folder_whose_name_has_a_hash_a_question_mark_and_a_percent_is_read(tmp_path):
+    folder = tmp_path / "run #3?a=1 100%"
+    path, key = folder / "store.sqlite", "a" * 64
+    with Store(path) as store:
+        store.add([(key, network(1))], [])
+    with Store(path) as store:  # reopened: checked as a store, read-only, first
+        assert set(store.networks([key])) == {key}
+    with Store(path, readonly=True) as store:
+        assert store.stored_networks([key]) == {key}
+    listed = run_countgrid("ls", str(path), "--json", cwd=tmp_path, module="countgrid.store")
+    assert json.loads(listed.stdout)["networks"] == 1

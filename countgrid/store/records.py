@@ -31,8 +31,11 @@ LAYOUTS = {
     "networks": ["key", "origin", "diverged_at", "arrays", "created"],
     "scores": ["key", "network", "scores", "created"],
     "claims": ["key", "host", "pid", "created"],
-    # a network's content hash, in a table of its own: a store written before hashes existed has none,
-    # and an earlier countgrid still writing into this store writes its networks as it always did
+    # a network's content hash, in a table of its own: a store written before hashes existed has none. An
+    # earlier countgrid refuses a store that has this table (check_existing: a table it does not know);
+    # only a process that opened the store before the table was made goes on writing its networks as it
+    # always did, without a hash: verify checks a new one by loading it ("written before hashes"), and one
+    # it replaced keeps the old record's hash, so verify (and a run) finds it damaged and it is trained again
     "hashes": ["key", "sha256"],
 }
 # A store written by an earlier format holds this table; its records are of other keys and never found.
@@ -91,6 +94,15 @@ def problem(read) -> tuple[Network | None, str | None, bool]:
     return network, None, sha256 is not None
 
 
+def read_origin(text) -> dict | None:
+    """A network record's origin, or None if it is not a JSON object (the record is then damaged)."""
+    try:
+        origin = json.loads(text)
+    except (TypeError, ValueError):
+        return None
+    return origin if isinstance(origin, dict) else None
+
+
 def read_scores(text) -> tuple[dict | None, str | None]:
     """A score record's scores, or what is wrong with it."""
     try:
@@ -113,6 +125,11 @@ class StoreError(ValueError):
     """A store path that holds something other than a countgrid results store; never written to."""
 
 
+def readonly_uri(path: Path) -> str:
+    """SQLite's URI opening `path` read-only; percent-encoded, so a ?, # or % in the path is part of it."""
+    return Path(path).resolve().as_uri() + "?mode=ro"
+
+
 def check_existing(path: Path) -> None:
     """Refuse, without writing to it, a file that is not a countgrid SQLite store."""
     if not path.exists() or path.stat().st_size == 0:
@@ -121,7 +138,7 @@ def check_existing(path: Path) -> None:
         if f.read(16) != b"SQLite format 3\x00":
             raise StoreError(f"{path} is not a countgrid results store (not an SQLite file); point store= at a "
                              "new file, or at a folder (a path ending in '/') for a folder store")
-    db = sqlite3.connect(f"file:{path}?mode=ro", uri=True, timeout=120)
+    db = sqlite3.connect(readonly_uri(path), uri=True, timeout=120)
     try:
         tables = [r[0] for r in db.execute("SELECT name FROM sqlite_master WHERE type = 'table'")]
         layouts = {t: [r[1] for r in db.execute(f"PRAGMA table_info({t})")] for t in tables if t in LAYOUTS}
