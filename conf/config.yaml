@@ -3,7 +3,7 @@
 # (`python -m countgrid.tune` adds its search space, conf/tune.yaml; `python -m countgrid.robot` has
 # its own root, conf/robot_gestures.yaml.)
 defaults:
-  - countgrid_schema         # the typed schema (countgrid/schema.py): unknown keys and wrong types are refused
+  - countgrid_schema         # the typed schema (countgrid/config/schema.py): unknown keys and wrong types are refused
   - condition: c1
   - gesture_pad: stay
   - visual: ideal            # visual=camera: the map from the iCub's eye camera (conf/visual/camera.yaml)
@@ -184,7 +184,7 @@ hydra:
       python -m countgrid -m hydra/launcher=slurm +study=1 seed=0,1,2 (docs/clusters.md). Each key's whole text:
       docs/reference/config.md. Other commands: python -m countgrid.report RUN_DIR..., python -m countgrid.tune,
       python -m countgrid.robot, python -m countgrid.inspect RUN_DIR, python -m countgrid.bench
-    # the groups and keys come from the schema and the comments in conf/ (countgrid/helptext.py)
+    # the groups and keys come from the schema and the comments in conf/ (countgrid/command/helptext.py)
     template: |
       ${hydra.help.header}
       == Config groups (group=option; a study: +study=NAME) ==

@@ -3,7 +3,7 @@
 # every trial's runs too (repetitions, store, n_jobs ...); +study is the fit's to choose.
 defaults:
   - config
-  - countgrid_fit_schema     # the run's schema with the fit's own keys (countgrid/schema.py)
+  - countgrid_fit_schema     # the run's schema with the fit's own keys (countgrid/config/schema.py)
   - fit: catalogue           # the space: conf/fit/catalogue.yaml (every dimension), scoring.yaml (rescoring only)
   - _self_
 

@@ -2,7 +2,7 @@
 # the search's own keys. Optuna search of learning rate and hidden size per cell (docs/search.md).
 defaults:
   - config
-  - countgrid_tune_schema    # the run's schema with the search's own keys (countgrid/schema.py)
+  - countgrid_tune_schema    # the run's schema with the search's own keys (countgrid/config/schema.py)
   - search: lr_hidden        # the search space (conf/search/lr_hidden.yaml; search.trials=50 etc.)
   - _self_
 

@@ -12,8 +12,7 @@ from pathlib import Path
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
-from countgrid import provenance
-from countgrid.cli import command
+from countgrid.command.cli import command
 from countgrid.config import (
     CONF_DIR,
     ConfigError,
@@ -28,7 +27,8 @@ from countgrid.config import (
     vocabulary,
 )
 from countgrid.files import write_atomic
-from countgrid.words import table_path
+from countgrid.model.words import table_path
+from countgrid.runs import provenance
 
 log = logging.getLogger("countgrid")
 
@@ -40,7 +40,8 @@ def run(cfg: DictConfig, out_dir: Path, choices: dict, overrides: list[str] = ()
     # torch, scipy and matplotlib come with these: after the config and its files are known to be good
     from omegaconf import OmegaConf
 
-    from countgrid import grid, keys, parallel, report, runner
+    from countgrid.report import build as report
+    from countgrid.runs import grid, parallel, runner
     from countgrid.store import StoreError, open_store
 
     prepare_engine(cfg)
@@ -54,7 +55,7 @@ def run(cfg: DictConfig, out_dir: Path, choices: dict, overrides: list[str] = ()
     reading = reading_settings(cfg, choices)["name"]
     settings = dataclasses.replace(grid.settings(cfg, table), origin=(("reading", reading),))
     # written before anything trains: a prune beside this run keeps what it is making (docs/store.md)
-    references = {"store": str(cfg.store) if cfg.store else None, **keys.run_keys(settings, cells)}
+    references = {"store": str(cfg.store) if cfg.store else None, **grid.run_keys(settings, cells)}
     write_atomic(out_dir / "store_keys.json", lambda tmp: tmp.write_text(json.dumps(references)))
     try:
         with parallel.connect(OmegaConf.to_container(cfg.parallel), settings.n_jobs) as backend:
@@ -85,7 +86,7 @@ def run(cfg: DictConfig, out_dir: Path, choices: dict, overrides: list[str] = ()
 
 
 def scene_picture(cfg: DictConfig, path: Path) -> None:
-    from countgrid import figures
+    from countgrid.report import figures
     from countgrid.robot.camera import EXAMPLE, picture
 
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -2,7 +2,7 @@
 file or a folder) is one line naming it and what is allowed, exit 2; a run stopped by a signal (SIGINT,
 SIGTERM, SIGHUP, SIGQUIT: a user or a scheduler) one line naming the signal and exit 128 + its number, as a
 shell reports it (130 for Ctrl-C; what finished is kept); a disk or store fault, or a worker process that
-died, exit 1; never a traceback. The Hydra commands get this from countgrid.cli's `command`, the argparse
+died, exit 1; never a traceback. The Hydra commands get this from countgrid.command.cli's `command`, the argparse
 ones (report, bench, inspect) from `guarded` and `Parser`.
 
 Kept free of heavy imports: every command loads it before it knows whether it will train anything.
@@ -208,3 +208,11 @@ def guarded(main):
             fail(f"error: {worker_message(error)}", FAULT)
 
     return run
+
+
+class ConfigError(InputError, ValueError):
+    """A config value countgrid cannot run with; the message names the key, the value and what is allowed."""
+
+    def __init__(self, key: str, value, allowed: str):
+        super().__init__(f"config error: {key} = {value!r} is not allowed; {allowed}")
+        self.key = key

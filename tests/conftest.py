@@ -7,12 +7,12 @@ import numpy as np
 import pytest
 import torch
 
-from countgrid import schema
-from countgrid.data import GestureTable
+from countgrid.config import schema
+from countgrid.model.data import GestureTable
 
 ROOT = Path(__file__).resolve().parents[1]
 # The tests compose tune.yaml and fit.yaml through Hydra's compose API, as their commands do after
-# registering their schemas (countgrid.cli.command).
+# registering their schemas (countgrid.command.cli.command).
 schema.register("tune", "fit")
 
 
@@ -64,9 +64,12 @@ def in_process(monkeypatch: pytest.MonkeyPatch, cwd: Path):
     command runs them, without a process to start (imports and joblib's workers are the suite's, already
     there). Exit codes and signals are run_countgrid's to test; here a non-zero exit raises SystemExit."""
     import importlib
+    import importlib.util
 
     def run(*args: str, module: str = "countgrid") -> None:
-        command = importlib.import_module("countgrid.__main__" if module == "countgrid" else module).main
+        # a package's command is its __main__ (python -m countgrid.fit runs countgrid/fit/__main__.py)
+        package = importlib.util.find_spec(module).submodule_search_locations is not None
+        command = importlib.import_module(f"{module}.__main__" if package else module).main
         monkeypatch.chdir(cwd)
         monkeypatch.setattr(sys, "argv", [module, *args])
         command()
@@ -79,3 +82,16 @@ def app(tmp_path, monkeypatch):
     """A command run inside the test's process from tmp_path (in_process): for tests that check what a
     run writes."""
     return in_process(monkeypatch, tmp_path)
+
+
+# The tests compose countgrid's configs through Hydra's compose API, as a program of a user's would: the
+# schemas and resolvers are registered by a call, not on import (countgrid.config.schema.register).
+def _register() -> None:
+    from countgrid.command import helptext
+    from countgrid.config import schema
+
+    schema.register("tune", "fit")
+    helptext.register()
+
+
+_register()

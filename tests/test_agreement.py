@@ -1,4 +1,4 @@
-"""The agreement measures (countgrid.agreement, docs/agreement.md): the equivalence test from two summaries,
+"""The agreement measures (countgrid.report.agreement, docs/agreement.md): the equivalence test from two summaries,
 the distance, the spread distance, the fidelity line every report opens with, and the spread of a seed sweep."""
 
 import numpy as np
@@ -7,10 +7,11 @@ import pytest
 from hydra import compose, initialize_config_dir
 from scipy import stats
 
-from countgrid import agreement, grid, sensitivity, statistics
 from countgrid.config import CONF_DIR
-from countgrid.report import headline
-from countgrid.report import main as report_main
+from countgrid.report import agreement, sensitivity, statistics
+from countgrid.report.__main__ import main as report_main
+from countgrid.report.build import headline
+from countgrid.runs import grid
 
 MARGIN = agreement.EQUIVALENCE_MARGIN
 

@@ -8,14 +8,14 @@ from conftest import run_countgrid
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
-from countgrid import keys
 from countgrid.config import CONF_DIR, ConfigError, robot_description, validate
-from countgrid.data import Layout, SubEpochStream, draw_sub_epochs
-from countgrid.model import Architecture
+from countgrid.model.data import Layout, SubEpochStream, draw_sub_epochs
+from countgrid.model.network import Architecture
+from countgrid.model.visual import CameraMaps
 from countgrid.robot import camera
 from countgrid.robot.gestures import targets
-from countgrid.training import Job, Optimiser
-from countgrid.visual import CameraMaps
+from countgrid.runs import keys
+from countgrid.runs.training import Job, Optimiser
 
 
 @pytest.fixture(scope="module")

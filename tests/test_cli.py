@@ -12,12 +12,12 @@ import pytest
 from conftest import run_countgrid
 from test_outputs import assert_documented
 
-from countgrid.bench import main as bench_main
-from countgrid.cli import command
+from countgrid.bench.speed import main as bench_main
+from countgrid.bench.startup import heavy_imports
+from countgrid.command.cli import command
 from countgrid.config import ConfigError
 from countgrid.errors import Interrupted
-from countgrid.report import main as report_main
-from countgrid.startup import heavy_imports
+from countgrid.report.__main__ import main as report_main
 
 SLOW_CI = (pytest.mark.slow, pytest.mark.slow_ci)  # slow, and in .ci/run's subset of the slow tests
 
@@ -91,8 +91,7 @@ def test_the_help_lists_every_key_the_run_reads_with_its_type_default_and_meanin
     from hydra import compose, initialize_config_dir
     from omegaconf import OmegaConf
 
-    from countgrid import schema
-    from countgrid.config import CONF_DIR
+    from countgrid.config import CONF_DIR, schema
 
     text = run_countgrid("--help", cwd=tmp_path).stdout
     keys = help_keys(text)
@@ -302,7 +301,7 @@ def test_every_command_starts_with_the_preflight(tmp_path, monkeypatch, capsys):
     broken.mkdir(parents=True)
     (broken / "bad.yaml").write_text("inputs: [trigger, visual\noutputs: [numbers]\n")
     monkeypatch.chdir(tmp_path)
-    for module in ("countgrid.__main__", "countgrid.tune"):
+    for module in ("countgrid.__main__", "countgrid.tune.__main__"):
         monkeypatch.setattr(sys, "argv", [module, "+study=1", "condition=bad",
                                           f"hydra.searchpath=[file://{tmp_path / 'mine'}]"])
         with pytest.raises(SystemExit) as stop:
@@ -315,7 +314,7 @@ def test_every_command_starts_with_the_preflight(tmp_path, monkeypatch, capsys):
 # ----------------------------------------------------------------------------- first contact: start-up and errors
 
 def hydra_apps() -> list[str]:
-    """Every Hydra command of the package: a module whose task is under countgrid.cli.command."""
+    """Every Hydra command of the package: a module whose task is under countgrid.command.cli.command."""
     from pathlib import Path
 
     root = Path(__file__).resolve().parent.parent
@@ -409,7 +408,7 @@ def test_an_optional_group_without_options_says_so_and_lists_them_once_there(tmp
 
 
 def test_an_optional_group_option_on_a_users_search_path_is_found(tmp_path, monkeypatch):
-    from countgrid.cli import preflight
+    from countgrid.command.cli import preflight
 
     (tmp_path / "mine" / "hparams").mkdir(parents=True)
     (tmp_path / "mine" / "hparams" / "mine.yaml").write_text("# @package _global_\ntuned: {}\n")
@@ -519,7 +518,7 @@ def test_the_benchmark_names_a_states_folder_that_is_a_file(garbage, tmp_path):
 
 
 def test_the_benchmark_names_a_states_file_that_is_garbage(garbage, table, tmp_path, monkeypatch):
-    from countgrid import bench
+    from countgrid.bench import speed as bench
     from countgrid.errors import InputError
 
     monkeypatch.setattr(bench, "states_file", lambda *args: garbage)
@@ -587,12 +586,11 @@ def test_each_command_has_its_own_help(module, shows, tmp_path):
     assert "Overrides a user reaches for" not in text
 
 
-@pytest.mark.parametrize("module", ["countgrid.__main__", pytest.param("countgrid.tune", marks=SLOW_CI),
+@pytest.mark.parametrize("module", ["countgrid.__main__", pytest.param("countgrid.tune.__main__", marks=SLOW_CI),
                                     pytest.param("countgrid.robot.__main__", marks=SLOW_CI)])
 def test_the_help_is_hydras_template_filled_in_as_hydra_fills_it(module, tmp_path, monkeypatch, capsys):
     """The fast --help (cli.app_help) says what Hydra's own app help says."""
-    from countgrid import cli
-
+    from countgrid.command import cli
     monkeypatch.chdir(tmp_path)
     monkeypatch.setattr(sys, "argv", [module, "+study=1", "--help"])
     importlib.import_module(module).main()
@@ -615,8 +613,7 @@ def test_the_help_lists_the_options_a_search_path_adds(tmp_path, monkeypatch, ca
 
 def test_the_startup_benchmark_prints_a_line_per_command(tmp_path, monkeypatch, capsys):
     """countgrid-bench --startup, on two of its commands and one run each: what it prints, not how fast."""
-    from countgrid import startup
-
+    from countgrid.bench import startup
     monkeypatch.setattr(startup, "COMMANDS", (startup.COMMANDS[0], startup.COMMANDS[-1]))
     bench_main(["--startup", "--rounds", "1"])
     lines = capsys.readouterr().out.strip().splitlines()
@@ -632,14 +629,15 @@ def test_the_startup_benchmark_prints_a_line_per_command(tmp_path, monkeypatch, 
 
 
 def test_the_names_validate_checks_are_the_ones_the_model_and_the_trainer_act_on():
-    from countgrid import choices, model, training
-
+    from countgrid import choices
+    from countgrid.model import network as model
+    from countgrid.runs import training
     assert tuple(model.ACTIVATIONS) == choices.ACTIVATIONS and tuple(training.DTYPES) == choices.DTYPES
     assert all(callable(f) for f in model.ACTIVATIONS.values())
 
 
 def test_a_multirun_flag_after_the_overrides_is_a_multirun_as_if_typed_first():
-    from countgrid.cli import multirun_first
+    from countgrid.command.cli import multirun_first
 
     assert multirun_first(["countgrid", "+study=2", "gesture_pad=base", "-m", "scoring.gesture_window=n,all"]) == \
         ["countgrid", "-m", "+study=2", "gesture_pad=base", "scoring.gesture_window=n,all"]

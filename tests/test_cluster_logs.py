@@ -17,7 +17,7 @@ from conftest import ROOT, in_process
 from distributed import Client
 from test_parallel import TINY, TWO_CELLS, kill_a_busy_worker
 
-from countgrid import parallel
+from countgrid.runs import parallel
 
 SCHEDULER = re.compile(r"dask: scheduler (\S+)")
 RECORD = re.compile(r"^\[[^]]+\]\[([^]]+)\]\[(\w+)\] - ", re.M)  # Hydra's: [time][logger][LEVEL] - message
@@ -134,8 +134,7 @@ def test_a_scheduler_lost_mid_run_is_one_line_and_no_traceback_on_the_terminal(t
 
 WORKER_SAYS = '''
 import logging, sys
-from countgrid import parallel
-
+from countgrid.runs import parallel
 def say():
     logging.getLogger("distributed.worker").warning("a record of the worker's own")
     return 1

@@ -12,7 +12,7 @@ from distributed import LocalCluster, Security
 from omegaconf import OmegaConf
 from test_parallel import LOCAL_CLUSTER, TINY, TWO_CELLS, compose_with, same_numbers, train
 
-from countgrid import parallel
+from countgrid.runs import parallel
 
 pytest.importorskip("cryptography")  # the cluster extra's
 

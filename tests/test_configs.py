@@ -9,9 +9,9 @@ from hydra.core.global_hydra import GlobalHydra
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import open_dict
 
-from countgrid import grid
-from countgrid.cli import quote_study_overrides
+from countgrid.command.cli import quote_study_overrides
 from countgrid.config import CONF_DIR, ConfigError, validate
+from countgrid.runs import grid
 
 
 @pytest.fixture
@@ -49,7 +49,7 @@ def test_every_stage_search_space_and_robot_composes_under_its_command(hydra_con
         elif group == "search":
             assert cfg.search.lr.low < cfg.search.lr.high and cfg.search.trials > 0
         elif group == "fit":
-            from countgrid.fit import dimensions
+            from countgrid.fit.search import dimensions
 
             assert dimensions(cfg.fit)
         else:
@@ -207,7 +207,7 @@ def test_the_inferred_reading_gives_1A_only_cells_the_no_cells_rate(hydra_conf):
 
 
 def test_the_gesture_scale_multiplies_every_prototype_and_changes_the_checksum():
-    from countgrid.data import GestureTable
+    from countgrid.model.data import GestureTable
 
     one, half = GestureTable.from_csv(), GestureTable.from_csv(scale=0.5)
     assert np.allclose(half.prototypes, 0.5 * one.prototypes) and not half.prototypes[-1].any()
@@ -282,7 +282,7 @@ def test_a_rule_or_robot_choice_that_cannot_go_with_another_key_is_refused(hydra
 
 def test_the_robots_default_choices_read_todays_table_and_every_other_choice_a_shipped_table_of_its_own(hydra_conf):
     from countgrid.config import gesture_table
-    from countgrid.data import GestureTable
+    from countgrid.model.data import GestureTable
     from countgrid.robot import variants
 
     today = GestureTable.from_csv()
@@ -350,7 +350,7 @@ def test_a_run_config_from_before_the_new_rules_and_robot_choices_reads_their_de
     from omegaconf import OmegaConf
 
     from countgrid.config import robot_table, scoring_rules
-    from countgrid.scoring import Rules
+    from countgrid.model.scoring import Rules
 
     older = OmegaConf.create({"scoring": {"word_threshold": 0.5, "gesture_window": "n_plus_1"},
                               "gestures": {"table": None, "scale": 1.0}})

@@ -8,11 +8,11 @@ import torch
 from hydra import compose, initialize_config_dir
 
 from countgrid.config import CONF_DIR, ConfigError, validate
-from countgrid.data import Layout, SubEpochStream, draw_sub_epochs
-from countgrid.keys import network_key
-from countgrid.model import Architecture, forward, glorot_init, make_batch, stack_population
-from countgrid.scoring import score, synchrony
-from countgrid.training import Job, Optimiser, initial_weights, train_population, train_reference
+from countgrid.model.data import Layout, SubEpochStream, draw_sub_epochs
+from countgrid.model.network import Architecture, forward, glorot_init, make_batch, stack_population
+from countgrid.model.scoring import score, synchrony
+from countgrid.runs.keys import network_key
+from countgrid.runs.training import Job, Optimiser, initial_weights, train_population, train_reference
 
 C8 = (("trigger", "visual", "gesture"), ("numbers", "gestures"))
 
@@ -124,8 +124,7 @@ def test_every_engine_takes_leaky_units_and_the_continuous_study_runs_on_the_def
 
 
 def test_the_continuous_study_runs_reports_its_synchrony_and_is_inspected_step_by_step(tmp_path, app):
-    from countgrid import inspect as look
-
+    from countgrid.report import networks as look
     run = tmp_path / "run"
     # 1000 sub-epochs, seconds: every network here then says some steps' words where its gesture is right (at
     # 60 or 300 no number unit passes the word threshold at such a step, and every synchrony is NaN)

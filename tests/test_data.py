@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from countgrid import keys
-from countgrid.data import Layout, SubEpochStream, draw_sub_epochs
+from countgrid.model.data import Layout, SubEpochStream, draw_sub_epochs
+from countgrid.runs import keys
 
 
 @pytest.fixture(params=["stay", "base"])

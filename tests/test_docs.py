@@ -13,7 +13,8 @@ from pathlib import Path
 import pytest
 from conftest import in_process
 
-from countgrid import reference, schema
+from countgrid.command import reference
+from countgrid.config import schema
 
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs"
@@ -79,7 +80,7 @@ def _compose(module: str, args: list[str]) -> None:
     from hydra import compose, initialize_config_dir
     from omegaconf import OmegaConf
 
-    from countgrid.cli import quote_study_overrides
+    from countgrid.command.cli import quote_study_overrides
     from countgrid.config import CONF_DIR, validate
 
     with initialize_config_dir(config_dir=CONF_DIR, version_base=None):

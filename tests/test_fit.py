@@ -11,7 +11,8 @@ import time
 import pandas as pd
 import pytest
 
-from countgrid import split, trial
+from countgrid.fit import folds as split
+from countgrid.fit import trial
 from tests.conftest import ROOT, in_process, run_countgrid
 
 TINY = ["repetitions=2", "test_sets=2", "train.sub_epochs=60", "n_jobs=2"]
@@ -286,8 +287,8 @@ def test_a_trial_lacking_one_held_out_value_is_judged_on_the_others():
     held-out values' runs (fit.judge=chosen) is not judged."""
     from omegaconf import OmegaConf
 
-    from countgrid import fit, fit_report
-
+    from countgrid.fit import report as fit_report
+    from countgrid.fit import search as fit
     search = object.__new__(fit.Search)  # no run composed: judged against the four values above
     search.catalogue, search.dims, search.seed_labels = CATALOGUE.assign(cell=["c4", "L_No", "L_No", "L_No"]), [], [0]
     search.cfg = OmegaConf.create({"fit": {"penalty": 2.0, "distance": "means"}})

@@ -8,7 +8,7 @@ from conftest import run_countgrid
 from hydra import compose, initialize_config_dir
 
 from countgrid.config import CONF_DIR, ConfigError, gesture_table
-from countgrid.data import GestureTable
+from countgrid.model.data import GestureTable
 from countgrid.store import StoreError, open_store
 
 HEADER = "name,pc1,pc2,pc3\n"

@@ -9,10 +9,10 @@ import pandas as pd
 import pytest
 import torch
 
-from countgrid import inspect as look
-from countgrid import keys
-from countgrid.data import Layout, draw_sub_epochs
-from countgrid.model import Architecture, forward, glorot_init, make_batch, stack_population
+from countgrid.model.data import Layout, draw_sub_epochs
+from countgrid.model.network import Architecture, forward, glorot_init, make_batch, stack_population
+from countgrid.report import networks as look
+from countgrid.runs import keys
 from tests.conftest import ROOT
 
 
@@ -66,10 +66,10 @@ def kept_run(tmp_path, app):
 
 
 def test_a_run_that_keeps_its_networks_writes_each_repetition_that_scores_as_reported(kept_run):
-    from countgrid import grid
-    from countgrid.analysis import Run
     from countgrid.config import gesture_table
-    from countgrid.training import evaluate
+    from countgrid.report.analysis import Run
+    from countgrid.runs import grid
+    from countgrid.runs.training import evaluate
 
     networks = look.load_networks(kept_run)
     assert sorted(networks) == [("c8", 0), ("c8", 1)]

@@ -1,5 +1,5 @@
 """A network is a function of what trains it, not of its cell's name: the network and score keys
-(countgrid.keys) and the streams drawn from them."""
+(countgrid.runs.keys) and the streams drawn from them."""
 
 import dataclasses
 
@@ -7,13 +7,13 @@ import numpy as np
 import pytest
 import torch
 
-from countgrid import keys
-from countgrid.data import GestureTable, Layout
-from countgrid.model import Architecture
-from countgrid.scoring import Rules
-from countgrid.training import Job, Optimiser, evaluate, train_population
-from countgrid.visual import CameraMaps
-from countgrid.words import Vocabulary
+from countgrid.model.data import GestureTable, Layout
+from countgrid.model.network import Architecture
+from countgrid.model.scoring import Rules
+from countgrid.model.visual import CameraMaps
+from countgrid.model.words import Vocabulary
+from countgrid.runs import keys
+from countgrid.runs.training import Job, Optimiser, evaluate, train_population
 
 C4 = Architecture(("trigger", "visual"), ("numbers", "gestures"), True, 8)
 
@@ -189,8 +189,8 @@ def test_at_the_new_keys_defaults_every_study_cell_keeps_its_stored_key():
 
     from hydra import compose, initialize_config_dir
 
-    from countgrid import grid
     from countgrid.config import CONF_DIR, gesture_table
+    from countgrid.runs import grid
 
     described = []
     with initialize_config_dir(config_dir=CONF_DIR, version_base=None):

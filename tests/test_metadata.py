@@ -85,8 +85,7 @@ def test_the_citation_and_the_package_say_where_the_code_lives():
 def test_a_run_records_the_checkouts_version_and_commit():
     """provenance.source: in a source checkout the version is pyproject's (an editable install's metadata keeps
     the version it was installed at) and the commit is HEAD's."""
-    from countgrid import provenance
-
+    from countgrid.runs import provenance
     source = provenance.source()
     assert source["version"] == provenance.versions()["countgrid"] == project()["version"]
     if source["git_commit"] is not None:
@@ -100,7 +99,7 @@ def _entry(module: str) -> Path:
 
 
 def test_the_docs_call_hydra_apps_only_the_commands_that_are():
-    """getting started names the Hydra apps (a task under countgrid.cli.command, taking key=value) and the
+    """getting started names the Hydra apps (a task under countgrid.command.cli.command, taking key=value) and the
     commands that are not (argparse options): each as it is, and every Hydra app of the package named."""
     text = " ".join((ROOT / "docs" / "getting-started.md").read_text().split())
     hydra_apps = re.findall(r"python -m ([\w.]+)", re.search(r"\(([^()]*)\) are Hydra apps", text).group(1))

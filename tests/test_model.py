@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 import torch
 
-from countgrid.data import Layout, SubEpochStream
-from countgrid.model import Architecture, glorot_init
-from countgrid.training import Job, Optimiser, initial_weights, train_population, train_reference
+from countgrid.model.data import Layout, SubEpochStream
+from countgrid.model.network import Architecture, glorot_init
+from countgrid.runs.training import Job, Optimiser, initial_weights, train_population, train_reference
 
 CONDITIONS = {
     "V->N": (("trigger", "visual"), ("numbers",), False),
@@ -45,7 +45,7 @@ def test_the_robots_own_gesture_table_trains_a_loop_cell_as_the_reference_traine
     """The shipped table as a run reads it (pandas hands its columns over column-major): the Jordan loop's
     input at t = 0 is that padding's prototype row (the zero gesture with `stay`, the base with `base`).
     The compiled core once took the row's first address as the whole row and read other values."""
-    from countgrid.data import GestureTable
+    from countgrid.model.data import GestureTable
 
     table = GestureTable.from_csv()
     job = job_for("V->N,G loop", pad, reps=(0, 1), sub_epochs=20)
@@ -61,9 +61,10 @@ def test_the_compiled_core_reads_a_strided_shared_input_by_its_values(table):
     past: the loop's start as a column of a matrix gives what its contiguous copy gives."""
     import torch
 
-    from countgrid.data import draw_sub_epochs
+    from countgrid.engines import recurrent_core
     from countgrid.engines.backprop import Inputs, Pass
-    from countgrid.model import make_batch, stack_population
+    from countgrid.model.data import draw_sub_epochs
+    from countgrid.model.network import make_batch, stack_population
 
     inputs, outputs, loop = CONDITIONS["V->N,G loop"]
     arch = Architecture(inputs, outputs, loop, 17)
@@ -74,8 +75,8 @@ def test_the_compiled_core_reads_a_strided_shared_input_by_its_values(table):
     column = torch.tensor(table.prototypes.T.copy(), dtype=torch.float32).T[table.base_index]  # stride 22
     assert not column.is_contiguous() and torch.equal(column, whole.loop_start)
     strided = Inputs(whole.constant, whole.varying, whole.number_targets, whole.gesture_targets, column)
-    expected, _ = Pass(params, arch, whole, "compiled").backward()
-    got, _ = Pass(params, arch, strided, "compiled").backward()
+    expected, _ = Pass(params, arch, whole, recurrent_core("compiled")).backward()
+    got, _ = Pass(params, arch, strided, recurrent_core("compiled")).backward()
     for block in expected:
         assert torch.equal(got[block], expected[block]), block
 
@@ -154,9 +155,9 @@ def test_input_rows_follow_the_declared_blocks():
 def test_hand_written_backward_equals_autograd(condition, loop_feed, activation, table):
     import torch
 
-    from countgrid.data import draw_sub_epochs
     from countgrid.engines.backprop import Pass
-    from countgrid.model import forward, make_batch, sse, stack_population
+    from countgrid.model.data import draw_sub_epochs
+    from countgrid.model.network import forward, make_batch, sse, stack_population
 
     inputs, outputs, loop = CONDITIONS[condition]
     arch = Architecture(inputs, outputs, loop, 17, activation=activation, loop_feed=loop_feed)
@@ -183,8 +184,8 @@ def _autograd_truth(arch, table, pad="base", networks=3, substeps=1, loss="sum")
     loss="mean" the gradients of the mean loss (train.loss), the losses still the sums of squared errors."""
     import torch
 
-    from countgrid.data import draw_sub_epochs
-    from countgrid.model import forward, loss_weights, make_batch, sse, stack_population, weighted
+    from countgrid.model.data import draw_sub_epochs
+    from countgrid.model.network import forward, loss_weights, make_batch, sse, stack_population, weighted
 
     layout = Layout(12, 10, 20, pad, substeps=substeps)
     weights = [glorot_init(arch, np.random.default_rng(k)) for k in range(networks)]
@@ -216,12 +217,13 @@ def _compiled_matches_autograd(arch, table, pad="base", substeps=1, loss="sum"):
     gradient's scale."""
     import torch
 
+    from countgrid.engines import recurrent_core
     from countgrid.engines.backprop import Pass
-    from countgrid.model import loss_weights, make_batch, stack_population
+    from countgrid.model.network import loss_weights, make_batch, stack_population
 
     weights, sub, layout, expected, truth = _autograd_truth(arch, table, pad, substeps=substeps, loss=loss)
     params = stack_population(weights, torch.float32)
-    losses, grads = Pass(params, arch, make_batch(sub, layout, table, torch.float32), "compiled",
+    losses, grads = Pass(params, arch, make_batch(sub, layout, table, torch.float32), recurrent_core("compiled"),
                          loss_weights(arch, layout, loss)).backward()
     for block in expected:
         torch.testing.assert_close(losses[block].double(), expected[block], rtol=1e-5, atol=0)
@@ -254,9 +256,10 @@ def _compiled_outputs_match_the_torch_core(table, hidden, layout, sets, tau=1.0)
     `sets` sub-epochs at once, as the test sets are."""
     import torch
 
-    from countgrid.data import draw_sub_epochs
+    from countgrid.engines import recurrent_core
     from countgrid.engines.backprop import Pass
-    from countgrid.model import make_batch, stack_population
+    from countgrid.model.data import draw_sub_epochs
+    from countgrid.model.network import make_batch, stack_population
 
     for condition in CONDITIONS:
         inputs, outputs, loop = CONDITIONS[condition]
@@ -265,8 +268,8 @@ def _compiled_outputs_match_the_torch_core(table, hidden, layout, sets, tau=1.0)
         sub = draw_sub_epochs(np.random.default_rng(1), layout, 2 * sets)
         flat = type(sub)(sub.visual.reshape(2, sets * 22, -1), sub.gesture_index.reshape(2, sets * 22, -1))
         batch = make_batch(flat, layout, table, torch.float32, repeat=sets)
-        compiled = Pass(params, arch, batch, "compiled").outputs()
-        reference = Pass(params, arch, batch, "torch").outputs()
+        compiled = Pass(params, arch, batch, recurrent_core("compiled")).outputs()
+        reference = Pass(params, arch, batch, recurrent_core("torch")).outputs()
         for block in reference:
             torch.testing.assert_close(compiled[block], reference[block], rtol=1e-5, atol=1e-6)
 
@@ -434,9 +437,10 @@ def _same_networks_from_another_build(flags, job, other_builds, monkeypatch, tab
 def test_the_compiled_core_refuses_inconsistent_shapes_instead_of_reading_past_them(table):
     import torch
 
-    from countgrid.data import draw_sub_epochs
+    from countgrid.engines import recurrent_core
     from countgrid.engines.backprop import Inputs, Pass
-    from countgrid.model import make_batch, stack_population
+    from countgrid.model.data import draw_sub_epochs
+    from countgrid.model.network import make_batch, stack_population
 
     arch = Architecture(("trigger", "visual", "gesture"), ("numbers", "gestures"), False, 17)
     layout = Layout(12, 10, 20, "stay")
@@ -446,7 +450,7 @@ def test_the_compiled_core_refuses_inconsistent_shapes_instead_of_reading_past_t
     short = Inputs(inputs.constant, inputs.varying[:, :5], inputs.number_targets, inputs.gesture_targets,
                    inputs.loop_start)
     with pytest.raises(ValueError, match="varying"):
-        Pass(params, arch, short, "compiled").backward()
+        Pass(params, arch, short, recurrent_core("compiled")).backward()
 
 
 @pytest.mark.parametrize("condition", ["V->N,G loop", "V,G->N,G"])
@@ -455,9 +459,10 @@ def test_the_compiled_inner_loop_equals_a_pass_and_an_adam_step_per_sub_epoch(co
     fresh Pass each sub-epoch must give the very same networks, across chunk boundaries."""
     import torch
 
+    from countgrid.engines import recurrent_core
     from countgrid.engines.backprop import Inputs, Pass
     from countgrid.engines.compiled import Adam
-    from countgrid.model import stack_population
+    from countgrid.model.network import stack_population
 
     job = job_for(condition, reps=(0, 1), sub_epochs=20)
     job = Job(job.cell, job.arch, job.layout, job.optimiser, 20, job.seed, job.repetitions, chunk=7)
@@ -469,7 +474,7 @@ def test_the_compiled_inner_loop_equals_a_pass_and_an_adam_step_per_sub_epoch(co
     for count in (7, 7, 6):
         inputs = Inputs.of_sub_epochs(job.arch, [s.take(count) for s in streams], job.layout, table, torch.float32)
         for c in range(count):
-            parts, grads = Pass(params, job.arch, inputs[c], "compiled").backward()
+            parts, grads = Pass(params, job.arch, inputs[c], recurrent_core("compiled")).backward()
             adam.step([grads[name] for name in params])
             losses.append(np.stack([parts[b].numpy() for b in ("numbers", "gestures")], axis=-1))
     for name, p in params.items():
@@ -481,8 +486,8 @@ def test_the_compiled_inner_loop_equals_a_pass_and_an_adam_step_per_sub_epoch(co
 # added (Keras' compile(loss='mse') with two outputs); every engine against float64 autograd of that loss
 @pytest.mark.parametrize("condition", list(CONDITIONS))
 def test_the_mean_loss_is_each_blocks_mean_squared_error_summed(condition, table):
-    from countgrid.data import draw_sub_epochs
-    from countgrid.model import forward, loss_weights, make_batch, sse, stack_population, weighted
+    from countgrid.model.data import draw_sub_epochs
+    from countgrid.model.network import forward, loss_weights, make_batch, sse, stack_population, weighted
 
     inputs, outputs, loop = CONDITIONS[condition]
     arch = Architecture(inputs, outputs, loop, 9)
@@ -499,15 +504,16 @@ def test_the_mean_loss_is_each_blocks_mean_squared_error_summed(condition, table
 @pytest.mark.parametrize("condition", list(CONDITIONS))
 @pytest.mark.parametrize("loop_feed", ["output", "target"])
 def test_hand_written_backward_of_the_mean_loss_equals_autograd(condition, loop_feed, table):
+    from countgrid.engines import recurrent_core
     from countgrid.engines.backprop import Pass
-    from countgrid.model import loss_weights, make_batch, stack_population
+    from countgrid.model.network import loss_weights, make_batch, stack_population
 
     inputs, outputs, loop = CONDITIONS[condition]
     arch = Architecture(inputs, outputs, loop, 17, loop_feed=loop_feed)
     weights, sub, layout, expected, truth = _autograd_truth(arch, table, loss="mean")
     params = stack_population(weights, torch.float64)
     with torch.no_grad():
-        losses, grads = Pass(params, arch, make_batch(sub, layout, table, torch.float64), "torch",
+        losses, grads = Pass(params, arch, make_batch(sub, layout, table, torch.float64), recurrent_core("torch"),
                              loss_weights(arch, layout, "mean")).backward()
     for block in expected:  # the losses reported stay the sums of squared errors
         torch.testing.assert_close(losses[block], expected[block], rtol=1e-10, atol=0)
@@ -541,7 +547,7 @@ def test_every_engine_trains_the_mean_loss_as_the_reference_trainer(condition, e
 
 
 def test_orthogonal_recurrent_weights_leave_every_other_draw_the_default():
-    from countgrid.model import init_weights
+    from countgrid.model.network import init_weights
 
     arch = Architecture(("trigger", "visual"), ("numbers", "gestures"), True, 30)
     glorot = glorot_init(arch, np.random.default_rng(4))
@@ -563,7 +569,7 @@ def test_orthogonal_recurrent_weights_leave_every_other_draw_the_default():
 def test_orthogonal_initial_weights_are_what_every_engine_starts_from(engine, table):
     import dataclasses
 
-    from countgrid.model import init_weights
+    from countgrid.model.network import init_weights
 
     job = dataclasses.replace(job_for("V->N,G loop", reps=(0, 1), sub_epochs=1, engine=engine),
                               recurrent_init="orthogonal")
@@ -583,9 +589,9 @@ def test_orthogonal_initial_weights_are_what_every_engine_starts_from(engine, ta
 @pytest.mark.parametrize("pad, start, expected", [("base", "pad", "base"), ("base", "zero", "zero"),
                                                   ("stay", "pad", "zero"), ("stay", "zero", "zero")])
 def test_the_loops_input_at_t0_is_the_chosen_gesture_in_every_engines_inputs(pad, start, expected, table):
-    from countgrid.data import draw_sub_epochs
     from countgrid.engines.backprop import Inputs
-    from countgrid.model import make_batch
+    from countgrid.model.data import draw_sub_epochs
+    from countgrid.model.network import make_batch
 
     layout = Layout(12, 10, 20, pad, loop_start=start)
     arch = Architecture(*CONDITIONS["V->N,G loop"], 5)
@@ -624,8 +630,9 @@ def test_every_engine_trains_a_loop_starting_at_zero_under_base_as_the_reference
 @pytest.mark.parametrize("core", ["torch", "compiled"])
 @pytest.mark.parametrize("pad", ["stay", "base"])
 def test_backward_with_the_loops_gradient_stopped_equals_autograd(core, hidden, pad, table):
+    from countgrid.engines import recurrent_core
     from countgrid.engines.backprop import Pass
-    from countgrid.model import make_batch, stack_population
+    from countgrid.model.network import make_batch, stack_population
 
     arch = Architecture(*CONDITIONS["V->N,G loop"], hidden, loop_gradient="stopped")
     weights, sub, layout, expected, truth = _autograd_truth(arch, table, pad)
@@ -634,7 +641,7 @@ def test_backward_with_the_loops_gradient_stopped_equals_autograd(core, hidden, 
     dtype = torch.float64 if core == "torch" else torch.float32
     params = stack_population(weights, dtype)
     with torch.no_grad():
-        losses, grads = Pass(params, arch, make_batch(sub, layout, table, dtype), core).backward()
+        losses, grads = Pass(params, arch, make_batch(sub, layout, table, dtype), recurrent_core(core)).backward()
     for block in expected:
         torch.testing.assert_close(losses[block].double(), expected[block], rtol=1e-5, atol=0)
     for name, g in truth.items():

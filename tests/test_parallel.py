@@ -25,10 +25,10 @@ from distributed import Client, LocalCluster
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
-from countgrid import grid, parallel, runner
 from countgrid import store as store_module
 from countgrid.config import CONF_DIR, gesture_table
 from countgrid.errors import InputError
+from countgrid.runs import grid, parallel, runner
 
 TINY = ("repetitions=2", "test_sets=2", "train.sub_epochs=200")
 TWO_CELLS = ("+study='1'", *(f"~study.cells.c{n}" for n in (2, 3, 5, 6, 7, 8)))  # c1 and c4
@@ -337,7 +337,7 @@ def test_our_local_cluster_keeps_mallocs_own_thresholds_and_workers_with_dasks_a
                 assert set(backend.client.run(dask.config.get, key).values()) == {value}, key
             assert "stealing" not in backend.client.cluster.scheduler.extensions
     assert not [w for w in warned if "8787" in str(w.message)]
-    with caplog.at_level(logging.WARNING, logger="countgrid.parallel"), parallel.connect(on(cluster), 2):
+    with caplog.at_level(logging.WARNING, logger="countgrid.runs.parallel"), parallel.connect(on(cluster), 2):
         pass
     assert "2 of the workers run with MALLOC_TRIM_THRESHOLD_ set" in caplog.text
     assert parallel.worker_config_file() in caplog.text
@@ -374,8 +374,7 @@ def test_a_worker_without_a_compiler_says_so_as_a_local_run_does(tmp_path):
 def test_where_a_sweep_ran_is_no_setting_to_compare():
     """Jobs of a sweep run on parallel=local and parallel=dask (any address) are one group of a sensitivity
     report: the backend changes no number."""
-    from countgrid import sensitivity
-
+    from countgrid.report import sensitivity
     class Run:
         def __init__(self, **settings):
             self.settings, self.overrides = settings, [f"{k}={v}" for k, v in settings.items()]
@@ -393,8 +392,7 @@ def test_each_round_of_the_benchmark_starts_the_local_workers_afresh_as_the_dask
     skip the start that the dask round pays and a user's command pays."""
     from joblib import Parallel, delayed
 
-    from countgrid import scaling
-
+    from countgrid.bench import scaling
     workers = []
 
     def timed(cfg):
@@ -415,7 +413,7 @@ def test_the_benchmark_times_dask_against_local_and_prints_the_planners_makespan
     """`countgrid-bench --dask` at a tiny length: what it prints, not how fast."""
     import re
 
-    from countgrid.bench import main
+    from countgrid.bench.speed import main
 
     main(["--dask", "--repetitions", "1", "--schedule", "20", "--rounds", "1"])
     out = capsys.readouterr().out

@@ -8,7 +8,7 @@ from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
 from countgrid.config import CONF_DIR
-from countgrid.data import GestureTable
+from countgrid.model.data import GestureTable
 from countgrid.robot import gestures
 from countgrid.robot.kinematics import Chain
 from countgrid.robot.solver import shoulder_margins
@@ -177,9 +177,9 @@ def test_the_robot_keys_defaults_read_todays_table_and_keep_every_stored_network
 
     from test_keys import STORED_KEYS
 
-    from countgrid import grid, keys
     from countgrid.config import gesture_table, robot_table
     from countgrid.robot import variants
+    from countgrid.runs import grid, keys
 
     every_default = [f"gestures.robot.{name}={value}" for name, value in variants.defaults().items()]
     assert set(NEW_CHOICES) <= set(variants.defaults())
@@ -260,7 +260,7 @@ def test_every_shipped_table_records_its_explained_variance_and_the_command_prin
     from conftest import run_countgrid
 
     from countgrid.robot import variants
-    from countgrid.robot.__main__ import explained_line
+    from countgrid.robot.variants import explained_line
 
     shipped_tables = variants.shipped_tables()
     assert len(shipped_tables) == 1 + len(variants.combinations())

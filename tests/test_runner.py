@@ -3,8 +3,8 @@ population when halving it would finish sooner (a repetition trains the same in 
 
 from hydra import compose, initialize_config_dir
 
-from countgrid import grid, runner
 from countgrid.config import CONF_DIR, gesture_table
+from countgrid.runs import grid, runner
 
 
 def planned(*overrides):

@@ -5,7 +5,7 @@ import hashlib
 import numpy as np
 import pytest
 
-from countgrid import scoring
+from countgrid.model import scoring
 
 T = 12
 
@@ -223,7 +223,7 @@ def sub_epoch_outputs(seed=0, networks=3):
 
 
 def test_the_default_rules_score_as_the_rules_before_them():
-    """The scores of these outputs by countgrid.scoring as it was before the rules were added (commit
+    """The scores of these outputs by countgrid.model.scoring as it was before the rules were added (commit
     1269e27's parent), pinned here: the default rules must give them to the bit."""
     outputs, gesture_index, objects, trigger = sub_epoch_outputs()
     result = scoring.score(outputs, gesture_index, objects, trigger, PROTOTYPES, 10, scoring.Rules())

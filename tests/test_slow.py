@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 from hydra import compose, initialize_config_dir
 
-from countgrid import grid
 from countgrid.config import CONF_DIR
-from countgrid.data import GestureTable, SubEpochStream
-from countgrid.training import evaluate, initial_weights, train_population, train_reference
+from countgrid.model.data import GestureTable, SubEpochStream
+from countgrid.runs import grid
+from countgrid.runs.training import evaluate, initial_weights, train_population, train_reference
 
 pytestmark = [pytest.mark.slow, pytest.mark.slow_ci]
 

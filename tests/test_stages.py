@@ -5,11 +5,11 @@ import pytest
 import torch
 from hydra import compose, initialize_config_dir
 
-from countgrid import grid
 from countgrid.config import CONF_DIR, ConfigError, validate
-from countgrid.data import Layout, draw_sub_epochs
-from countgrid.model import Architecture, forward, glorot_init, make_batch, stack_population
-from countgrid.stages import segments, transplant
+from countgrid.model.data import Layout, draw_sub_epochs
+from countgrid.model.network import Architecture, forward, glorot_init, make_batch, stack_population
+from countgrid.model.stages import segments, transplant
+from countgrid.runs import grid
 
 RECITE = Architecture(("trigger",), ("numbers",), False, 20)
 POINT = Architecture(("trigger", "visual"), ("gestures",), False, 68)
@@ -124,8 +124,8 @@ def test_by_default_the_L_and_NL_cells_start_from_the_same_stage_networks(study2
 
 
 def test_per_loop_stage_networks_are_stage_cells_of_each_loop_variant_with_keys_of_their_own(study2):
-    from countgrid import keys
     from countgrid.config import gesture_table
+    from countgrid.runs import keys
 
     shared_cfg, cfg = study2(), study2("study.stage2.stage_networks=per_loop")
     validate(cfg)
@@ -149,8 +149,8 @@ def test_per_loop_stage_networks_are_stage_cells_of_each_loop_variant_with_keys_
 
 
 def test_a_run_with_per_loop_stage_networks_starts_each_loop_variant_from_its_own(study2, monkeypatch):
-    from countgrid import runner
     from countgrid.config import gesture_table
+    from countgrid.runs import runner
 
     cfg = study2("study.stage2.stage_networks=per_loop", "repetitions=1", "test_sets=1", "train.sub_epochs=6",
                  "study.stages.recite.length=6", "n_jobs=1", "store=null")

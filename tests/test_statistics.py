@@ -8,8 +8,8 @@ import pandas as pd
 import pytest
 from scipy import stats as scipy_stats
 
-from countgrid import agreement, statistics
-from countgrid.report import TABLES as KINDS
+from countgrid.report import agreement, statistics
+from countgrid.report.build import TABLES as KINDS
 
 TABLES = ["report.md", "fidelity.csv", *KINDS.values()]  # what the report command writes beside figures/
 
@@ -63,7 +63,7 @@ def test_diverged_repetitions_are_left_out():
 def test_a_users_claim_is_reported_as_theirs_and_the_papers_as_the_papers():
     """A study's own claim (source: user, the schema's default) is not the paper's: claims.csv says whose it is
     and gives no paper_result; the report calls it "your claim" under "Your claims"."""
-    from countgrid.report import claims_heading, claims_markdown
+    from countgrid.report.build import claims_heading, claims_markdown
 
     rng = np.random.default_rng(3)
     frame = frame_of({"x": rng.normal(98, 1, 15), "y": rng.normal(85, 5, 15)})
@@ -148,7 +148,7 @@ def digest(folder):
 
 
 def test_the_report_command_regenerates_identical_files(tmp_path, app):
-    from countgrid.report import main as report_main
+    from countgrid.report.__main__ import main as report_main
 
     run = tmp_path / "run"
     app("+study=1", "repetitions=3", "test_sets=2", "train.sub_epochs=200", "store=null", f"hydra.run.dir={run}")
@@ -194,8 +194,7 @@ class FakeRun:
 
 
 def test_jobs_differing_only_in_padding_and_study_are_one_group():
-    from countgrid import sensitivity
-
+    from countgrid.report import sensitivity
     runs = [FakeRun(**{"+study": s, "gesture_pad": p, "reading": r})
             for s, p, r in [("1", "stay", "spec"), ("2", "stay", "spec"), ("2", "base", "spec"),
                             ("1", "stay", "inferred"), ("2", "stay", "inferred"), ("2", "base", "inferred")]]
@@ -208,15 +207,13 @@ def test_jobs_differing_only_in_padding_and_study_are_one_group():
 
 
 def test_groups_of_a_numeric_sweep_are_ordered_by_its_value():
-    from countgrid import sensitivity
-
+    from countgrid.report import sensitivity
     runs = [FakeRun(**{"gestures.scale": v}) for v in (1.0, 0.5, 0.75)]
     assert list(sensitivity.groups(runs)[1]) == ["gestures.scale=0.5", "gestures.scale=0.75", "gestures.scale=1.0"]
 
 
 def test_where_results_are_stored_or_how_many_workers_ran_them_is_no_setting_to_compare():
-    from countgrid import sensitivity
-
+    from countgrid.report import sensitivity
     runs = [FakeRun(**{"store": store, "n_jobs": n, "reading": r})
             for store, n, r in [("a.sqlite", 2, "spec"), ("b/", 4, "spec"), ("a.sqlite", 2, "inferred")]]
     swept, groups = sensitivity.groups(runs)

@@ -6,8 +6,8 @@ import yaml
 from conftest import run_countgrid
 from hydra import compose, initialize_config_dir
 
-from countgrid import grid
 from countgrid.config import CONF_DIR
+from countgrid.runs import grid
 
 SMOKE = ["+study=1", "tune.cells=[c1]", "search.trials=3", "search.repetitions=2", "search.validation_sets=2",
          "search.report_every=100", "train.sub_epochs=200", "n_jobs=1"]
@@ -98,7 +98,7 @@ def test_the_tuned_values_apply_only_to_their_study():
 def test_the_shared_choice_is_the_trial_with_the_best_mean_rank():
     import optuna
 
-    from countgrid.tune import best_mean_rank
+    from countgrid.tune.search import best_mean_rank
 
     study = optuna.create_study(direction="maximize")
     # per-cell scores (c1, c5); mean ranks 2.5, 2.5, 2, 3: the runner-up in both cells is the shared choice,
@@ -120,7 +120,7 @@ def test_the_shared_choice_is_the_trial_with_the_best_mean_rank():
 def test_a_stop_the_moment_a_trial_is_created_leaves_it_marked_failed_not_running(tmp_path, monkeypatch):
     import optuna
 
-    from countgrid.tune import _ask, _fail_running
+    from countgrid.tune.search import _ask, _fail_running
 
     storage = optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(str(tmp_path / "j")))
     study = optuna.create_study(study_name="s", storage=storage)

@@ -10,12 +10,13 @@ import pytest
 import torch
 from conftest import run_countgrid
 
-from countgrid import scoring
 from countgrid.config import CONF_DIR
-from countgrid.data import Layout, draw_sub_epochs
+from countgrid.engines import recurrent_core
 from countgrid.engines.backprop import Pass
-from countgrid.model import Architecture, forward, glorot_init, make_batch, sse, stack_population
-from countgrid.words import NUMBER_WORDS, WordsError, load, one_hot
+from countgrid.model import scoring
+from countgrid.model.data import Layout, draw_sub_epochs
+from countgrid.model.network import Architecture, forward, glorot_init, make_batch, sse, stack_population
+from countgrid.model.words import NUMBER_WORDS, WordsError, load, one_hot
 
 ENGLISH = Path(CONF_DIR) / "words" / "english.yaml"
 
@@ -131,7 +132,7 @@ def test_gradients_of_phonetic_outputs_equal_autograd(engine, dtype, rtol, loop,
     expected = sse(forward(truth, arch, batch), batch)
     sum(expected.values()).sum().backward()
     params = stack_population(weights, dtype)
-    losses, grads = Pass(params, arch, make_batch(sub, layout, table, dtype), engine).backward()
+    losses, grads = Pass(params, arch, make_batch(sub, layout, table, dtype), recurrent_core(engine)).backward()
     for block in expected:
         torch.testing.assert_close(losses[block].double(), expected[block].detach(), rtol=rtol, atol=0)
     for name, p in truth.items():
@@ -206,8 +207,8 @@ def test_the_phonetic_study_is_study_1_with_phonetic_words():
 
 
 def test_the_encoding_is_part_of_the_store_key(english):
-    from countgrid.keys import network_key
-    from countgrid.training import Job, Optimiser
+    from countgrid.runs.keys import network_key
+    from countgrid.runs.training import Job, Optimiser
 
     def key(words, units=NUMBER_WORDS):
         arch = Architecture(("trigger",), ("numbers",), False, 5, number_units=units)

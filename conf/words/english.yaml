@@ -1,6 +1,6 @@
 # English number words one..ten as phonological feature vectors, for numbers.encoding=phonetic
 # (numbers.words=english). Another language is another file like this one: numbers.words=NAME finds
-# conf/words/NAME.yaml, or give the path of a file of your own. countgrid/words.py reads it.
+# conf/words/NAME.yaml, or give the path of a file of your own. countgrid/model/words.py reads it.
 #
 # Pronunciations: the CMU Pronouncing Dictionary (cmudict 0.7b, Carnegie Mellon University), ARPAbet
 # symbols with stress digits (1: primary stress). The phoneme inventory is the ARPAbet of that dictionary

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import torch
 
-from countgrid.data import GestureTable, Layout, SubEpochs
-from countgrid.engines import LOSS_PARTS, TorchAdam
-from countgrid.model import Architecture, Batch, forward, make_batch, sse, weighted
+from countgrid.engines.base import LOSS_PARTS, TorchAdam
+from countgrid.model.data import GestureTable, Layout, SubEpochs
+from countgrid.model.network import Architecture, Batch, forward, make_batch, sse, weighted
 
 
 class AutogradEngine(TorchAdam):

@@ -22,9 +22,9 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from countgrid.data import GESTURE_DIMS, GestureTable, Layout, SubEpochs
-from countgrid.engines import LOSS_PARTS, TorchAdam
-from countgrid.model import Architecture, Batch, leaky
+from countgrid.engines.base import LOSS_PARTS, TorchAdam
+from countgrid.model.data import GESTURE_DIMS, GestureTable, Layout, SubEpochs
+from countgrid.model.network import Architecture, Batch, leaky
 
 CORES = ("torch", "compiled")
 
@@ -235,21 +235,16 @@ def recur_back(from_outputs: torch.Tensor, slope: torch.Tensor, back: torch.Tens
 
 
 def run_core(core, *args) -> dict:
-    """core: a name of CORES, or a callable with torch_core's signature (a reusing compiled.Core)."""
-    if callable(core):
-        return core(*args)
-    if core == "compiled":
-        from countgrid.engines.compiled import core as compiled_core
-
-        return compiled_core(*args)
-    return torch_core(*args)
+    """core: a callable with torch_core's signature (countgrid.engines.recurrent_core's, or a reusing
+    compiled.Core); None for torch_core."""
+    return (core or torch_core)(*args)
 
 
 class Pass:
     """One batch through the population: `outputs()` forward only, `backward()` losses and gradients."""
 
     def __init__(self, params: dict[str, torch.Tensor], arch: Architecture, inputs: Inputs | Batch,
-                 core="torch", loss_weights: dict[str, float] | None = None):
+                 core=None, loss_weights: dict[str, float] | None = None):
         self.params, self.arch, self.core = params, arch, core
         weights = loss_weights or {}
         self.inputs = inputs if isinstance(inputs, Inputs) else Inputs.of(arch, inputs)
@@ -346,7 +341,7 @@ class BackpropEngine(TorchAdam):
         losses = torch.zeros(count, inputs.networks, len(LOSS_PARTS), dtype=torch.float64)
         for c in range(count):
             with torch.no_grad():
-                parts, grads = Pass(self.params, self.arch, inputs[c], self.core, self.loss_weights).backward()
+                parts, grads = Pass(self.params, self.arch, inputs[c], torch_core, self.loss_weights).backward()
             for name, p in self.params.items():
                 p.grad = grads[name]
             self.step()

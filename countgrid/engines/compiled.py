@@ -25,10 +25,10 @@ from pathlib import Path
 import torch
 
 from countgrid.choices import MAX_OUTPUTS  # core.cpp's, checked by config.validate too
-from countgrid.data import GestureTable, Layout, SubEpochs
-from countgrid.engines import LOSS_PARTS
 from countgrid.engines.backprop import Inputs, Pass
-from countgrid.model import Architecture
+from countgrid.engines.base import LOSS_PARTS
+from countgrid.model.data import GestureTable, Layout, SubEpochs
+from countgrid.model.network import Architecture
 
 # -fno-math-errno: sqrt need not set errno, so it vectorises (the results are the same)
 FLAGS = ("-O3", "-march=native", "-fno-math-errno", "-std=c++17", "-shared", "-fPIC")

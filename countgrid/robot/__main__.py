@@ -9,9 +9,10 @@ from pathlib import Path
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
-from countgrid.cli import command
+from countgrid.command.cli import command
 from countgrid.config import ConfigError
 from countgrid.files import folder_problem, write_atomic
+from countgrid.robot.variants import explained_line
 
 log = logging.getLogger("countgrid.robot")
 # the robot keys that name a way of making the table, and their values (conf/robot/icub.yaml)
@@ -22,15 +23,6 @@ ROBOT_CHOICES = {
     "pca_scaling": ("centred", "standardised"),
     "pca_fit": ("postures", "targets"),
 }
-PAPER_EXPLAINED = 0.97  # Model outputs: "These 3 components carry more than 97% of the total statistical information"
-
-
-def explained_line(name: str, explained) -> str:
-    """A table's explained variance beside the paper's, naming a table that contradicts it."""
-    total = float(sum(explained))
-    verdict = "as the paper's" if total > PAPER_EXPLAINED else "CONTRADICTS the paper's"
-    return (f"{name}: PCA explained variance of {len(explained)} components {100 * total:.2f} % "
-            f"({', '.join(f'{100 * r:.2f}' for r in explained)}), {verdict} \"more than 97 %\"")
 
 
 def variant_robot(cfg: DictConfig) -> DictConfig:
@@ -62,7 +54,7 @@ def main(cfg: DictConfig) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from countgrid import figures
+    from countgrid.report import figures
     from countgrid.robot import variants
     from countgrid.robot.camera import EXAMPLE, SceneError, picture
     from countgrid.robot.gestures import point, write_table

@@ -21,10 +21,10 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import least_squares
 
+from countgrid.model.visual import CameraMaps
 from countgrid.robot.gestures import targets
 from countgrid.robot.kinematics import Chain
 from countgrid.robot.simulation import pb
-from countgrid.visual import CameraMaps
 
 SHAPES = ("sphere", "box", "cylinder")
 EYES = ("right", "left")

@@ -10,7 +10,7 @@ from pathlib import Path
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
-from countgrid.cli import command
+from countgrid.command.cli import command
 from countgrid.config import ConfigError
 from countgrid.files import folder_problem
 
@@ -30,8 +30,8 @@ def main(cfg: DictConfig) -> None:
         changed = variants.changed(cfg.variant)
         raise ConfigError(f"variant.{changed}", cfg.variant[changed],
                           "this command writes every combination; one is python -m countgrid.robot's variant.*")
-    from countgrid.robot.__main__ import explained_line
     from countgrid.robot.gestures import point, write_table
+    from countgrid.robot.variants import explained_line
 
     out.mkdir(parents=True, exist_ok=True)
     for picked in tqdm(variants.combinations(), desc="robot tables"):

@@ -23,7 +23,8 @@ import yaml
 from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
-from countgrid.config import CONF_DIR, ConfigError
+from countgrid.errors import ConfigError
+from countgrid.paths import CONF_DIR
 
 VARIANTS = Path(CONF_DIR) / "robot_variants.yaml"
 ROBOT = Path(CONF_DIR) / "robot" / "icub.yaml"
@@ -177,3 +178,14 @@ def generate(picked: dict, path: Path) -> None:
     except OSError as error:
         raise ConfigError(key, picked[changed(picked)], f"its generated table cannot be kept in {path.parent} "
                           f"({error.strerror or error}; set COUNTGRID_ROBOT_CACHE to a writable folder)") from None
+
+
+PAPER_EXPLAINED = 0.97  # Model outputs: "These 3 components carry more than 97% of the total statistical information"
+
+
+def explained_line(name: str, explained) -> str:
+    """A table's explained variance beside the paper's, naming a table that contradicts it."""
+    total = float(sum(explained))
+    verdict = "as the paper's" if total > PAPER_EXPLAINED else "CONTRADICTS the paper's"
+    return (f"{name}: PCA explained variance of {len(explained)} components {100 * total:.2f} % "
+            f"({', '.join(f'{100 * r:.2f}' for r in explained)}), {verdict} \"more than 97 %\"")

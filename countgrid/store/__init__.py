@@ -1,5 +1,5 @@
 """The results store: every trained network and every score of one, kept as soon as it exists and found by
-any later run (the keys are countgrid.keys'), and `python -m countgrid.store` to list, verify and prune it
+any later run (the keys are countgrid.runs.keys'), and `python -m countgrid.store` to list, verify and prune it
 (countgrid.store.command; docs/store.md).
 
 Two records, two keys:

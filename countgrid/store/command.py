@@ -23,14 +23,13 @@ from collections import defaultdict
 from pathlib import Path
 
 from countgrid.errors import FAULT, InputError, Parser, guarded
-from countgrid.keys import REFERENCE_DIGITS
 from countgrid.store import FolderStore, Store, StoreError, is_folder, open_store
+from countgrid.store.records import REFERENCE_DIGITS, UNKNOWN, spans
 
 # What a network record says trained it, as `ls` groups and `prune --where` selects (repetition and host
 # select too); a record written before a field existed has it "unknown".
 GROUPS = ("study", "cell", "reading", "seed", "sub_epochs")
 WHERE = (*GROUPS, "repetition", "host")
-UNKNOWN = "unknown"
 NONE = "-"  # a field a record has, empty: the study of a run of one condition
 
 
@@ -71,18 +70,6 @@ def size(n: float) -> str:
             return f"{n:.0f} {unit}" if unit == "B" else f"{n:.1f} {unit}"
         n /= 1000
     return ""
-
-
-def spans(numbers: list[str] | list[int]) -> str:
-    """Repetitions as ranges: 0-14, or 0-4, 7 (unknown ones as such)."""
-    known = sorted(int(n) for n in numbers if str(n).isdigit())
-    parts, start = [], None
-    for i, n in enumerate(known):
-        start = n if start is None else start
-        if i + 1 == len(known) or known[i + 1] != n + 1:
-            parts.append(f"{start}" if start == n else f"{start}-{n}")
-            start = None
-    return ", ".join(parts + ([UNKNOWN] if len(known) < len(numbers) else []))
 
 
 def inventory(store, networks: set[str] | None = None) -> dict:

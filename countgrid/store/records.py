@@ -38,6 +38,10 @@ LAYOUTS = {
     # it replaced keeps the old record's hash, so verify (and a run) finds it damaged and it is trained again
     "hashes": ["key", "sha256"],
 }
+# The hex digits of a key that a reference to a record keeps (store_keys.json, a search's trials): 64 bits,
+# so two records share a reference about never, and if they did `countgrid-store prune` would keep both.
+REFERENCE_DIGITS = 16
+
 # A store written by an earlier format holds this table; its records are of other keys and never found.
 FORMER_TABLES = {"repetitions"}
 # What a run does with a damaged network record (store_on_damage): train it again, or stop.
@@ -201,3 +205,18 @@ class Base:
 
     def __exit__(self, *exc):
         self.close()
+
+
+UNKNOWN = "unknown"
+
+
+def spans(numbers: list[str] | list[int]) -> str:
+    """Repetitions as ranges: 0-14, or 0-4, 7 (unknown ones as such)."""
+    known = sorted(int(n) for n in numbers if str(n).isdigit())
+    parts, start = [], None
+    for i, n in enumerate(known):
+        start = n if start is None else start
+        if i + 1 == len(known) or known[i + 1] != n + 1:
+            parts.append(f"{start}" if start == n else f"{start}-{n}")
+            start = None
+    return ", ".join(parts + ([UNKNOWN] if len(known) < len(numbers) else []))

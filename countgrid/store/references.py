@@ -9,7 +9,7 @@ import json
 from pathlib import Path
 
 from countgrid.errors import InputError
-from countgrid.keys import REFERENCE_DIGITS
+from countgrid.store.records import REFERENCE_DIGITS
 
 RUN_KEYS = "store_keys.json"
 

@@ -11,7 +11,7 @@ from hydra.plugins.search_path_plugin import SearchPathPlugin
 class CountgridSweeps(SearchPathPlugin):
     def manipulate_search_path(self, search_path: ConfigSearchPath) -> None:
         try:
-            from countgrid.config import CONF_DIR, sweeps_dir
+            from countgrid.paths import CONF_DIR, sweeps_dir
         except ImportError:  # a countgrid that cannot be imported must not stop other Hydra apps
             return
 

@@ -1,0 +1,3 @@
+"""The fit: a search over readings of the paper, each trial a set of the catalogue's choices judged by
+its distance to the published values (`python -m countgrid.fit`): the search (search), the runs of the
+paper a trial needs (trial), the fitted and held-out values (folds), and fit.md (report)."""
