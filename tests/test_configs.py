@@ -38,7 +38,7 @@ def test_every_option_of_every_group_composes_and_validates(hydra_conf, group):
 @pytest.mark.parametrize("group, root", [("pretrain", "config"), ("search", "tune"), ("robot", "robot_gestures"),
                                          ("fit", "fit")])
 def test_every_stage_search_space_and_robot_composes_under_its_command(hydra_conf, group, root):
-    from countgrid.config import STAGE_KEYS, validate_condition
+    from countgrid.config.study import STAGE_KEYS, validate_condition
 
     for option in group_options(group):
         # a stage is checked against the stage schema where a study mounts it

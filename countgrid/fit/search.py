@@ -151,7 +151,7 @@ def study_name(cfg: DictConfig, fold, base: list[str], dims: list[Dimension], mo
 def reading_points(dims: list[Dimension]) -> dict[str, dict]:
     """The shipped readings (conf/reading/) as choices: every dimension at its spec value but for the keys
     the reading sets."""
-    from countgrid.config import READINGS_DIR, _flat_keys
+    from countgrid.config.readings import READINGS_DIR, _flat_keys
 
     spec = {d.key: d.spec for d in dims}
     out = {}
