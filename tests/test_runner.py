@@ -4,7 +4,7 @@ population when halving it would finish sooner (a repetition trains the same in 
 from hydra import compose, initialize_config_dir
 
 from countgrid.config import CONF_DIR, gesture_table
-from countgrid.runs import grid, runner
+from countgrid.runs import grid, planning
 
 
 def planned(*overrides):
@@ -16,11 +16,11 @@ def planned(*overrides):
 
 def test_a_long_stage_beside_a_short_one_is_split_between_the_workers():
     settings, cells = planned("+study='2'")
-    stages = runner.plan(settings, [c for c in cells if c.is_stage])  # 1A (recitation: 2 sequences) and 1B
+    stages = planning.plan(settings, [c for c in cells if c.is_stage])  # 1A (recitation: 2 sequences) and 1B
     assert sorted(len(u.job.repetitions) for u in stages) == [15, 15]
-    split = runner.balanced(stages, settings.n_jobs)
+    split = planning.balanced(stages, settings.n_jobs)
     assert sorted((u.cell.name, len(u.job.repetitions)) for u in split) == [("1A", 15), ("1B", 7), ("1B", 8)]
-    assert runner.makespan(split, 2) < 0.6 * runner.makespan(stages, 2)
+    assert planning.makespan(split, 2) < 0.6 * planning.makespan(stages, 2)
     # every repetition still trained exactly once
     assert sorted((u.cell.name, k) for u in split for k in u.job.repetitions) == \
         sorted((u.cell.name, k) for u in stages for k in u.job.repetitions)
@@ -28,16 +28,16 @@ def test_a_long_stage_beside_a_short_one_is_split_between_the_workers():
 
 def test_five_cells_on_two_workers_split_the_odd_one_and_an_even_grid_stays_whole():
     settings, cells = planned("+study=camera", "visual=ideal")
-    five = runner.balanced(runner.plan(settings, cells), 2)
+    five = planning.balanced(planning.plan(settings, cells), 2)
     assert sorted(len(u.job.repetitions) for u in five) == [7, 8, 15, 15, 15, 15]
     settings, cells = planned("+study='1'")
-    eight = runner.plan(settings, cells)
-    assert runner.balanced(eight, 2) == eight
+    eight = planning.plan(settings, cells)
+    assert planning.balanced(eight, 2) == eight
     settings, cells = planned("condition=c8")  # 8 + 7 already: halving more cannot finish sooner
-    assert sorted(len(u.job.repetitions) for u in runner.balanced(runner.plan(settings, cells), 2)) == [7, 8]
+    assert sorted(len(u.job.repetitions) for u in planning.balanced(planning.plan(settings, cells), 2)) == [7, 8]
 
 
 def test_one_worker_gets_the_populations_as_they_are():
     settings, cells = planned("+study='2'")
-    stages = runner.plan(settings, [c for c in cells if c.is_stage])
-    assert runner.balanced(stages, 1) == stages
+    stages = planning.plan(settings, [c for c in cells if c.is_stage])
+    assert planning.balanced(stages, 1) == stages

@@ -5,7 +5,7 @@ Two things, in one command:
   workers) on the same machine, in turns (--rounds of each, the fastest kept), each starting its workers
   afresh as a user's command does, with nothing stored: the wall time of each, `dask/local:` their ratio,
   and whether the numbers are the same;
-- the planner's makespan (runner.makespan over runner.cost, the populations split as a run splits them for
+- the planner's makespan (planning.makespan over planning.cost, the populations split as a run splits them for
   that many workers) of Study 1 and of the whole paper (Study 1 and Study 2 under both paddings, each
   network once) on 1, 2, 8, 32 and 128 workers, as a share of one worker's. Pure arithmetic: nothing
   trains. `no barrier` hands every population out at once, as the dask backend does (a Stage 2
@@ -40,10 +40,10 @@ def _grid(cfg):
 
 def _populations(grids: list, workers: int) -> tuple[list, list]:
     """The stage and cell populations of the grids (settings, cells) for `workers` workers, each network once."""
-    from countgrid.runs import keys, runner
+    from countgrid.runs import keys, planning
     stages, cells, seen = [], [], set()
     for settings, grid_cells in grids:
-        for unit in runner.plan(dataclasses.replace(settings, n_jobs=workers), grid_cells):
+        for unit in planning.plan(dataclasses.replace(settings, n_jobs=workers), grid_cells):
             new = []
             for i, k in enumerate(unit.job.repetitions):
                 if (key := keys.network_key(unit.job, k)) not in seen:
@@ -56,13 +56,13 @@ def _populations(grids: list, workers: int) -> tuple[list, list]:
 
 def makespans(studies: list[tuple[str, ...]]) -> dict[int, tuple[float, float]]:
     """Per number of workers: (no barrier, stages first), in the cost model's units."""
-    from countgrid.runs import runner
+    from countgrid.runs import planning
     grids = [_grid(_composed(*overrides))[:2] for overrides in studies]
     out = {}
     for w in WORKERS:
         stages, cells = _populations(grids, w)
-        together = runner.makespan(runner.balanced(stages + cells, w), w)
-        phased = sum(runner.makespan(runner.balanced(units, w), w) for units in (stages, cells) if units)
+        together = planning.makespan(planning.balanced(stages + cells, w), w)
+        phased = sum(planning.makespan(planning.balanced(units, w), w) for units in (stages, cells) if units)
         out[w] = (together, phased)
     return out
 
@@ -110,5 +110,5 @@ def dask_against_local(repetitions: int, sub_epochs: int, n_jobs: int, rounds: i
           f"{rounds}: parallel=local {local:.1f} s, parallel=dask {dask:.1f} s (each starting its workers); "
           f"the same numbers: {'yes' if same else 'NO'}")
     print(f"dask/local: {dask / local:.3f}")
-    print("\nthe planner's makespan (runner.makespan), a share of one worker's:")
+    print("\nthe planner's makespan (planning.makespan), a share of one worker's:")
     print("\n".join(makespan_table()))

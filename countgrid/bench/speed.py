@@ -259,7 +259,7 @@ def bench_condition(name: str, cell: Cell, table, layout, args) -> dict:
     from joblib import delayed
 
     from countgrid.engines.compiled import cache_dir
-    from countgrid.runs.runner import populations
+    from countgrid.runs.planning import populations
     from countgrid.runs.training import Job, Optimiser
 
     arch, layout = cell.arch(args.hidden), cell.layout(layout)

@@ -1,3 +1,4 @@
 """A run: the grid of cells a config describes (grid), what trains a network and its key in the store
-(keys, training), the repetitions planned, trained, reused and scored (runner) on local workers or a dask
-cluster (parallel, cluster_logs), and what produced them (provenance)."""
+(keys, training), the repetitions planned into populations (planning), trained, reused and scored (runner)
+with what the store had and was given kept in a ledger (ledger), on local workers or a dask cluster
+(parallel, cluster_logs), and what produced them (provenance)."""

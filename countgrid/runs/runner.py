@@ -7,6 +7,8 @@ it): a run trains the networks the store lacks, scores again the stored ones who
 run's scoring settings is missing, and reuses the rest as they are. Within a run, two cells trained alike
 share one network. Concurrent jobs on one SQLite store claim the networks they train, and a job that
 needs a network another is training waits for it.
+How the repetitions are split into populations is countgrid.runs.planning's arithmetic; what a phase
+found in the store, claimed, took, trained and wrote back is kept by its ledger (countgrid.runs.ledger).
 
 A task is one population (up to train.max_population repetitions of one cell). Workers run with one
 torch thread each, since two single-thread processes beat one two-thread process on 2 cores for
@@ -20,7 +22,6 @@ from __future__ import annotations
 import dataclasses
 import logging
 import socket
-import time
 import warnings
 from collections import Counter
 from contextlib import contextmanager
@@ -36,7 +37,9 @@ from countgrid.model.network import Architecture, stack_population
 from countgrid.model.stages import Segment, transplant
 from countgrid.runs import keys
 from countgrid.runs.grid import Cell, Settings
+from countgrid.runs.ledger import Ledger, Tally
 from countgrid.runs.parallel import ClusterError, Local, Task
+from countgrid.runs.planning import Population, balanced, cost, plan
 from countgrid.runs.training import DTYPES, Job, evaluate, initial_weights, train_population
 from countgrid.store import FolderStore, Network, Store
 
@@ -45,8 +48,6 @@ log = logging.getLogger(__name__)
 # stored: joblib's warning that it cancelled them would be a second line after the command's one.
 warnings.filterwarnings("ignore", r"\d+ tasks which were still being processed by the workers have been cancelled",
                         UserWarning)
-# How often a job waiting for networks that another job is training looks for them (seconds).
-POLL_SECONDS = 2.0
 
 
 @dataclass
@@ -57,32 +58,6 @@ class RepetitionResult:
     losses: np.ndarray  # [sub_epochs, 2]
     weights: dict = field(default_factory=dict)
     origin: str = "trained"  # where its network came from: trained here, or a stored cell's
-
-
-@dataclass
-class Tally:
-    """How a run came by its networks, for the log, run.json and the report."""
-
-    trained: int = 0  # networks trained by this run
-    reused: int = 0  # networks found in the store (scored again or not)
-    rescored: int = 0  # of those, scored again (a scoring setting the store had not seen)
-    shared: int = 0  # repetitions that share a network with another cell of this run
-
-    def as_dict(self) -> dict:
-        return dataclasses.asdict(self)
-
-
-def split(repetitions: int, max_population: int) -> list[tuple[int, ...]]:
-    """Repetitions 0..R-1 in consecutive populations of at most max_population, as even as possible."""
-    parts = -(-repetitions // max_population)
-    return [tuple(int(k) for k in chunk) for chunk in np.array_split(np.arange(repetitions), parts)]
-
-
-def populations(repetitions: int, max_population: int, n_jobs: int, cells: int) -> list[tuple[int, ...]]:
-    """How one cell's repetitions are split: populations of at most max_population, and enough of them
-    that a grid of `cells` cells keeps all n_jobs workers busy."""
-    parts = max(-(-repetitions // max_population), -(-n_jobs // cells))
-    return split(repetitions, -(-repetitions // min(parts, repetitions)))
 
 
 def describe(cell: Cell, job: Job, k: int) -> dict:
@@ -190,71 +165,29 @@ def row_of(cell: Cell, job: Job, k: int, network: Network, scores: dict) -> dict
     }
 
 
-@dataclass
-class Population:
-    """A population to train: a cell and the job (a cell built on pre-trained stages gets its initial
-    weights where it trains: Starts)."""
-
-    cell: Cell
-    job: Job
-
-    def subset(self, indices: list[int]) -> Population:
-        job = dataclasses.replace(self.job, repetitions=tuple(self.job.repetitions[i] for i in indices))
-        return Population(self.cell, job)
-
-
-def plan(settings: Settings, cells: list[Cell]) -> list[Population]:
-    """The populations of a grid of cells."""
-    return [Population(cell, cell.job(settings, reps)) for cell in cells
-            for reps in populations(settings.repetitions, settings.max_population, settings.n_jobs, len(cells))]
-
-
-def origin_text(origin: dict) -> str:
-    study = f", study {origin['study']}" if origin.get("study") else ""
-    return f"{origin.get('cell', '?')}{study} of the store"
-
-
 class _Run:
-    """One phase of a run (the stages, or the cells): what the store has, what is trained and scored.
-    `start` trains (or, on dask, submits) what the store lacks; `finish`, once the backend has drained,
-    scores again what needs it and gives the phase's results."""
+    """One phase of a run (the stages, or the cells): what is trained and scored, its networks' bookkeeping
+    kept by its ledger (countgrid.runs.ledger). `start` trains (or, on dask, submits) what the store lacks;
+    `finish`, once the backend has drained, scores again what needs it and gives the phase's results."""
 
     def __init__(self, settings: Settings, units: list[Population], table: GestureTable,
                  store: Store | FolderStore | None, tally: Tally, label: str, backend, starts=None):
-        self.settings, self.units, self.table, self.store, self.tally, self.label = \
-            settings, units, table, store, tally, label
+        self.settings, self.units, self.table, self.label = settings, units, table, label
         self.backend = backend
         self.starts = starts  # unit -> the repetitions' initial weights (a transplant's Starts), or None
-        self.nkey = {(u.cell.name, k): keys.network_key(u.job, k) for u in units for k in u.job.repetitions}
-        self.skey = {nk: keys.score_key(nk, settings.test_sets, settings.rules) for nk in self.nkey.values()}
-        self.networks: dict[str, Network] = {}
-        self.scores: dict[str, dict] = {}
-        self.trained: set[str] = set()
+        self.ledger = Ledger(settings, units, store, tally, label)
         self.task_of: dict[str, str] = {}  # network key -> the key of the task that trains it
-        self.first: dict[str, str] = {}  # network key -> the cell of this run that trains it
-        for (cell, _), nk in self.nkey.items():
-            self.first.setdefault(nk, cell)
 
     def start(self) -> None:
-        unique = list(dict.fromkeys(self.nkey.values()))
-        self.tally.shared += len(self.nkey) - len(unique)
-        if self.store is not None:
-            self.networks = self.store.networks(unique)
-            self.scores = self.store.scores([self.skey[nk] for nk in unique])
-            self.tally.reused += len(self.networks)
-        missing = [nk for nk in unique if nk not in self.networks]
-        if self.store is not None:
-            log.info("%s: %d networks in %s, %d to train", self.label, len(self.networks), self.store.path,
-                     len(missing))
+        ledger = self.ledger
+        missing = ledger.look()
         while missing:
-            ours, theirs = self.store.claim(missing) if self.store is not None else (missing, [])
-            if stored := [nk for nk in missing if nk not in ours and nk not in theirs]:
-                self._take(stored)  # another job stored them after this one looked
+            ours, theirs = ledger.claim(missing)
             if ours:
                 self._train(set(ours))
             if theirs:
-                self._wait(theirs)
-            missing = [nk for nk in missing if nk not in self.networks and nk not in self.task_of]
+                ledger.wait(theirs)
+            missing = [nk for nk in missing if nk not in ledger.networks and nk not in self.task_of]
 
     def finish(self) -> list[RepetitionResult]:
         self._rescore()
@@ -263,29 +196,24 @@ class _Run:
     def source(self, cell: str, k: int):
         """Repetition k of a cell of this phase, for a population that starts from it: its weights, or the
         backend's future of the task training it with k."""
-        nk = self.nkey[(cell, k)]
-        if nk in self.networks:
-            return self.networks[nk].weights
+        nk = self.ledger.nkey[(cell, k)]
+        if nk in self.ledger.networks:
+            return self.ledger.networks[nk].weights
         return self.backend.future(self.task_of[nk]), k
 
     def _result(self, u: Population, k: int) -> RepetitionResult:
-        nk = self.nkey[(u.cell.name, k)]
-        network = self.networks[nk]
-        if nk not in self.trained:
-            origin = origin_text(network.origin)
-        elif self.first[nk] == u.cell.name:
-            origin = "trained"
-        else:
-            origin = f"{self.first[nk]} of this run"
-        row = row_of(u.cell, u.job, k, network, self.scores[self.skey[nk]])
-        return RepetitionResult(row, network.losses, network.weights, origin)
+        ledger = self.ledger
+        nk = ledger.nkey[(u.cell.name, k)]
+        network = ledger.networks[nk]
+        row = row_of(u.cell, u.job, k, network, ledger.scores[ledger.skey[nk]])
+        return RepetitionResult(row, network.losses, network.weights, ledger.origin(u.cell.name, nk))
 
     def _pending(self, ours: set[str]) -> list[Population]:
         """The populations that train the claimed networks, each network once (in its first cell)."""
-        pending = []
+        pending, nkey, first = [], self.ledger.nkey, self.ledger.first
         for u in self.units:
             indices = [i for i, k in enumerate(u.job.repetitions)
-                       if (nk := self.nkey[(u.cell.name, k)]) in ours and self.first[nk] == u.cell.name]
+                       if (nk := nkey[(u.cell.name, k)]) in ours and first[nk] == u.cell.name]
             if indices:
                 pending.append(u.subset(indices))
         return pending
@@ -295,11 +223,11 @@ class _Run:
         # Largest first, so that the last population to finish is a small one and no worker idles long.
         pending = sorted(pending, key=cost, reverse=True)
         log.info("%s: %d populations on %d workers", self.label, len(pending), self.settings.n_jobs)
-        s, tasks = self.settings, []
+        s, tasks, nkey, skey = self.settings, [], self.ledger.nkey, self.ledger.skey
         for u in pending:
-            nks = [self.nkey[(u.cell.name, k)] for k in u.job.repetitions]
+            nks = [nkey[(u.cell.name, k)] for k in u.job.repetitions]
             # the task is named by what it computes: the same work has the same key on any client
-            key = "population-" + keys.digest([nks, [self.skey[nk] for nk in nks]])
+            key = "population-" + keys.digest([nks, [skey[nk] for nk in nks]])
             self.task_of.update(dict.fromkeys(nks, key))
             starts = self.starts(u) if self.starts is not None else None
             # what the store's records say trained them (their repetition is added per network), never their key
@@ -309,99 +237,26 @@ class _Run:
             tasks.append(Task(key, train_and_score, (u.job, self.table, s.test_sets, s.rules,
                                                      trained_by, *transplanted),
                               len(u.job.repetitions) * u.job.sub_epochs))
-        self.backend.submit(tasks, lambda i, finished: self._record(pending[i], finished), self.label)
-
-    def _record(self, u: Population, finished: list) -> None:
-        """Store a finished population's networks and scores (in this process: the client owns the store)."""
-        networks, scores = [], []
-        for k, network, columns in finished:
-            nk = self.nkey[(u.cell.name, k)]
-            networks.append((nk, network))
-            scores.append((self.skey[nk], nk, columns))
-            self.networks[nk], self.scores[self.skey[nk]] = network, columns
-            self.trained.add(nk)
-        if self.store is not None:
-            self.store.add(networks, scores)
-        self.tally.trained += len(finished)
-        log.info("%s: repetitions %s trained", u.cell.name, [k for k, _, _ in finished])
-
-    def _take(self, keys: list[str]) -> list[str]:
-        """Take what the store has of `keys`, another job's networks with their scores; the keys it has not."""
-        found = self.store.networks(keys)
-        self.networks.update(found)
-        self.scores.update(self.store.scores([self.skey[nk] for nk in found]))
-        self.tally.reused += len(found)
-        return [nk for nk in keys if nk not in found]
-
-    def _wait(self, theirs: list[str]) -> None:
-        """Wait until another job has stored the networks it claimed (or has stopped: then they are claimed
-        again by the loop in `run`)."""
-        log.info("%s: waiting for %d networks that another job is training", self.label, len(theirs))
-        while True:
-            theirs = self._take(theirs)
-            if not theirs:
-                return
-            if self.store.claim(theirs)[0]:  # its job stopped before storing them: `run` trains them
-                return
-            time.sleep(POLL_SECONDS)
+        self.backend.submit(tasks, lambda i, finished: self.ledger.record(pending[i].cell.name, finished),
+                            self.label)
 
     def _rescore(self) -> None:
         """Score the networks that have no score under this run's scoring settings (found in the store, or
         trained by another job), a population at a time."""
-        done = 0
+        done, ledger = 0, self.ledger
         for u in self.units:
-            todo = [k for k in u.job.repetitions if self.skey[self.nkey[(u.cell.name, k)]] not in self.scores]
+            todo = [k for k in u.job.repetitions if ledger.skey[ledger.nkey[(u.cell.name, k)]] not in ledger.scores]
             if not todo:
                 continue
             job = dataclasses.replace(u.job, repetitions=tuple(todo))
-            nks = [self.nkey[(u.cell.name, k)] for k in todo]
-            columns = score(job, [self.networks[nk] for nk in nks], self.table, self.settings.test_sets,
+            nks = [ledger.nkey[(u.cell.name, k)] for k in todo]
+            columns = score(job, [ledger.networks[nk] for nk in nks], self.table, self.settings.test_sets,
                             self.settings.rules)
-            records = [(self.skey[nk], nk, c) for nk, c in zip(nks, columns)]
-            for key, _, c in records:
-                self.scores[key] = c
-            if self.store is not None:
-                self.store.add([], records)
-            self.tally.rescored += len(records)
+            records = [(ledger.skey[nk], nk, c) for nk, c in zip(nks, columns)]
+            ledger.rescored(records)
             done += len(records)
         if done:
             log.info("%s: %d stored networks scored again (new scoring settings)", self.label, done)
-
-
-def cost(unit: Population) -> float:
-    """Rough work of a population: repetitions x sub-epochs x network steps x the recurrent, input and output
-    products (a recitation stage's sub-epoch has 2 sequences, not 22)."""
-    a, layout = unit.job.arch, unit.job.layout
-    outputs = sum(a.output_size(b) for b in a.outputs)
-    steps = layout.sequences * layout.steps * layout.substeps
-    return len(unit.job.repetitions) * unit.job.sub_epochs * steps * a.hidden * (a.hidden + a.input_size + outputs)
-
-
-def makespan(units: list[Population], n_jobs: int) -> float:
-    """When the last worker finishes, by `cost`, with the populations handed out largest first (as _train does)."""
-    loads = [0.0] * n_jobs
-    for unit in sorted(units, key=cost, reverse=True):
-        loads[loads.index(min(loads))] += cost(unit)
-    return max(loads)
-
-
-def balanced(units: list[Population], n_jobs: int) -> list[Population]:
-    """The populations, halved while that shortens the makespan by more than 1 %: beside a long population a
-    short one (Study 2's Stage 1B and 1A) or an odd one out (five cells on two workers) would leave a worker
-    idle to the end. A repetition trains the same in any population, so this changes no number."""
-    while True:
-        now, best = makespan(units, n_jobs), None
-        for i, unit in enumerate(units):
-            n = len(unit.job.repetitions)
-            if n < 2:
-                continue
-            halves = [unit.subset(list(range((n + 1) // 2))), unit.subset(list(range((n + 1) // 2, n)))]
-            trial = units[:i] + halves + units[i + 1:]
-            if (span := makespan(trial, n_jobs)) < 0.99 * now and (best is None or span < best[0]):
-                best = (span, trial)
-        if best is None:
-            return units
-        units = best[1]
 
 
 def run_study(settings: Settings, cells: list[Cell], table: GestureTable, store: Store | FolderStore | None,
@@ -449,7 +304,7 @@ def _stopping(phases: list[_Run], store: Store | FolderStore | None):
     def kept() -> str:
         if store is None:
             return "nothing is kept (store=null)"
-        return f"{sum(len(phase.trained) for phase in phases)} networks this run trained are in {store.path}"
+        return f"{sum(len(phase.ledger.trained) for phase in phases)} networks this run trained are in {store.path}"
 
     try:
         with stop_on_signals():
