@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import dataclasses
-import json
 import logging
 import sqlite3
 import time
@@ -26,7 +25,6 @@ from countgrid.config import (
     validate,
     vocabulary,
 )
-from countgrid.files import write_atomic
 from countgrid.model.words import table_path
 from countgrid.runs import provenance
 
@@ -41,7 +39,7 @@ def run(cfg: DictConfig, out_dir: Path, choices: dict, overrides: list[str] = ()
     from omegaconf import OmegaConf
 
     from countgrid.report import build as report
-    from countgrid.runs import grid, parallel, runner
+    from countgrid.runs import folder, grid, parallel, runner
     from countgrid.store import StoreError, open_store
 
     prepare_engine(cfg)
@@ -56,7 +54,7 @@ def run(cfg: DictConfig, out_dir: Path, choices: dict, overrides: list[str] = ()
     settings = dataclasses.replace(grid.settings(cfg, table), origin=(("reading", reading),))
     # written before anything trains: a prune beside this run keeps what it is making (docs/store.md)
     references = {"store": str(cfg.store) if cfg.store else None, **grid.run_keys(settings, cells)}
-    write_atomic(out_dir / "store_keys.json", lambda tmp: tmp.write_text(json.dumps(references)))
+    folder.write_store_keys(out_dir, references)
     try:
         with parallel.connect(OmegaConf.to_container(cfg.parallel), settings.n_jobs) as backend:
             results, tally = runner.run_study(settings, cells, table, store, backend)
@@ -80,7 +78,9 @@ def run(cfg: DictConfig, out_dir: Path, choices: dict, overrides: list[str] = ()
     }
     if info["camera"]:  # what the robot's eye saw, for the report (before it is built)
         scene_picture(cfg, out_dir / "figures" / "scene.png")
-    report.write_run(out_dir, results, info, networks=bool(cfg.keep_weights))
+    # the results whole first: a report that cannot be built leaves the run's results behind
+    folder.write_run(out_dir, results, info, networks=bool(cfg.keep_weights))
+    report.build([out_dir], out_dir)
     log.info("results: %s", out_dir / "results.csv")
     log.info("report:  %s", out_dir / "report.md")
 

@@ -10,7 +10,7 @@ from scipy import stats
 from countgrid.config import CONF_DIR
 from countgrid.report import agreement, sensitivity, statistics
 from countgrid.report.__main__ import main as report_main
-from countgrid.report.build import headline
+from countgrid.report.markdown import headline
 from countgrid.runs import grid
 
 MARGIN = agreement.EQUIVALENCE_MARGIN

@@ -67,8 +67,8 @@ def kept_run(tmp_path, app):
 
 def test_a_run_that_keeps_its_networks_writes_each_repetition_that_scores_as_reported(kept_run):
     from countgrid.config import gesture_table
-    from countgrid.report.analysis import Run
     from countgrid.runs import grid
+    from countgrid.runs.folder import Run
     from countgrid.runs.training import evaluate
 
     networks = look.load_networks(kept_run)

@@ -63,7 +63,7 @@ def test_diverged_repetitions_are_left_out():
 def test_a_users_claim_is_reported_as_theirs_and_the_papers_as_the_papers():
     """A study's own claim (source: user, the schema's default) is not the paper's: claims.csv says whose it is
     and gives no paper_result; the report calls it "your claim" under "Your claims"."""
-    from countgrid.report.build import claims_heading, claims_markdown
+    from countgrid.report.markdown import claims_heading, claims_markdown
 
     rng = np.random.default_rng(3)
     frame = frame_of({"x": rng.normal(98, 1, 15), "y": rng.normal(85, 5, 15)})

@@ -1,134 +1,21 @@
-"""What the report states, computed from saved runs before anything is written: each cell's summary
-beside the paper, the published values with Welch's test and the equivalence test, the claims, the
-omnibus ANOVAs, the counting errors, the loss curves by group (countgrid.report writes them)."""
+"""What the report states, computed from saved runs (as countgrid.runs.folder reads them) before anything
+is written: each cell's summary beside the paper, the published values with Welch's test and the
+equivalence test, the claims, the omnibus ANOVAs, the counting errors, the loss curves by group
+(countgrid.report writes them)."""
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import scipy.stats
-import yaml
-from omegaconf import OmegaConf
 
-from countgrid.config import CONF_DIR, ConfigError, reading_settings
-from countgrid.errors import InputError
 from countgrid.model.scoring import ERRORS, MEASURES, SWAPPED, confusion_column
-from countgrid.model.words import NUMBER_WORDS, Vocabulary, table_path
+from countgrid.model.words import NUMBER_WORDS
 from countgrid.report import statistics
-from countgrid.runs import grid
+from countgrid.runs.folder import Run, read_losses, recorded_words, repetition_key
 from countgrid.runs.grid import STAGE_2
-from countgrid.store.records import spans
-
-
-def read_results(file: Path) -> pd.DataFrame:
-    """A run's results.csv, or InputError naming it: one row per repetition, with its cell and scores."""
-    try:
-        # copied to consolidate it: read_csv leaves a block per column, and with a phonetic run's 110 confusion
-        # columns pandas warns of fragmentation at every column added
-        frame = pd.read_csv(file, keep_default_na=True).copy()
-    except (OSError, UnicodeDecodeError, pd.errors.ParserError, pd.errors.EmptyDataError) as error:
-        why = getattr(error, "strerror", None) or str(error).splitlines()[0]
-        raise InputError(f"{file} cannot be read as the results table python -m countgrid writes ({why})") from None
-    if missing := [c for c in ("cell", "repetition", "diverged") if c not in frame.columns]:
-        raise InputError(f"{file} is not a results table python -m countgrid writes: it has no column "
-                         f"{', '.join(missing)}")
-    return frame
-
-
-def read_info(file: Path) -> dict:
-    """A run's run.json, or InputError naming it."""
-    try:
-        info = json.loads(file.read_text())
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
-        why = getattr(error, "strerror", None) or str(error).splitlines()[0]
-        raise InputError(f"{file} cannot be read as the run.json python -m countgrid writes ({why})") from None
-    if not isinstance(info, dict):
-        raise InputError(f"{file} is not the run.json python -m countgrid writes (a JSON object)")
-    return info
-
-
-def require_whole(file: Path, frame: pd.DataFrame, info: dict | None) -> None:
-    """Refuse a results.csv cut short (a copy interrupted, a disk filled): its last line cut, or rows missing
-    that its run.json says the run made (every cell it lists, repetitions 0..repetitions-1)."""
-    with open(file, "rb") as f:
-        f.seek(max(f.seek(0, 2) - 1, 0))
-        if f.read(1) not in (b"\n", b""):
-            raise InputError(f"{file} is cut short: its last line ends part-way through a row; copy it again "
-                             "from the run (or rerun the run: its networks are found in the store)")
-    cells, repetitions = (info or {}).get("networks", {}).get("cells"), (info or {}).get("repetitions")
-    if not isinstance(cells, dict) or not isinstance(repetitions, int):
-        return  # a run.json of before the cells were recorded: nothing to compare with
-    have = {(str(c), int(k)) for c, k in zip(frame["cell"], frame["repetition"]) if pd.notna(k)}
-    lacking = {cell: [k for k in range(repetitions) if (str(cell), k) not in have] for cell in cells}
-    if lacking := {cell: ks for cell, ks in lacking.items() if ks}:
-        count = sum(len(ks) for ks in lacking.values())
-        raise InputError(f"{file} lacks {count} of the {repetitions * len(cells)} rows its run.json says the run "
-                         f"made ({'; '.join(f'{cell} repetitions {spans(ks)}' for cell, ks in lacking.items())}): "
-                         "cut short? copy it again from the run, or rerun the run (its networks are in the store)")
-
-
-class Run:
-    """A saved run directory: its config, cells, results and what was recorded about it."""
-
-    def __init__(self, path: Path):
-        self.path = path
-        try:
-            cfg = OmegaConf.load(path / ".hydra" / "config.yaml")
-            hydra_cfg = OmegaConf.load(path / ".hydra" / "hydra.yaml")
-        except (OSError, yaml.YAMLError) as error:
-            # one line, not a traceback: a folder that only looks like a run (results.csv copied alone)
-            why = getattr(error, "strerror", None) or str(error).splitlines()[0]
-            raise InputError(f"{path} is not a whole run directory: its .hydra/config.yaml and hydra.yaml, which "
-                             f"python -m countgrid writes, cannot be read ({why})") from None
-        choices = OmegaConf.to_container(hydra_cfg.hydra.runtime.choices)
-        self.cfg, self.choices = cfg, choices
-        overrides = path / ".hydra" / "overrides.yaml"
-        self.overrides = [str(o) for o in OmegaConf.load(overrides)] if overrides.exists() else []
-        self.frame = read_results(path / "results.csv")
-        info = path / "run.json"
-        # run.json records what the config does not (checksum, versions, wall time); older runs lack it.
-        self.info = read_info(info) if info.exists() else {
-            "title": cfg.study.title if cfg.get("study") else None, "seed": cfg.seed,
-            "repetitions": cfg.repetitions, "test_sets": cfg.test_sets, "gesture_pad": cfg.gesture_pad.name,
-            "gesture_table": cfg.gestures.table or "robot table", "gesture_checksum": "not recorded",
-            "versions": "not recorded"}
-        require_whole(path / "results.csv", self.frame, self.info if info.exists() else None)
-        self.info.setdefault("reading", reading_settings(cfg, choices))
-        recorded = (self.info.get("number_words") or {}).get("table")
-        if recorded and not table_path(str(cfg.numbers.words), CONF_DIR).is_file():
-            cfg.numbers.words = recorded  # a relative path, read from elsewhere: the file the run found
-        try:
-            # the run's own search path: a cell's condition by name is found where the run found it
-            self.cells = grid.cells(cfg, choices, list(hydra_cfg.hydra.get("searchpath") or []))
-        except ConfigError as error:
-            raise InputError(f"{path}: {error}") from None
-        claims = cfg.study.get("claims") if cfg.get("study") else None
-        if cfg.get("study") and claims is None:  # a run saved before its study declared claims
-            declared = Path(CONF_DIR) / "study" / f"{cfg.study.name}.yaml"
-            claims = OmegaConf.load(declared).study.get("claims") if declared.exists() else None
-        self.claims = OmegaConf.to_container(claims) if claims else []
-
-    def setting(self, key: str):
-        """A setting of this run by its override key: a config group's choice, or a config value."""
-        return self.choices[key] if key in self.choices else OmegaConf.select(self.cfg, key, default=None)
-
-
-def find_runs(paths: list[Path]) -> list[Run]:
-    runs = []
-    for path in paths:
-        if (path / "results.csv").exists():
-            runs.append(Run(path))
-        else:
-            subs = sorted((p for p in path.iterdir() if (p / "results.csv").exists()),
-                          key=lambda p: (not p.name.isdigit(), int(p.name) if p.name.isdigit() else 0, p.name))
-            if not subs:
-                raise InputError(f"no results.csv in {path} or its job folders: not a run or multirun directory")
-            runs += [Run(p) for p in subs]
-    return runs
 
 
 def summary(runs: list[Run]) -> pd.DataFrame:
@@ -191,13 +78,6 @@ def synchrony_table(frame: pd.DataFrame) -> pd.DataFrame:
     ok = frame[~frame.diverged.astype(bool) & frame.synchrony.notna()]
     table = ok.groupby(["gesture_pad", "cell"], sort=False).synchrony.agg(["mean", "std", "count"])
     return table.rename(columns={"std": "sd", "count": "n"}).reset_index()
-
-
-def recorded_words(run: Run) -> Vocabulary | None:
-    """A run's phonetic number words, as its run.json recorded them (None: one unit per word)."""
-    w = run.info.get("number_words")
-    return None if not w else Vocabulary(w["name"], tuple(w["words"]), tuple(w["units"]),
-                                         tuple(tuple(c) for c in w["code"]))
 
 
 def confusion_matrix(rows: pd.DataFrame) -> np.ndarray:
@@ -325,7 +205,7 @@ def loss_groups(a: Analysis) -> dict[str, list[np.ndarray]]:
         if "stage" in frame:
             frame = frame[frame.stage.astype(str).isin([STAGE_2, "nan"])]
         labels = a.labelled(frame.cell.astype(str), frame.gesture_pad.astype(str))
-        with np.load(run.path / "losses.npz") as losses:
+        with read_losses(run.path) as losses:
             for label, cell, k in zip(labels, frame.cell, frame.repetition):
-                curves.setdefault(label, []).append(losses[f"{cell}/{k}"])
+                curves.setdefault(label, []).append(losses[repetition_key(cell, k)])
     return curves

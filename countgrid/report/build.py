@@ -1,4 +1,4 @@
-"""What a run leaves: results.csv, losses.npz, run.json, and the report built from them.
+"""The report of saved runs: report.md, its tables and figures, built from their run folders.
 
 `python -m countgrid.report <run dir> [<run dir> ...] [--out DIR]` rebuilds report.md, fidelity.csv,
 the statistics' tables (claims.csv, omnibus.csv, posthoc.csv, counting_errors.csv, word_confusions.csv;
@@ -11,246 +11,37 @@ sensitivity.md beside them (countgrid.report.sensitivity).
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from countgrid.files import save_arrays, write_atomic
-from countgrid.model.scoring import ERRORS, MEASURES, confusion_column
-from countgrid.model.words import NUMBER_WORDS
-from countgrid.runs import provenance
+from countgrid.files import write_atomic
+from countgrid.model.scoring import ERRORS
+from countgrid.report.markdown import (
+    claims_heading,
+    claims_markdown,
+    errors_markdown,
+    fidelity_markdown,
+    headline,
+    mean_sd,
+    omnibus_lines,
+    pretraining_tables,
+    provenance_lines,
+    reading_line,
+    table_markdown,
+    words_markdown,
+)
+from countgrid.runs.folder import find_runs, recorded_words, tidy
 
-# pandas, scipy, pingouin and matplotlib are imported by the functions that use them: `countgrid-report
+# pandas, scipy, pingouin, matplotlib and the analysis are imported by the functions that use them: `countgrid-report
 # --help` and a missing run folder end before any of them would be needed
 if TYPE_CHECKING:
-    import pandas as pd
-
     from countgrid.report import figures
     from countgrid.report.analysis import Analysis
 
-FIRST = ["study", "cell", "condition", "repetition", "seed", "counting", "gestures", "diverged", "final_loss"]
-DETAILS = ["stage", "pretrain", "gesture_pad", "loop", "hidden", "lr", "tau", "substeps", "sub_epochs", "synchrony",
-           "diverged_at", "final_loss_numbers", "final_loss_gestures", "reading"]
-PRETRAIN_ORDER = ["No", "1A", "1B", "Both"]
-# results.csv's columns that count something: written as integers (blank where there is no count)
-COUNTS = ["repetition", "seed", "hidden", "substeps", "sub_epochs", "diverged_at", "responses"]
-COUNT_PREFIXES = ("errors_", "said_")
-# The run's tables, each a file of its own (docs/outputs.md is their codebook), and the names their
-# columns get there: the frames keep the names of the libraries that made them (pingouin's A, B, F).
+# The run's tables, each a file of its own (docs/outputs.md is their codebook); their columns get
+# identifier names there (countgrid.runs.folder.tidy).
 TABLES = {"claims": "claims.csv", "omnibus": "omnibus.csv", "posthoc": "posthoc.csv",
           "errors": "counting_errors.csv", "words": "word_confusions.csv"}
-RENAMED = {"F": "f", "A": "cell_a", "B": "cell_b", "mean_A": "mean_a", "mean_B": "mean_b", "anova": "test"}
-
-
-def column_name(name: str) -> str:
-    """A column name that is an identifier in pandas, R and SQL alike: `gestures.scale` -> gestures_scale,
-    `incorrect_%` -> incorrect_pct, `stay c3 counting` -> stay_c3_counting."""
-    name = RENAMED.get(name, name).replace("%", "pct")
-    return "_".join(part for part in "".join(c if c.isalnum() else "_" for c in name).split("_") if part)
-
-
-def tidy(frame: pd.DataFrame) -> pd.DataFrame:
-    """A table as a file has it: identifier column names."""
-    return frame.rename(columns=column_name)
-
-
-def results_frame(rows: list[dict]) -> pd.DataFrame:
-    """One row per (cell, repetition), in a fixed column order whatever produced the rows; identifier
-    column names, counts as integers, and `condition` only where some cell is not a condition of its own
-    name (Study 2's L_1A is condition c4; Study 1's c4 is condition c4, said once, as `cell`)."""
-    import pandas as pd
-
-    frame = tidy(pd.DataFrame(rows))
-    if "condition" in frame and (frame.condition.astype(str) == frame.cell.astype(str)).all():
-        frame = frame.drop(columns="condition")
-    for c in frame.columns:
-        if c in COUNTS or c.startswith(COUNT_PREFIXES):
-            frame[c] = frame[c].astype("Int64")
-    by_n = [f"{m}_n{n}" for m in MEASURES for n in range(1, 100) if f"{m}_n{n}" in frame.columns]
-    errors = [c for c in ["responses"] + [f"errors_{k}" for k in ERRORS] if c in frame.columns]
-    said = [c for d in range(1, NUMBER_WORDS + 1) for w in range(NUMBER_WORDS + 1)
-            if (c := confusion_column(d, w)) in frame.columns]
-    known = [c for c in FIRST + DETAILS if c in frame.columns] + errors + by_n + said
-    return frame[known + sorted(c for c in frame.columns if c not in known)]
-
-
-def write_run(out_dir: Path, results, info: dict, networks: bool = False) -> None:
-    """results.csv, losses.npz (per sub-epoch: numbers part, gestures part) and run.json, then the report;
-    with `networks`, networks.npz too: every repetition's trained weights, as `cell/repetition/parameter`."""
-    out_dir.mkdir(parents=True, exist_ok=True)
-    reading = info["reading"]
-    frame = results_frame([{**r.row, "reading": reading["name"], **reading["keys"]} for r in results])
-    save_arrays(out_dir / "losses.npz", {f"{r.row['cell']}/{r.row['repetition']}": r.losses for r in results})
-    if networks:
-        save_arrays(out_dir / "networks.npz", {f"{r.row['cell']}/{r.row['repetition']}/{name}": w
-                                               for r in results for name, w in r.weights.items()})
-    write_atomic(out_dir / "run.json", lambda tmp: tmp.write_text(json.dumps(info, indent=1)))
-    write_atomic(out_dir / "results.csv", lambda tmp: frame.to_csv(tmp, index=False))
-    build([out_dir], out_dir)
-
-
-# ----------------------------------------------------------------------------- tables
-
-def _ms(mean, sd) -> str:
-    import pandas as pd
-
-    if mean is None or pd.isna(mean):
-        return "-"
-    return f"{mean:.1f} ({sd:.1f})" if not pd.isna(sd) else f"{mean:.1f}"
-
-
-def headline(fidelity: pd.DataFrame, claims: pd.DataFrame) -> str:
-    """The report's first line: how many published values this run reproduces (indistinguishable, and
-    equivalent within the margin), how far from them it is (the distance, and the spread distance of the
-    SDs), and how many claims."""
-    from countgrid.report import agreement
-    line = f"**{agreement.line(fidelity)}**; "
-    if claims.empty:
-        return line + "no claims declared"
-    reproduced, untestable = (int((claims.verdict == v).sum()) for v in ("reproduced", "not testable"))
-    return line + (f"**{reproduced} of {len(claims)} claims reproduced**"
-                   + (f" ({untestable} not testable)" if untestable else ""))
-
-
-def fidelity_markdown(f: pd.DataFrame) -> str:
-    import pandas as pd
-
-    from countgrid.report import agreement, statistics
-    if f.empty:
-        return "This run covers none of the paper's published values."
-    margin = f"±{agreement.EQUIVALENCE_MARGIN:g}"
-    lines = [f"Each published value against ours: Welch's t-test from the two summaries (ours over the non-diverged "
-             f"repetitions, the paper's n = {statistics.PAPER_REPETITIONS}); indistinguishable at p > "
-             f"{statistics.FIDELITY_ALPHA}. Equivalent: the two one-sided tests (TOST) put the difference within "
-             f"{margin} percentage points at p < {agreement.EQUIVALENCE_ALPHA}. The distance sums t² over the "
-             "testable values; the spread z compares the two SDs (the log of their ratio in its standard errors), "
-             f"and the spread distance sums z² (docs/agreement.md); the floored z, each SD floored at "
-             f"{agreement.SD_FLOOR:g} points (one test response), is bounded at the ceiling.", "",
-             f"| pad | cell | measure | ours | paper | diff | t | t² | p | verdict | TOST p ({margin}) | equivalent "
-             "| spread z | floored z |", "|" + "---|" * 14]
-    for _, r in f.iterrows():
-        stats = ["-", "-", "-"] if pd.isna(r.p) else [f"{r.t:.2f}", f"{r.t2:.2f}", f"{r.p:.2g}"]
-        tost = ["-", "-"] if pd.isna(r.tost_p) else [f"{r.tost_p:.2g}", "yes" if r.equivalent else "no"]
-        ours, paper = f"{_ms(r['mean'], r.sd)} (n = {r.n})", _ms(r.paper_mean, r.paper_sd)
-        lines.append(f"| {r.gesture_pad} | {r.cell} | {r.measure} | {ours} | {paper} | {r['diff']:+.1f} | "
-                     + " | ".join(stats) + f" | {r.verdict} | " + " | ".join(tost)
-                     + "".join(f" | {'-' if pd.isna(z) else f'{z:+.2f}'}" for z in (r.spread_z, r.spread_z_floored))
-                     + " |")
-    return "\n".join(lines + ["", agreement.line(f) + "."])
-
-
-def table_markdown(s: pd.DataFrame) -> str:
-    import pandas as pd
-
-    head = ["cell", "condition", "loop"]
-    for m in MEASURES:
-        head += [f"{m} (ours)", f"{m} (paper)", "diff"]
-    head += ["diverged"]
-    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    for _, r in s.iterrows():
-        row = [r.cell, r.description, "yes" if r.loop else "no"]
-        for m in MEASURES:
-            paper = r[f"{m}_paper"]
-            row += [_ms(r[f"{m}_mean"], r[f"{m}_sd"]), _ms(paper, r[f"{m}_paper_sd"]),
-                    f"{r[f'{m}_mean'] - paper:+.1f}" if not pd.isna(paper) and not pd.isna(r[f"{m}_mean"]) else "-"]
-        row.append(f"{r.diverged} / {r.repetitions}")
-        lines.append("| " + " | ".join(map(str, row)) + " |")
-    return "\n".join(lines)
-
-
-def pretraining_tables(s: pd.DataFrame) -> str:
-    """Tables II and III: rows padding x loop, columns pre-training, 'ours (paper)'."""
-    from countgrid.runs.grid import STAGE_2
-
-    stage2 = s[s.stage.astype(str) == STAGE_2]
-    if stage2.empty:
-        return ""
-    out = []
-    for m, name in (("counting", "Table II: counting"), ("gestures", "Table III: gestures")):
-        cols = [c for c in PRETRAIN_ORDER if c in set(stage2.pretrain)]
-        lines = [f"### {name}, mean (SD): ours / paper", "",
-                 "| pad | loop | " + " | ".join(cols) + " |", "|---|---|" + "---|" * len(cols)]
-        for (pad, loop), rows in stage2.groupby(["gesture_pad", "loop"], sort=False):
-            cells = []
-            for c in cols:
-                r = rows[rows.pretrain == c]
-                if r.empty:
-                    cells.append("-")
-                    continue
-                r = r.iloc[0]
-                cells.append(f"{_ms(r[f'{m}_mean'], r[f'{m}_sd'])} / {_ms(r[f'{m}_paper'], r[f'{m}_paper_sd'])}")
-            lines.append(f"| {pad} | {'L' if loop else 'NL'} | " + " | ".join(cells) + " |")
-        out.append("\n".join(lines))
-    return "\n\n".join(out)
-
-
-def claims_markdown(claims: pd.DataFrame) -> str:
-    import pandas as pd
-
-    if claims.empty:
-        return "No claims are declared for this study."
-    from countgrid.report.statistics import expected_result
-
-    counts = claims.verdict.value_counts()
-    lines = [", ".join(f"{counts.get(v, 0)} {v}" for v in ("reproduced", "not reproduced", "not testable")), "",
-             "| claim | claimed | ours: mean a / mean b | F | p | np2 | verdict |", "|---|---|---|---|---|---|---|"]
-    for _, c in claims.iterrows():
-        # the paper's claims as the paper states them; a study's own as its author's
-        paper = f"paper: {c.paper_result}" if c.source == "paper" else f"your claim: {expected_result(c)}"
-        means = f"{c.mean_a:.1f} / {c.mean_b:.1f}" if not pd.isna(c.mean_a) and not pd.isna(c.mean_b) else "-"
-        stats = ["-", "-", "-"] if pd.isna(c.p) else [f"{c.F:.2f}" if not pd.isna(c.F) else "-", f"{c.p:.2g}",
-                                                      f"{c.np2:.2f}" if not pd.isna(c.np2) else "-"]
-        lines.append(f"| {c.claim} | {paper} | {means} | " + " | ".join(stats) + f" | {c.verdict} |")
-    return "\n".join(lines)
-
-
-def claims_heading(claims: pd.DataFrame) -> str:
-    """Whose claims the section tests: the paper's, yours, or both."""
-    sources = set(claims.source) if "source" in claims and len(claims) else {"paper"}
-    return {frozenset({"paper"}): "The paper's claims", frozenset({"user"}): "Your claims"}.get(
-        frozenset(sources), "Claims: the paper's and yours")
-
-
-def errors_markdown(e: pd.DataFrame) -> str:
-    import pandas as pd
-
-    if e.empty:
-        return "No counting output in this run."
-    kinds = [k for k in ERRORS if k in e.columns]
-    head = ["pad", "cell", "incorrect responses"] + [k.replace("_", " ") for k in kinds]
-    lines = ["Share of the incorrect responses (percent) of each kind; 'incorrect responses' is the share of all "
-             "scored responses.", "", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    for _, r in e.iterrows():
-        vals = [f"{r[k]:.0f}" if not pd.isna(r[k]) else "-" for k in kinds]
-        lines.append(f"| {r.gesture_pad} | {r.cell} | {r['incorrect_%']:.1f} | " + " | ".join(vals) + " |")
-    return "\n".join(lines)
-
-
-def words_markdown(w: pd.DataFrame) -> str:
-    """The phonetic runs' confusions: to silence, to another word, and whether the other word is a similar one."""
-    lines = ["At the steps where a word is due (every scored response, all repetitions): the share said as silence "
-             "and as another word; of the other words, the share that is similar to the word due (nearer than the "
-             "median distance between two number words) against the share of similar pairs (what confusions "
-             "spread evenly would give); the mean phonetic distance (Euclidean, in feature units) of the "
-             "confusions against all pairs'; Spearman's rho over the 90 ordered pairs of the confusion counts "
-             "with the phonetic distance (negative: near words confused more) and with the distance in the count "
-             "|due - said|; the most frequent confusions.", "",
-             "| pad | cell | words | silent % | other word % (n) | similar % (chance) | distance (chance) | "
-             "rho phonetic (p) | rho count (p) | most frequent |", "|---|---|---|---|---|---|---|---|---|---|"]
-    for _, r in w.iterrows():
-        lines.append(f"| {r.gesture_pad} | {r.cell} | {r.words} | {r['silent_%']:.2f} | {r['wrong_word_%']:.2f} "
-                     f"({r.wrong_words}) | "
-                     f"{_num(r['similar_%'], 0)} ({r['similar_chance_%']:.0f}) | {_num(r.distance, 2)} "
-                     f"({r.distance_chance:.2f}) | "
-                     f"{_num(r.rho_phonetic, 2)} ({_num(r.p_phonetic, 2, 'g')}) | "
-                     f"{_num(r.rho_count, 2)} ({_num(r.p_count, 2, 'g')}) | {r.top or '-'} |")
-    return "\n".join(lines)
-
-
-def _num(value, digits: int, kind: str = "f") -> str:
-    import pandas as pd
-
-    return "-" if pd.isna(value) else f"{value:.{digits}{kind}}"
 
 
 # ----------------------------------------------------------------------------- the report
@@ -280,7 +71,7 @@ def draw(a: Analysis, fig_dir: Path, title: str) -> bool:
     import pandas as pd
 
     from countgrid.report import figures, forest, statistics
-    from countgrid.report.analysis import loss_groups, recorded_words
+    from countgrid.report.analysis import loss_groups
 
     fig_dir.mkdir(exist_ok=True)
     s = a.summary
@@ -306,31 +97,6 @@ def draw(a: Analysis, fig_dir: Path, title: str) -> bool:
                        f"{title}: each published value, ours against the paper's")
 
 
-def camera_line(camera: dict) -> str:
-    angles = camera["angles_deg"]
-    pixels = camera["object_pixels"]
-    return (f"visual input from the iCub's {camera['eye']} eye (neck {angles['neck_pitch']:.1f}, "
-            f"{angles['neck_roll']:.1f}, {angles['neck_yaw']:.1f} deg; eyes tilt {angles['eyes_tilt']:.1f}, pan "
-            f"{angles['eye_pan']:.1f} deg), an object {min(pixels):.0f}-{max(pixels):.0f} px by location, "
-            f"{camera['renders']} renders; the composed maps against real renders of {camera['checked_scenes']} "
-            f"random scenes: largest difference {camera['largest_error']:.2g}")
-
-
-def reading_line(info: dict) -> str:
-    reading = info["reading"]
-    keys = ", ".join(f"{k}={v}" for k, v in reading["keys"].items())
-    return f"reading {reading['name']} ({keys})"
-
-
-def omnibus_lines(a: Analysis) -> list[str]:
-    lines = []
-    for pad, summ, pairs in a.omnibus:
-        significant = pairs[pairs.p < 0.05]
-        lines.append(f"| {pad} | {summ['measure']} | {summ['groups']} | {summ['anova']} | {summ['F']:.2f} | "
-                     f"{summ['p']:.2g} | {summ['np2']:.2f} | {summ['posthoc']} | {len(significant)} of {len(pairs)} |")
-    return lines
-
-
 def write_tables(a: Analysis, out_dir: Path) -> None:
     """fidelity.csv and a file per kind of statistics table, with identifier column names (tidy): the
     counting errors' kind columns are percentages of the incorrect responses, so named <kind>_pct."""
@@ -338,17 +104,6 @@ def write_tables(a: Analysis, out_dir: Path) -> None:
     tables["counting_errors.csv"] = tables["counting_errors.csv"].rename(columns={k: f"{k}_pct" for k in ERRORS})
     for name, table in tables.items():
         write_atomic(out_dir / name, lambda tmp, t=tidy(table): t.to_csv(tmp, index=False))
-
-
-def provenance_lines(a: Analysis) -> list[str]:
-    """The report header's lines on what the runs saw (the camera), what produced them, and how it scores."""
-    lines = [f"- {run.path.name}: {camera_line(run.info['camera'])}" for run in a.runs if run.info.get("camera")]
-    windows = sorted({str(r.info["reading"]["keys"].get("scoring.gesture_window")) for r in a.runs})
-    lines += [f"- {run.path.name}: {provenance.summary(run.info)}" for run in a.runs if provenance.summary(run.info)]
-    return lines + [f"- versions: {provenance.versions_line(a.runs[0].info['versions'])}",
-                    "- scores in percent over the test sets; mean (SD, ddof = 1) over non-diverged repetitions;",
-                    f"  gestures scored over the window {', '.join(windows)} (scoring.gesture_window; "
-                    "docs/model.md#scoring: n_plus_1, the first n+1 elements)", ""]
 
 
 def write_report(a: Analysis, out_dir: Path) -> None:
@@ -392,7 +147,7 @@ def write_report(a: Analysis, out_dir: Path) -> None:
                   "number word being said (positive: the word comes after the gesture), per repetition the mean "
                   "over the steps where both happen; mean (SD) over the repetitions.", "",
                   "| pad | cell | lag (substeps) | repetitions |", "|---|---|---|---|"]
-        lines += [f"| {r.gesture_pad} | {r.cell} | {_ms(r.mean, r.sd)} | {r.n} |" for r in a.synchrony.itertuples()]
+        lines += [f"| {r.gesture_pad} | {r.cell} | {mean_sd(r.mean, r.sd)} | {r.n} |" for r in a.synchrony.itertuples()]
         lines += ["", "![synchrony](figures/synchrony.png)", ""]
     if any((run.path / "figures" / "scene.png").exists() for run in a.runs):
         lines += ["## What the robot's eye sees", "", "A scene of the camera input (visual=camera): the image, "
@@ -413,7 +168,7 @@ def build(paths: list[Path], out_dir: Path) -> list[Path]:
     setting in out_dir/<setting>/ and sensitivity.md, .csv and figures/sensitivity.png in out_dir.
     Returns the report files written."""
     from countgrid.report import figures, forest, sensitivity
-    from countgrid.report.analysis import analyse, find_runs
+    from countgrid.report.analysis import analyse
 
     runs = find_runs(paths)
     swept, groups = sensitivity.groups(runs)

@@ -30,8 +30,8 @@ from countgrid.files import folder_problem
 if TYPE_CHECKING:
     import pandas as pd
 
-    from countgrid.report.analysis import Run
     from countgrid.runs import grid
+    from countgrid.runs.folder import Run
 
 # The read-out's ridge, relative to the mean variance of a hidden unit: enough to keep the normal
 # equations well posed when saturated sigmoid units are nearly constant, far too small to bias the fit.
@@ -176,8 +176,8 @@ def inspect_run(path: Path, out: Path, drawn: int = 3) -> Path:
     from countgrid.config import ConfigError, gesture_table
     from countgrid.files import write_atomic
     from countgrid.report import figures
-    from countgrid.report.analysis import Run
     from countgrid.runs import grid
+    from countgrid.runs.folder import Run
 
     run = Run(path)
     networks = load_networks(path)

@@ -1,3 +1,4 @@
 """A run: the grid of cells a config describes (grid), what trains a network and its key in the store
 (keys, training), the repetitions planned, trained, reused and scored (runner) on local workers or a dask
-cluster (parallel, cluster_logs), and what produced them (provenance)."""
+cluster (parallel, cluster_logs), what produced them (provenance), and the run folder they are written to
+and read back from (folder)."""
