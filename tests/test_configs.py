@@ -49,7 +49,7 @@ def test_every_stage_search_space_and_robot_composes_under_its_command(hydra_con
         elif group == "search":
             assert cfg.search.lr.low < cfg.search.lr.high and cfg.search.trials > 0
         elif group == "fit":
-            from countgrid.fit.search import dimensions
+            from countgrid.fit.space import dimensions
 
             assert dimensions(cfg.fit)
         else:

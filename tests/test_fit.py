@@ -287,11 +287,14 @@ def test_a_trial_lacking_one_held_out_value_is_judged_on_the_others():
     held-out values' runs (fit.judge=chosen) is not judged."""
     from omegaconf import OmegaConf
 
+    from countgrid.fit import evaluations
     from countgrid.fit import report as fit_report
     from countgrid.fit import search as fit
     search = object.__new__(fit.Search)  # no run composed: judged against the four values above
-    search.catalogue, search.dims, search.seed_labels = CATALOGUE.assign(cell=["c4", "L_No", "L_No", "L_No"]), [], [0]
-    search.cfg = OmegaConf.create({"fit": {"penalty": 2.0, "distance": "means"}})
+    search.dims, search.evaluations = [], object.__new__(evaluations.Evaluations)
+    judged = search.evaluations
+    judged.catalogue, judged.seed_labels = CATALOGUE.assign(cell=["c4", "L_No", "L_No", "L_No"]), [0]
+    judged.cfg = OmegaConf.create({"fit": {"penalty": 2.0, "distance": "means"}})
     fold = split.fold("f", ["I"], ["II", "III"], CATALOGUE)
     made = {"stay c4 counting": [84.0, 8.0, 15], "base L_No counting": [80.0, 10.0, 15]}
     row = fit_report._row(search, fold, made, {})

@@ -98,7 +98,7 @@ def test_the_tuned_values_apply_only_to_their_study():
 def test_the_shared_choice_is_the_trial_with_the_best_mean_rank():
     import optuna
 
-    from countgrid.tune.search import best_mean_rank
+    from countgrid.tune.results import best_mean_rank
 
     study = optuna.create_study(direction="maximize")
     # per-cell scores (c1, c5); mean ranks 2.5, 2.5, 2, 3: the runner-up in both cells is the shared choice,

@@ -34,14 +34,15 @@ def _row(search, fold, values: dict, off: dict) -> dict:
     from countgrid.fit.evaluations import value_names
     from countgrid.report.agreement import mean_summary
 
-    fitted = search.judge(values, fold.fit, each=True)
-    held_out = search.judge(values, fold.held_out, each=True) if set(fold.held_out) & value_names(values) else \
+    evaluations = search.evaluations
+    fitted = evaluations.judge(values, fold.fit, each=True)
+    held_out = evaluations.judge(values, fold.held_out, each=True) if set(fold.held_out) & value_names(values) else \
         [dict.fromkeys(fitted[0], float("nan"))] * len(fitted)
     return {"moved": "; ".join(f"{k}={v}" for k, v in off.items()) or "(spec reading)", "k": len(off),
             **{d.key: off.get(d.key, d.spec) for d in search.dims},
-            "objective": search.score(values, fold, len(off)),
+            "objective": evaluations.score(values, fold, len(off)),
             **_judged("fit", mean_summary(fitted)), **_judged("held_out", mean_summary(held_out)),
-            **_seeded("fit", fitted, search.seed_labels), **_seeded("held_out", held_out, search.seed_labels)}
+            **_seeded("fit", fitted, evaluations.seed_labels), **_seeded("held_out", held_out, evaluations.seed_labels)}
 
 
 def rows(search, studies, readings) -> list[dict]:
@@ -55,7 +56,7 @@ def rows(search, studies, readings) -> list[dict]:
                 continue
             ev = t.user_attrs["evaluation"]
             off = {d.key: t.params[d.key] for d in search.dims if t.params.get(d.key, d.spec) != d.spec}
-            values = search.known_values({**search.spec, **t.params}) or ev["values"]
+            values = search.evaluations.known_values({**search.spec, **t.params}) or ev["values"]
             out.append({"fold": fold.label, "mode": mode, "trial": t.number, "reading": "",
                         **_row(search, fold, values, off),
                         **{f"networks_{k}": v for k, v in ev["networks"].items()}})
@@ -142,9 +143,9 @@ def catalogue_markdown(search) -> list[str]:
 
 def markdown(frame, search, forest: bool = True) -> str:
     from countgrid.report import agreement
-    f = search.cfg.fit
-    seeds = (f" Every trial trained and judged at seeds {', '.join(map(str, search.seeds))}: each figure is "
-             "its mean over them." if search.seeds else "")
+    f, at = search.cfg.fit, search.evaluations.seeds
+    seeds = (f" Every trial trained and judged at seeds {', '.join(map(str, at))}: each figure is "
+             "its mean over them." if at else "")
     spreads = (" plus their spread distance (the sum of squared log SD ratio z),"
                if f.distance == "means_and_spreads" else "")
     lines = [f"# Which reading explains the paper: space `{f.name}`, split `{f.split}`, mode `{f.mode}`", "",
@@ -194,6 +195,8 @@ def forest_fidelities(search, studies, readings) -> dict[str, list]:
     published values at each seed."""
     import optuna
 
+    from countgrid.fit.evaluations import fidelities
+
     names = list(dict.fromkeys(n for fold in search.folds for n in fold.fit + fold.held_out))
     chosen: dict[str, tuple[list[str], object]] = {}
     for fold, _, study in studies:
@@ -205,11 +208,12 @@ def forest_fidelities(search, studies, readings) -> dict[str, list]:
     for label, t in chosen.items():
         off = {d.key: t.params[d.key] for d in search.dims if t.params.get(d.key, d.spec) != d.spec}
         moved = "; ".join(f"{k}={v}" for k, v in off.items()) or "(spec reading)"
-        values = search.known_values({**search.spec, **t.params}) or t.user_attrs["evaluation"]["values"]
+        values = search.evaluations.known_values({**search.spec, **t.params}) or t.user_attrs["evaluation"]["values"]
         marks.setdefault(moved, ([], values))[0].append(label)
-    out = {f"chosen ({', '.join(folds)}): {moved}": search.fidelities(values, names)
+    out = {f"chosen ({', '.join(folds)}): {moved}": fidelities(search.catalogue, values, names)
            for moved, (folds, values) in marks.items()}
-    return out | {f"reading: {name}": search.fidelities(values, names) for name, (_, values) in readings.items()}
+    return out | {f"reading: {name}": fidelities(search.catalogue, values, names)
+                  for name, (_, values) in readings.items()}
 
 
 def _integral(frame):
@@ -229,14 +233,14 @@ def write(out: Path, search, studies, readings) -> None:
     from countgrid.report.build import tidy, write_atomic
     from countgrid.runs import provenance
 
-    frame = pd.DataFrame(rows(search, studies, readings))
+    frame, seeds = pd.DataFrame(rows(search, studies, readings)), search.evaluations.seeds
     search.command = "python -m countgrid.fit " + " ".join(provenance.TYPED)
     out.mkdir(parents=True, exist_ok=True)
     write_atomic(out / "fit.csv", lambda tmp: tidy(_integral(frame)).to_csv(tmp, index=False))
     figure(frame, search, out / "fit.png")
     drawn = forest.draw(forest_fidelities(search, studies, readings), out / "fit_forest.png",
                         "each published value: the chosen trials and the readings against the paper"
-                        + (f" (mean over seeds {', '.join(map(str, search.seeds))})" if search.seeds else ""))
+                        + (f" (mean over seeds {', '.join(map(str, seeds))})" if seeds else ""))
     write_atomic(out / "fit.md", lambda tmp: tmp.write_text(markdown(frame, search, drawn)))
     best = {label: part.sort_values("objective", kind="stable").iloc[0].moved
             for label, part in frame[frame["mode"] != "reading"].groupby("fold", sort=False)}

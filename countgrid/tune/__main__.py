@@ -8,7 +8,8 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
 from countgrid.command.cli import command
-from countgrid.tune.search import search, write_results
+from countgrid.tune.results import write_results
+from countgrid.tune.search import search
 
 
 @command("tune")

@@ -25,9 +25,11 @@ from uuid import uuid4
 
 from omegaconf import DictConfig, OmegaConf
 
-from countgrid.config import ConfigError, gesture_table, prepare_engine, sweeps_dir, validate
-from countgrid.errors import InputError, WorkerDied, interrupted, received, worker_died, worker_message
-from countgrid.files import folder_problem, write_atomic
+from countgrid.config import ConfigError, gesture_table, prepare_engine, validate
+from countgrid.errors import WorkerDied, interrupted, received, worker_died, worker_message
+from countgrid.files import folder_problem
+from countgrid.tune.results import output_folder
+from countgrid.tune.storage import journal_file, location, opened, with_studies
 
 # numpy, optuna, pandas and torch are imported by the functions that use them: `countgrid-tune --help` and
 # a config error end before any of them would be needed
@@ -107,52 +109,6 @@ def _component(spec: dict, module):
     return getattr(module, spec.pop("name"))(**spec)
 
 
-def _storage(cfg: DictConfig) -> str:
-    """tune.storage (an Optuna storage URL or a journal file), or the study's JournalStorage file under
-    outputs/optuna/, as an absolute path (a dask worker's working folder is not this one); a journal file's
-    folder is made."""
-    where = str(cfg.tune.storage or Path("outputs") / "optuna" / f"study{cfg.study.name}.journal")
-    if "://" in where:
-        return where
-    if Path(where).is_dir():
-        raise InputError(f"tune.storage = {where!r} is a folder; give a journal file (e.g. {where}/search.journal) "
-                         "or an Optuna storage URL")
-    try:
-        Path(where).parent.mkdir(parents=True, exist_ok=True)
-    except OSError as error:
-        why = f"{error.filename} is a file" if isinstance(error, FileExistsError) else error.strerror
-        raise InputError(f"tune.storage = {where!r}: its folder cannot be made ({why}); "
-                         "choose a journal file in a folder that can be written") from None
-    return str(Path(where).resolve())
-
-
-def _open(storage: str):
-    """An Optuna storage URL as it is; a journal file path as its JournalStorage."""
-    import optuna
-
-    if "://" in storage:
-        return storage
-    return optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(storage))
-
-
-def _studies(where: str, names: list[str]):
-    """The storage with a study of each name (made if new): a storage that cannot be opened or read (a
-    journal file that is not one, a database that is not there) is named, before anything trains."""
-    import optuna
-
-    try:
-        storage = _open(where)
-        for name in names:
-            optuna.create_study(study_name=name, storage=storage, direction="maximize", load_if_exists=True)
-    except Exception as error:  # noqa: BLE001 - the storage's library and its database driver raise their own
-        why = f"{type(error).__name__}: {str(error).strip().splitlines()[0] if str(error).strip() else ''}"
-        kind = ("an Optuna storage URL that cannot be opened" if "://" in where else
-                "a journal file that cannot be written" if isinstance(error, OSError) else "not an Optuna journal file")
-        raise InputError(f"tune.storage {where}: {kind} ({why[:200]}); point tune.storage at another file or "
-                         "URL, or move the file aside to start a new search") from None
-    return storage
-
-
 def _fail_running(storage, names: list[str], run: str) -> int:
     """Mark failed the trials this run left running (its workers were ended with it), so that the storage
     says what became of every trial; returns how many."""
@@ -174,7 +130,7 @@ def _load(name: str, storage: str, sp: dict, worker: int):
     import optuna
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
-    storage = _open(storage)
+    storage = opened(storage)
     sampler = dict(sp["sampler"])
     existing = len(optuna.load_study(study_name=name, storage=storage).trials)
     if sampler.get("seed") is not None:
@@ -294,11 +250,6 @@ def ask_and_tell(client, name: str, cells, settings: Settings, table, sp: dict, 
             start()
 
 
-def output_folder(cfg: DictConfig) -> Path:
-    """Where the best values go (tuned*.yaml)."""
-    return Path(cfg.tune.output) if cfg.tune.output else Path(sweeps_dir()) / "hparams"
-
-
 def search(cfg: DictConfig, out: Path, choices: dict) -> dict:
     validate(cfg)
     if cfg.get("study") is None:
@@ -325,8 +276,8 @@ def search(cfg: DictConfig, out: Path, choices: dict) -> dict:
     groups = ({f"countgrid-study{cfg.study.name}-{n}": [by_name[n]] for n in names}
               if cfg.tune.rule == "per_cell" else
               {f"countgrid-study{cfg.study.name}-shared-" + "-".join(names): [by_name[n] for n in names]})
-    where = _storage(cfg)
-    storage = _studies(where, list(groups))
+    where = journal_file(location(cfg.tune.storage, f"study{cfg.study.name}"), "tune.storage")
+    storage = with_studies(where, list(groups), "tune.storage", "maximize")
     n_jobs, trials = int(cfg.tune.n_jobs), int(sp["trials"])
     settings = grid.settings(cfg, table)
     run = f"{socket.gethostname()}:{os.getpid()}:{time.time()}"
@@ -356,65 +307,3 @@ def search(cfg: DictConfig, out: Path, choices: dict) -> dict:
     return best
 
 
-def best_mean_rank(study, cells: list[Cell]) -> dict:
-    """The paper's rule for a shared choice: the complete trial whose per-cell validation scores have the
-    best mean rank over the cells (rank 1 = best in that cell)."""
-    import numpy as np
-    import optuna
-    import pandas as pd
-
-    trials = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
-    scores = pd.DataFrame([{c.name: t.user_attrs.get(f"score_{c.name}", np.nan) for c in cells} for t in trials])
-    ranks = scores.rank(ascending=False).mean(axis=1)
-    return trials[int(ranks.idxmin())].params
-
-
-def write_results(cfg: DictConfig, best: dict, out: Path) -> Path:
-    """The search report in the run directory, and the best values in sweeps/hparams/."""
-    import warnings
-
-    import matplotlib
-    import optuna
-    import pandas as pd
-    import yaml
-
-    matplotlib.use("Agg")
-    from optuna.visualization.matplotlib import plot_optimization_history
-
-    warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
-
-    lines = [f"# countgrid search: study {cfg.study.name}, rule {cfg.tune.rule}", "",
-             "| Optuna study | trials | complete | pruned | best validation score | best values |",
-             "|---|---|---|---|---|---|"]
-    found = {}
-    for name, (cells, study) in best.items():
-        frame = study.trials_dataframe()
-        write_atomic(out / f"trials_{name}.csv", lambda tmp, frame=frame: frame.to_csv(tmp, index=False))
-        states = pd.Series([t.state.name for t in study.trials]).value_counts()
-        lines.append(f"| {name} | {len(study.trials)} | {states.get('COMPLETE', 0)} | {states.get('PRUNED', 0)} | "
-                     f"{study.best_value:.2f} | {study.best_params} |")
-        ax = plot_optimization_history(study)
-        write_atomic(out / f"history_{name}.png",
-                     lambda tmp, fig=ax.figure: fig.savefig(tmp, dpi=100, bbox_inches="tight", format="png"))
-        matplotlib.pyplot.close(ax.figure)
-        params = study.best_params if len(cells) == 1 else best_mean_rank(study, cells)
-        if len(cells) > 1:
-            lines.append(f"| (shared choice by best mean rank over {len(cells)} cells) | | | | | {params} |")
-        for cell in cells:
-            found[cell.name] = {k: (float(v) if k == "lr" else int(v)) for k, v in params.items()}
-    for name in best:
-        lines += ["", f"![optimisation history of {name}](history_{name}.png)"]
-    write_atomic(out / "tuning.md", lambda tmp: tmp.write_text("\n".join(lines) + "\n"))
-    folder = output_folder(cfg)
-    target = folder / ("tuned.yaml" if cfg.tune.rule == "per_cell" else "tuned_shared.yaml")
-    target.parent.mkdir(parents=True, exist_ok=True)
-    existing = yaml.safe_load(target.read_text()) if target.exists() else None
-    tuned = (existing or {}).get("tuned", {})
-    key = f"study{cfg.study.name}"
-    tuned.setdefault(key, {"cells": {}})["cells"].update(found)
-    text = ("# @package _global_\n# Written by `python -m countgrid.tune`; used by `hparams="
-            f"{target.stem}`: per study, the cells' best lr and hidden (validation score).\n")
-    # whole or not at all: a later study run reads it (hparams=tuned)
-    write_atomic(target, lambda tmp: tmp.write_text(text + yaml.safe_dump({"tuned": tuned}, sort_keys=True)))
-    log.info("best values: %s -> %s", found, target)
-    return target
