@@ -49,7 +49,70 @@ def _scores(file: Path) -> tuple[dict | None, str | None]:
     return (record["scores"], None) if why is None else (None, why)
 
 
-class FolderStore(Base):
+class FolderMaintenance:
+    """What `countgrid-store` (ls, verify, prune) asks of the folder store beyond what a run does: every record
+    listed or read back, records removed (a mixin of FolderStore, whose `_file` it uses)."""
+
+    path: Path
+
+    def _files(self, kind: str) -> Iterator[Path]:
+        folder = self.path / kind
+        return (f for f in sorted(folder.glob("*/*")) if not f.name.startswith(".")) if folder.is_dir() else iter(())
+
+    def network_entries(self) -> Iterator[tuple[str, dict, int, float]]:
+        """Every network record, reading only its info: (key, origin, bytes, written at)."""
+        for file in self._files("networks"):
+            stat = file.stat()
+            yield file.stem, _origin(file), stat.st_size, stat.st_mtime
+
+    def score_entries(self) -> Iterator[tuple[str, str, int, float]]:
+        for file in self._files("scores"):
+            stat = file.stat()
+            try:
+                network = json.loads(file.read_text()).get("network", "")
+            except (OSError, ValueError, AttributeError):
+                network = ""
+            yield file.stem, network, stat.st_size, stat.st_mtime
+
+    def checked(self) -> Iterator[tuple[str, dict, str | None, bool]]:
+        """Every network record read back: (key, origin, what is wrong or None, whether it had a hash)."""
+        for file in self._files("networks"):
+            _, why, _ = problem(lambda file=file: _read(file))
+            # whether it had a hash, from its info (problem() says no for any record that does not load);
+            # one whose info cannot be read either is not counted as written before hashes
+            info = _info(file)
+            yield file.stem, _origin(file), why, info is None or info.get("sha256") is not None
+
+    def checked_scores(self) -> Iterator[tuple[str, str | None]]:
+        for file in self._files("scores"):
+            yield file.stem, _scores(file)[1]
+
+    def now(self) -> float:
+        import time
+
+        return time.time()
+
+    def remove(self, networks: list[str], scores: list[str], before: float) -> tuple[list[str], list[str]]:
+        """Remove these records' files (each removal atomic) but any written at or after `before`."""
+        gone = {"networks": [], "scores": []}
+        for kind, keys in (("networks", networks), ("scores", scores)):
+            for key in keys:
+                file = self._file(kind, key)
+                try:
+                    if file.stat().st_mtime < before:
+                        file.unlink()
+                        gone[kind].append(key)
+                except FileNotFoundError:  # another prune, or never there
+                    pass
+        return gone["networks"], gone["scores"]
+
+    def compact(self) -> bool:
+        """Removed files free their space at once. The shard folders stay, even empty: removing one would
+        race a writer's mkdir and open of a file in it."""
+        return True
+
+
+class FolderStore(FolderMaintenance, Base):
     """The folder store: <folder>/networks/<key[:2]>/<key>.npz and <folder>/scores/<key[:2]>/<key>.json."""
 
     def __init__(self, path: str | Path, on_damage: str = "retrain", readonly: bool = False):
@@ -121,61 +184,3 @@ class FolderStore(Base):
 
     def release(self, keys: list[str]) -> None:
         pass
-
-    # ----------------------------------------------------------------- for countgrid-store
-
-    def _files(self, kind: str) -> Iterator[Path]:
-        folder = self.path / kind
-        return (f for f in sorted(folder.glob("*/*")) if not f.name.startswith(".")) if folder.is_dir() else iter(())
-
-    def network_entries(self) -> Iterator[tuple[str, dict, int, float]]:
-        """Every network record, reading only its info: (key, origin, bytes, written at)."""
-        for file in self._files("networks"):
-            stat = file.stat()
-            yield file.stem, _origin(file), stat.st_size, stat.st_mtime
-
-    def score_entries(self) -> Iterator[tuple[str, str, int, float]]:
-        for file in self._files("scores"):
-            stat = file.stat()
-            try:
-                network = json.loads(file.read_text()).get("network", "")
-            except (OSError, ValueError, AttributeError):
-                network = ""
-            yield file.stem, network, stat.st_size, stat.st_mtime
-
-    def checked(self) -> Iterator[tuple[str, dict, str | None, bool]]:
-        """Every network record read back: (key, origin, what is wrong or None, whether it had a hash)."""
-        for file in self._files("networks"):
-            _, why, _ = problem(lambda file=file: _read(file))
-            # whether it had a hash, from its info (problem() says no for any record that does not load);
-            # one whose info cannot be read either is not counted as written before hashes
-            info = _info(file)
-            yield file.stem, _origin(file), why, info is None or info.get("sha256") is not None
-
-    def checked_scores(self) -> Iterator[tuple[str, str | None]]:
-        for file in self._files("scores"):
-            yield file.stem, _scores(file)[1]
-
-    def now(self) -> float:
-        import time
-
-        return time.time()
-
-    def remove(self, networks: list[str], scores: list[str], before: float) -> tuple[list[str], list[str]]:
-        """Remove these records' files (each removal atomic) but any written at or after `before`."""
-        gone = {"networks": [], "scores": []}
-        for kind, keys in (("networks", networks), ("scores", scores)):
-            for key in keys:
-                file = self._file(kind, key)
-                try:
-                    if file.stat().st_mtime < before:
-                        file.unlink()
-                        gone[kind].append(key)
-                except FileNotFoundError:  # another prune, or never there
-                    pass
-        return gone["networks"], gone["scores"]
-
-    def compact(self) -> bool:
-        """Removed files free their space at once. The shard folders stay, even empty: removing one would
-        race a writer's mkdir and open of a file in it."""
-        return True

@@ -25,7 +25,112 @@ from countgrid.store.records import (
 )
 
 
-class Store(Base):
+class Claims:
+    """A network one job of this host is training, claimed in the store, so another job waits for it instead of
+    training it again (a mixin of Store, whose `db`, `_select` and `stored_networks` it uses)."""
+
+    db: sqlite3.Connection
+    claimed: set[str]  # the keys this process holds a claim of
+
+    def claim(self, keys: list[str]) -> tuple[list[str], list[str]]:
+        """Claim the networks of `keys` that no one has stored or is training: (ours to train, being trained
+        by another process). A claim of a process that no longer exists is taken over."""
+        host, pid = socket.gethostname(), os.getpid()
+        ours, theirs = [], []
+        with self.db:
+            self.db.execute("BEGIN IMMEDIATE")
+            stored = self.stored_networks(keys)
+            claims = {key: (h, p) for key, h, p in
+                      self._select("SELECT key, host, pid FROM claims WHERE key IN ({marks})", keys)}
+            for key in keys:
+                if key in stored:
+                    continue
+                holder = claims.get(key)
+                if holder is not None and holder != (host, pid) and alive(*holder):
+                    theirs.append(key)
+                else:
+                    ours.append(key)
+            self.db.executemany("INSERT OR REPLACE INTO claims VALUES (?, ?, ?, datetime('now'))",
+                                [(key, host, pid) for key in ours])
+        self.claimed |= set(ours)
+        return ours, theirs
+
+    def release(self, keys: list[str]) -> None:
+        """Give up this process's claims of `keys` (an interrupted or finished run)."""
+        if not keys:
+            return
+        with self.db:
+            self.db.executemany("DELETE FROM claims WHERE key = ? AND host = ? AND pid = ?",
+                                [(key, socket.gethostname(), os.getpid()) for key in keys])
+        self.claimed -= set(keys)
+
+
+class SqliteMaintenance:
+    """What `countgrid-store` (ls, verify, prune) asks of the SQLite store beyond what a run does: every record
+    listed or read back, records removed, the space given back (a mixin of Store, whose `db`, `_select` and
+    `_rows` it uses)."""
+
+    db: sqlite3.Connection
+
+    def network_entries(self) -> Iterator[tuple[str, dict, int, str]]:
+        """Every network record without reading its arrays: (key, origin, bytes, created)."""
+        for key, origin, size, created in self.db.execute(
+                "SELECT key, origin, length(arrays) + length(origin), created FROM networks"):
+            yield key, read_origin(origin) or {}, int(size or 0), created  # {}: its fields shown as unknown
+
+    def score_entries(self) -> Iterator[tuple[str, str, int, str]]:
+        """Every score record: (key, network key, bytes, created)."""
+        for key, network, size, created in self.db.execute("SELECT key, network, length(scores), created FROM scores"):
+            yield key, network, int(size or 0), created
+
+    def checked(self) -> Iterator[tuple[str, dict, str | None, bool]]:
+        """Every network record read back: (key, origin, what is wrong or None, whether it had a hash)."""
+        for key, text, diverged_at, arrays, sha256 in self._rows(None):
+            if (origin := read_origin(text)) is None:
+                yield key, {}, "its origin is not a JSON object", sha256 is not None
+                continue
+            _, why, _ = problem(lambda: (unpack(arrays, diverged_at, origin), sha256))  # noqa: B023 - called here
+            yield key, origin, why, sha256 is not None
+
+    def checked_scores(self) -> Iterator[tuple[str, str | None]]:
+        """Every score record read back: (key, what is wrong or None)."""
+        for key, text in self.db.execute("SELECT key, scores FROM scores"):
+            yield key, read_scores(text)[1]
+
+    def now(self) -> str:
+        """The store's clock, as `created` has it."""
+        return self.db.execute("SELECT datetime('now')").fetchone()[0]
+
+    def remove(self, networks: list[str], scores: list[str], before: str) -> tuple[list[str], list[str]]:
+        """Remove these records, in one transaction, but any written at or after `before` (a run writing
+        beside the prune wrote it: kept). Returns the keys removed."""
+        with self.db:
+            self.db.execute("BEGIN IMMEDIATE")
+            gone_n = [k for (k,) in self._select("SELECT key FROM networks WHERE key IN ({marks})", networks)
+                      if self._older(k, "networks", before)]
+            gone_s = [k for (k,) in self._select("SELECT key FROM scores WHERE key IN ({marks})", scores)
+                      if self._older(k, "scores", before)]
+            self.db.executemany("DELETE FROM networks WHERE key = ?", [(k,) for k in gone_n])
+            self.db.executemany("DELETE FROM hashes WHERE key = ?", [(k,) for k in gone_n])
+            self.db.executemany("DELETE FROM scores WHERE key = ?", [(k,) for k in gone_s])
+        return gone_n, gone_s
+
+    def _older(self, key: str, table: str, before: str) -> bool:
+        (created,) = self.db.execute(f"SELECT created FROM {table} WHERE key = ?", (key,)).fetchone()
+        return created < before
+
+    def compact(self) -> bool:
+        """Give the space of removed records back to the file system (SQLite's VACUUM), unless a run is
+        writing the store (holds claims): VACUUM holds the write lock for the whole rewrite, which on a large
+        store can outlast the run's wait for it (120 s). Returns whether it compacted."""
+        if any(alive(host, pid) for host, pid in self.db.execute("SELECT host, pid FROM claims")):
+            return False
+        self.db.execute("VACUUM")
+        self.db.execute("PRAGMA wal_checkpoint(TRUNCATE)")
+        return True
+
+
+class Store(Claims, SqliteMaintenance, Base):
     """The SQLite store. `readonly` (countgrid-store ls and verify) reads without creating or changing
     anything, beside any writer."""
 
@@ -113,94 +218,3 @@ class Store(Base):
         self.claimed -= {key for key, _ in networks}
         for key, _ in networks:
             self.damaged.pop(key, None)
-
-    def claim(self, keys: list[str]) -> tuple[list[str], list[str]]:
-        """Claim the networks of `keys` that no one has stored or is training: (ours to train, being trained
-        by another process). A claim of a process that no longer exists is taken over."""
-        host, pid = socket.gethostname(), os.getpid()
-        ours, theirs = [], []
-        with self.db:
-            self.db.execute("BEGIN IMMEDIATE")
-            stored = self.stored_networks(keys)
-            claims = {key: (h, p) for key, h, p in
-                      self._select("SELECT key, host, pid FROM claims WHERE key IN ({marks})", keys)}
-            for key in keys:
-                if key in stored:
-                    continue
-                holder = claims.get(key)
-                if holder is not None and holder != (host, pid) and alive(*holder):
-                    theirs.append(key)
-                else:
-                    ours.append(key)
-            self.db.executemany("INSERT OR REPLACE INTO claims VALUES (?, ?, ?, datetime('now'))",
-                                [(key, host, pid) for key in ours])
-        self.claimed |= set(ours)
-        return ours, theirs
-
-    def release(self, keys: list[str]) -> None:
-        """Give up this process's claims of `keys` (an interrupted or finished run)."""
-        if not keys:
-            return
-        with self.db:
-            self.db.executemany("DELETE FROM claims WHERE key = ? AND host = ? AND pid = ?",
-                                [(key, socket.gethostname(), os.getpid()) for key in keys])
-        self.claimed -= set(keys)
-
-    # ----------------------------------------------------------------- for countgrid-store
-
-    def network_entries(self) -> Iterator[tuple[str, dict, int, str]]:
-        """Every network record without reading its arrays: (key, origin, bytes, created)."""
-        for key, origin, size, created in self.db.execute(
-                "SELECT key, origin, length(arrays) + length(origin), created FROM networks"):
-            yield key, read_origin(origin) or {}, int(size or 0), created  # {}: its fields shown as unknown
-
-    def score_entries(self) -> Iterator[tuple[str, str, int, str]]:
-        """Every score record: (key, network key, bytes, created)."""
-        for key, network, size, created in self.db.execute("SELECT key, network, length(scores), created FROM scores"):
-            yield key, network, int(size or 0), created
-
-    def checked(self) -> Iterator[tuple[str, dict, str | None, bool]]:
-        """Every network record read back: (key, origin, what is wrong or None, whether it had a hash)."""
-        for key, text, diverged_at, arrays, sha256 in self._rows(None):
-            if (origin := read_origin(text)) is None:
-                yield key, {}, "its origin is not a JSON object", sha256 is not None
-                continue
-            _, why, _ = problem(lambda: (unpack(arrays, diverged_at, origin), sha256))  # noqa: B023 - called here
-            yield key, origin, why, sha256 is not None
-
-    def checked_scores(self) -> Iterator[tuple[str, str | None]]:
-        """Every score record read back: (key, what is wrong or None)."""
-        for key, text in self.db.execute("SELECT key, scores FROM scores"):
-            yield key, read_scores(text)[1]
-
-    def now(self) -> str:
-        """The store's clock, as `created` has it."""
-        return self.db.execute("SELECT datetime('now')").fetchone()[0]
-
-    def remove(self, networks: list[str], scores: list[str], before: str) -> tuple[list[str], list[str]]:
-        """Remove these records, in one transaction, but any written at or after `before` (a run writing
-        beside the prune wrote it: kept). Returns the keys removed."""
-        with self.db:
-            self.db.execute("BEGIN IMMEDIATE")
-            gone_n = [k for (k,) in self._select("SELECT key FROM networks WHERE key IN ({marks})", networks)
-                      if self._older(k, "networks", before)]
-            gone_s = [k for (k,) in self._select("SELECT key FROM scores WHERE key IN ({marks})", scores)
-                      if self._older(k, "scores", before)]
-            self.db.executemany("DELETE FROM networks WHERE key = ?", [(k,) for k in gone_n])
-            self.db.executemany("DELETE FROM hashes WHERE key = ?", [(k,) for k in gone_n])
-            self.db.executemany("DELETE FROM scores WHERE key = ?", [(k,) for k in gone_s])
-        return gone_n, gone_s
-
-    def _older(self, key: str, table: str, before: str) -> bool:
-        (created,) = self.db.execute(f"SELECT created FROM {table} WHERE key = ?", (key,)).fetchone()
-        return created < before
-
-    def compact(self) -> bool:
-        """Give the space of removed records back to the file system (SQLite's VACUUM), unless a run is
-        writing the store (holds claims): VACUUM holds the write lock for the whole rewrite, which on a large
-        store can outlast the run's wait for it (120 s). Returns whether it compacted."""
-        if any(alive(host, pid) for host, pid in self.db.execute("SELECT host, pid FROM claims")):
-            return False
-        self.db.execute("VACUUM")
-        self.db.execute("PRAGMA wal_checkpoint(TRUNCATE)")
-        return True
