@@ -138,3 +138,26 @@ def test_importing_countgrid_registers_nothing_with_hydra_or_omegaconf():
             "assert not any(k.startswith('countgrid') for k in ConfigStore.instance().repo), 'a schema'\n"
             "assert not OmegaConf.has_resolver('countgrid_cpus') and not OmegaConf.has_resolver('countgrid_help')\n")
     subprocess.run([sys.executable, "-c", code], cwd=ROOT, check=True)
+
+
+def test_the_old_api_paths_are_the_moved_modules_for_one_release_with_a_deprecation_warning():
+    import subprocess
+
+    code = ("import warnings\nwarnings.simplefilter('error')\n"
+            "for old, new in [('grid', 'runs.grid'), ('runner', 'runs.runner'), ('data', 'model.data'),\n"
+            "                 ('statistics', 'report.statistics')]:\n"
+            "    try:\n"
+            "        __import__('countgrid.' + old)\n"
+            "    except DeprecationWarning as warning:\n"
+            "        assert f'countgrid.{old} moved to countgrid.{new}' in str(warning), warning\n"
+            "    else:\n"
+            "        raise AssertionError(f'countgrid.{old}: no warning')\n"
+            "warnings.simplefilter('ignore')\n"
+            "import countgrid.grid, countgrid.runs.grid\n"
+            "assert countgrid.grid is countgrid.runs.grid  # the same module: a monkeypatch reaches both\n"
+            "from countgrid.model import Architecture\n"
+            "from countgrid.model.network import Architecture as moved\n"
+            "assert Architecture is moved\n"
+            "from countgrid.report import build\n"
+            "assert build.__name__ == 'countgrid.report.build'  # a submodule is never shadowed by a moved name\n")
+    subprocess.run([sys.executable, "-c", code], cwd=ROOT, check=True)

@@ -1,4 +1,5 @@
-"""The layout's rules that a reader can check by machine: no function over 60 lines."""
+"""The layout's rules that a reader can check by machine: no function over 60 lines, no class over 100, no
+module over 400 (docs/contributing.md#the-stack)."""
 
 import ast
 
@@ -15,8 +16,18 @@ def test_no_function_is_over_60_lines():
     assert not long, "functions over 60 lines: " + "; ".join(long)
 
 
+def test_no_class_is_over_100_lines_and_no_module_over_400():
+    paths = sorted((ROOT / "countgrid").rglob("*.py"))
+    classes = [f"{path.relative_to(ROOT)}:{node.lineno} {node.name} ({node.end_lineno - node.lineno + 1} lines)"
+               for path in paths for node in ast.walk(ast.parse(path.read_text()))
+               if isinstance(node, ast.ClassDef) and node.end_lineno - node.lineno + 1 > 100]
+    modules = [f"{path.relative_to(ROOT)} ({n} lines)" for path in paths
+               if (n := len(path.read_text().splitlines())) > 400]
+    assert not classes and not modules, "over the limits: " + "; ".join(classes + modules)
+
+
 # A short run's stored networks (key and content hash of each) and its results.csv, as they were before the
-# package was laid out by stage (0.4.0): moving a module must not change a key, a weight or a number.
+# package was laid out by stage (0.5.0; the hash is 0.4.0's): moving a module must not change a key, a weight or a number.
 BEFORE_THE_MOVE = "9902634cd628e750883f4c88adc779f722f7eda40fd22fa5e9bbfc0b4afc5ce4"
 
 

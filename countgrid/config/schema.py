@@ -42,7 +42,7 @@ class Stage(Condition):
 class Cell:
     """A cell of a study: a condition, its hidden size and learning rate, optionally pre-training stages."""
 
-    # Any: a name is a string, the blocks a mapping (config.validate_condition checks them)
+    # Any: a name is a string, the blocks a mapping (config.study.validate_condition checks them)
     condition: Any = MISSING  # a condition's name (c1: conf/condition/c1.yaml or the search path's) or its blocks
     lr: float = MISSING  # the cell's learning rate
     hidden: Optional[int] = None  # a pre-trained cell's is the stages' side by side

@@ -20,6 +20,8 @@ from __future__ import annotations
 from countgrid.engines.base import LOSS_PARTS, TorchAdam, adam_eps, set_torch_moments  # noqa: F401
 
 ENGINES = ("compiled", "backprop", "autograd")
+# The recurrent cores an engine's forward pass runs (its `core`), looked up by recurrent_core.
+CORES = ("torch", "compiled")
 
 
 def engine_class(name: str):

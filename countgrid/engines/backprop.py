@@ -26,8 +26,6 @@ from countgrid.engines.base import LOSS_PARTS, TorchAdam
 from countgrid.model.data import GESTURE_DIMS, GestureTable, Layout, SubEpochs
 from countgrid.model.network import Architecture, Batch, leaky
 
-CORES = ("torch", "compiled")
-
 
 @dataclass
 class Inputs:

@@ -3,3 +3,10 @@ distance to the published values (agreement, sensitivity), the figures and fores
 (build, its parts in markdown), the docs' results page (docs_page) and the kept networks step by step
 (networks).
 `python -m countgrid.report RUN_DIR...`."""
+
+
+def __getattr__(name: str):
+    # countgrid.report was a module before 0.5.0: its names still read from here for one release (countgrid._moved)
+    from countgrid._moved import forward
+
+    return forward(__name__, ("countgrid.report.markdown", "countgrid.runs.folder", "countgrid.report.build"), name)

@@ -197,5 +197,6 @@ class Job:
 
     @property
     def core(self) -> str:
-        """The recurrent core of the engine's forward pass (backprop.CORES), which evaluation runs."""
+        """The recurrent core of the engine's forward pass (engines.CORES), which evaluation runs through
+        engines.recurrent_core."""
         return engine_class(self.engine).core
