@@ -26,8 +26,8 @@ def test_no_class_is_over_100_lines_and_no_module_over_400():
     assert not classes and not modules, "over the limits: " + "; ".join(classes + modules)
 
 
-# A short run's stored networks (key and content hash of each) and its results.csv, as they were before the
-# package was laid out by stage (0.5.0; the hash is 0.4.0's): moving a module must not change a key, a weight or a number.
+# A short run's stored networks (key and content hash of each) and its results.csv, as 0.4.0 stored them,
+# before the package was laid out by stage (0.5.0): moving a module must not change a key, a weight or a number.
 BEFORE_THE_MOVE = "9902634cd628e750883f4c88adc779f722f7eda40fd22fa5e9bbfc0b4afc5ce4"
 
 
