@@ -1,3 +1,4 @@
-"""The command line every Hydra command of countgrid shares: the preflight that turns a malformed file, an
-unknown group or a bad value into one line and exit 2 (cli), the --help text made from the schema and the
-configs' comments (helptext), and the config reference page (reference)."""
+"""The command line every Hydra command of countgrid shares: how a command starts and ends (cli), the
+preflight's one line for a malformed file, an unknown group or a bad value, exit 2 (problems), the groups a
+command has (groups), the --help text made from the schema and the configs' comments (helptext), and the
+config reference page (reference)."""

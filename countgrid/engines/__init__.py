@@ -12,6 +12,8 @@ and `engine.core` names the recurrent core of its forward pass (evaluation runs 
 - compiled: the hand-written pass with its recurrent core compiled (engines/core.cpp), float32, fastest;
 - backprop: the same pass all in torch (float32 or float64);
 - autograd: model.forward and torch.autograd, the check on both.
+What they share (the loss's parts, Adam) is countgrid.engines.base, which they import; this module looks them
+up by name (engine_class, recurrent_core) and none of them imports it.
 """
 
 from __future__ import annotations
