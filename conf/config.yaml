@@ -99,7 +99,7 @@ train:
   dtype: float32      # float32 | float64
   engine: compiled    # compiled: the hand-written population pass, its recurrent core and Adam compiled
                       # from C++ on first use (fastest; float32; needs g++ or $CXX) | backprop: the same
-                      # pass in torch (any dtype) | autograd: model.forward + torch.autograd (the check)
+                      # pass in torch (any dtype) | autograd: model.network.forward + torch.autograd (the check)
   chunk: 500          # sub-epochs of data drawn per vectorised draw (does not change the numbers)
   max_population: 15  # repetitions trained together as one batched population per joblib task
   substeps: 1         # network steps per step of a sequence: inputs held, targets on every substep, each step

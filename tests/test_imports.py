@@ -158,6 +158,9 @@ def test_the_old_api_paths_are_the_moved_modules_for_one_release_with_a_deprecat
             "from countgrid.model import Architecture\n"
             "from countgrid.model.network import Architecture as moved\n"
             "assert Architecture is moved\n"
+            "from countgrid.keys import run_keys\n"
+            "from countgrid.runs.grid import run_keys as moved\n"
+            "assert run_keys is moved  # a name that went to another module than the rest is found there\n"
             "from countgrid.report import build\n"
             "assert build.__name__ == 'countgrid.report.build'  # a submodule is never shadowed by a moved name\n")
     subprocess.run([sys.executable, "-c", code], cwd=ROOT, check=True)

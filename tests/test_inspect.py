@@ -94,6 +94,16 @@ def test_inspect_writes_its_figures_and_table(kept_run, capsys):
     assert "| c8 | yes | 2 |" in (kept_run / "inspect.md").read_text()
 
 
+def test_a_fresh_process_inspects_a_run_whose_saved_config_keeps_the_schemas_default_unresolved(kept_run, tmp_path):
+    from conftest import run_countgrid
+
+    # n_jobs as Hydra saved it, ${countgrid_cpus:}: the resolver is registered by a call, never on import
+    assert "${countgrid_cpus:}" in (kept_run / ".hydra" / "config.yaml").read_text()
+    run_countgrid(str(kept_run), "--repetitions", "1", "--out", str(tmp_path / "looked"), cwd=tmp_path,
+                  module="countgrid.inspect")
+    assert (tmp_path / "looked" / "inspect.md").exists()
+
+
 def test_a_run_that_kept_no_networks_is_refused_saying_how_to_keep_them(tmp_path, app):
     run = tmp_path / "run"
     app("condition=c1", "debug=smoke", f"hydra.run.dir={run}")

@@ -24,8 +24,9 @@ WORKERS = (1, 2, 8, 32, 128)
 def _composed(*overrides: str):
     from hydra import compose, initialize_config_dir
 
-    from countgrid.config import CONF_DIR
+    from countgrid.config import CONF_DIR, schema
 
+    schema.register()
     with initialize_config_dir(config_dir=CONF_DIR, version_base=None):
         return compose("config", list(overrides))
 

@@ -212,14 +212,20 @@ def kept(cfg: DictConfig) -> str:
     return f"finished networks are kept in the store (store={store})" if store else "what was written is whole"
 
 
-def command(config_name: str):
-    """Make a Hydra task function (cfg -> None) into a command: call the result with no arguments."""
+def register(config_name: str) -> None:
+    """The command's schemas and resolvers, registered where its config is composed (the command's start)
+    and again where its task runs: a launcher's job (submitit, joblib) is another process, which unpickles
+    the task and resolves the config there."""
     schema.register(config_name)
     helptext.register()
 
+
+def command(config_name: str):
+    """Make a Hydra task function (cfg -> None) into a command: call the result with no arguments."""
     def decorate(task):
         @functools.wraps(task)
         def handled(cfg: DictConfig) -> None:
+            register(config_name)
             try:
                 task(cfg)
             except InputError as error:
@@ -247,6 +253,8 @@ def command(config_name: str):
         @functools.wraps(task)
         def start() -> None:
             from countgrid.runs import provenance
+
+            register(config_name)
             provenance.TYPED = sys.argv[1:]
             sys.argv = multirun_first(quote_study_overrides(sys.argv))
             shown = [] if wants_help(sys.argv[1:]) else None

@@ -11,7 +11,7 @@ An engine trains a population's stacked parameters in place, one chunk of sub-ep
 and `engine.core` names the recurrent core of its forward pass (evaluation runs the same arithmetic).
 - compiled: the hand-written pass with its recurrent core compiled (engines/core.cpp), float32, fastest;
 - backprop: the same pass all in torch (float32 or float64);
-- autograd: model.forward and torch.autograd, the check on both.
+- autograd: model.network.forward and torch.autograd, the check on both.
 What they share (the loss's parts, Adam) is countgrid.engines.base, which they import; this module looks them
 up by name (engine_class, recurrent_core) and none of them imports it.
 """

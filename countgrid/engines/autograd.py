@@ -1,4 +1,4 @@
-"""train.engine=autograd: model.forward and torch.autograd, the check on the hand-written engines."""
+"""train.engine=autograd: model.network.forward and torch.autograd, the check on the hand-written engines."""
 
 from __future__ import annotations
 

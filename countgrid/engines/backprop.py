@@ -1,6 +1,6 @@
 """A hand-written forward and backward pass of the population network (the fast trainers' engine).
 
-It computes what model.forward + autograd compute (tests check both against each other and against
+It computes what model.network.forward + autograd compute (tests check both against each other and against
 the plain reference trainer), arranged for small matrices on few cores:
 - inputs constant over a sequence (trigger, visual, bias) are projected once per sequence, the
   time-varying ones (gesture input, teacher-forced loop) for all steps at once, and their gradients
@@ -42,7 +42,7 @@ class Inputs:
 
     @classmethod
     def of(cls, arch: Architecture, batch: Batch) -> Inputs:
-        """The inputs of one batch (model.forward's layout)."""
+        """The inputs of one batch (model.network.forward's layout)."""
         gesture = batch.gesture.transpose(1, 2)  # [P, T, S, 3]
         trigger = batch.trigger[None, :, None].expand(*batch.visual.shape[:-1], 1)
         return cls._assemble(arch, trigger, batch.visual, gesture, batch.numbers.transpose(0, 1), batch.loop_start)
@@ -51,7 +51,7 @@ class Inputs:
     def of_sub_epochs(cls, arch: Architecture, parts: list[SubEpochs], layout: Layout, table: GestureTable,
                       dtype: torch.dtype) -> Inputs:
         """A chunk: each network's sub-epochs [C, ...], laid out [P, C, ...] in one pass (what
-        model.forward would read, by make_batch, without the sequence-major copies on the way)."""
+        model.network.forward would read, by make_batch, without the sequence-major copies on the way)."""
         np_dtype = np.float32 if dtype == torch.float32 else np.float64
         prototypes = table.prototypes.astype(np_dtype)
         parts = [SubEpochs(p.visual, layout.held(p.gesture_index, axis=-1)) for p in parts]  # as make_batch
@@ -191,7 +191,7 @@ def input_drive(sizes: dict, inputs: dict, params: dict) -> torch.Tensor:
 def recur(drive: torch.Tensor, recurrent: torch.Tensor, act, tau: float) -> tuple[torch.Tensor, torch.Tensor]:
     """The hidden states h [P, T, S, H] from the drive (all but the recurrent term) and the activations
     f(z_t) they are made of (the same tensor for discrete-time units, tau = 1). Leaky units:
-    h_t = (1 - 1/tau) h_{t-1} + (1/tau) f(z_t), h_{-1} = 0, in model.forward's order of operations."""
+    h_t = (1 - 1/tau) h_{t-1} + (1/tau) f(z_t), h_{-1} = 0, in model.network.forward's order of operations."""
     T = drive.shape[1]
     states = torch.empty(drive.shape, dtype=drive.dtype)
     if tau == 1:
@@ -275,7 +275,7 @@ class Pass:
         return run_core(self.core, self.sizes, self.inputs.tensors(self.folded), self.core_params, backward)
 
     def outputs(self) -> dict[str, torch.Tensor]:
-        """Outputs per block as [P, S, T, units] (the layout of model.forward)."""
+        """Outputs per block as [P, S, T, units] (the layout of model.network.forward)."""
         outputs, col, out = self._run(backward=False)["outputs"], 0, {}
         for b in ("numbers", "gestures"):
             if b in self.arch.outputs:

@@ -148,7 +148,7 @@ class Analysis:
     confusions: dict  # phonetic runs: (gesture_pad, cell) -> [10, 11] confusion matrix
 
     def tables(self) -> dict[str, pd.DataFrame]:
-        """The run's statistics as tables, one per kind (countgrid.report.TABLES names their files): the
+        """The run's statistics as tables, one per kind (countgrid.report.build.TABLES names their files): the
         claims; per padding and stage, the omnibus tests and their post-hoc pairs; the counting errors'
         kinds and, in phonetic runs, the word confusions per cell."""
         omnibus = pd.DataFrame([{"gesture_pad": pad, **summ} for pad, summ, _ in self.omnibus],

@@ -10,7 +10,7 @@ on: the same seeded stream) are
   said up to and including step t, min(t + 1, n), on the trigger-on sequences), fitted on the first half
   of the test sets and scored on the other half, per step.
 Writes inspect.md and figures/inspect/*.png in --out (default: the run directory). The hidden states
-come from model.forward in torch, whatever engine trained the run (the same network; its last bits may
+come from model.network.forward in torch, whatever engine trained the run (the same network; its last bits may
 differ from the compiled core's).
 """
 

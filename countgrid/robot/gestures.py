@@ -150,5 +150,3 @@ def write_table(path: Path, pointing: Pointing) -> None:
     header = (f"# countgrid gesture table: joint angles in radians; PCA ({pointing.preprocessing}) explained "
               f"variance: {ratios}; total {pointing.explained.sum():.6f}\n")
     write_atomic(path, lambda tmp: tmp.write_text(header + pointing.postures.to_csv(float_format="%.10f")))
-
-

@@ -153,9 +153,10 @@ class Run:
     def __init__(self, path: Path):
         from omegaconf import OmegaConf
 
-        from countgrid.config import reading_settings
+        from countgrid.config import reading_settings, schema
         from countgrid.runs import grid
 
+        schema.register()  # Hydra saves the config unresolved: n_jobs' default is ${countgrid_cpus:}
         self.path = path
         try:
             cfg = OmegaConf.load(path / ".hydra" / "config.yaml")

@@ -176,17 +176,17 @@ class Job:
     engine: str = "compiled"
     gestures: str = ""  # the gesture table's checksum (GestureTable.checksum)
     stages: tuple[Job, ...] = ()  # the stages whose repetition-k networks repetition k starts from
-    loss: str = "sum"  # train.loss: how the output blocks' squared errors make the loss (model.loss_weights)
+    loss: str = "sum"  # train.loss: how the output blocks' squared errors make the loss (model.network.loss_weights)
     recurrent_init: str = "glorot_uniform"  # model.recurrent_init: the context weights' initialiser
     # a stage network's purpose when Stage 2's loop variants have stage networks of their own
     # (study.stage2.stage_networks=per_loop): "loop" or "no loop"; "" when the stage networks are shared
     purpose: str = ""
 
-    def rng(self, k: int, name: str) -> np.random.Generator:
+    def rng(self, k: int, stream: str) -> np.random.Generator:
         """Repetition k's generator of one stream: init and train from its network key less the arithmetic
         and the length (keys.draws_key), test and validation from its data key."""
-        key = draws_key(self, k) if name in ("init", "train") else data_key(self, k)
-        return stream(key, name)
+        key = draws_key(self, k) if stream in ("init", "train") else data_key(self, k)
+        return _generator(key, stream)
 
     @property
     def loss_weights(self) -> dict[str, float]:
@@ -200,3 +200,8 @@ class Job:
         """The recurrent core of the engine's forward pass (engines.CORES), which evaluation runs through
         engines.recurrent_core."""
         return engine_class(self.engine).core
+
+
+# Job.rng's parameter is called stream, as its callers name it (job.rng(k, stream="test")): the function by
+# another name
+_generator = stream

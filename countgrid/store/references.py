@@ -52,7 +52,7 @@ def _journal_keys(file: Path) -> set[str]:
 
 
 def referenced(folders: list[Path]) -> tuple[set[str], list[str]]:
-    """The key prefixes (keys.REFERENCE_DIGITS digits) every run folder and search journal under `folders`
+    """The key prefixes (records.REFERENCE_DIGITS digits) every run folder and search journal under `folders`
     refers to, and what was read (for the command's line)."""
     keys, read = set(), {"runs": 0, "journals": 0}
     for folder in folders:
