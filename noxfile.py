@@ -59,7 +59,7 @@ def bench(session):
 @nox.session
 def wheel(session):
     """The package as a user installs it: build the wheel, install it (not editable) into this fresh venv,
-    and run the smoke command, a report, a search and the help from an empty folder."""
+    and run the smoke command, a report, a search and every command's --help from an empty folder."""
     tmp = session.create_tmp()
     session.run("python", "-m", "pip", "wheel", "--quiet", "--no-deps", "-w", f"{tmp}/dist", ".")
     (built,) = glob.glob(f"{tmp}/dist/countgrid-*.whl")
@@ -77,8 +77,14 @@ def wheel(session):
                     "assert len(pd.read_csv('run/results.csv')) == 16; "
                     "assert pathlib.Path('run/countgrid.log').exists(); "
                     "assert pathlib.Path('sweeps/hparams/tuned.yaml').exists(); print('wheel: ok')")
-        session.run("countgrid", "--help")
-        session.run("countgrid-store", "--help")
+        # every command a user types, from the installed wheel: each script and each `python -m` path
+        for script in ("countgrid", "countgrid-report", "countgrid-tune", "countgrid-fit", "countgrid-robot",
+                       "countgrid-bench", "countgrid-inspect", "countgrid-store"):
+            session.run(script, "--help", silent=True)
+        for module in ("countgrid", "countgrid.report", "countgrid.tune", "countgrid.fit", "countgrid.bench",
+                       "countgrid.inspect", "countgrid.robot", "countgrid.robot.tables", "countgrid.reference",
+                       "countgrid.store"):
+            session.run("python", "-m", module, "--help", silent=True)
 
 
 @nox.session
