@@ -235,3 +235,12 @@ def test_prune_keep_referenced_keeps_what_a_search_s_trials_used(copy, tmp_path)
     study.tell(trial, 2.0)
     refused = store_command("prune", copy, "--keep-referenced", tmp_path / "outputs", cwd=tmp_path)
     assert refused.returncode == 2 and "fit.journal" in refused.stderr and len(refused.stderr.splitlines()) == 1
+
+
+def test_the_repetitions_of_a_group_are_ranges_each_repetition_once_whatever_its_networks():
+    from countgrid.store.records import spans
+
+    assert spans([0, 1, 2, 4]) == "0-2, 4"
+    # a cell's networks under both paddings: each repetition twice, one range (not 0, 0-1, 1-2, ...)
+    assert spans([k for k in range(15) for _ in (0, 1)]) == "0-14"
+    assert spans(["3", "?", "1", "2"]) == "1-3, unknown"

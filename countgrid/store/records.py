@@ -211,12 +211,13 @@ UNKNOWN = "unknown"
 
 
 def spans(numbers: list[str] | list[int]) -> str:
-    """Repetitions as ranges: 0-14, or 0-4, 7 (unknown ones as such)."""
-    known = sorted(int(n) for n in numbers if str(n).isdigit())
+    """Repetitions as ranges: 0-14, or 0-4, 7 (unknown ones as such); a repetition listed twice (its
+    networks under both paddings, grouped as one cell) is in its range once."""
+    known = sorted({int(n) for n in numbers if str(n).isdigit()})
     parts, start = [], None
     for i, n in enumerate(known):
         start = n if start is None else start
         if i + 1 == len(known) or known[i + 1] != n + 1:
             parts.append(f"{start}" if start == n else f"{start}-{n}")
             start = None
-    return ", ".join(parts + ([UNKNOWN] if len(known) < len(numbers) else []))
+    return ", ".join(parts + ([UNKNOWN] if any(not str(n).isdigit() for n in numbers) else []))
