@@ -16,9 +16,11 @@ fit:
                       # paper prints twice (Study 2 stay's No cells and Stage 1B are Table I's) counts once, fitted
   mode: search        # search: Optuna over the space | screen: each candidate alone against the spec reading |
                       # screen_then_search: a screen, then a search over the candidates that beat the spec reading
+                      # (an objective below the spec reading's at every seed of fit.seeds)
   judge: every        # every: each trial runs the split's every run and is judged on the held-out values too |
                       # chosen: a trial runs what its fitted values need; the held-out values are made for each
-                      # fold's chosen trial and the readings alone (a training space at a third of the cost)
+                      # fold's chosen trial, each screened candidate that beats the spec reading at every seed,
+                      # and the readings alone (a training space at a third of the cost)
   only: null          # the dimensions of the space to use (a list of keys); null = all
   penalty: 2.0        # added to the fitted distance per dimension moved off the spec reading (2: Akaike's criterion)
   distance: means     # the objective's distance: means (the sum of squared Welch t) | means_and_spreads (plus the

@@ -45,11 +45,13 @@ class Stopped(KeyboardInterrupt):
 
 
 class Interrupted(Exception):
-    """A run stopped by a signal after recording what had finished; `code` is the command's exit code."""
+    """A run stopped by a signal after recording what had finished; `code` is the command's exit code. A
+    training's stop also says how many networks it had trained and stored, and where (`trained`, `where`), so
+    that a command of many trainings (the fit) can count its own."""
 
-    def __init__(self, message: str, code: int = INTERRUPTED):
+    def __init__(self, message: str, code: int = INTERRUPTED, trained: int | None = None, where: str | None = None):
         super().__init__(message)
-        self.code = code
+        self.code, self.trained, self.where = code, trained, where
 
 
 def signal_of(stop: BaseException) -> tuple[str, int]:
@@ -58,12 +60,13 @@ def signal_of(stop: BaseException) -> tuple[str, int]:
     return signal.Signals(signum).name, int(signum)
 
 
-def interrupted(stop: BaseException, kept: str = "what was written is whole") -> Interrupted:
-    """A stop as the command's one line: the signal, what is kept, how to go on."""
+def interrupted(stop: BaseException, kept: str = "what was written is whole", **counted) -> Interrupted:
+    """A stop as the command's one line: the signal, what is kept, how to go on (`counted`: Interrupted's
+    `trained` and `where`)."""
     if isinstance(stop, Interrupted):
         return stop
     name, signum = signal_of(stop)
-    return Interrupted(f"interrupted by {name}; {kept}; rerun the same command to resume", 128 + signum)
+    return Interrupted(f"interrupted by {name}; {kept}; rerun the same command to resume", 128 + signum, **counted)
 
 
 _state = {"depth": 0, "received": None}  # how many stop_on_signals are open; the signal that came, if one did

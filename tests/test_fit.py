@@ -168,6 +168,73 @@ def test_fit_csv_carries_each_seeds_figures_beside_their_mean(seeded, monkeypatc
     assert not alone[0].fit_indistinguishable_seed_0.astype(str).str.contains(".", regex=False).any()
 
 
+def test_a_candidate_beats_the_spec_reading_only_if_it_is_below_it_at_every_seed():
+    """A screen's candidate is taken (judged on the held-out values, searched by screen_then_search) when its
+    objective is below the spec reading's at each seed: one ahead on the mean over the seeds alone is not."""
+    from types import SimpleNamespace
+
+    from countgrid.fit.space import Dimension, beating, helping
+
+    dims = [Dimension(WINDOW, "scoring", (1, 2), "n_plus_1", ("n_plus_1", "pointing", "all"), (("", ""),) * 3),
+            Dimension("train.loss", "training", (1, 2), "sum", ("sum", "mean"), (("", ""),) * 2)]
+    spec = {WINDOW: "n_plus_1", "train.loss": "sum"}
+    scores = {"spec": [100.0, 50.0], "pointing": [90.0, 49.0], "all": [10.0, 60.0], "mean": [99.0, 51.0],
+              "both": [1.0, 1.0]}  # "all": far ahead on the mean, behind at seed 1
+    trials = [SimpleNamespace(name="spec", params=spec),
+              SimpleNamespace(name="pointing", params={**spec, WINDOW: "pointing"}),
+              SimpleNamespace(name="all", params={**spec, WINDOW: "all"}),
+              SimpleNamespace(name="mean", params={**spec, "train.loss": "mean"}),
+              SimpleNamespace(name="both", params={WINDOW: "pointing", "train.loss": "mean"})]  # not a candidate
+    better = beating(trials, dims, lambda t: scores[t.name])
+    assert [t.name for t in better] == ["pointing"]
+    (kept,) = helping(better, dims)
+    assert (kept.key, kept.values) == (WINDOW, ("n_plus_1", "pointing"))
+    # one seed: the objective's own comparison
+    assert [t.name for t in beating(trials, dims, lambda t: scores[t.name][:1])] == ["pointing", "all", "mean"]
+    assert beating(trials[1:], dims, lambda t: scores[t.name]) == []  # no spec reading among them: nothing beats it
+
+
+def test_under_judge_chosen_every_candidate_that_beats_the_spec_reading_is_judged_and_drawn(seeded, monkeypatch):
+    """fit.mode=screen fit.judge=chosen over seeds 0 and 1: the held-out values are made for the chosen trial
+    and for every candidate that beats the spec reading at both seeds, each marked in fit.csv, listed in
+    fit.md beside the chosen trial and drawn in fit_forest.png; fit.mode=screen_then_search searches them.
+    Which candidates beat it is set here (`pointing` at both seeds, `all` at seed 0 alone: the rule is the
+    test above's); the objective it compares, seed by seed, is the real one."""
+    from countgrid.fit import search as fit
+    from countgrid.fit.space import beating
+    from countgrid.report import forest
+
+    per_seed, set_here = {}, {"n_plus_1": [10.0, 10.0], "pointing": [5.0, 5.0], "all": [5.0, 20.0]}
+
+    def rigged(trials, dims, scores):
+        per_seed.update({t.params[WINDOW]: scores(t) for t in trials})
+        return beating(trials, dims, lambda t: set_here[t.params[WINDOW]])
+
+    drawn = []
+    monkeypatch.setattr(fit, "beating", rigged)
+    monkeypatch.setattr(forest, "draw", lambda marks, *a, **k: drawn.extend(marks) or True)
+    run = in_process(monkeypatch, seeded)
+    for mode in ("screen", "screen_then_search"):
+        args = [a if not a.startswith("fit.storage=") else f"fit.storage={seeded / 'beating.journal'}"
+                for a in fit_args(seeded, f"fit.mode={mode}", "fit.judge=chosen", "fit.seeds=[0,1]", run=mode)]
+        run(*args, module="countgrid.fit")
+    f = frame(seeded / "screen").set_index(WINDOW.replace(".", "_"))
+    screen = f[f["mode"] == "screen"]
+    for window, row in screen.iterrows():  # the real objective at each seed: that seed's distance plus the penalty
+        assert per_seed[window] == pytest.approx([row.fit_distance_seed_0 + 2.0 * row.k,
+                                                  row.fit_distance_seed_1 + 2.0 * row.k])
+    assert screen.beats_spec.map(str).to_dict() == {"n_plus_1": "False", "pointing": "True", "all": "False"}
+    chosen_one = screen.objective.idxmin()
+    judged = set(screen.index[screen.held_out_values.notna()])
+    assert judged == {"pointing", chosen_one, "n_plus_1"}  # the spec reading's are the reading's, always made
+    text = (seeded / "screen" / "fit.md").read_text()
+    if chosen_one != "pointing":
+        assert f"beats the spec reading at every seed (screen {int(screen.loc['pointing'].trial)})" in text
+        assert f"beats the spec reading at every seed: {WINDOW}=pointing" in drawn
+    both = frame(seeded / "screen_then_search")
+    assert set(both[both["mode"] == "search"][WINDOW.replace(".", "_")]) == {"n_plus_1", "pointing"}
+
+
 def test_with_the_spreads_the_objective_adds_the_fitted_spread_distance_and_scores_the_stored_trials(
         searched, monkeypatch):
     """fit.distance=means_and_spreads: a study of its own (its objective is another), whose trials take their
@@ -189,23 +256,36 @@ def test_with_the_spreads_the_objective_adds_the_fitted_spread_distance_and_scor
 @pytest.mark.slow_ci
 @pytest.mark.slow  # a process of its own trains the paper's three runs, twice
 def test_a_fit_stopped_by_a_signal_is_one_line_and_its_rerun_resumes(tmp_path):
-    """SIGTERM while the first trial trains: one line naming the signal (no traceback from Optuna's
-    logger), exit 128 + 15, the trial marked failed in the storage; the same command then finishes."""
+    """SIGTERM while the first trial trains its second run (Study 2, Study 1's networks stored): one line
+    naming the signal (no traceback from Optuna's logger) and counting every network the fit trained, not
+    only the stopped run's; exit 128 + 15, the trial marked failed in the storage; the same command then
+    finishes."""
     import optuna
+
+    from tests.test_resilience import stored
 
     args = [a if not a.startswith("train.sub_epochs=") else "train.sub_epochs=3000" for a in fit_args(tmp_path)]
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     proc = subprocess.Popen([sys.executable, "-m", "countgrid.fit", *args], cwd=tmp_path, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, start_new_session=True, env=env)
     log = tmp_path / "run" / "countgrid-fit.log"
-    deadline = time.monotonic() + 120
-    while not (log.exists() and "populations on" in log.read_text()) and time.monotonic() < deadline:
+    deadline = time.monotonic() + 300
+
+    def second_run_training() -> bool:
+        text = log.read_text() if log.exists() else ""
+        return "study 1 (stay) with" in text and "populations on" in text.split("study 1 (stay) with")[1]
+
+    while not second_run_training() and time.monotonic() < deadline and proc.poll() is None:
         time.sleep(0.1)
+    assert proc.poll() is None, "the fit's first trial ended before it could be stopped"
     time.sleep(2)  # the populations handed out, training
     os.killpg(proc.pid, signal.SIGTERM)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 128 + signal.SIGTERM, err
-    assert "Traceback" not in err and err.strip().splitlines()[-1].startswith("interrupted by SIGTERM"), err
+    kept, store = stored(tmp_path / "store.sqlite"), tmp_path / "store.sqlite"
+    assert kept >= 16  # Study 1's 16 networks, and any of Study 2's stored before the stop
+    assert "Traceback" not in err and err.strip().splitlines()[-1] == (
+        f"interrupted by SIGTERM; {kept} networks this fit trained are in {store}; rerun the same command to resume"), err
     storage = optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(str(tmp_path / "fit.journal")))
     (name,) = optuna.study.get_all_study_names(storage)
     assert [t.state.name for t in optuna.load_study(study_name=name, storage=storage).trials] == ["FAIL"]
@@ -334,6 +414,13 @@ def refused(app, capsys, args) -> str:
     (["fit.seeds=[0,half]"], "fit.seeds"),
     (["fit.seeds=2"], "fit.seeds"),
     (["fit.seeds=[0,1]", "seed=3"], "leave seed= out"),
+    (["fit.penalty=-1"], "fit.penalty"),
+    (["fit.penalty=nan"], "fit.penalty"),
+    (["fit.penalty=much"], "fit.penalty"),
+    (["fit.trials=0"], "fit.trials"),
+    (["fit.grid_limit=-3"], "fit.grid_limit"),
+    (["fit.grid_limit=1.5"], "fit.grid_limit"),
+    (["fit.seed=-1"], "fit.seed"),
 ])
 def test_bad_input_is_one_line_and_exit_2_before_anything_trains(tmp_path, app, capsys, args, says):
     assert says in refused(app, capsys, fit_args(tmp_path) + args)

@@ -11,6 +11,7 @@ from pathlib import Path
 from omegaconf import DictConfig
 
 from countgrid.config import ConfigError
+from countgrid.errors import Interrupted
 from countgrid.fit import trial
 from countgrid.fit.space import Dimension, moved, seeds_of, spec_reading
 from countgrid.tune.storage import is_url, location, opened
@@ -73,6 +74,17 @@ def stored(storage) -> dict:
     return cache
 
 
+def objective(judged: dict, k: int, f: DictConfig) -> float:
+    """The objective of fitted values judged (an agreement summary) for a trial moving k dimensions."""
+    distance = judged["distance"]
+    if f.distance == "means_and_spreads":
+        # a value without a spread on both sides (an SD of 0: its repetitions all alike) adds nothing, as the
+        # distance's untestable values do
+        distance += judged["spread"] if judged["spread"] == judged["spread"] else 0.0
+    # no testable fitted value (every repetition diverged, say): no distance, the worst objective
+    return (distance if distance == distance else math.inf) + float(f.penalty) * k
+
+
 class Evaluations:
     """The values of every trial evaluated so far (this run's and the storage's) over the paper's runs a
     split needs, at the run's seed or at each of fit.seeds; the storage they are kept in and the store of
@@ -97,6 +109,7 @@ class Evaluations:
         self.storage = storage_of(cfg)
         self.store = trial.Remembered(open_store(cfg.store, cfg.store_on_damage)) if cfg.store else None
         self.cache = stored(self.storage)
+        self.trained = 0  # the networks this command's evaluations trained (a stop's line counts them)
 
     def values(self, choices: dict, runs: list | None = None) -> dict:
         """A trial's values over `runs` (every run of the split unless given), at the run's seed or at each of
@@ -120,7 +133,13 @@ class Evaluations:
         key = trial.cache_key(runs, base, self.off(choices))
         if key in self.cache:  # nothing trained or scored for it now
             return self._repeated(self.cache[key])
-        self.cache[key] = {"key": key, **trial.evaluate(runs, base, self.off(choices), self.studies, self.store)}
+        try:
+            self.cache[key] = {"key": key, **trial.evaluate(runs, base, self.off(choices), self.studies, self.store)}
+        except Interrupted as stop:
+            if stop.trained is not None:
+                stop.trained += self.trained
+            raise
+        self.trained += self.cache[key]["networks"]["trained"]
         return self.cache[key]
 
     @staticmethod
@@ -147,14 +166,12 @@ class Evaluations:
         """The objective: the fitted values' distance (its mean over fit.seeds), with fit.distance=
         means_and_spreads plus their spread distance, plus the penalty per dimension moved off the spec
         reading; the held-out values never enter it."""
-        judged = self.judge(values, fold.fit)
-        distance = judged["distance"]
-        if self.cfg.fit.distance == "means_and_spreads":
-            # a value without a spread on both sides (an SD of 0: its repetitions all alike) adds nothing, as the
-            # distance's untestable values do
-            distance += judged["spread"] if judged["spread"] == judged["spread"] else 0.0
-        # no testable fitted value (every repetition diverged, say): no distance, the worst objective
-        return (distance if distance == distance else math.inf) + float(self.cfg.fit.penalty) * k
+        return objective(self.judge(values, fold.fit), k, self.cfg.fit)
+
+    def scores(self, values, fold, k: int) -> list[float]:
+        """The objective at each of fit.seeds (the run's seed alone without them): the figures a screened
+        candidate must beat the spec reading's on, seed by seed (countgrid.fit.space.beating)."""
+        return [objective(judged, k, self.cfg.fit) for judged in self.judge(values, fold.fit, each=True)]
 
     def objective(self, fold, dims: list[Dimension]):
         """A fold's Optuna objective: a trial's choices, its values over what it runs (kept with the trial, so

@@ -51,6 +51,7 @@ def rows(search, studies, readings) -> list[dict]:
 
     out = []
     for fold, mode, study in studies:
+        better = {t.number for t in search.beating(fold, study)} if mode == "screen" else set()
         for t in study.get_trials(deepcopy=False):
             if t.state != optuna.trial.TrialState.COMPLETE:
                 continue
@@ -58,12 +59,13 @@ def rows(search, studies, readings) -> list[dict]:
             off = {d.key: t.params[d.key] for d in search.dims if t.params.get(d.key, d.spec) != d.spec}
             values = search.evaluations.known_values({**search.spec, **t.params}) or ev["values"]
             out.append({"fold": fold.label, "mode": mode, "trial": t.number, "reading": "",
+                        "beats_spec": t.number in better if mode == "screen" else None,
                         **_row(search, fold, values, off),
                         **{f"networks_{k}": v for k, v in ev["networks"].items()}})
     for name, (choices, values) in readings.items():
         off = {k: v for k, v in choices.items() if v != search.spec.get(k)}
         for fold in search.folds:
-            out.append({"fold": fold.label, "mode": "reading", "trial": None, "reading": name,
+            out.append({"fold": fold.label, "mode": "reading", "trial": None, "reading": name, "beats_spec": None,
                         **_row(search, fold, values, off)})
     return out
 
@@ -111,6 +113,9 @@ def fold_markdown(frame, fold, search) -> list[str]:
              f"search never saw ({', '.join(fold.held_out)}).", "",
              "### The chosen trial, judged on the held-out values", ""] + HEADER
     lines.append(_line(best, f"chosen ({best['mode']} {int(best.trial)})"))
+    better = trials[(trials.beats_spec == True) & (trials.index != best.name)]  # noqa: E712 (None beside bools)
+    lines += [_line(r, f"beats the spec reading at every seed ({r['mode']} {int(r.trial)})")
+              for _, r in better.iterrows()]
     lines += [_line(r, f"reading: {r.reading}") for _, r in readings.iterrows()]
     lines += ["", f"### Ranking (the best {min(SHOWN, len(trials))} of {len(trials)} trials by objective)", ""]
     lines += HEADER + [_line(r, f"{r['mode']} {int(r.trial)}") for _, r in trials.head(SHOWN).iterrows()]
@@ -204,14 +209,24 @@ def forest_fidelities(search, studies, readings) -> dict[str, list]:
             if t.state == optuna.trial.TrialState.COMPLETE:
                 best = chosen.get(fold.label)
                 chosen[fold.label] = t if best is None or t.value < best.value else best
+    def moved(t) -> str:
+        off = {d.key: t.params[d.key] for d in search.dims if t.params.get(d.key, d.spec) != d.spec}
+        return "; ".join(f"{k}={v}" for k, v in off.items()) or "(spec reading)"
+
+    def values_of(t):
+        return search.evaluations.known_values({**search.spec, **t.params}) or t.user_attrs["evaluation"]["values"]
+
     marks: dict[str, tuple[list[str], object]] = {}
     for label, t in chosen.items():
-        off = {d.key: t.params[d.key] for d in search.dims if t.params.get(d.key, d.spec) != d.spec}
-        moved = "; ".join(f"{k}={v}" for k, v in off.items()) or "(spec reading)"
-        values = search.evaluations.known_values({**search.spec, **t.params}) or t.user_attrs["evaluation"]["values"]
-        marks.setdefault(moved, ([], values))[0].append(label)
-    out = {f"chosen ({', '.join(folds)}): {moved}": fidelities(search.catalogue, values, names)
-           for moved, (folds, values) in marks.items()}
+        marks.setdefault(moved(t), ([], values_of(t)))[0].append(label)
+    out = {f"chosen ({', '.join(folds)}): {m}": fidelities(search.catalogue, v, names) for m, (folds, v) in marks.items()}
+    # a screened candidate that beats the spec reading at every seed, and is not a fold's chosen trial already
+    for fold, mode, study in studies:
+        for t in search.beating(fold, study) if mode == "screen" else []:
+            if moved(t) not in marks:
+                marks[moved(t)] = ([], values_of(t))
+                out[f"beats the spec reading at every seed: {moved(t)}"] = fidelities(search.catalogue, values_of(t),
+                                                                                      names)
     return out | {f"reading: {name}": fidelities(search.catalogue, values, names)
                   for name, (_, values) in readings.items()}
 

@@ -22,20 +22,25 @@ candidate's effect on its own), fit.png and fit_forest.png (countgrid.report.for
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import logging
+import math
 from pathlib import Path
 
 from omegaconf import DictConfig
 
 from countgrid.config import ConfigError
+from countgrid.errors import Interrupted, Stopped, interrupted
 from countgrid.fit import trial
 from countgrid.fit.evaluations import Evaluations
 from countgrid.fit.space import (
     Dimension,
+    beating,
     dimensions,
     helping,
+    moved,
     proposals,
     reading_points,
     restricted,
@@ -58,6 +63,22 @@ def check_modes(f: DictConfig) -> None:
         raise ConfigError("fit.judge", f.judge, f"allowed values: {', '.join(JUDGES)}")
     if f.distance not in DISTANCES:
         raise ConfigError("fit.distance", f.distance, f"allowed values: {', '.join(DISTANCES)}")
+    check_numbers(f)
+
+
+def _number(value) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def check_numbers(f: DictConfig) -> None:
+    """fit.penalty a number of at least 0 (a negative one would reward moving off the spec reading);
+    fit.grid_limit, fit.trials and fit.seed whole numbers, fit.trials at least 1."""
+    if not (_number(f.penalty) and f.penalty >= 0):
+        raise ConfigError("fit.penalty", f.penalty, "a number of at least 0 (2: Akaike's criterion; 0: no penalty)")
+    for key, least in (("grid_limit", 0), ("trials", 1), ("seed", 0)):
+        value = f[key]
+        if not (isinstance(value, int) and not isinstance(value, bool) and value >= least):
+            raise ConfigError(f"fit.{key}", value, f"a whole number of at least {least}")
 
 
 def study_name(cfg: DictConfig, fold, base: list[str], dims: list[Dimension], mode: str, fitted: list) -> str:
@@ -71,6 +92,31 @@ def study_name(cfg: DictConfig, fold, base: list[str], dims: list[Dimension], mo
         what.append(f"distance={cfg.fit.distance}")
     digest = hashlib.sha256(json.dumps(what, sort_keys=True).encode()).hexdigest()[:10]
     return f"fit-{cfg.fit.name}-{mode}-{fold.label.replace(' ', '_')}-{digest}"
+
+
+def screen_beating(search, fold, study) -> list:
+    """The candidates of a screen (a study of `fold`) that beat the spec reading at every seed
+    (countgrid.fit.space.beating), each judged on its fitted values as they are published now."""
+    import optuna
+
+    trials = [t for t in study.get_trials(deepcopy=False) if t.state == optuna.trial.TrialState.COMPLETE]
+    return beating(trials, search.dims, lambda t: search.evaluations.scores(
+        t.user_attrs["evaluation"]["values"], fold, len(moved(t.params, search.dims))))
+
+
+def counted_stop(run):
+    """A fit stopped by a signal says how many networks the whole fit trained: the stopped training's own
+    line counts its run alone (countgrid.runs.runner), the evaluations the rest."""
+    @functools.wraps(run)
+    def counted(*args, **kwargs):
+        try:
+            return run(*args, **kwargs)
+        except Interrupted as stop:
+            if stop.trained is None:
+                raise
+            raise interrupted(Stopped(stop.code - 128), f"{stop.trained} networks this fit trained are in "
+                                                        f"{stop.where}") from None
+    return counted
 
 
 class Search:
@@ -131,21 +177,27 @@ class Search:
 
     def judge_chosen(self, studies: list) -> None:
         """With fit.judge=chosen: the held-out values of each fold's chosen trial (its best objective over the
-        fold's studies), run now and kept with its first study, so a rerun finds them."""
+        fold's studies) and of every screened candidate that beats the spec reading at every seed, run now and
+        kept with the fold's first study, so a rerun finds them."""
         import optuna
 
         if self.cfg.fit.judge == "every":
             return
         folds = {}
-        for fold, _, study in studies:
-            for t in study.get_trials(deepcopy=False):
-                if t.state == optuna.trial.TrialState.COMPLETE:
-                    folds.setdefault(fold.label, (study, []))[1].append(t)
-        for study, trials in folds.values():
+        for fold, mode, study in studies:
+            first, trials, better = folds.setdefault(fold.label, (study, [], []))
+            trials += [t for t in study.get_trials(deepcopy=False) if t.state == optuna.trial.TrialState.COMPLETE]
+            better += self.beating(fold, study) if mode == "screen" else []
+        for study, trials, better in folds.values():
             best = min(trials, key=lambda t: t.value)
-            ev = self.evaluations.values({**self.spec, **best.params})
-            study.set_user_attr("judged " + hashlib.sha256(ev["key"].encode()).hexdigest()[:16], ev)
+            for t in [best] + [t for t in better if t.params != best.params]:
+                ev = self.evaluations.values({**self.spec, **t.params})
+                study.set_user_attr("judged " + hashlib.sha256(ev["key"].encode()).hexdigest()[:16], ev)
 
+    def beating(self, fold, study) -> list:
+        return screen_beating(self, fold, study)
+
+    @counted_stop
     def run(self, out: Path) -> None:
         from countgrid.fit import report as fit_report
         studies = []
@@ -156,7 +208,7 @@ class Search:
                 continue
             screen = self.optimise(fold, self.dims, "screen", screen_points(self.dims))
             studies.append((fold, "screen", screen))
-            if mode == "screen_then_search" and (kept := helping(screen, self.dims)):
+            if mode == "screen_then_search" and (kept := helping(self.beating(fold, screen), self.dims)):
                 studies.append((fold, "search", self.optimise(fold, kept, "search")))
         self.judge_chosen(studies)
         readings = {}

@@ -155,18 +155,28 @@ def sampler(dims: list[Dimension], grid: bool, seed: int, done: int):
             else optuna.samplers.TPESampler(seed=seed + done))
 
 
-def helping(study, dims: list[Dimension]) -> list[Dimension]:
-    """After a screen: the dimensions with the candidates that beat the spec reading on the fitted values
-    alone (its penalty included), each with its spec value."""
-    import optuna
+def beating(trials: list, dims: list[Dimension], scores) -> list:
+    """A screen's candidates that beat the spec reading at every seed: each complete trial that moves one
+    dimension and whose objective (`scores(trial)`: its fitted distance plus the penalty, at each of
+    fit.seeds) is below the spec reading's at each seed. A candidate ahead only on the mean over the seeds
+    (one lucky seed) is not taken: the spec reading's own distance moves that much from seed to seed
+    (docs/fit.md). With one seed this is the objective's own comparison."""
+    spec = next((t for t in trials if not moved(t.params, dims)), None)
+    if spec is None:
+        return []
+    floor = scores(spec)
+    return [t for t in trials if len(moved(t.params, dims)) == 1
+            and all(ours < theirs for ours, theirs in zip(scores(t), floor, strict=True))]
 
-    trials = [t for t in study.get_trials(deepcopy=False) if t.state == optuna.trial.TrialState.COMPLETE]
-    spec = next(t.value for t in trials if not moved(t.params, dims))
+
+def helping(better: list, dims: list[Dimension]) -> list[Dimension]:
+    """After a screen: the dimensions with the candidates that beat the spec reading (`better`, from
+    `beating`), each with its spec value."""
     kept = []
     for d in dims:
-        better = [t.params[d.key] for t in trials if moved(t.params, dims) == [d.key] and t.value < spec]
-        if better:
-            values = (d.spec,) + tuple(v for v in d.values if v in better)
+        values = [t.params[d.key] for t in better if moved(t.params, dims) == [d.key]]
+        if values:
+            values = (d.spec,) + tuple(v for v in d.values if v in values)
             kept.append(Dimension(d.key, d.kind, d.studies, d.spec, values,
                                   tuple(a for v, a in zip(d.values, d.arguments) if v in values)))
     return kept

@@ -22,6 +22,7 @@ from typing import TYPE_CHECKING
 from omegaconf import DictConfig, OmegaConf, open_dict
 
 from countgrid.config import ConfigError, gesture_table, prepare_engine, scoring_rules, validate
+from countgrid.errors import Interrupted
 from countgrid.fit.folds import table_of
 from countgrid.store.records import REFERENCE_DIGITS
 
@@ -175,7 +176,12 @@ def evaluate(runs: list[PaperRun], base: list[str], choices: dict, studies: dict
     parts, networks, referenced = [], {}, set()
     for run in runs:
         moved = {k: v for k, v in choices.items() if run.study in studies.get(k, [run.study])}
-        values, tally, used = run_values(run, base, moved, store)
+        try:
+            values, tally, used = run_values(run, base, moved, store)
+        except Interrupted as stop:  # the trial's earlier runs trained networks too
+            if stop.trained is not None:
+                stop.trained += networks.get("trained", 0)
+            raise
         parts.append(values)
         referenced.update(key[:REFERENCE_DIGITS] for key in used)
         for k, v in tally.items():

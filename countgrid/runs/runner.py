@@ -304,20 +304,23 @@ def _stopping(phases: list[_Run], store: Store | FolderStore | None):
     def kept() -> str:
         if store is None:
             return "nothing is kept (store=null)"
-        return f"{sum(len(phase.ledger.trained) for phase in phases)} networks this run trained are in {store.path}"
+        return f"{counted()['trained']} networks this run trained are in {store.path}"
+
+    def counted() -> dict:
+        return {} if store is None else {"trained": sum(len(p.ledger.trained) for p in phases), "where": str(store.path)}
 
     try:
         with stop_on_signals():
             yield
     except KeyboardInterrupt as stop:
-        raise interrupted(stop, kept()) from None
+        raise interrupted(stop, kept(), **counted()) from None
     except ClusterError as error:
         raise ClusterError(f"{error}; {kept()}; rerun the same command to resume") from None
     except Exception as error:  # joblib's TerminatedWorkerError: the populations it was training are lost
         if not worker_died(error):
             raise
         if (stop := received()) is not None:  # the signal that stopped this run reached its workers first
-            raise interrupted(stop, kept()) from None
+            raise interrupted(stop, kept(), **counted()) from None
         raise WorkerDied(worker_message(error, kept())) from None
 
 
