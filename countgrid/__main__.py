@@ -21,7 +21,6 @@ from countgrid.config import (
     prepare_engine,
     reading_settings,
     require_study,
-    robot_description,
     validate,
     vocabulary,
 )
@@ -76,21 +75,11 @@ def run(cfg: DictConfig, out_dir: Path, choices: dict, overrides: list[str] = ()
         "networks": {**tally.as_dict(), "cells": runner.origins(results)},
         "wall_seconds": time.perf_counter() - started,
     }
-    if info["camera"]:  # what the robot's eye saw, for the report (before it is built)
-        scene_picture(cfg, out_dir / "figures" / "scene.png")
     # the results whole first: a report that cannot be built leaves the run's results behind
     folder.write_run(out_dir, results, info, networks=bool(cfg.keep_weights))
     report.build([out_dir], out_dir)
     log.info("results: %s", out_dir / "results.csv")
     log.info("report:  %s", out_dir / "report.md")
-
-
-def scene_picture(cfg: DictConfig, path: Path) -> None:
-    from countgrid.report import figures
-    from countgrid.robot.camera import EXAMPLE, picture
-
-    path.parent.mkdir(parents=True, exist_ok=True)
-    figures.camera_scene(*picture(robot_description(), cfg.visual, list(EXAMPLE)), list(EXAMPLE), path)
 
 
 def number_words(cfg: DictConfig) -> dict | None:

@@ -2,6 +2,8 @@
 iCubEye chain, a rendered scene, the 20-unit map pooled from its object mask, and the precomputed
 shortcut that composes a scene's map from each object's alone."""
 
+import shutil
+
 import numpy as np
 import pytest
 from conftest import run_countgrid
@@ -168,6 +170,13 @@ def test_a_camera_run_draws_its_scene_and_reports_the_check(app, tmp_path):
     assert (tmp_path / "run" / "figures" / "scene.png").exists()
     info = OmegaConf.load(tmp_path / "run" / "run.json")
     assert info.camera.largest_error == 0
+    # the report draws it from the run's saved config: built again without figures/, or elsewhere, it has it
+    shutil.rmtree(tmp_path / "run" / "figures")
+    app(str(tmp_path / "run"), module="countgrid.report")
+    app(str(tmp_path / "run"), "--out", str(tmp_path / "elsewhere"), module="countgrid.report")
+    for out in ("run", "elsewhere"):
+        assert (tmp_path / out / "figures" / "scene.png").stat().st_size > 0
+        assert "![a scene through the iCub's eye](figures/scene.png)" in (tmp_path / out / "report.md").read_text()
 
 
 @pytest.mark.parametrize("visual", ["camera", "ideal"])

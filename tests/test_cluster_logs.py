@@ -159,3 +159,27 @@ def test_a_local_clusters_worker_processes_write_their_records_to_the_log_file_n
     log = (tmp_path / "run.log").read_text()
     assert "[distributed.worker][WARNING] - a record of the worker's own" in log
     assert "[distributed.scheduler][INFO]" in log  # and the scheduler's, in this process
+
+
+def test_a_workers_log_plugin_removes_only_its_own_file_handler(tmp_path):
+    """The worker plugin's teardown takes its own handler off the cluster's loggers and closes it; a file
+    handler the worker had already (its own log, another plugin's) stays where it was, open."""
+    import logging
+
+    from countgrid.runs.cluster_logs import CLUSTER_LOGGERS, LogFile
+
+    theirs = logging.FileHandler(tmp_path / "theirs.log")
+    distributed = logging.getLogger("distributed")
+    distributed.addHandler(theirs)
+    try:
+        plugin = LogFile(str(tmp_path / "countgrid.log"), "%(name)s %(message)s")
+        plugin.setup(worker=None)
+        ours = plugin.handler
+        assert all(ours in logging.getLogger(name).handlers for name in CLUSTER_LOGGERS)
+        plugin.teardown(worker=None)
+        assert not any(ours in logging.getLogger(name).handlers for name in CLUSTER_LOGGERS)
+        assert theirs in distributed.handlers and theirs.stream is not None and not theirs.stream.closed
+        plugin.teardown(worker=None)  # a second teardown (a worker closed twice) does nothing
+    finally:
+        distributed.removeHandler(theirs)
+        theirs.close()

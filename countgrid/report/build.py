@@ -86,6 +86,8 @@ def draw(a: Analysis, fig_dir: Path, title: str) -> bool:
                         (" (Stage 2; cf. the paper's Fig. 4)" if staged else ""), cells,
                         mark=(10000, "the paper's Fig. 4 shows the\nfirst 10000 sub-epochs") if staged else None)
     figures.robot_picture(fig_dir / "robot_pointing.png")
+    if camera := next((run for run in a.runs if run.info.get("camera")), None):
+        scene_picture(camera.cfg, fig_dir / "scene.png")
     if a.confusions:
         words = next(w for w in map(recorded_words, a.runs) if w is not None)
         labels = a.labelled(pd.Series([c for _, c in a.confusions]), pd.Series([p for p, _ in a.confusions]))
@@ -95,6 +97,16 @@ def draw(a: Analysis, fig_dir: Path, title: str) -> bool:
                           fig_dir / "synchrony.png", cells)
     return forest.draw({f"reading {a.runs[0].info['reading']['name']}": [a.fidelity]}, fig_dir / "forest.png",
                        f"{title}: each published value, ours against the paper's")
+
+
+def scene_picture(cfg, path: Path) -> None:
+    """What the robot's eye sees of a scene (visual=camera): drawn from the run's saved config, so that a
+    report built again, or elsewhere (--out), has it too."""
+    from countgrid.config import robot_description
+    from countgrid.report import figures
+    from countgrid.robot.camera import EXAMPLE, picture
+
+    figures.camera_scene(*picture(robot_description(), cfg.visual, list(EXAMPLE)), list(EXAMPLE), path)
 
 
 def write_tables(a: Analysis, out_dir: Path) -> None:
@@ -149,7 +161,7 @@ def write_report(a: Analysis, out_dir: Path) -> None:
                   "| pad | cell | lag (substeps) | repetitions |", "|---|---|---|---|"]
         lines += [f"| {r.gesture_pad} | {r.cell} | {mean_sd(r.mean, r.sd)} | {r.n} |" for r in a.synchrony.itertuples()]
         lines += ["", "![synchrony](figures/synchrony.png)", ""]
-    if any((run.path / "figures" / "scene.png").exists() for run in a.runs):
+    if any(run.info.get("camera") for run in a.runs):  # drawn by draw() from that run's config
         lines += ["## What the robot's eye sees", "", "A scene of the camera input (visual=camera): the image, "
                   "its object mask and the map made from it beside the ideal map.", "",
                   "![a scene through the iCub's eye](figures/scene.png)", ""]

@@ -77,19 +77,22 @@ class LogFile(WorkerPlugin):
     name = "countgrid-log-file"
 
     def __init__(self, path: str, fmt: str | None):
-        self.path, self.fmt = path, fmt
+        self.path, self.fmt, self.handler = path, fmt, None
 
     def setup(self, worker) -> None:
-        handler = logging.FileHandler(self.path, mode="a", delay=True)
-        handler.setFormatter(logging.Formatter(self.fmt))
+        self.handler = logging.FileHandler(self.path, mode="a", delay=True)
+        self.handler.setFormatter(logging.Formatter(self.fmt))
         for name in CLUSTER_LOGGERS:
-            logging.getLogger(name).addHandler(handler)
+            logging.getLogger(name).addHandler(self.handler)
 
     def teardown(self, worker) -> None:
+        # its own handler alone: a file handler of the worker's own (or of another plugin) stays
+        if self.handler is None:
+            return
         for name in CLUSTER_LOGGERS:
-            for handler in [h for h in logging.getLogger(name).handlers if isinstance(h, logging.FileHandler)]:
-                logging.getLogger(name).removeHandler(handler)
-                handler.close()
+            logging.getLogger(name).removeHandler(self.handler)
+        self.handler.close()
+        self.handler = None
 
 
 def worker_log_file() -> LogFile | None:
