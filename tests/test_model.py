@@ -1,6 +1,7 @@
 """The network (docs/model.md#the-network) and the population contract: one batched population trains
 each repetition exactly as the plain per-network trainer does, whatever the split."""
 
+import os
 from pathlib import Path
 
 import numpy as np
@@ -369,12 +370,28 @@ def cpu_flags() -> set[str]:
         return set()
 
 
+def native_tuning() -> str | None:
+    """The CPU tuning -march=native implies here (g++'s own answer: znver3 on an AMD Zen 3), if g++ says."""
+    import subprocess
+
+    try:
+        out = subprocess.run([os.environ.get("CXX", "g++"), "-march=native", "-Q", "--help=target"],
+                             capture_output=True, text=True, timeout=60).stdout
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return next((line.split()[1] for line in out.splitlines() if line.split()[:1] == ["-mtune="]), None)
+
+
 def another_cpu_here(flags: str) -> None:
-    """Skip a build that is this machine's own: -mno-avx512f where the CPU has no AVX-512 (-march=native
-    builds AVX2 already), the emulated AVX-512 layout where it has AVX-512 (the native build has it)."""
+    """Skip a build that is this machine's own, every flag of it what -march=native gives already:
+    -mno-avx512f where the CPU has no AVX-512 (AVX2 is native), -mtune=<cpu> on that CPU (a Zen 2's on a
+    Zen 2); and the emulated AVX-512 layout where the CPU has AVX-512 (the native build has it)."""
     avx512 = "avx512f" in cpu_flags()
-    if flags == "-mno-avx512f" and not avx512:
-        pytest.skip("this CPU has no AVX-512: -mno-avx512f builds the native AVX2 core again")
+    native = {"-mno-avx512f"} if not avx512 else set()
+    if (tuning := native_tuning()) is not None:
+        native.add(f"-mtune={tuning}")
+    if set(flags.split()) <= native:
+        pytest.skip(f"{flags} is this CPU's own build (-march=native): it builds the native core again")
     if "-DCOUNTGRID_LANES=16" in flags and avx512:
         pytest.skip("this CPU has AVX-512: the native core already has the 16-lane layout")
 
