@@ -20,7 +20,7 @@ fit:
   judge: every        # every: each trial runs the split's every run and is judged on the held-out values too |
                       # chosen: a trial runs what its fitted values need; the held-out values are made for each
                       # fold's chosen trial, each screened candidate that beats the spec reading at every seed,
-                      # and the readings alone (a training space at a third of the cost)
+                      # and the readings alone (a trial not judged trains Study 1 alone: a third of the cost)
   only: null          # the dimensions of the space to use (a list of keys); null = all
   penalty: 2.0        # added to the fitted distance per dimension moved off the spec reading (2: Akaike's criterion)
   distance: means     # the objective's distance: means (the sum of squared Welch t) | means_and_spreads (plus the

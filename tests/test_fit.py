@@ -198,41 +198,53 @@ def test_under_judge_chosen_every_candidate_that_beats_the_spec_reading_is_judge
     """fit.mode=screen fit.judge=chosen over seeds 0 and 1: the held-out values are made for the chosen trial
     and for every candidate that beats the spec reading at both seeds, each marked in fit.csv, listed in
     fit.md beside the chosen trial and drawn in fit_forest.png; fit.mode=screen_then_search searches them.
-    Which candidates beat it is set here (`pointing` at both seeds, `all` at seed 0 alone: the rule is the
-    test above's); the objective it compares, seed by seed, is the real one."""
+    Which candidates beat it is set here (`pointing` and `every_unit` at both seeds, `all` at seed 0 alone:
+    the rule is the test above's); the objective it compares, seed by seed, is the real one."""
     from countgrid.fit import search as fit
     from countgrid.fit.space import beating
     from countgrid.report import forest
 
-    per_seed, set_here = {}, {"n_plus_1": [10.0, 10.0], "pointing": [5.0, 5.0], "all": [5.0, 20.0]}
+    rule, per_seed = "scoring.word_rule", {}
+    set_here = {"(spec reading)": [10.0, 10.0], f"{WINDOW}=pointing": [5.0, 5.0], f"{rule}=every_unit": [5.0, 9.0],
+                f"{WINDOW}=all": [5.0, 20.0]}
+
+    def moved(t) -> str:
+        return "; ".join(f"{k}={v}" for k, v in t.params.items() if v not in ("n_plus_1", "most_active")) \
+            or "(spec reading)"
 
     def rigged(trials, dims, scores):
-        per_seed.update({t.params[WINDOW]: scores(t) for t in trials})
-        return beating(trials, dims, lambda t: set_here[t.params[WINDOW]])
+        per_seed.update({moved(t): scores(t) for t in trials})
+        return beating(trials, dims, lambda t: set_here[moved(t)])
 
     drawn = []
     monkeypatch.setattr(fit, "beating", rigged)
     monkeypatch.setattr(forest, "draw", lambda marks, *a, **k: drawn.extend(marks) or True)
     run = in_process(monkeypatch, seeded)
     for mode in ("screen", "screen_then_search"):
-        args = [a if not a.startswith("fit.storage=") else f"fit.storage={seeded / 'beating.journal'}"
+        args = [a if not a.startswith(("fit.storage=", "fit.only=")) else
+                f"fit.storage={seeded / 'beating.journal'}" if a.startswith("fit.storage=") else
+                f"fit.only=[{WINDOW},{rule}]"
                 for a in fit_args(seeded, f"fit.mode={mode}", "fit.judge=chosen", "fit.seeds=[0,1]", run=mode)]
         run(*args, module="countgrid.fit")
-    f = frame(seeded / "screen").set_index(WINDOW.replace(".", "_"))
+    f = frame(seeded / "screen").set_index("moved")
     screen = f[f["mode"] == "screen"]
-    for window, row in screen.iterrows():  # the real objective at each seed: that seed's distance plus the penalty
-        assert per_seed[window] == pytest.approx([row.fit_distance_seed_0 + 2.0 * row.k,
-                                                  row.fit_distance_seed_1 + 2.0 * row.k])
-    assert screen.beats_spec.map(str).to_dict() == {"n_plus_1": "False", "pointing": "True", "all": "False"}
+    for name, row in screen.iterrows():  # the real objective at each seed: that seed's distance plus the penalty
+        assert per_seed[name] == pytest.approx([row.fit_distance_seed_0 + 2.0 * row.k,
+                                                row.fit_distance_seed_1 + 2.0 * row.k])
+    winners = {f"{WINDOW}=pointing", f"{rule}=every_unit"}
+    assert set(screen.index[screen.beats_spec.map(str) == "True"]) == winners
     chosen_one = screen.objective.idxmin()
-    judged = set(screen.index[screen.held_out_values.notna()])
-    assert judged == {"pointing", chosen_one, "n_plus_1"}  # the spec reading's are the reading's, always made
+    # the spec reading's held-out values are the reading's, always made
+    assert set(screen.index[screen.held_out_values.notna()]) == winners | {chosen_one, "(spec reading)"}
     text = (seeded / "screen" / "fit.md").read_text()
-    if chosen_one != "pointing":
-        assert f"beats the spec reading at every seed (screen {int(screen.loc['pointing'].trial)})" in text
-        assert f"beats the spec reading at every seed: {WINDOW}=pointing" in drawn
+    for name in winners - {chosen_one}:  # one at least: the chosen trial is one trial
+        trial_number = int(screen.loc[name].trial)
+        assert f"| beats the spec reading at every seed (screen {trial_number}) | {name} |" in text
+        assert f"beats the spec reading at every seed (fit I): {name}" in drawn
     both = frame(seeded / "screen_then_search")
-    assert set(both[both["mode"] == "search"][WINDOW.replace(".", "_")]) == {"n_plus_1", "pointing"}
+    searched = both[both["mode"] == "search"]
+    assert set(zip(searched[WINDOW.replace(".", "_")], searched[rule.replace(".", "_")])) == {
+        (w, r) for w in ("n_plus_1", "pointing") for r in ("most_active", "every_unit")}
 
 
 def test_with_the_spreads_the_objective_adds_the_fitted_spread_distance_and_scores_the_stored_trials(
@@ -285,12 +297,39 @@ def test_a_fit_stopped_by_a_signal_is_one_line_and_its_rerun_resumes(tmp_path):
     kept, store = stored(tmp_path / "store.sqlite"), tmp_path / "store.sqlite"
     assert kept >= 16  # Study 1's 16 networks, and any of Study 2's stored before the stop
     assert "Traceback" not in err and err.strip().splitlines()[-1] == (
-        f"interrupted by SIGTERM; {kept} networks this fit trained are in {store}; rerun the same command to resume"), err
+        f"interrupted by SIGTERM; {kept} networks this fit trained are in {store}; "
+        "rerun the same command to resume"), err
     storage = optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(str(tmp_path / "fit.journal")))
     (name,) = optuna.study.get_all_study_names(storage)
     assert [t.state.name for t in optuna.load_study(study_name=name, storage=storage).trials] == ["FAIL"]
     run_countgrid(*args, cwd=tmp_path, module="countgrid.fit")
     assert len(frame(tmp_path / "run")[lambda f: f["mode"] == "search"]) == 3
+
+
+def test_a_stop_between_two_trainings_counts_what_the_fit_trained_too():
+    """A signal that lands outside a training (between two runs, while a trial is scored) has no training's
+    count: the fit's own stands in; inside one, the training's count already holds the fit's."""
+    from types import SimpleNamespace
+
+    from countgrid.errors import Interrupted, Stopped
+    from countgrid.fit.search import counted_stop
+
+    search = SimpleNamespace(evaluations=SimpleNamespace(trained=7, store=SimpleNamespace(path="store.sqlite")))
+
+    def stopped(error):
+        @counted_stop
+        def run(search):
+            raise error
+        with pytest.raises(Interrupted) as caught:
+            run(search)
+        return str(caught.value), caught.value.code
+
+    end = "; rerun the same command to resume"
+    assert stopped(Stopped(signal.SIGTERM)) == ("interrupted by SIGTERM; 7 networks this fit trained are in "
+                                                f"store.sqlite{end}", 128 + signal.SIGTERM)
+    inside = Interrupted("interrupted by SIGINT; 2 networks this run trained are in s", 128 + signal.SIGINT, 9, "s")
+    assert stopped(inside) == (f"interrupted by SIGINT; 9 networks this fit trained are in s{end}",
+                               128 + signal.SIGINT)
 
 
 def chosen(path) -> str:
@@ -421,6 +460,7 @@ def refused(app, capsys, args) -> str:
     (["fit.grid_limit=-3"], "fit.grid_limit"),
     (["fit.grid_limit=1.5"], "fit.grid_limit"),
     (["fit.seed=-1"], "fit.seed"),
+    (["fit.seed=4294967296"], "fit.seed"),
 ])
 def test_bad_input_is_one_line_and_exit_2_before_anything_trains(tmp_path, app, capsys, args, says):
     assert says in refused(app, capsys, fit_args(tmp_path) + args)

@@ -139,7 +139,7 @@ class Evaluations:
             if stop.trained is not None:
                 stop.trained += self.trained
             raise
-        self.trained += self.cache[key]["networks"]["trained"]
+        self.trained += self.cache[key]["networks"].get("trained", 0)
         return self.cache[key]
 
     @staticmethod

@@ -1,7 +1,8 @@
 """What `python -m countgrid.fit` leaves: fit.csv (a row per trial and fold, and per reading), fit.md (per
-fold the ranking, the chosen trial judged on the held-out values beside the readings, each candidate's
-effect on its own, the catalogue's arguments), fit.png (held-out against fitted distance per trial) and
-fit_forest.png (every published value for each fold's chosen trial and the readings: countgrid.report.forest)."""
+fold the ranking, the chosen trial and the candidates that beat the spec reading judged on the held-out values
+beside the readings, each candidate's effect on its own, the catalogue's arguments), fit.png (held-out against
+fitted distance per trial) and fit_forest.png (every published value for each fold's chosen trial, those
+candidates and the readings: countgrid.report.forest)."""
 
 from __future__ import annotations
 
@@ -111,7 +112,9 @@ def fold_markdown(frame, fold, search) -> list[str]:
     lines = [f"## {fold.label}", "",
              f"Fitted on {len(fold.fit)} published values, judged on {len(fold.held_out)} held-out values the "
              f"search never saw ({', '.join(fold.held_out)}).", "",
-             "### The chosen trial, judged on the held-out values", ""] + HEADER
+             "### The chosen trial, judged on the held-out values", "",
+             "Beside it, each screened candidate that beats the spec reading at every seed (fit.judge=chosen "
+             "judges them too).", ""] + HEADER
     lines.append(_line(best, f"chosen ({best['mode']} {int(best.trial)})"))
     better = trials[(trials.beats_spec == True) & (trials.index != best.name)]  # noqa: E712 (None beside bools)
     lines += [_line(r, f"beats the spec reading at every seed ({r['mode']} {int(r.trial)})")
@@ -160,7 +163,8 @@ def markdown(frame, search, forest: bool = True) -> str:
              "never enter the objective.", "", f"Command: `{search.command}`", "",
              "![held-out against fitted distance](fit.png)", ""]
     if forest:
-        lines += ["![ours minus the paper's per published value: the chosen trials and the readings](fit_forest.png)",
+        lines += ["![ours minus the paper's per published value: the chosen trials, the candidates that beat the spec "
+                  "reading and the readings](fit_forest.png)",
                   ""]
     for fold in search.folds:
         lines += fold_markdown(frame, fold, search) + [""]
@@ -196,7 +200,8 @@ def figure(frame, search, path: Path) -> None:
 
 def forest_fidelities(search, studies, readings) -> dict[str, list]:
     """What fit_forest.png draws: each fold's chosen trial (the least objective of its studies; a trial
-    chosen by several folds once) and the shipped readings, each with its fidelity tables over the split's
+    chosen by several folds once), each screened candidate that beats the spec reading at every seed (with
+    the folds it does so in) and the shipped readings, each with its fidelity tables over the split's
     published values at each seed."""
     import optuna
 
@@ -219,14 +224,16 @@ def forest_fidelities(search, studies, readings) -> dict[str, list]:
     marks: dict[str, tuple[list[str], object]] = {}
     for label, t in chosen.items():
         marks.setdefault(moved(t), ([], values_of(t)))[0].append(label)
-    out = {f"chosen ({', '.join(folds)}): {m}": fidelities(search.catalogue, v, names) for m, (folds, v) in marks.items()}
-    # a screened candidate that beats the spec reading at every seed, and is not a fold's chosen trial already
+    out = {f"chosen ({', '.join(folds)}): {m}": fidelities(search.catalogue, v, names)
+           for m, (folds, v) in marks.items()}
+    # each screened candidate that beats the spec reading at every seed, with its folds, unless a fold chose it
+    better: dict[str, tuple[list[str], object]] = {}
     for fold, mode, study in studies:
         for t in search.beating(fold, study) if mode == "screen" else []:
             if moved(t) not in marks:
-                marks[moved(t)] = ([], values_of(t))
-                out[f"beats the spec reading at every seed: {moved(t)}"] = fidelities(search.catalogue, values_of(t),
-                                                                                      names)
+                better.setdefault(moved(t), ([], values_of(t)))[0].append(fold.label)
+    out |= {f"beats the spec reading at every seed ({', '.join(folds)}): {m}": fidelities(search.catalogue, v, names)
+            for m, (folds, v) in better.items()}
     return out | {f"reading: {name}": fidelities(search.catalogue, values, names)
                   for name, (_, values) in readings.items()}
 
@@ -254,7 +261,7 @@ def write(out: Path, search, studies, readings) -> None:
     write_atomic(out / "fit.csv", lambda tmp: tidy(_integral(frame)).to_csv(tmp, index=False))
     figure(frame, search, out / "fit.png")
     drawn = forest.draw(forest_fidelities(search, studies, readings), out / "fit_forest.png",
-                        "each published value: the chosen trials and the readings against the paper"
+                        "each published value: the chosen trials, the candidates beating the spec reading, the readings"
                         + (f" (mean over seeds {', '.join(map(str, seeds))})" if seeds else ""))
     write_atomic(out / "fit.md", lambda tmp: tmp.write_text(markdown(frame, search, drawn)))
     best = {label: part.sort_values("objective", kind="stable").iloc[0].moved

@@ -16,8 +16,9 @@ networks again. With `fit.seeds` a trial runs at each of several seeds and every
 over them, so that a training choice is told from a draw.
 
 Writes fit.csv (a row per trial and fold, under fit.seeds each figure's mean and every seed's own), fit.md
-(the ranking, the chosen trial judged on the held-out values beside the spec and inferred readings, each
-candidate's effect on its own), fit.png and fit_forest.png (countgrid.report.forest).
+(the ranking, the chosen trial and every screened candidate that beats the spec reading at every seed,
+judged on the held-out values beside the spec and inferred readings, each candidate's effect on its own),
+fit.png and fit_forest.png (countgrid.report.forest).
 """
 
 from __future__ import annotations
@@ -32,7 +33,7 @@ from pathlib import Path
 from omegaconf import DictConfig
 
 from countgrid.config import ConfigError
-from countgrid.errors import Interrupted, Stopped, interrupted
+from countgrid.errors import Interrupted, Stopped, interrupted, signal_of
 from countgrid.fit import trial
 from countgrid.fit.evaluations import Evaluations
 from countgrid.fit.space import (
@@ -72,13 +73,16 @@ def _number(value) -> bool:
 
 def check_numbers(f: DictConfig) -> None:
     """fit.penalty a number of at least 0 (a negative one would reward moving off the spec reading);
-    fit.grid_limit, fit.trials and fit.seed whole numbers, fit.trials at least 1."""
+    fit.grid_limit, fit.trials and fit.seed whole numbers, fit.trials at least 1, fit.seed below 2**31."""
     if not (_number(f.penalty) and f.penalty >= 0):
         raise ConfigError("fit.penalty", f.penalty, "a number of at least 0 (2: Akaike's criterion; 0: no penalty)")
-    for key, least in (("grid_limit", 0), ("trials", 1), ("seed", 0)):
+    # the samplers' seed is seed + the trials done, which Optuna wants below 2**32
+    for key, least, most in (("grid_limit", 0, None), ("trials", 1, None), ("seed", 0, 2**31 - 1)):
         value = f[key]
-        if not (isinstance(value, int) and not isinstance(value, bool) and value >= least):
-            raise ConfigError(f"fit.{key}", value, f"a whole number of at least {least}")
+        if not (isinstance(value, int) and not isinstance(value, bool) and value >= least
+                and (most is None or value <= most)):
+            raise ConfigError(f"fit.{key}", value, f"a whole number of at least {least}"
+                              + (f" and at most {most}" if most is not None else ""))
 
 
 def study_name(cfg: DictConfig, fold, base: list[str], dims: list[Dimension], mode: str, fitted: list) -> str:
@@ -105,17 +109,22 @@ def screen_beating(search, fold, study) -> list:
 
 
 def counted_stop(run):
-    """A fit stopped by a signal says how many networks the whole fit trained: the stopped training's own
-    line counts its run alone (countgrid.runs.runner), the evaluations the rest."""
+    """A fit stopped by a signal says how many networks the whole fit trained: a stop inside a training
+    carries its own count (of that run alone, countgrid.runs.runner) with the fit's before it; a stop
+    anywhere else (between two runs, while a trial is scored or written) the fit's evaluations' count."""
     @functools.wraps(run)
-    def counted(*args, **kwargs):
+    def counted(search, *args, **kwargs):
         try:
-            return run(*args, **kwargs)
+            return run(search, *args, **kwargs)
         except Interrupted as stop:
             if stop.trained is None:
                 raise
-            raise interrupted(Stopped(stop.code - 128), f"{stop.trained} networks this fit trained are in "
-                                                        f"{stop.where}") from None
+            trained, where, signum = stop.trained, stop.where, stop.code - 128
+        except KeyboardInterrupt as stop:
+            if search.evaluations.store is None:
+                raise
+            trained, where, signum = search.evaluations.trained, search.evaluations.store.path, signal_of(stop)[1]
+        raise interrupted(Stopped(signum), f"{trained} networks this fit trained are in {where}") from None
     return counted
 
 

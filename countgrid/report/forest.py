@@ -59,7 +59,7 @@ def figure(long: pd.DataFrame, title: str):
         ax.add_collection(matplotlib.collections.LineCollection(
             bands, colors=colour, alpha=0.18, linewidths=max(2.0, 9 * step), gid=MARGIN_GID))
         ax.hlines(y, part.low, part.high, colors=colour, lw=1)
-        marker = MARKERS[j % len(MARKERS)]
+        marker = MARKERS[(j + j // len(MARKERS)) % len(MARKERS)]  # past ten marks, another colour and marker pair
         ax.scatter(part.t, y, marker=marker, s=28, color=colour, zorder=3, label=label)
         hollow = ~part.equivalent.to_numpy(bool)
         ax.scatter(part.t[hollow], y[hollow], marker=marker, s=16, color="white", zorder=4)

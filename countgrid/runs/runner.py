@@ -307,7 +307,9 @@ def _stopping(phases: list[_Run], store: Store | FolderStore | None):
         return f"{counted()['trained']} networks this run trained are in {store.path}"
 
     def counted() -> dict:
-        return {} if store is None else {"trained": sum(len(p.ledger.trained) for p in phases), "where": str(store.path)}
+        if store is None:
+            return {}
+        return {"trained": sum(len(phase.ledger.trained) for phase in phases), "where": str(store.path)}
 
     try:
         with stop_on_signals():
