@@ -3,6 +3,7 @@ judged on held-out ones it never sees (docs/fit.md)."""
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -216,14 +217,15 @@ def test_under_judge_chosen_every_candidate_that_beats_the_spec_reading_is_judge
         per_seed.update({moved(t): scores(t) for t in trials})
         return beating(trials, dims, lambda t: set_here[moved(t)])
 
-    drawn = []
+    drawn, store = [], seeded / "beating.sqlite"
     monkeypatch.setattr(fit, "beating", rigged)
     monkeypatch.setattr(forest, "draw", lambda marks, *a, **k: drawn.extend(marks) or True)
+    shutil.copyfile(seeded / "store.sqlite", store)  # its new scores kept out of the store a prune test reads
     run = in_process(monkeypatch, seeded)
+    ours = {"fit.storage=": f"fit.storage={seeded / 'beating.journal'}", "fit.only=": f"fit.only=[{WINDOW},{rule}]",
+            "store=": f"store={store}"}
     for mode in ("screen", "screen_then_search"):
-        args = [a if not a.startswith(("fit.storage=", "fit.only=")) else
-                f"fit.storage={seeded / 'beating.journal'}" if a.startswith("fit.storage=") else
-                f"fit.only=[{WINDOW},{rule}]"
+        args = [next((v for k, v in ours.items() if a.startswith(k)), a)
                 for a in fit_args(seeded, f"fit.mode={mode}", "fit.judge=chosen", "fit.seeds=[0,1]", run=mode)]
         run(*args, module="countgrid.fit")
     f = frame(seeded / "screen").set_index("moved")
