@@ -261,7 +261,7 @@ def write(out: Path, search, studies, readings) -> None:
     write_atomic(out / "fit.csv", lambda tmp: tidy(_integral(frame)).to_csv(tmp, index=False))
     figure(frame, search, out / "fit.png")
     drawn = forest.draw(forest_fidelities(search, studies, readings), out / "fit_forest.png",
-                        "each published value: the chosen trials, the candidates beating the spec reading, the readings"
+                        "each published value against the paper's"
                         + (f" (mean over seeds {', '.join(map(str, seeds))})" if seeds else ""))
     write_atomic(out / "fit.md", lambda tmp: tmp.write_text(markdown(frame, search, drawn)))
     best = {label: part.sort_values("objective", kind="stable").iloc[0].moved
