@@ -23,8 +23,13 @@ SCHEDULER = re.compile(r"dask: scheduler (\S+)")
 RECORD = re.compile(r"^\[[^]]+\]\[([^]]+)\]\[(\w+)\] - ", re.M)  # Hydra's: [time][logger][LEVEL] - message
 
 
+# Populations of some seconds each: a worker is killed while it trains one, after the killer has connected
+# to the scheduler (which a loaded machine can take two seconds to do, as long as TINY's whole population).
+LONGER = tuple(a if not a.startswith("train.sub_epochs=") else "train.sub_epochs=1000" for a in TINY)
+
+
 def command(tmp_path, name, *overrides) -> list[str]:
-    return [sys.executable, "-m", "countgrid", *TWO_CELLS, *TINY, f"store={tmp_path / (name + '.sqlite')}",
+    return [sys.executable, "-m", "countgrid", *TWO_CELLS, *LONGER, f"store={tmp_path / (name + '.sqlite')}",
             f"hydra.run.dir={tmp_path / name}", *overrides]
 
 

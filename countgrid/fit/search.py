@@ -100,7 +100,8 @@ def study_name(cfg: DictConfig, fold, base: list[str], dims: list[Dimension], mo
 
 def screen_beating(search, fold, study) -> list:
     """The candidates of a screen (a study of `fold`) that beat the spec reading at every seed
-    (countgrid.fit.space.beating), each judged on its fitted values as they are published now."""
+    (countgrid.fit.space.beating), each judged on its fitted values as they are published now. The report
+    reaches it as `Search.beating` (countgrid.fit.report importing this module would be a circle)."""
     import optuna
 
     trials = [t for t in study.get_trials(deepcopy=False) if t.state == optuna.trial.TrialState.COMPLETE]
@@ -194,7 +195,7 @@ class Search:
             return
         folds = {}
         for fold, mode, study in studies:
-            first, trials, better = folds.setdefault(fold.label, (study, [], []))
+            _, trials, better = folds.setdefault(fold.label, (study, [], []))
             trials += [t for t in study.get_trials(deepcopy=False) if t.state == optuna.trial.TrialState.COMPLETE]
             better += self.beating(fold, study) if mode == "screen" else []
         for study, trials, better in folds.values():
