@@ -6,13 +6,18 @@ stages'; the keys every run has are countgrid.config.checks'."""
 
 from __future__ import annotations
 
-import math
-
 from omegaconf import DictConfig, ListConfig, OmegaConf
 
 from countgrid.choices import CLAIM_SOURCES, INPUT_BLOCKS, LEVELS, MEASURES, OUTPUT_BLOCKS, STAGE_NETWORKS
 from countgrid.config.inputs import cell_condition
-from countgrid.config.values import GESTURE_PADS, require_choice, require_name, require_positive, require_tau
+from countgrid.config.values import (
+    GESTURE_PADS,
+    is_number,
+    require_choice,
+    require_name,
+    require_positive,
+    require_tau,
+)
 from countgrid.errors import ConfigError
 
 CONDITION_KEYS = ("description", "inputs", "outputs", "loop")
@@ -116,12 +121,9 @@ def validate_stage2(cfg: DictConfig, stages) -> None:
 
 def _mean_sd(key: str, value) -> None:
     """A published value: [mean, SD] in percent, or null where the paper gives none."""
-    def number(v) -> bool:
-        return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-
     if value is None:
         return
-    if not (isinstance(value, ListConfig) and len(value) == 2 and all(number(v) for v in value) and value[1] >= 0):
+    if not (isinstance(value, ListConfig) and len(value) == 2 and all(map(is_number, value)) and value[1] >= 0):
         shown = OmegaConf.to_container(value) if isinstance(value, (DictConfig, ListConfig)) else value
         raise ConfigError(key, shown, "[mean, SD]: two numbers (percent, SD >= 0), or null where the paper gives none")
 

@@ -4,6 +4,7 @@ below all of them and import nothing of the package; a ConfigError they raise na
 
 from __future__ import annotations
 
+import math
 import re
 
 from omegaconf import DictConfig, OmegaConf
@@ -14,9 +15,14 @@ from countgrid.errors import ConfigError
 GESTURE_PADS = ("stay", "base")
 
 
+def is_number(value) -> bool:
+    """A finite int or float (not a bool, which Python counts as an int)."""
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+
+
 def require_positive(cfg: DictConfig, key: str, integer: bool) -> None:
     value = OmegaConf.select(cfg, key)
-    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and 0 < value < float("inf")
+    ok = is_number(value) and value > 0
     if integer:
         ok = ok and float(value).is_integer()
     if not ok:
@@ -26,7 +32,7 @@ def require_positive(cfg: DictConfig, key: str, integer: bool) -> None:
 def require_tau(cfg: DictConfig, key: str) -> None:
     """A leaky unit's time constant: a finite number >= 1 (1: the discrete-time unit)."""
     value = OmegaConf.select(cfg, key)
-    if not (isinstance(value, (int, float)) and not isinstance(value, bool) and 1 <= value < float("inf")):
+    if not (is_number(value) and value >= 1):
         raise ConfigError(key, value, "a time constant is a finite number >= 1 (1: today's discrete-time units)")
 
 

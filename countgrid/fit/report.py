@@ -26,6 +26,20 @@ def _seeded(prefix: str, summaries: list[dict], seeds: list[int]) -> dict:
     return {f"{prefix}_{k}_seed_{seed}": s[k] for k in PER_SEED for seed, s in zip(seeds, summaries)}
 
 
+def _off(search, t) -> dict:
+    """A trial's choices off the spec reading."""
+    return {d.key: t.params[d.key] for d in search.dims if t.params.get(d.key, d.spec) != d.spec}
+
+
+def _moved(off: dict) -> str:
+    return "; ".join(f"{k}={v}" for k, v in off.items()) or "(spec reading)"
+
+
+def _values(search, t):
+    """A trial's values over every run of the split where they were made (fit.judge=chosen), else its own."""
+    return search.evaluations.known_values({**search.spec, **t.params}) or t.user_attrs["evaluation"]["values"]
+
+
 def _row(search, fold, values: dict, off: dict) -> dict:
     """A trial's or a reading's columns of one fold, judged against the published values as they are now:
     each figure's mean over the seeds, then its value at each seed (from the values stored per seed, so a
@@ -39,7 +53,7 @@ def _row(search, fold, values: dict, off: dict) -> dict:
     fitted = evaluations.judge(values, fold.fit, each=True)
     held_out = evaluations.judge(values, fold.held_out, each=True) if set(fold.held_out) & value_names(values) else \
         [dict.fromkeys(fitted[0], float("nan"))] * len(fitted)
-    return {"moved": "; ".join(f"{k}={v}" for k, v in off.items()) or "(spec reading)", "k": len(off),
+    return {"moved": _moved(off), "k": len(off),
             **{d.key: off.get(d.key, d.spec) for d in search.dims},
             "objective": evaluations.score(values, fold, len(off)),
             **_judged("fit", mean_summary(fitted)), **_judged("held_out", mean_summary(held_out)),
@@ -56,13 +70,10 @@ def rows(search, studies, readings) -> list[dict]:
         for t in study.get_trials(deepcopy=False):
             if t.state != optuna.trial.TrialState.COMPLETE:
                 continue
-            ev = t.user_attrs["evaluation"]
-            off = {d.key: t.params[d.key] for d in search.dims if t.params.get(d.key, d.spec) != d.spec}
-            values = search.evaluations.known_values({**search.spec, **t.params}) or ev["values"]
             out.append({"fold": fold.label, "mode": mode, "trial": t.number, "reading": "",
                         "beats_spec": t.number in better if mode == "screen" else None,
-                        **_row(search, fold, values, off),
-                        **{f"networks_{k}": v for k, v in ev["networks"].items()}})
+                        **_row(search, fold, _values(search, t), _off(search, t)),
+                        **{f"networks_{k}": v for k, v in t.user_attrs["evaluation"]["networks"].items()}})
     for name, (choices, values) in readings.items():
         off = {k: v for k, v in choices.items() if v != search.spec.get(k)}
         for fold in search.folds:
@@ -214,24 +225,17 @@ def forest_fidelities(search, studies, readings) -> dict[str, list]:
             if t.state == optuna.trial.TrialState.COMPLETE:
                 best = chosen.get(fold.label)
                 chosen[fold.label] = t if best is None or t.value < best.value else best
-    def moved(t) -> str:
-        off = {d.key: t.params[d.key] for d in search.dims if t.params.get(d.key, d.spec) != d.spec}
-        return "; ".join(f"{k}={v}" for k, v in off.items()) or "(spec reading)"
-
-    def values_of(t):
-        return search.evaluations.known_values({**search.spec, **t.params}) or t.user_attrs["evaluation"]["values"]
-
     marks: dict[str, tuple[list[str], object]] = {}
     for label, t in chosen.items():
-        marks.setdefault(moved(t), ([], values_of(t)))[0].append(label)
+        marks.setdefault(_moved(_off(search, t)), ([], _values(search, t)))[0].append(label)
     out = {f"chosen ({', '.join(folds)}): {m}": fidelities(search.catalogue, v, names)
            for m, (folds, v) in marks.items()}
     # each screened candidate that beats the spec reading at every seed, with its folds, unless a fold chose it
     better: dict[str, tuple[list[str], object]] = {}
     for fold, mode, study in studies:
         for t in search.beating(fold, study) if mode == "screen" else []:
-            if moved(t) not in marks:
-                better.setdefault(moved(t), ([], values_of(t)))[0].append(fold.label)
+            if (moved := _moved(_off(search, t))) not in marks:
+                better.setdefault(moved, ([], _values(search, t)))[0].append(fold.label)
     out |= {f"beats the spec reading at every seed ({', '.join(folds)}): {m}": fidelities(search.catalogue, v, names)
             for m, (folds, v) in better.items()}
     return out | {f"reading: {name}": fidelities(search.catalogue, values, names)

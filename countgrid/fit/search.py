@@ -27,12 +27,12 @@ import functools
 import hashlib
 import json
 import logging
-import math
 from pathlib import Path
 
 from omegaconf import DictConfig
 
 from countgrid.config import ConfigError
+from countgrid.config.values import is_number
 from countgrid.errors import Interrupted, Stopped, interrupted, signal_of
 from countgrid.fit import trial
 from countgrid.fit.evaluations import Evaluations
@@ -67,14 +67,10 @@ def check_modes(f: DictConfig) -> None:
     check_numbers(f)
 
 
-def _number(value) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
-
-
 def check_numbers(f: DictConfig) -> None:
     """fit.penalty a number of at least 0 (a negative one would reward moving off the spec reading);
     fit.grid_limit, fit.trials and fit.seed whole numbers, fit.trials at least 1, fit.seed below 2**31."""
-    if not (_number(f.penalty) and f.penalty >= 0):
+    if not (is_number(f.penalty) and f.penalty >= 0):
         raise ConfigError("fit.penalty", f.penalty, "a number of at least 0 (2: Akaike's criterion; 0: no penalty)")
     # the samplers' seed is seed + the trials done, which Optuna wants below 2**32
     for key, least, most in (("grid_limit", 0, None), ("trials", 1, None), ("seed", 0, 2**31 - 1)):
