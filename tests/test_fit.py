@@ -524,3 +524,29 @@ def test_a_searchs_trials_keep_the_store_records_they_used_from_a_prune(searched
     assert "1 search journals" in pruned and "removed 0 networks and 0 scores" in pruned
     (outputs / "fit.journal").unlink()  # no search under the folder: nothing uses them
     assert "removed 0 networks" not in prune()
+
+
+def test_a_prune_beside_a_search_keeps_what_its_trial_in_flight_has_trained(tmp_path, monkeypatch):
+    """A trial refers to its networks in the journal only when it ends; a prune --keep-referenced while it
+    trains keeps them all the same, since the search has the store open as a run."""
+    from countgrid.store import Store
+
+    outputs, store, found, real = tmp_path / "outputs", tmp_path / "store.sqlite", [], trial.run_values
+    outputs.mkdir()
+
+    def pruned_beside(run, base, choices, st):
+        values, tally, used = real(run, base, choices, st)  # Study 1 trained and stored, the trial not ended
+        time.sleep(1.1)  # the networks older than the prune (SQLite's clock has whole seconds)
+        found.append(run_countgrid("prune", str(store), "--keep-referenced", str(outputs), "--yes",
+                                   module="countgrid.store", cwd=tmp_path).stdout)
+        with Store(store, readonly=True) as kept:
+            found.append((tally["trained"], len(kept.stored_networks(used))))
+        raise KeyboardInterrupt  # the search stops here, as a user's Ctrl-C would
+
+    monkeypatch.setattr(trial, "run_values", pruned_beside)
+    args = [a if not a.startswith("fit.storage=") else f"fit.storage={outputs / 'fit.journal'}"
+            for a in fit_args(tmp_path, "fit.judge=chosen")]
+    with pytest.raises(SystemExit):
+        in_process(monkeypatch, tmp_path)(*args, module="countgrid.fit")
+    assert "1 search journals" in found[0] and "1 run(s) writing the store" in found[0], found[0]
+    assert found[1] == (16, 16)  # Study 1's 8 cells x 2 repetitions, every one still in the store

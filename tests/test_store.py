@@ -9,6 +9,7 @@ import socket
 import sqlite3
 import subprocess
 import sys
+import time
 
 import numpy as np
 import pandas as pd
@@ -349,6 +350,63 @@ def test_a_prune_beside_a_run_holding_claims_removes_the_records_and_compacts_on
     again = run_countgrid("prune", str(path), "--where", "cell=c0", "--yes", cwd=tmp_path, module="countgrid.store")
     assert "removed 0 networks" in again.stdout and "skipped" not in again.stdout, again.stderr
     assert free_pages(path) == 0
+
+
+def written_an_hour_ago(store, key: str) -> None:
+    """A record of the store as if written an hour before now (before any prune or run of the test)."""
+    if isinstance(store, Store):  # through the store's own connection: the test's process opens no other
+        store.db.execute("UPDATE networks SET created = datetime('now', '-1 hour') WHERE key = ?", (key,))
+        return
+    hour_ago = time.time() - 3600
+    os.utime(store.path / "networks" / key[:2] / f"{key}.npz", (hour_ago, hour_ago))
+
+
+def prune_cell_c1(path, cwd):
+    return run_countgrid("prune", str(path), "--where", "cell=c1", "--yes", cwd=cwd, module="countgrid.store")
+
+
+@pytest.mark.parametrize("kind", ["sqlite", "folder"])
+def test_a_prune_beside_a_run_keeps_what_the_run_wrote_since_it_opened_the_store_until_it_closes_it(tmp_path, kind):
+    # a search's trial refers to the networks it trained only when it ends: until then the store's only sign
+    # that they are wanted is the run that has it open
+    path = str(tmp_path / "store") + ("/" if kind == "folder" else ".sqlite")
+    with open_store(path) as earlier:
+        earlier.add([("a" * 64, network(1))], [])
+    run = open_store(path)  # a run going on beside the prunes: it wrote one network and will refer to it later
+    written_an_hour_ago(run, "a" * 64)
+    run.add([("b" * 64, network(2))], [])
+    time.sleep(1.1)  # b is older than the prune (SQLite's clock has whole seconds): only the run keeps it
+    pruned = prune_cell_c1(path, tmp_path)
+    assert "removed 1 networks" in pruned.stdout and "1 run(s) writing the store" in pruned.stdout, pruned.stdout
+    assert f"pid {os.getpid()}" in pruned.stdout and "1 of the records this prune selects kept" in pruned.stdout
+    assert run.stored_networks(["a" * 64, "b" * 64]) == {"b" * 64}
+    run.close()  # the run ended: what it wrote is no longer kept for it
+    again = prune_cell_c1(path, tmp_path)
+    assert "removed 1 networks" in again.stdout and "writing the store" not in again.stdout, again.stdout
+    with open_store(path, readonly=True) as store:
+        assert store.stored_networks(["b" * 64]) == set()
+
+
+@pytest.mark.parametrize("kind", ["sqlite", "folder"])
+def test_a_run_killed_with_the_store_open_keeps_nothing_from_a_prune_and_the_next_run_clears_it(tmp_path, kind):
+    path = str(tmp_path / "store") + ("/" if kind == "folder" else ".sqlite")
+    killed = subprocess.Popen([sys.executable, "-c", "import sys, time\nfrom countgrid.store import open_store\n"
+                               f"open_store({path!r})\nprint('open', flush=True)\ntime.sleep(60)"],
+                              stdout=subprocess.PIPE, text=True, env={**os.environ, "PYTHONPATH": str(ROOT)})
+    assert killed.stdout.readline() == "open\n"
+    with open_store(path, readonly=True) as store:
+        assert [w[1] for w in store.writers()] == [killed.pid]
+    with open_store(path) as store:  # written while the killed run had the store open
+        store.add([("a" * 64, network(1))], [])
+    killed.kill()
+    killed.wait()
+    time.sleep(1.1)  # a is older than the prune (SQLite's clock has whole seconds): only a live run keeps it
+    assert "removed 1 networks" in prune_cell_c1(path, tmp_path).stdout
+    with open_store(path) as store:  # a run of the same host: the dead run's mark is gone
+        mine = store.writers()
+    assert [w[1] for w in mine] == [os.getpid()]
+    with open_store(path, readonly=True) as store:
+        assert store.writers() == []
 
 
 def test_verify_counts_a_damaged_hashed_folder_record_as_hashed_not_as_written_before_hashes(tmp_path):

@@ -101,8 +101,9 @@ def as_folder(path, folder) -> FolderStore:
     keys = list(keys_of(path))
     with Store(path, readonly=True) as store, sqlite3.connect(path) as db:
         scores = [(k, n, json.loads(s)) for k, n, s in db.execute("SELECT key, network, scores FROM scores")]
-        FolderStore(folder).add(list(store.networks(keys).items()), scores)
-    return FolderStore(folder)
+        with FolderStore(folder) as written:
+            written.add(list(store.networks(keys).items()), scores)
+    return FolderStore(folder, run=False)
 
 
 @pytest.mark.parametrize("kind", ["sqlite", "folder"])

@@ -40,8 +40,10 @@ def is_folder(path: str | Path) -> bool:
     return text.endswith(("/", os.sep)) or Path(text).is_dir()
 
 
-def open_store(path: str | Path, on_damage: str = "retrain", readonly: bool = False) -> Store | FolderStore:
+def open_store(path: str | Path, on_damage: str = "retrain", readonly: bool = False,
+               run: bool = True) -> Store | FolderStore:
     """A folder store for a path ending in '/' or naming a folder; the SQLite store otherwise. A damaged
-    record read is trained again (on_damage="retrain") or stops the run ("fail")."""
+    record read is trained again (on_damage="retrain") or stops the run ("fail"). Opened to write, it is a
+    run's until closed (what it writes is kept from a prune beside it) unless `run` is False."""
     kind = FolderStore if is_folder(path) else Store
-    return kind(path, on_damage=on_damage, readonly=readonly)
+    return kind(path, on_damage=on_damage, readonly=readonly, run=run)

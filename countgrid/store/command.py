@@ -9,8 +9,9 @@
                          a dry run unless --yes: what would go and the space it frees
 
 STORE is an SQLite file or a folder store, as `store=` names it. ls and verify only read, beside any run;
-prune removes each record whole, in one transaction (SQLite), never one a run wrote after the prune began,
-and never a claim, so a run writing the store beside it goes on unharmed.
+prune removes each record whole, in one transaction (SQLite), never one a run wrote after the prune began
+or that a run still writing the store wrote since it opened it, and never a claim, so a run writing the
+store beside it (a search in flight included) goes on unharmed.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from __future__ import annotations
 import json
 import sqlite3
 import sys
+import time
 from argparse import RawDescriptionHelpFormatter
 from collections import defaultdict
 from pathlib import Path
@@ -49,11 +51,11 @@ def opened(path: Path, readonly: bool) -> Store | FolderStore:
     if is_folder(path):
         if not path.is_dir():
             raise InputError(f"{path} is a file, not a folder store (a path ending in '/' names a folder)")
-        if any(path.iterdir()) and not ((path / "networks").is_dir() or (path / "scores").is_dir()):
+        if any(path.iterdir()) and not any((path / part).is_dir() for part in ("networks", "scores", "runs")):
             raise InputError(f"{path} is a folder but not a countgrid folder store (it has no networks/ or scores/)")
-        return open_store(path, readonly=readonly)
+        return open_store(path, readonly=readonly, run=False)
     try:
-        store = open_store(path, readonly=readonly)
+        store = open_store(path, readonly=readonly, run=False)
         tables = {r[0] for r in store.db.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
     except (StoreError, sqlite3.Error) as error:
         raise InputError(str(error)) from None
@@ -138,7 +140,7 @@ def verify(store) -> int:
 
 
 def selection(store, args) -> tuple[set[str], set[str]]:
-    """The networks and scores a prune would remove."""
+    """The networks and scores a prune would remove, were no run writing the store."""
     if args.where:
         wanted = {}
         for item in args.where:
@@ -158,9 +160,30 @@ def selection(store, args) -> tuple[set[str], set[str]]:
                       if key[:REFERENCE_DIGITS] not in kept or network in networks}
 
 
+def going(store, began) -> tuple[object, str]:
+    """Since when the records a prune removes must have been written (earlier ones only), and why: a record
+    written after the prune began, or since a run still writing the store opened it, is that run's (a search's
+    trial in flight refers to what it trained only when it ends)."""
+    runs = store.writers()
+    if not runs or runs[0][2] > began:  # a clock of whole seconds (SQLite): one of the same second counts
+        return began, ""
+    host, pid, since = runs[0]
+    when = since if isinstance(since, str) else time.strftime("%Y-%m-%d %H:%M:%S", time.gmtime(since))
+    return since, (f"{len(runs)} run(s) writing the store, the earliest opened at {when} UTC by pid {pid} on "
+                   f"{host}: what was written since then is theirs (if no such run is going, any run on {host} "
+                   "that opens the store clears it)")
+
+
 def prune(store, args) -> None:
     began = store.now()  # a record written from here on is a run's beside this prune: never removed
+    written_before, why = going(store, began)
     networks, scores = selection(store, args)
+    if why:
+        older = ({k for k, _, _, written in store.network_entries() if written < written_before},
+                 {k for k, _, _, written in store.score_entries() if written < written_before})
+        theirs = len(networks - older[0]) + len(scores - older[1])
+        networks, scores = networks & older[0], scores & older[1]
+        print(f"{why}; {theirs} of the records this prune selects kept so")
     gone = inventory(store, networks)
     orphans = len(scores) - gone["scores"]  # scores of networks not in the store, or of kept ones no one uses
     what = f"{len(networks)} networks and {len(scores)} scores"
@@ -171,14 +194,14 @@ def prune(store, args) -> None:
               f"about {size(gone['bytes'])}; nothing removed (a dry run: add --yes to remove them)")
         return
     before = _footprint(store.path)
-    removed, removed_scores = store.remove(sorted(networks), sorted(scores), began)
+    removed, removed_scores = store.remove(sorted(networks), sorted(scores), written_before)
     compacted = store.compact()
     kept = len(networks) - len(removed) + len(scores) - len(removed_scores)
     print(f"removed {len(removed)} networks and {len(removed_scores)} scores"
           + (f" ({kept} written since the prune began kept)" if kept else "")
           + f"; {store.path} went from {size(before)} to {size(_footprint(store.path))}")
     if not compacted:
-        print(f"compaction skipped: a run is writing {store.path} (it holds claims), and compacting would hold "
+        print(f"compaction skipped: a run has {store.path} open to write it, and compacting would hold "
               f"it up; `countgrid-store prune {store.path} ... --yes` again later (after the run) compacts it")
 
 

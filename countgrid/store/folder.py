@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import glob
 import json
 import os
 import socket
@@ -10,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from countgrid.store.records import Base, Network, StoreError, content_hash, problem, read_scores
+from countgrid.store.records import Base, Network, StoreError, alive, content_hash, problem, read_scores
 
 
 def _read(file: Path) -> tuple[Network, str | None]:
@@ -112,16 +113,64 @@ class FolderMaintenance:
         return True
 
 
-class FolderStore(FolderMaintenance, Base):
-    """The folder store: <folder>/networks/<key[:2]>/<key>.npz and <folder>/scores/<key[:2]>/<key>.json."""
+class FolderWriters:
+    """The runs that have the folder store open to write it, each a file <folder>/runs/<host>.<pid>.<token>.json
+    saying since when, so that a prune beside them keeps what they wrote and have not yet referenced (a
+    search's trial in flight; a mixin of FolderStore, whose `path` it uses)."""
 
-    def __init__(self, path: str | Path, on_damage: str = "retrain", readonly: bool = False):
+    path: Path
+    writer: Path | None
+
+    def _opened_by_run(self) -> None:
+        import secrets
+        import time
+
+        folder, host = self.path / "runs", socket.gethostname()
+        folder.mkdir(exist_ok=True)
+        for file in folder.glob(f"{glob.escape(host)}.*.json"):  # a run of this host killed before it closed
+            if (found := _writer(file)) is not None and found[0] == host and not alive(*found[:2]):
+                file.unlink(missing_ok=True)
+        self.writer = folder / f"{host}.{os.getpid()}.{secrets.token_hex(4)}.json"
+        self._write(self.writer, lambda f: f.write(json.dumps({"host": host, "pid": os.getpid(),
+                                                                 "since": time.time()}).encode()))
+
+    def _closed_by_run(self) -> None:
+        self.writer.unlink(missing_ok=True)
+
+    def writers(self) -> list[tuple[str, int, float]]:
+        """The runs that have the store open to write it and may still be going: (host, pid, since when, on
+        this host's clock), the earliest first."""
+        found = [_writer(f) for f in (self.path / "runs").glob("*.json")] if (self.path / "runs").is_dir() else []
+        return sorted((w for w in found if w is not None and alive(*w[:2])), key=lambda w: w[2])
+
+
+def _writer(file: Path) -> tuple[str, int, float] | None:
+    """A run's file in <folder>/runs: (host, pid, since), or None if it cannot be read (being written)."""
+    try:
+        info = json.loads(file.read_text())
+        return str(info["host"]), int(info["pid"]), float(info["since"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+
+
+class FolderStore(FolderWriters, FolderMaintenance, Base):
+    """The folder store: <folder>/networks/<key[:2]>/<key>.npz and <folder>/scores/<key[:2]>/<key>.json; a
+    store opened to write is a run's (FolderWriters) unless `run` is False (countgrid-store prune)."""
+
+    def __init__(self, path: str | Path, on_damage: str = "retrain", readonly: bool = False, run: bool = True):
         super().__init__(on_damage)
-        self.path = Path(path)
+        self.path, self.writer = Path(path), None
         if self.path.exists() and not self.path.is_dir():
             raise StoreError(f"{path} is a file, not a folder: a folder store needs a folder")
         if not readonly:
             self.path.mkdir(parents=True, exist_ok=True)
+            if run:
+                self._opened_by_run()
+
+    def close(self) -> None:
+        if self.writer is not None:
+            self._closed_by_run()
+            self.writer = None
 
     def _file(self, kind: str, key: str) -> Path:
         return self.path / kind / key[:2] / f"{key}.{'npz' if kind == 'networks' else 'json'}"

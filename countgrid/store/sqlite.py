@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import secrets
 import socket
 import sqlite3
 from collections.abc import Iterator
@@ -65,6 +66,40 @@ class Claims:
         self.claimed -= set(keys)
 
 
+class Writers:
+    """The runs that have the store open to write it, each a row of `claims` keyed "run:<host>:<pid>:<token>" (a claim
+    of no network: claims are looked up by network key, so an earlier countgrid never meets one), so that a
+    prune beside them keeps what they wrote and have not yet referenced (a search's trial in flight) and does
+    not compact under them (a mixin of Store, whose `db` it uses)."""
+
+    db: sqlite3.Connection
+    PREFIX = "run:"
+
+    def _opened_by_run(self) -> None:
+        host, pid = socket.gethostname(), os.getpid()
+        with self.db:
+            self.db.execute("BEGIN IMMEDIATE")
+            # a run of this host that ended without closing the store (killed) writes nothing any more
+            dead = [key for key, h, p in self.db.execute("SELECT key, host, pid FROM claims WHERE key LIKE ?",
+                                                          (f"{self.PREFIX}%",))
+                    if h == host and not alive(h, p)]
+            self.db.executemany("DELETE FROM claims WHERE key = ?", [(key,) for key in dead])
+            # a token of its own: one process may open the store twice and close one
+            self.writer = f"{self.PREFIX}{host}:{pid}:{secrets.token_hex(4)}"
+            self.db.execute("INSERT INTO claims VALUES (?, ?, ?, datetime('now'))", (self.writer, host, pid))
+
+    def _closed_by_run(self) -> None:
+        with self.db:
+            self.db.execute("DELETE FROM claims WHERE key = ?", (self.writer,))
+
+    def writers(self) -> list[tuple[str, int, str]]:
+        """The runs that have the store open to write it and may still be going: (host, pid, since when, on the
+        store's clock), the earliest first."""
+        rows = self.db.execute("SELECT host, pid, created FROM claims WHERE key LIKE ? ORDER BY created",
+                               (f"{self.PREFIX}%",))
+        return [(h, p, since) for h, p, since in rows if alive(h, p)]
+
+
 class SqliteMaintenance:
     """What `countgrid-store` (ls, verify, prune) asks of the SQLite store beyond what a run does: every record
     listed or read back, records removed, the space given back (a mixin of Store, whose `db`, `_select` and
@@ -120,8 +155,8 @@ class SqliteMaintenance:
         return created < before
 
     def compact(self) -> bool:
-        """Give the space of removed records back to the file system (SQLite's VACUUM), unless a run is
-        writing the store (holds claims): VACUUM holds the write lock for the whole rewrite, which on a large
+        """Give the space of removed records back to the file system (SQLite's VACUUM), unless a run has
+        the store open (Writers) or holds claims: VACUUM holds the write lock for the whole rewrite, which on a large
         store can outlast the run's wait for it (120 s). Returns whether it compacted."""
         if any(alive(host, pid) for host, pid in self.db.execute("SELECT host, pid FROM claims")):
             return False
@@ -130,15 +165,17 @@ class SqliteMaintenance:
         return True
 
 
-class Store(Claims, SqliteMaintenance, Base):
+class Store(Claims, Writers, SqliteMaintenance, Base):
     """The SQLite store. `readonly` (countgrid-store ls and verify) reads without creating or changing
-    anything, beside any writer."""
+    anything, beside any writer; a store opened to write is a run's (Writers) unless `run` is False
+    (countgrid-store prune)."""
 
-    def __init__(self, path: str | Path, on_damage: str = "retrain", readonly: bool = False):
+    def __init__(self, path: str | Path, on_damage: str = "retrain", readonly: bool = False, run: bool = True):
         super().__init__(on_damage)
         self.path = Path(path)
         check_existing(self.path)
         self.claimed: set[str] = set()
+        self.writer: str | None = None
         if readonly:
             self.db = sqlite3.connect(readonly_uri(self.path), uri=True, timeout=120, isolation_level=None)
             return
@@ -146,9 +183,14 @@ class Store(Claims, SqliteMaintenance, Base):
         self.db = sqlite3.connect(self.path, timeout=120, isolation_level=None)
         self.db.execute("PRAGMA journal_mode=WAL")
         self.db.executescript(SCHEMA)
+        if run:
+            self._opened_by_run()
 
     def close(self) -> None:
         self.release(list(self.claimed))
+        if self.writer is not None:
+            self._closed_by_run()
+            self.writer = None
         self.db.close()
 
     def _select(self, query: str, keys: list[str]):
