@@ -11,14 +11,10 @@ PACKAGE = ROOT / "countgrid"
 # Bottom to top, as docs/contributing.md draws them. A package may import its own modules and any package
 # below it; the leaves (countgrid.errors, files, choices, paths) are below every package.
 STACK = ["model", "engines", "robot", "config", "store", "runs", "command", "report", "tune", "fit", "bench"]
-LEAVES = {"errors", "files", "choices", "paths", "_moved"}
+LEAVES = {"errors", "files", "choices", "paths"}
 # What users type: each may import anything, and nothing imports it.
 COMMANDS = {"countgrid.__main__", "countgrid.inspect", "countgrid.reference", "countgrid.robot.tables",
             *(f"countgrid.{p}.__main__" for p in [*STACK, "store"])}
-# Before 0.5.0 the Python API's modules lay at the package's top: each old path is the moved module for one
-# release (countgrid._moved).
-DEPRECATED = {"grid", "data", "training", "scoring", "statistics", "agreement", "stages", "keys", "runner",
-              "parallel"}
 
 
 def module_name(path) -> str:
@@ -27,8 +23,7 @@ def module_name(path) -> str:
 
 
 def modules() -> dict:
-    return {module_name(p): p for p in sorted(PACKAGE.rglob("*.py"))
-            if module_name(p).split(".")[1:] not in ([d] for d in DEPRECATED)}
+    return {module_name(p): p for p in sorted(PACKAGE.rglob("*.py"))}
 
 
 def imported(name: str, path, known: set) -> set:
@@ -137,30 +132,4 @@ def test_importing_countgrid_registers_nothing_with_hydra_or_omegaconf():
             "from hydra.core.config_store import ConfigStore\nfrom omegaconf import OmegaConf\n"
             "assert not any(k.startswith('countgrid') for k in ConfigStore.instance().repo), 'a schema'\n"
             "assert not OmegaConf.has_resolver('countgrid_cpus') and not OmegaConf.has_resolver('countgrid_help')\n")
-    subprocess.run([sys.executable, "-c", code], cwd=ROOT, check=True)
-
-
-def test_the_old_api_paths_are_the_moved_modules_for_one_release_with_a_deprecation_warning():
-    import subprocess
-
-    code = ("import warnings\nwarnings.simplefilter('error')\n"
-            "for old, new in [('grid', 'runs.grid'), ('runner', 'runs.runner'), ('data', 'model.data'),\n"
-            "                 ('statistics', 'report.statistics')]:\n"
-            "    try:\n"
-            "        __import__('countgrid.' + old)\n"
-            "    except DeprecationWarning as warning:\n"
-            "        assert f'countgrid.{old} moved to countgrid.{new}' in str(warning), warning\n"
-            "    else:\n"
-            "        raise AssertionError(f'countgrid.{old}: no warning')\n"
-            "warnings.simplefilter('ignore')\n"
-            "import countgrid.grid, countgrid.runs.grid\n"
-            "assert countgrid.grid is countgrid.runs.grid  # the same module: a monkeypatch reaches both\n"
-            "from countgrid.model import Architecture\n"
-            "from countgrid.model.network import Architecture as moved\n"
-            "assert Architecture is moved\n"
-            "from countgrid.keys import run_keys\n"
-            "from countgrid.runs.grid import run_keys as moved\n"
-            "assert run_keys is moved  # a name that went to another module than the rest is found there\n"
-            "from countgrid.report import build\n"
-            "assert build.__name__ == 'countgrid.report.build'  # a submodule is never shadowed by a moved name\n")
     subprocess.run([sys.executable, "-c", code], cwd=ROOT, check=True)

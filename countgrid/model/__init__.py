@@ -3,9 +3,3 @@ the network (an Elman/Jordan recurrent net of leaky units), its inputs (the visu
 trigger, the gesture table's prototypes), its number words, the sub-epochs it is trained and tested on,
 the pre-training stages, and the rules that score its outputs."""
 
-
-def __getattr__(name: str):
-    # countgrid.model was a module before 0.5.0: its names still read from here for one release (countgrid._moved)
-    from countgrid._moved import forward
-
-    return forward(__name__, ("countgrid.model.network",), name)
