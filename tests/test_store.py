@@ -281,6 +281,9 @@ def a_store_with_an_origin_that_is_not_json(path) -> tuple[str, str]:
         store.add([(bad, network(1)), (good, network(2))], [("s" + bad[1:], bad, {"counting": 1.0})])
     with sqlite3.connect(path) as db:
         db.execute("UPDATE networks SET origin = 'not {json' WHERE key = ?", (bad,))
+        # written before any prune of the test (one of the same second, on SQLite's clock, is kept)
+        db.execute("UPDATE networks SET created = datetime('now', '-1 hour')")
+        db.execute("UPDATE scores SET created = datetime('now', '-1 hour')")
     return bad, good
 
 
@@ -385,6 +388,24 @@ def test_a_prune_beside_a_run_keeps_what_the_run_wrote_since_it_opened_the_store
     assert "removed 1 networks" in again.stdout and "writing the store" not in again.stdout, again.stdout
     with open_store(path, readonly=True) as store:
         assert store.stored_networks(["b" * 64]) == set()
+
+
+def test_a_folder_store_keeps_a_run_s_records_by_its_file_system_s_clock_not_the_run_host_s(tmp_path, monkeypatch):
+    # hosts sharing a folder store over NFS may disagree about the time; its files' times are the server's
+    with open_store(f"{tmp_path / 'store'}/") as earlier:
+        earlier.add([("a" * 64, network(1))], [])
+    written_an_hour_ago(earlier, "a" * 64)
+    real = time.time
+    monkeypatch.setattr(time, "time", lambda: real() + 1800)  # the run's host: half an hour ahead
+    run = open_store(f"{tmp_path / 'store'}/")
+    assert abs(run.now() - real()) < 60  # a prune's start, too, is read off the file system
+    monkeypatch.undo()
+    run.add([("b" * 64, network(2))], [])
+    time.sleep(0.1)
+    pruned = prune_cell_c1(tmp_path / "store", tmp_path)
+    assert "removed 1 networks" in pruned.stdout and "1 run(s) writing the store" in pruned.stdout, pruned.stdout
+    assert run.stored_networks(["a" * 64, "b" * 64]) == {"b" * 64}
+    run.close()
 
 
 @pytest.mark.parametrize("kind", ["sqlite", "folder"])

@@ -89,9 +89,14 @@ class FolderMaintenance:
             yield file.stem, _scores(file)[1]
 
     def now(self) -> float:
-        import time
-
-        return time.time()
+        """The store's clock, as its files' times have it: the file system's (an NFS server's, which this
+        host's clock may be ahead of or behind), read off a file written now."""
+        probe = self.path / f".now.{socket.gethostname()}.{os.getpid()}.tmp"
+        probe.write_bytes(b"")
+        try:
+            return probe.stat().st_mtime
+        finally:
+            probe.unlink(missing_ok=True)
 
     def remove(self, networks: list[str], scores: list[str], before: float) -> tuple[list[str], list[str]]:
         """Remove these records' files (each removal atomic) but any written at or after `before`."""
@@ -115,7 +120,8 @@ class FolderMaintenance:
 
 class FolderWriters:
     """The runs that have the folder store open to write it, each a file <folder>/runs/<host>.<pid>.<token>.json
-    saying since when, so that a prune beside them keeps what they wrote and have not yet referenced (a
+    written when it opened the store (the file's time is since when, on the store's clock: FolderMaintenance.now),
+    so that a prune beside them keeps what they wrote and have not yet referenced (a
     search's trial in flight; a mixin of FolderStore, whose `path` it uses)."""
 
     path: Path
@@ -123,7 +129,6 @@ class FolderWriters:
 
     def _opened_by_run(self) -> None:
         import secrets
-        import time
 
         folder, host = self.path / "runs", socket.gethostname()
         folder.mkdir(exist_ok=True)
@@ -131,24 +136,23 @@ class FolderWriters:
             if (found := _writer(file)) is not None and found[0] == host and not alive(*found[:2]):
                 file.unlink(missing_ok=True)
         self.writer = folder / f"{host}.{os.getpid()}.{secrets.token_hex(4)}.json"
-        self._write(self.writer, lambda f: f.write(json.dumps({"host": host, "pid": os.getpid(),
-                                                                 "since": time.time()}).encode()))
+        self._write(self.writer, lambda f: f.write(json.dumps({"host": host, "pid": os.getpid()}).encode()))
 
     def _closed_by_run(self) -> None:
         self.writer.unlink(missing_ok=True)
 
     def writers(self) -> list[tuple[str, int, float]]:
         """The runs that have the store open to write it and may still be going: (host, pid, since when, on
-        this host's clock), the earliest first."""
+        the store's clock), the earliest first."""
         found = [_writer(f) for f in (self.path / "runs").glob("*.json")] if (self.path / "runs").is_dir() else []
         return sorted((w for w in found if w is not None and alive(*w[:2])), key=lambda w: w[2])
 
 
 def _writer(file: Path) -> tuple[str, int, float] | None:
-    """A run's file in <folder>/runs: (host, pid, since), or None if it cannot be read (being written)."""
+    """A run's file in <folder>/runs: (host, pid, since), or None if it cannot be read (removed)."""
     try:
         info = json.loads(file.read_text())
-        return str(info["host"]), int(info["pid"]), float(info["since"])
+        return str(info["host"]), int(info["pid"]), file.stat().st_mtime
     except (OSError, ValueError, KeyError, TypeError):
         return None
 
