@@ -120,9 +120,9 @@ class FolderMaintenance:
 
 class FolderWriters:
     """The runs that have the folder store open to write it, each a file <folder>/runs/<host>.<pid>.<token>.json
-    written when it opened the store (the file's time is since when, on the store's clock: FolderMaintenance.now),
-    so that a prune beside them keeps what they wrote and have not yet referenced (a
-    search's trial in flight; a mixin of FolderStore, whose `path` it uses)."""
+    written when it opened the store (the file's time says since when, on the store's clock), so that a prune
+    beside them keeps what they wrote and have not yet referenced (a search's trial in flight; a mixin of
+    FolderStore, whose `path` and `_write` it uses)."""
 
     path: Path
     writer: Path | None
