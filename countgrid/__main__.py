@@ -44,17 +44,17 @@ def run(cfg: DictConfig, out_dir: Path, choices: dict, overrides: list[str] = ()
     prepare_engine(cfg)
     cells = grid.cells(cfg, choices)
     started, started_at = time.perf_counter(), provenance.now()
+    # the networks' store records say which reading trained them (countgrid-store ls)
+    reading = reading_settings(cfg, choices)["name"]
+    settings = dataclasses.replace(grid.settings(cfg, table), origin=(("reading", reading),))
     try:
         store = open_store(cfg.store, cfg.store_on_damage) if cfg.store else None
     except (StoreError, OSError, sqlite3.Error) as error:
         raise ConfigError("store", cfg.store, f"cannot be opened: {error}") from None
-    # the networks' store records say which reading trained them (countgrid-store ls)
-    reading = reading_settings(cfg, choices)["name"]
-    settings = dataclasses.replace(grid.settings(cfg, table), origin=(("reading", reading),))
-    # written before anything trains: a prune beside this run keeps what it is making (docs/store.md)
-    references = {"store": str(cfg.store) if cfg.store else None, **grid.run_keys(settings, cells)}
-    folder.write_store_keys(out_dir, references)
     try:
+        # written before anything trains: a prune beside this run keeps what it is making (docs/store.md)
+        references = {"store": str(cfg.store) if cfg.store else None, **grid.run_keys(settings, cells)}
+        folder.write_store_keys(out_dir, references)
         with parallel.connect(OmegaConf.to_container(cfg.parallel), settings.n_jobs) as backend:
             results, tally = runner.run_study(settings, cells, table, store, backend)
     finally:

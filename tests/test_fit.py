@@ -5,6 +5,7 @@ import json
 import os
 import shutil
 import signal
+import sqlite3
 import subprocess
 import sys
 import time
@@ -550,3 +551,5 @@ def test_a_prune_beside_a_search_keeps_what_its_trial_in_flight_has_trained(tmp_
         in_process(monkeypatch, tmp_path)(*args, module="countgrid.fit")
     assert "1 search journals" in found[0] and "1 run(s) writing the store" in found[0], found[0]
     assert found[1] == (16, 16)  # Study 1's 8 cells x 2 repetitions, every one still in the store
+    with sqlite3.connect(store) as db:  # the stopped search gave its mark up
+        assert db.execute("SELECT count(*) FROM claims WHERE key LIKE 'run:%'").fetchone()[0] == 0

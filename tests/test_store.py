@@ -10,6 +10,7 @@ import sqlite3
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -341,7 +342,8 @@ def test_a_prune_beside_a_run_holding_claims_removes_the_records_and_compacts_on
     keys = [f"{k}" * 64 for k in range(4)]
     records = [(key, Network({"input": rng.random((100, 100), np.float32)}, np.zeros((5, 2), np.float32), -1,
                              {"cell": f"c{k % 2}", "study": "1"})) for k, key in enumerate(keys)]
-    run = Store(path)  # a run writing the store: it holds the claim of a network it trains
+    # a run writing the store, as one of before 0.7.0 (no mark): it holds the claim of a network it trains
+    run = Store(path, run=False)
     run.add(records, [])
     run.db.execute("UPDATE networks SET created = datetime('now', '-1 hour')")  # written before the prune
     assert run.claim(["9" * 64]) == (["9" * 64], [])
@@ -362,6 +364,14 @@ def written_an_hour_ago(store, key: str) -> None:
         return
     hour_ago = time.time() - 3600
     os.utime(store.path / "networks" / key[:2] / f"{key}.npz", (hour_ago, hour_ago))
+
+
+def marks(path, kind: str) -> int:
+    """The marks of runs in a store, dead ones included (what writers() reports is the live ones)."""
+    if kind == "folder":
+        return len(list((Path(path) / "runs").glob("*.json")))
+    with sqlite3.connect(path) as db:
+        return db.execute("SELECT count(*) FROM claims WHERE key LIKE 'run:%'").fetchone()[0]
 
 
 def prune_cell_c1(path, cwd):
@@ -423,11 +433,10 @@ def test_a_run_killed_with_the_store_open_keeps_nothing_from_a_prune_and_the_nex
     killed.wait()
     time.sleep(1.1)  # a is older than the prune (SQLite's clock has whole seconds): only a live run keeps it
     assert "removed 1 networks" in prune_cell_c1(path, tmp_path).stdout
-    with open_store(path) as store:  # a run of the same host: the dead run's mark is gone
-        mine = store.writers()
-    assert [w[1] for w in mine] == [os.getpid()]
-    with open_store(path, readonly=True) as store:
-        assert store.writers() == []
+    assert marks(path, kind) == 1  # what the killed run left
+    with open_store(path) as store:  # a run of the same host: the dead run's mark is gone, its own there
+        assert marks(path, kind) == 1 and [w[1] for w in store.writers()] == [os.getpid()]
+    assert marks(path, kind) == 0
 
 
 def test_verify_counts_a_damaged_hashed_folder_record_as_hashed_not_as_written_before_hashes(tmp_path):

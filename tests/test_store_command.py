@@ -184,6 +184,9 @@ def test_prune_beside_a_run_writing_the_store_leaves_both_whole(copy, studies, t
     (lambda p: p.write_text("not a store"), "not a countgrid results store (not an SQLite file)"),
     (lambda p: sqlite3.connect(p).execute("CREATE TABLE t (x)").connection.commit(), "not a countgrid results store"),
     (lambda p: (p.mkdir(), (p / "notes.txt").write_text("x")), "not a countgrid folder store"),
+    # another program's runs/ (TensorBoard's, say) is not a folder store's marks of its runs
+    (lambda p: (p.mkdir(), (p / "runs").mkdir(), (p / "runs" / "events.out").write_text("x")),
+     "not a countgrid folder store"),
     (lambda p: None, "no such store"),
 ])
 @pytest.mark.parametrize("command", ["ls", "verify", "prune"])

@@ -26,7 +26,12 @@ def main(cfg: DictConfig) -> None:
     from countgrid.runs.training import remembered_outputs
 
     with remembered_outputs():  # the trials score the same stored networks under many rules
-        Search(cfg, base).run(Path(hc.runtime.output_dir))
+        search = Search(cfg, base)
+        try:
+            search.run(Path(hc.runtime.output_dir))
+        finally:  # a stopped fit, too, gives up its mark on the store: a prune beside it then keeps no more
+            if search.evaluations.store is not None:
+                search.evaluations.store.close()
 
 
 if __name__ == "__main__":

@@ -51,7 +51,8 @@ def opened(path: Path, readonly: bool) -> Store | FolderStore:
     if is_folder(path):
         if not path.is_dir():
             raise InputError(f"{path} is a file, not a folder store (a path ending in '/' names a folder)")
-        if any(path.iterdir()) and not any((path / part).is_dir() for part in ("networks", "scores", "runs")):
+        if any(path.iterdir()) and not (any((path / part).is_dir() for part in ("networks", "scores"))
+                                        or _marks_only(path / "runs")):
             raise InputError(f"{path} is a folder but not a countgrid folder store (it has no networks/ or scores/)")
         return open_store(path, readonly=readonly, run=False)
     try:
@@ -64,6 +65,12 @@ def opened(path: Path, readonly: bool) -> Store | FolderStore:
         raise InputError(f"{path} is not a countgrid results store (an SQLite file without its networks and "
                          "scores tables)")
     return store
+
+
+def _marks_only(folder: Path) -> bool:
+    """Whether a folder is a folder store's runs/ (and the store has no records yet): the marks of runs that
+    opened it alone (FolderWriters), not some other program's runs/."""
+    return folder.is_dir() and all(f.suffix == ".json" or f.name.startswith(".") for f in folder.iterdir())
 
 
 def size(n: float) -> str:
@@ -171,7 +178,7 @@ def going(store, began) -> tuple[object, str]:
     when = since if isinstance(since, str) else time.strftime("%Y-%m-%d %H:%M:%S", time.gmtime(since))
     return since, (f"{len(runs)} run(s) writing the store, the earliest opened at {when} UTC by pid {pid} on "
                    f"{host}: what was written since then is theirs (if no such run is going, any run on {host} "
-                   "that opens the store clears it)")
+                   "that opens the store clears its mark, or remove it as docs/store.md says)")
 
 
 def prune(store, args) -> None:
