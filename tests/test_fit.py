@@ -528,8 +528,9 @@ def test_a_searchs_trials_keep_the_store_records_they_used_from_a_prune(searched
 
 
 def test_a_prune_beside_a_search_keeps_what_its_trial_in_flight_has_trained(tmp_path, monkeypatch):
-    """A trial refers to its networks in the journal only when it ends; a prune --keep-referenced while it
-    trains keeps them all the same, since the search has the store open as a run."""
+    """A trial's evaluation, which refers to its networks, is kept in the journal only when the trial ends; a
+    prune --keep-referenced while it trains keeps them all the same (the search has the store open as a run,
+    and the trial said at its start which records it will use), and so does one after it was stopped."""
     from countgrid.store import Store
 
     outputs, store, found, real = tmp_path / "outputs", tmp_path / "store.sqlite", [], trial.run_values
@@ -553,3 +554,8 @@ def test_a_prune_beside_a_search_keeps_what_its_trial_in_flight_has_trained(tmp_
     assert found[1] == (16, 16)  # Study 1's 8 cells x 2 repetitions, every one still in the store
     with sqlite3.connect(store) as db:  # the stopped search gave its mark up
         assert db.execute("SELECT count(*) FROM claims WHERE key LIKE 'run:%'").fetchone()[0] == 0
+    # stopped, its trial unfinished: the trial said at its start which records it would use, and its rerun
+    # (the same command) needs them, so a prune after the search keeps them too
+    after = run_countgrid("prune", str(store), "--keep-referenced", str(outputs), "--yes", module="countgrid.store",
+                          cwd=tmp_path).stdout
+    assert "removed 0 networks and 0 scores" in after and "writing the store" not in after, after

@@ -74,6 +74,17 @@ def stored(storage) -> dict:
     return cache
 
 
+def planned(evaluations: Evaluations, choices: dict, runs: list) -> list[str] | None:
+    """The store's records a trial over `runs` will use, at each of fit.seeds (trial.planned_keys), or
+    None if its values are already known (nothing to run, nothing to keep)."""
+    off = evaluations.off(choices)
+    if trial.cache_key(runs, evaluations.key_base, off) in evaluations.cache:
+        return None
+    bases = [evaluations.base] if evaluations.seeds is None else \
+        [[*evaluations.base, f"seed={seed}"] for seed in evaluations.seeds]
+    return sorted({k for base in bases for k in trial.planned_keys(runs, base, off, evaluations.studies)})
+
+
 def objective(judged: dict, k: int, f: DictConfig) -> float:
     """The objective of fitted values judged (an agreement summary) for a trial moving k dimensions."""
     distance = judged["distance"]
@@ -178,6 +189,8 @@ class Evaluations:
         a rerun or the report finds them) and its score."""
         def run(t) -> float:
             choices = {d.key: t.suggest_categorical(d.key, list(d.values)) for d in dims}
+            if (keys := planned(self, choices, self.trial_runs[fold.label])) is not None:
+                t.set_user_attr("planned_store_keys", keys)  # before it trains: a prune beside it keeps them
             ev = self.values(choices, self.trial_runs[fold.label])
             t.set_user_attr("evaluation", ev)
             return self.score(ev["values"], fold, len(moved(choices, dims)))

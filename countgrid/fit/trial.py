@@ -142,6 +142,37 @@ def rules(cfg: DictConfig, scoring: dict):
     return scoring_rules(node)
 
 
+def prepared(run: PaperRun, base: list[str], choices: dict):
+    """One run's cells, settings and gesture table with these choices."""
+    training = tuple(sorted((k, v) for k, v in choices.items() if not k.startswith(SCORING)))
+    cfg, cells, settings, table = _setup(run, tuple(base), training)
+    # the networks' store records say which trial's training choices trained them (countgrid-store ls)
+    moved = ", ".join(f"{k}={v}" for k, v in training) or "none (the spec reading)"
+    settings = dataclasses.replace(settings, origin=(("moved", moved),))
+    if scoring := {k: v for k, v in choices.items() if k.startswith(SCORING)}:
+        settings = dataclasses.replace(settings, rules=rules(cfg, scoring))
+    return cells, settings, table
+
+
+def applying(run: PaperRun, choices: dict, studies: dict[str, list[str]]) -> dict:
+    """The choices that apply to a run (`studies`: key -> the studies it can change; one not listed, all)."""
+    return {k: v for k, v in choices.items() if run.study in studies.get(k, [run.study])}
+
+
+def planned_keys(runs: list[PaperRun], base: list[str], choices: dict, studies: dict[str, list[str]]) -> list[str]:
+    """The store's records a trial will use (their keys' first REFERENCE_DIGITS digits), known before it
+    trains: kept with the trial as it starts, so that a prune beside it, or after it was stopped, keeps
+    them (countgrid.store.references)."""
+    from countgrid.runs import grid
+
+    keys = set()
+    for run in runs:
+        cells, settings, _ = prepared(run, base, applying(run, choices, studies))
+        used = grid.run_keys(settings, cells)
+        keys.update(key[:REFERENCE_DIGITS] for key in used["networks"] + used["scores"])
+    return sorted(keys)
+
+
 def run_values(run: PaperRun, base: list[str], choices: dict, store) -> tuple[pd.DataFrame, dict, list[str]]:
     """Our value of each published value of one run with these choices, how its networks came, and the
     keys of the store's records it used."""
@@ -151,13 +182,7 @@ def run_values(run: PaperRun, base: list[str], choices: dict, store) -> tuple[pd
     from countgrid.report.analysis import published, summary
     from countgrid.runs import grid, runner
 
-    training = tuple(sorted((k, v) for k, v in choices.items() if not k.startswith(SCORING)))
-    cfg, cells, settings, table = _setup(run, tuple(base), training)
-    # the networks' store records say which trial's training choices trained them (countgrid-store ls)
-    moved = ", ".join(f"{k}={v}" for k, v in training) or "none (the spec reading)"
-    settings = dataclasses.replace(settings, origin=(("moved", moved),))
-    if scoring := {k: v for k, v in choices.items() if k.startswith(SCORING)}:
-        settings = dataclasses.replace(settings, rules=rules(cfg, scoring))
+    cells, settings, table = prepared(run, base, choices)
     results, tally = runner.run_study(settings, cells, table, store)
     referenced = grid.run_keys(settings, cells)
     # the columns the published values are made of, not results.csv's hundred
@@ -175,7 +200,7 @@ def evaluate(runs: list[PaperRun], base: list[str], choices: dict, studies: dict
 
     parts, networks, referenced = [], {}, set()
     for run in runs:
-        moved = {k: v for k, v in choices.items() if run.study in studies.get(k, [run.study])}
+        moved = applying(run, choices, studies)
         try:
             values, tally, used = run_values(run, base, moved, store)
         except Interrupted as stop:  # the trial's earlier runs trained networks too

@@ -24,8 +24,12 @@ def _run_keys(file: Path) -> set[str]:
 
 
 def _evaluations(study) -> list[dict]:
-    """A search study's evaluations: each trial's, and those kept as the study's own attributes (readings)."""
-    found = [t.user_attrs["evaluation"] for t in study.get_trials(deepcopy=False) if "evaluation" in t.user_attrs]
+    """A search study's evaluations: each trial's, those kept as the study's own attributes (readings), and
+    for a trial that has none (in flight, or stopped to be resumed) the records it said it would use."""
+    trials = study.get_trials(deepcopy=False)
+    found = [t.user_attrs["evaluation"] for t in trials if "evaluation" in t.user_attrs]
+    found += [{"store_keys": t.user_attrs["planned_store_keys"]} for t in trials
+              if "evaluation" not in t.user_attrs and "planned_store_keys" in t.user_attrs]
     return found + [v for v in study.user_attrs.values() if isinstance(v, dict) and "values" in v]
 
 
