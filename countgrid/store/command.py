@@ -169,8 +169,8 @@ def selection(store, args) -> tuple[set[str], set[str]]:
 
 def going(store, began) -> tuple[object, str]:
     """Since when the records a prune removes must have been written (earlier ones only), and why: a record
-    written after the prune began, or since a run still writing the store opened it, is that run's (a search's
-    trial in flight refers to what it trained only when it ends)."""
+    written after the prune began, or since a run still writing the store opened it, is that run's (what a
+    search makes between its trials is referred to by nothing until the search ends)."""
     runs = store.writers()
     if not runs or runs[0][2] > began:  # a clock of whole seconds (SQLite): one of the same second counts
         return began, ""
